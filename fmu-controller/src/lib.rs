@@ -1,0 +1,1 @@
+//! RCHP controller model (H-infinity loop shaping + polynomial extrapolation, LQG, open loop) and its FMI variable table

@@ -1,0 +1,1 @@
+//! Uncertain actuator-specimen plant (the virtual laboratory) and its FMI variable table

@@ -1,0 +1,1 @@
+//! Frame substructure / reference structure (Newmark) and its FMI variable table

@@ -1,0 +1,1 @@
+//! marths master library.
