@@ -1,1 +1,7 @@
-//! marths master library.
+//! marths: the master and command-line front end of the marths RTHS test bench.
+//!
+//! * [`design`]: the RCHP design report (`marths design`).
+//! * [`plot`]: PNG figures.
+
+pub mod design;
+pub mod plot;

@@ -1,1 +1,5 @@
-//! RCHP controller model (H-infinity loop shaping + polynomial extrapolation, LQG, open loop) and its FMI variable table
+//! The marths_controller model: RCHP (H-infinity loop shaping + polynomial extrapolation), the
+//! loop-shaping controller alone, an LQG tracker, and open loop. Physics and design only; the
+//! FMI 2.0 export lives in the thin `cdylib` crate beside this one.
+
+pub mod design;

@@ -1,0 +1,10 @@
+#!/usr/bin/env bash
+# Runs every test: the Rust workspace (unit and integration tests) and the Python suite that checks
+# the Rust results against independent computations (scipy, python-control, fmpy).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/setup.sh
+export CARGO_TERM_COLOR=never
+cargo build --release --workspace --locked
+cargo test --workspace --locked
+MARTHS_BIN="$PWD/target/release/marths" .venv/bin/python -m pytest tests/python -q

@@ -1,0 +1,212 @@
+//! `marths design`: the RCHP design report for the benchmark's nominal plant (paper section 4).
+
+use crate::plot::{BLUE, GREEN, GREY, ORANGE, Panel, RED, Series, write_png};
+use anyhow::{Context, Result};
+use marths_control::analysis::{linear_grid, phase_delay, step_response};
+use marths_control::discretize::{Method, c2d};
+use marths_control::rchp::{DelayStats, RchpDesign, RchpSpec, diagonal_settling_times};
+use marths_control::{Mat, StateSpace};
+use serde_json::{Value, json};
+use std::path::Path;
+
+/// Step for the settling-time analysis (s): the paper's 0.00878 s needs a grid much finer than
+/// 1/1024 s (on the 1/1024 s grid the same definition gives 0.0078 s).
+pub const SETTLING_STEP_S: f64 = 1e-5;
+/// Window of the settling-time analysis (s).
+pub const SETTLING_WINDOW_S: f64 = 1.5;
+
+/// The design and everything the report shows.
+pub struct DesignReport {
+    pub design: RchpDesign,
+    pub open_loop_delay: Vec<DelayStats>,
+    pub settling_controlled: Vec<Option<f64>>,
+    pub settling_open_loop: Vec<Option<f64>>,
+    pub open_loop_steady_state: Vec<f64>,
+    /// `T = (I + GK)^-1 GK` with the controller discretised (Tustin) and the plant by zero-order
+    /// hold, at the controller's sample time.
+    pub sampled_closed_loop: StateSpace,
+}
+
+impl DesignReport {
+    pub fn new(plant: &StateSpace, spec: &RchpSpec) -> Result<Self> {
+        let design = RchpDesign::new(plant, spec).context("RCHP design failed")?;
+        let t = design.loop_shaping.complementary_sensitivity()?;
+        let settling_controlled = diagonal_settling_times(&t, SETTLING_WINDOW_S, SETTLING_STEP_S)?;
+        let settling_open_loop = diagonal_settling_times(plant, SETTLING_WINDOW_S, SETTLING_STEP_S)?;
+        let dc = plant.dc_gain()?;
+        let open_loop_steady_state = (0..plant.ninputs()).map(|i| dc[(i, i)]).collect();
+        let gd = c2d(plant, spec.dt, Method::Zoh)?;
+        let kd = design.discrete.to_state_space()?;
+        let p = plant.noutputs();
+        let sampled_closed_loop = kd.series(&gd)?.feedback(&StateSpace::gain(Mat::identity(p, p)).with_sample_time(spec.dt), -1.0)?;
+        if !sampled_closed_loop.is_stable() {
+            anyhow::bail!("the sampled closed loop (digital controller at {} s, ZOH plant) is unstable", spec.dt);
+        }
+        let open_loop_delay = design.open_loop_delay();
+        Ok(Self { design, open_loop_delay, settling_controlled, settling_open_loop, open_loop_steady_state, sampled_closed_loop })
+    }
+
+    /// The machine-readable report (schema documented in README, checked by tests/python/test_design.py).
+    pub fn to_json(&self) -> Value {
+        let d = &self.design;
+        let spec = &d.spec;
+        let syn = &d.loop_shaping.synthesis;
+        let stats = |v: &[DelayStats]| {
+            json!({
+                "mean": v.iter().map(|s| s.mean).collect::<Vec<_>>(),
+                "min": v.iter().map(|s| s.min).collect::<Vec<_>>(),
+                "max": v.iter().map(|s| s.max).collect::<Vec<_>>(),
+            })
+        };
+        let kd = d.discrete.to_state_space().expect("cascade of compatible blocks");
+        let mut kd_json = ss_json(&kd);
+        kd_json["dt"] = json!(spec.dt);
+        kd_json["method"] = json!(match spec.method {
+            Method::Tustin => "tustin",
+            Method::Zoh => "zoh",
+        });
+        json!({
+            "dt": spec.dt,
+            "w1": spec.weights.w1,
+            "w2": spec.weights.w2,
+            "gamma_factor": spec.gamma_factor,
+            "gamma_min": syn.gamma_min,
+            "gamma": syn.gamma,
+            "riccati_relative_residual": {"x": syn.residual_x, "z": syn.residual_z},
+            "plant": ss_json(&d.loop_shaping.plant),
+            "shaped_plant": ss_json(&d.loop_shaping.shaped),
+            "controller": ss_json(&d.loop_shaping.controller),
+            "controller_discrete": kd_json,
+            "delay_band_rad_s": spec.delay_band,
+            "delay_grid_rad_s": linear_grid(spec.delay_band, spec.delay_points),
+            "closed_loop_delay_s": stats(&d.closed_loop_delay),
+            "open_loop_delay_s": stats(&self.open_loop_delay),
+            "settling_time_2pct_s": {"controlled": self.settling_controlled, "open_loop": self.settling_open_loop},
+            "open_loop_steady_state": self.open_loop_steady_state,
+            "tau_s": d.tau,
+            "eta": d.eta,
+            "pe_coefficients": d.pe_coefficients,
+        })
+    }
+
+    /// The human-readable report, with the paper's numbers beside this design's.
+    pub fn text(&self) -> String {
+        let d = &self.design;
+        let syn = &d.loop_shaping.synthesis;
+        let ms = |v: f64| v * 1e3;
+        let opt = |v: Option<f64>| v.map_or_else(|| "not settled".to_string(), |t| format!("{t:.5}"));
+        let mut s = String::new();
+        s += "RCHP design for the maRTHS benchmark nominal plant (paper: Xie et al. 2025, sec. 4)\n";
+        s += &format!(
+            "  plant: {} states (minimal, balanced); shaped plant W2 G W1: {} states\n",
+            d.loop_shaping.plant.nstates(),
+            d.loop_shaping.shaped.nstates()
+        );
+        s += &format!("  W1 = diag{:?}  W2 = diag{:?}\n", d.spec.weights.w1, d.spec.weights.w2);
+        s += &format!("  Riccati relative residuals: X {:.1e}, Z {:.1e}\n\n", syn.residual_x, syn.residual_z);
+        s += &format!("  {:<42} {:>12} {:>12}\n", "quantity", "this design", "paper");
+        let row = |s: &mut String, name: &str, v: String, p: &str| *s += &format!("  {name:<42} {v:>12} {p:>12}\n");
+        row(&mut s, "gamma_min", format!("{:.4}", syn.gamma_min), "2.0445");
+        row(&mut s, &format!("gamma = {} gamma_min", d.spec.gamma_factor), format!("{:.4}", syn.gamma), "2.2489");
+        let paper_delay = ["4.4", "5.45"];
+        let paper_ol = [("17.6", "63.4"), ("10.5", "24.7")];
+        let paper_ts = [("0.00878", "0.238"), ("0.0121", "0.135")];
+        let paper_ss = ["0.864", "0.926"];
+        for i in 0..d.closed_loop_delay.len().min(2) {
+            let a = i + 1;
+            let cl = d.closed_loop_delay[i];
+            let ol = self.open_loop_delay[i];
+            row(&mut s, &format!("actuator {a}: closed-loop delay mean (ms)"), format!("{:.3}", ms(cl.mean)), paper_delay[i]);
+            row(&mut s, &format!("actuator {a}: closed-loop delay range (ms)"), format!("{:.2}-{:.2}", ms(cl.min), ms(cl.max)), "constant");
+            row(&mut s, &format!("actuator {a}: open-loop delay range (ms)"), format!("{:.1}-{:.1}", ms(ol.min), ms(ol.max)), &format!("{}-{}", paper_ol[i].0, paper_ol[i].1));
+            row(&mut s, &format!("actuator {a}: 2 % settling, controlled (s)"), opt(self.settling_controlled[i]), paper_ts[i].0);
+            row(&mut s, &format!("actuator {a}: 2 % settling, open loop (s)"), opt(self.settling_open_loop[i]), paper_ts[i].1);
+            row(&mut s, &format!("actuator {a}: open-loop steady state"), format!("{:.4}", self.open_loop_steady_state[i]), paper_ss[i]);
+            row(&mut s, &format!("actuator {a}: extrapolation tau (ms)"), format!("{:.3}", ms(d.tau[i])), paper_delay[i]);
+            row(&mut s, &format!("actuator {a}: eta = tau / dt"), format!("{:.3}", d.eta[i]), ["4.506", "5.581"][i]);
+        }
+        s += "\n  The paper's eta are its rounded delays (4.4 ms, 5.45 ms) divided by dt; set pe_delay to use them.\n";
+        for (i, c) in d.pe_coefficients.iter().enumerate() {
+            s += &format!("  extrapolation coefficients, actuator {}: {:?}\n", i + 1, c.iter().map(|v| (v * 1e4).round() / 1e4).collect::<Vec<_>>());
+        }
+        s
+    }
+
+    /// Writes the design figures (PNG) into `dir`.
+    pub fn write_figures(&self, dir: &Path) -> Result<Vec<std::path::PathBuf>> {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        let d = &self.design;
+        let ls = &d.loop_shaping;
+        let mut written = Vec::new();
+        // Singular values of S, T and GK (paper Fig. 6).
+        let w: Vec<f64> = (0..=400).map(|k| 10f64.powf(-1.0 + 5.0 * k as f64 / 400.0)).collect();
+        let sv = |sys: &StateSpace, idx: usize| -> Vec<(f64, f64)> { w.iter().map(|&wk| (wk, 20.0 * sys.sigma(wk)[idx].log10())).collect() };
+        let (s_sys, t_sys, gk) = (ls.sensitivity()?, ls.complementary_sensitivity()?, ls.loop_gain()?);
+        let panel = Panel {
+            title: "Singular values of S, T and GK".into(),
+            x_label: "frequency (rad/s)".into(),
+            y_label: "singular value (dB)".into(),
+            log_x: true,
+            series: vec![
+                Series::new("GK max", sv(&gk, 0), BLUE),
+                Series::new("GK min", sv(&gk, 1), BLUE).dashed(),
+                Series::new("S max", sv(&s_sys, 0), ORANGE),
+                Series::new("S min", sv(&s_sys, 1), ORANGE).dashed(),
+                Series::new("T max", sv(&t_sys, 0), GREEN),
+                Series::new("T min", sv(&t_sys, 1), GREEN).dashed(),
+            ],
+        };
+        let path = dir.join("singular_values.png");
+        write_png(&path, 900, 600, 1, 1, &[panel])?;
+        written.push(path);
+        // Step responses with and without the controller (paper Fig. 7).
+        let h = 1e-4;
+        let mut panels = Vec::new();
+        for i in 0..2 {
+            for j in 0..2 {
+                let (t, y_cl) = step_response(&t_sys, j, 0.3, h)?;
+                let (_, y_ol) = step_response(&ls.plant, j, 0.3, h)?;
+                panels.push(Panel {
+                    title: format!("input {} -> output {}", j + 1, i + 1),
+                    x_label: "time (s)".into(),
+                    y_label: "displacement (mm per mm)".into(),
+                    log_x: false,
+                    series: vec![
+                        Series::new("H-inf loop shaping", t.iter().copied().zip(y_cl[i].iter().copied()).collect(), BLUE),
+                        Series::new("uncontrolled", t.iter().copied().zip(y_ol[i].iter().copied()).collect(), RED).dashed(),
+                    ],
+                });
+            }
+        }
+        let path = dir.join("step_responses.png");
+        write_png(&path, 1100, 800, 2, 2, &panels)?;
+        written.push(path);
+        // Delay versus frequency (paper Fig. 9), continuous and sampled.
+        let grid = linear_grid(d.spec.delay_band, d.spec.delay_points);
+        let mut panels = Vec::new();
+        for i in 0..2 {
+            let ms = |v: Vec<f64>| grid.iter().copied().zip(v.into_iter().map(|x| x * 1e3)).collect::<Vec<_>>();
+            panels.push(Panel {
+                title: format!("actuator {}: delay -phase(T_ii)/w", i + 1),
+                x_label: "frequency (rad/s)".into(),
+                y_label: "delay (ms)".into(),
+                log_x: false,
+                series: vec![
+                    Series::new("controlled, continuous", ms(phase_delay(&t_sys, i, i, &grid)), BLUE),
+                    Series::new("controlled, digital at 1024 Hz", ms(phase_delay(&self.sampled_closed_loop, i, i, &grid)), GREEN).dashed(),
+                    Series::new("uncontrolled", ms(phase_delay(&ls.plant, i, i, &grid)), GREY),
+                ],
+            });
+        }
+        let path = dir.join("delay_vs_frequency.png");
+        write_png(&path, 1100, 450, 1, 2, &panels)?;
+        written.push(path);
+        Ok(written)
+    }
+}
+
+/// A state-space system as `{"a", "b", "c", "d"}` (rows of numbers).
+pub fn ss_json(sys: &StateSpace) -> Value {
+    let m = |m: &Mat| (0..m.nrows()).map(|i| m.row(i).iter().copied().collect::<Vec<_>>()).collect::<Vec<_>>();
+    json!({"a": m(&sys.a), "b": m(&sys.b), "c": m(&sys.c), "d": m(&sys.d)})
+}

@@ -1,0 +1,130 @@
+//! Small PNG line charts (plotters, bitmap backend) for the design and simulation reports.
+
+use anyhow::{Context, Result, bail};
+use plotters::prelude::*;
+use std::path::Path;
+use std::sync::OnceLock;
+
+/// Font files tried in order (Debian's fonts-dejavu-core provides the first).
+const FONT_PATHS: [&str; 3] = [
+    "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+    "/usr/share/fonts/TTF/DejaVuSans.ttf",
+    "/usr/share/fonts/dejavu/DejaVuSans.ttf",
+];
+
+fn ensure_font() -> Result<()> {
+    static FONT: OnceLock<std::result::Result<(), String>> = OnceLock::new();
+    FONT.get_or_init(|| {
+        let path = std::env::var("MARTHS_FONT")
+            .ok()
+            .or_else(|| FONT_PATHS.iter().find(|p| Path::new(p).exists()).map(|p| p.to_string()))
+            .ok_or_else(|| {
+                format!("no TrueType font found (tried {FONT_PATHS:?}); install Debian's fonts-dejavu-core or set MARTHS_FONT")
+            })?;
+        let bytes = std::fs::read(&path).map_err(|e| format!("reading font {path}: {e}"))?;
+        let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+        plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).map_err(|_| format!("{path} is not a usable TrueType font"))
+    })
+    .clone()
+    .map_err(anyhow::Error::msg)
+}
+
+/// One curve.
+pub struct Series {
+    pub label: String,
+    pub points: Vec<(f64, f64)>,
+    pub color: RGBColor,
+    pub dashed: bool,
+}
+
+impl Series {
+    pub fn new(label: impl Into<String>, points: Vec<(f64, f64)>, color: RGBColor) -> Self {
+        Self { label: label.into(), points, color, dashed: false }
+    }
+    pub fn dashed(mut self) -> Self {
+        self.dashed = true;
+        self
+    }
+}
+
+/// One panel of a figure.
+pub struct Panel {
+    pub title: String,
+    pub x_label: String,
+    pub y_label: String,
+    pub log_x: bool,
+    pub series: Vec<Series>,
+}
+
+pub const BLUE: RGBColor = RGBColor(31, 119, 180);
+pub const ORANGE: RGBColor = RGBColor(255, 127, 14);
+pub const GREEN: RGBColor = RGBColor(44, 160, 44);
+pub const RED: RGBColor = RGBColor(214, 39, 40);
+pub const PURPLE: RGBColor = RGBColor(148, 103, 189);
+pub const GREY: RGBColor = RGBColor(110, 110, 110);
+
+fn bounds(panel: &Panel) -> Result<((f64, f64), (f64, f64))> {
+    let pts = panel.series.iter().flat_map(|s| s.points.iter()).filter(|(x, y)| x.is_finite() && y.is_finite() && (!panel.log_x || *x > 0.0));
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+    for &(x, y) in pts {
+        x0 = x0.min(x);
+        x1 = x1.max(x);
+        y0 = y0.min(y);
+        y1 = y1.max(y);
+    }
+    if !(x0.is_finite() && y0.is_finite()) {
+        bail!("panel '{}' has no finite points", panel.title);
+    }
+    let pad = ((y1 - y0) * 0.06).max(1e-12 * y1.abs().max(1.0));
+    Ok(((x0, x1.max(x0 * (1.0 + 1e-12) + 1e-300)), (y0 - pad, y1 + pad)))
+}
+
+/// Writes a grid of `rows x cols` panels to a PNG of `width x height` pixels.
+pub fn write_png(path: &Path, width: u32, height: u32, rows: usize, cols: usize, panels: &[Panel]) -> Result<()> {
+    ensure_font()?;
+    let root = BitMapBackend::new(path, (width, height)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let areas = root.split_evenly((rows, cols));
+    for (area, panel) in areas.iter().zip(panels) {
+        let ((x0, x1), (y0, y1)) = bounds(panel)?;
+        let mut builder = ChartBuilder::on(area);
+        builder.caption(&panel.title, ("sans-serif", 18)).margin(8).x_label_area_size(36).y_label_area_size(56);
+        macro_rules! draw {
+            ($chart:expr) => {{
+                let mut chart = $chart;
+                chart
+                    .configure_mesh()
+                    .x_desc(panel.x_label.as_str())
+                    .y_desc(panel.y_label.as_str())
+                    .label_style(("sans-serif", 13))
+                    .light_line_style(RGBColor(235, 235, 235))
+                    .draw()?;
+                for s in &panel.series {
+                    let pts = s.points.iter().copied().filter(|(x, y)| x.is_finite() && y.is_finite());
+                    let style = ShapeStyle::from(&s.color).stroke_width(2);
+                    let anno = if s.dashed {
+                        chart.draw_series(DashedLineSeries::new(pts, 6, 4, style))?
+                    } else {
+                        chart.draw_series(LineSeries::new(pts, style))?
+                    };
+                    let c = s.color;
+                    anno.label(s.label.as_str()).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], ShapeStyle::from(&c).stroke_width(2)));
+                }
+                chart
+                    .configure_series_labels()
+                    .background_style(WHITE.mix(0.85))
+                    .border_style(RGBColor(200, 200, 200))
+                    .label_font(("sans-serif", 13))
+                    .position(SeriesLabelPosition::UpperRight)
+                    .draw()?;
+            }};
+        }
+        if panel.log_x {
+            draw!(builder.build_cartesian_2d((x0..x1).log_scale(), y0..y1)?);
+        } else {
+            draw!(builder.build_cartesian_2d(x0..x1, y0..y1)?);
+        }
+    }
+    root.present().with_context(|| format!("writing {}", path.display()))?;
+    Ok(())
+}
