@@ -3,3 +3,4 @@
 //! FMI 2.0 export lives in the thin `cdylib` crate beside this one.
 
 pub mod design;
+pub mod controller;

@@ -1,1 +1,5 @@
-//! Uncertain actuator-specimen plant (the virtual laboratory) and its FMI variable table
+//! The marths_plant model: the virtual laboratory (uncertain servo-hydraulic actuators, coupler,
+//! specimen, sensors). Physics only; the FMI 2.0 export lives in the thin `cdylib` crate beside it.
+
+pub mod laboratory;
+pub mod uncertainty;

@@ -10,6 +10,8 @@
 //! * [`analysis`]: step responses, settling time, delay versus frequency.
 //! * [`lqg`]: LQR, steady-state Kalman estimator, LQG tracker with integral action.
 //! * [`extrapolation`]: polynomial (Lagrange) extrapolation of any order.
+//! * [`rchp`]: the RCHP design (loop shaping + per-channel extrapolation horizon from the closed-loop delay).
+//! * [`runtime`]: allocation-free execution of discrete systems and cascades.
 
 pub mod analysis;
 pub mod discretize;
@@ -19,6 +21,7 @@ pub mod loopshaping;
 pub mod lqg;
 pub mod rchp;
 pub mod riccati;
+pub mod runtime;
 pub mod ss;
 pub mod zpk;
 

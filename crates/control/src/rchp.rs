@@ -208,7 +208,7 @@ pub fn diagonal_settling_times(sys: &StateSpace, t_end: f64, h: f64) -> Result<V
 mod tests {
     use super::*;
     use crate::zpk::tf_matrix_to_ss;
-    use crate::{C64, Zpk};
+    use crate::{C64, ControlError, Mat, Zpk};
 
     /// The benchmark's nominal plant (Condori Uribe et al. 2023; see the benchmark notes).
     pub(crate) fn benchmark_plant() -> StateSpace {
@@ -241,5 +241,100 @@ mod tests {
         for (got, paper) in d.closed_loop_delay.iter().zip([4.4e-3, 5.45e-3]) {
             assert!((got.mean - paper).abs() < 0.03 * paper, "delay {got:?} vs {paper}");
         }
+    }
+
+    #[test]
+    fn paper_time_domain_numbers() {
+        // Paper sec. 4.1.1 (Fig. 7): 2 % settling 0.00878 s / 0.0121 s controlled, 0.238 s / 0.135 s
+        // uncontrolled; open-loop steady states 0.864 / 0.926 (each within 3 %).
+        let plant = benchmark_plant();
+        let d = RchpDesign::new(&plant, &RchpSpec::paper()).unwrap();
+        let t = d.loop_shaping.complementary_sensitivity().unwrap();
+        let ts_cl = diagonal_settling_times(&t, 0.5, 1e-5).unwrap();
+        let ts_ol = diagonal_settling_times(&plant, 1.5, 1e-5).unwrap();
+        for (got, paper) in ts_cl.iter().chain(&ts_ol).zip([0.00878, 0.0121, 0.238, 0.135]) {
+            let got = got.expect("settles");
+            assert!((got - paper).abs() < 0.03 * paper, "settling {got} vs {paper}");
+        }
+        let dc = plant.dc_gain().unwrap();
+        assert!((dc[(0, 0)] - 0.864).abs() < 0.03 * 0.864 && (dc[(1, 1)] - 0.926).abs() < 0.03 * 0.926);
+        // Open-loop delays span 17.6-63.4 ms and 10.5-24.7 ms within 100 rad/s (3 %).
+        let ol = d.open_loop_delay();
+        for (s, (lo, hi)) in ol.iter().zip([(17.6e-3, 63.4e-3), (10.5e-3, 24.7e-3)]) {
+            assert!((s.min - lo).abs() < 0.03 * lo && (s.max - hi).abs() < 0.03 * hi, "{s:?}");
+        }
+        // Closed-loop delays nearly constant: spread below 2 % of the mean.
+        for s in &d.closed_loop_delay {
+            assert!((s.max - s.min) < 0.02 * s.mean, "{s:?}");
+        }
+    }
+
+    #[test]
+    fn paper_eta_from_rounded_delays() {
+        // Paper sec. 4.2: tau = 4.4 ms and 5.45 ms give eta = 4.506 and 5.581 at dt = 1/1024 s.
+        let mut spec = RchpSpec::paper();
+        spec.pe_delay = vec![Some(4.4e-3), Some(5.45e-3)];
+        let d = RchpDesign::new(&benchmark_plant(), &spec).unwrap();
+        assert!((d.eta[0] - 4.506).abs() < 5e-4 && (d.eta[1] - 5.581).abs() < 5e-4, "{:?}", d.eta);
+        // The benchmark notes quote coefficients of about 45, -110, 93, -27 for actuator 1.
+        for (c, e) in d.pe_coefficients[0].iter().zip([45.0, -110.0, 93.0, -27.0]) {
+            assert!((c - e).abs() < 0.03 * e.abs(), "{c} vs {e}");
+        }
+    }
+
+    #[test]
+    fn discrete_controller_matches_continuous_below_100_rad_s() {
+        let d = RchpDesign::new(&benchmark_plant(), &RchpSpec::paper()).unwrap();
+        let kd = d.discrete.to_state_space().unwrap();
+        let kc = &d.loop_shaping.controller;
+        for k in 1..=50 {
+            let w = 100.0 * k as f64 / 50.0;
+            let err = (kd.freqresp(w) - kc.freqresp(w)).norm() / kc.freqresp(w).norm();
+            assert!(err < 0.01, "w = {w}: relative error {err}");
+        }
+    }
+
+    #[test]
+    fn ill_posed_shaped_plant_is_reported() {
+        // An undamped mode (s^2 + 100) that the input cannot reach and the output does not see:
+        // no stabilising Riccati solution exists, and the design must say so instead of
+        // returning a gamma.
+        let g = Zpk::real(&[], &[-10.0], 10.0).to_ss().unwrap();
+        let osc = StateSpace::new(
+            Mat::from_row_slice(2, 2, &[0.0, 10.0, -10.0, 0.0]),
+            Mat::zeros(2, 1),
+            Mat::zeros(1, 2),
+            Mat::zeros(1, 1),
+        )
+        .unwrap();
+        let gs = g.parallel(&osc).unwrap();
+        let err = crate::loopshaping::ncf_synthesis(&gs, 1.1).unwrap_err();
+        assert!(matches!(err, ControlError::NoStabilisingSolution { .. }), "{err}");
+    }
+
+    #[test]
+    fn unstable_weight_is_rejected_with_its_name() {
+        let mut spec = RchpSpec::paper();
+        spec.weights.w1[1][2] = -0.01;
+        let err = RchpDesign::new(&benchmark_plant(), &spec).unwrap_err().to_string();
+        assert!(err.contains("W1_2") && err.contains("not stable"), "{err}");
+    }
+
+    #[test]
+    fn lqg_tracker_on_the_benchmark_plant_is_stable() {
+        use crate::discretize::{Method, c2d};
+        use crate::lqg::{LqgWeights, lqg_tracker};
+        let gd = c2d(&benchmark_plant(), 1.0 / 1024.0, Method::Zoh).unwrap();
+        let k = lqg_tracker(&gd, &LqgWeights::default()).unwrap();
+        // Closed loop: plant input u = K_u [r; y], measured y = C x.
+        let (n, nk) = (gd.nstates(), k.nstates());
+        let mut a = Mat::zeros(n + nk, n + nk);
+        let ku_y = k.d.view((0, 2), (2, 2)).into_owned();
+        let cu = k.c.rows(0, 2).into_owned();
+        a.view_mut((0, 0), (n, n)).copy_from(&(&gd.a + &gd.b * &ku_y * &gd.c));
+        a.view_mut((0, n), (n, nk)).copy_from(&(&gd.b * &cu));
+        a.view_mut((n, 0), (nk, n)).copy_from(&(k.b.columns(2, 2) * &gd.c));
+        a.view_mut((n, n), (nk, nk)).copy_from(&k.a);
+        assert!(crate::linalg::spectral_radius(&a) < 1.0);
     }
 }

@@ -1,0 +1,434 @@
+//! The controller at run time: design at initialisation, then one evaluation and one commit per
+//! controller sample.
+//!
+//! Signal flow at controller sample k (time t_k):
+//! `r = PE(x_target)` (RCHP) or `x_target` (other modes), `e = r - x_meas`,
+//! `u = K e` (loop shaping; K is the cascade W2 -> Ks -> W1, negated), or `u = LQG(r, x_meas)`,
+//! or `u = x_target` (open loop).
+
+use crate::design::plant_ss;
+use marths_benchmark::plant_parameters::PlantParameters;
+use marths_control::discretize::{Method, c2d};
+use marths_control::extrapolation::Extrapolator;
+use marths_control::lqg::{LqgWeights, lqg_tracker};
+use marths_control::rchp::{RchpDesign, RchpSpec, Weights};
+use marths_control::runtime::{CascadeRuntime, DiscreteBlock};
+
+/// Controller mode (the FMU's `mode` enumeration).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    /// u = x_target.
+    OpenLoop = 0,
+    /// Glover-McFarlane loop shaping alone.
+    HInfinity = 1,
+    /// Loop shaping + polynomial extrapolation of the target (the paper's method).
+    Rchp = 2,
+    /// LQG tracker (LQR with integral action + Kalman filter), a reconstruction of the benchmark's
+    /// baseline.
+    Lqg = 3,
+}
+
+impl Mode {
+    pub fn from_i32(v: i32) -> Option<Self> {
+        Some(match v {
+            0 => Self::OpenLoop,
+            1 => Self::HInfinity,
+            2 => Self::Rchp,
+            3 => Self::Lqg,
+            _ => return None,
+        })
+    }
+}
+
+/// Everything the controller is built from (the FMU's parameters).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControllerParams {
+    pub mode: Mode,
+    pub weights: Weights,
+    pub gamma_factor: f64,
+    pub pe_order: usize,
+    /// Extrapolation horizons (s); 0 = the designed loop's own delay.
+    pub pe_delay_s: [f64; 2],
+    pub delay_band_rad_s: f64,
+    /// The controller's own sample time (its doStep size), s.
+    pub sample_time_s: f64,
+    /// Period of the target samples the extrapolation works on, s; 0 = `sample_time_s`.
+    pub target_sample_time_s: f64,
+    pub lqg: LqgWeights,
+    /// The design plant.
+    pub plant: PlantParameters,
+}
+
+impl Default for ControllerParams {
+    fn default() -> Self {
+        Self {
+            mode: Mode::Rchp,
+            weights: Weights::paper(),
+            gamma_factor: 1.1,
+            pe_order: 3,
+            pe_delay_s: [0.0, 0.0],
+            delay_band_rad_s: 100.0,
+            sample_time_s: 1.0 / 1024.0,
+            target_sample_time_s: 0.0,
+            lqg: LqgWeights::default(),
+            plant: PlantParameters::benchmark(),
+        }
+    }
+}
+
+impl ControllerParams {
+    pub fn target_sample_time(&self) -> f64 {
+        if self.target_sample_time_s > 0.0 { self.target_sample_time_s } else { self.sample_time_s }
+    }
+}
+
+/// The design's results (the FMU's calculated parameters); zero where a mode has no such quantity.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct DesignSummary {
+    pub gamma_min: f64,
+    pub gamma: f64,
+    pub tau_s: [f64; 2],
+    pub eta: [f64; 2],
+}
+
+#[derive(Debug, Clone, PartialEq)]
+enum Law {
+    OpenLoop,
+    /// Loop-shaping controller on e = r - y.
+    LoopShaping(CascadeRuntime),
+    /// LQG tracker on [r; y], outputs [u; y_hat].
+    Lqg(DiscreteBlock),
+}
+
+/// Inputs at one controller sample (mm).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ControllerInputs {
+    pub x_target: [f64; 2],
+    pub x_meas: [f64; 2],
+}
+
+/// Outputs at one controller sample (mm).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ControllerOutputs {
+    pub u: [f64; 2],
+    pub x_hat: [f64; 2],
+}
+
+/// A designed controller with its run-time state.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Controller {
+    params: ControllerParams,
+    summary: DesignSummary,
+    law: Law,
+    extrapolators: [Extrapolator; 2],
+    /// Index of the last target sample pushed into the extrapolators.
+    last_target_index: Option<u64>,
+    /// The reference used during the current target period.
+    reference: [f64; 2],
+    /// Controller samples committed so far.
+    steps: u64,
+    /// Inputs and outputs of the last evaluation.
+    inputs: ControllerInputs,
+    outputs: ControllerOutputs,
+    /// Scratch buffer for the LQG input [r; y].
+    lqg_in: [f64; 4],
+}
+
+impl Controller {
+    /// Validates the parameters and runs the design.
+    pub fn design(params: &ControllerParams) -> Result<Self, String> {
+        let p = params;
+        for (name, v) in [("gamma_factor", p.gamma_factor), ("delay_band", p.delay_band_rad_s), ("sample_time", p.sample_time_s)] {
+            if !v.is_finite() {
+                return Err(format!("{name} = {v} must be finite"));
+            }
+        }
+        if p.sample_time_s <= 0.0 {
+            return Err(format!("sample_time = {} s must be > 0", p.sample_time_s));
+        }
+        if !(p.target_sample_time_s.is_finite() && p.target_sample_time_s >= 0.0) {
+            return Err(format!("target_sample_time = {} s must be >= 0 (0: equal to sample_time)", p.target_sample_time_s));
+        }
+        let target_dt = p.target_sample_time();
+        if target_dt < p.sample_time_s * (1.0 - 1e-9) {
+            return Err(format!(
+                "target_sample_time = {target_dt} s is shorter than sample_time = {} s: the controller cannot see targets faster than it samples",
+                p.sample_time_s
+            ));
+        }
+        for (i, d) in p.pe_delay_s.iter().enumerate() {
+            if !(d.is_finite() && *d >= 0.0) {
+                return Err(format!("pe_delay_{} = {d} s must be >= 0 (0: the designed loop's delay)", i + 1));
+            }
+        }
+        p.plant.validate()?;
+        let plant = plant_ss(&p.plant.to_nominal()).map_err(|e| format!("design plant: {e}"))?;
+        let mut summary = DesignSummary::default();
+        let mut pe_coefficients = vec![vec![1.0], vec![1.0]];
+        let law = match p.mode {
+            Mode::OpenLoop => Law::OpenLoop,
+            Mode::HInfinity | Mode::Rchp => {
+                let spec = RchpSpec {
+                    weights: p.weights.clone(),
+                    gamma_factor: p.gamma_factor,
+                    delay_band: p.delay_band_rad_s,
+                    delay_points: 1000,
+                    dt: p.sample_time_s,
+                    method: Method::Tustin,
+                    pe_order: if p.mode == Mode::Rchp { p.pe_order } else { 0 },
+                    target_dt,
+                    pe_delay: p.pe_delay_s.iter().map(|&d| if d > 0.0 { Some(d) } else { None }).collect(),
+                };
+                let design = RchpDesign::new(&plant, &spec).map_err(|e| format!("loop-shaping design: {e}"))?;
+                let syn = &design.loop_shaping.synthesis;
+                summary = DesignSummary {
+                    gamma_min: syn.gamma_min,
+                    gamma: syn.gamma,
+                    tau_s: [design.tau[0], design.tau[1]],
+                    eta: [design.eta[0], design.eta[1]],
+                };
+                if p.mode == Mode::Rchp {
+                    pe_coefficients = design.pe_coefficients.clone();
+                }
+                Law::LoopShaping(CascadeRuntime::new(&design.discrete.blocks, design.discrete.output_sign).map_err(|e| e.to_string())?)
+            }
+            Mode::Lqg => {
+                let gd = c2d(&plant, p.sample_time_s, Method::Zoh).map_err(|e| e.to_string())?;
+                let k = lqg_tracker(&gd, &p.lqg).map_err(|e| format!("LQG design: {e}"))?;
+                Law::Lqg(DiscreteBlock::new(&k).map_err(|e| e.to_string())?)
+            }
+        };
+        let order = pe_coefficients[0].len() - 1;
+        let extrapolators = std::array::from_fn(|i| Extrapolator::new(order, if order == 0 { 0.0 } else { summary.eta[i] }));
+        Ok(Self {
+            params: p.clone(),
+            summary,
+            law,
+            extrapolators,
+            last_target_index: None,
+            reference: [0.0; 2],
+            steps: 0,
+            inputs: ControllerInputs::default(),
+            outputs: ControllerOutputs::default(),
+            lqg_in: [0.0; 4],
+        })
+    }
+
+    pub fn params(&self) -> &ControllerParams {
+        &self.params
+    }
+
+    pub fn summary(&self) -> &DesignSummary {
+        &self.summary
+    }
+
+    /// Extrapolation coefficients per channel (`[1]` when extrapolation is off).
+    pub fn extrapolation_coefficients(&self) -> [&[f64]; 2] {
+        [self.extrapolators[0].coefficients(), self.extrapolators[1].coefficients()]
+    }
+
+    /// Index of the target sample that the current controller sample belongs to.
+    fn target_index(&self) -> u64 {
+        let ratio = self.params.target_sample_time() / self.params.sample_time_s;
+        ((self.steps as f64) / ratio + 1e-9).floor() as u64
+    }
+
+    fn is_new_target_sample(&self) -> bool {
+        self.last_target_index != Some(self.target_index())
+    }
+
+    /// Outputs at the current sample for `inputs` (state unchanged).
+    pub fn evaluate(&mut self, inputs: &ControllerInputs) -> ControllerOutputs {
+        self.inputs = *inputs;
+        let new_sample = self.is_new_target_sample();
+        let r: [f64; 2] = std::array::from_fn(|i| {
+            if new_sample { self.extrapolators[i].predict(inputs.x_target[i]) } else { self.reference[i] }
+        });
+        self.reference = r;
+        let y = inputs.x_meas;
+        self.outputs = match &mut self.law {
+            Law::OpenLoop => ControllerOutputs { u: inputs.x_target, x_hat: y },
+            Law::LoopShaping(k) => {
+                let e = [r[0] - y[0], r[1] - y[1]];
+                let u = k.output(&e);
+                ControllerOutputs { u: [u[0], u[1]], x_hat: y }
+            }
+            Law::Lqg(k) => {
+                self.lqg_in = [r[0], r[1], y[0], y[1]];
+                let out = k.output(&self.lqg_in);
+                ControllerOutputs { u: [out[0], out[1]], x_hat: [out[2], out[3]] }
+            }
+        };
+        self.outputs
+    }
+
+    /// The outputs of the last evaluation.
+    pub fn outputs(&self) -> ControllerOutputs {
+        self.outputs
+    }
+
+    /// Commits the current sample (evaluating it with `inputs` first) and advances one sample.
+    pub fn step(&mut self, inputs: &ControllerInputs) {
+        self.evaluate(inputs);
+        if self.is_new_target_sample() {
+            for (ex, x) in self.extrapolators.iter_mut().zip(inputs.x_target) {
+                ex.push(x);
+            }
+            self.last_target_index = Some(self.target_index());
+        }
+        match &mut self.law {
+            Law::OpenLoop => {}
+            Law::LoopShaping(k) => k.commit(),
+            Law::Lqg(k) => k.commit(),
+        }
+        self.steps += 1;
+    }
+
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// The run-time state as numbers (for FMU-state serialisation), restorable with
+    /// [`restore_state`](Self::restore_state) on a controller designed from the same parameters.
+    pub fn save_state(&self) -> Vec<f64> {
+        let mut v = vec![self.steps as f64, self.last_target_index.map_or(-1.0, |i| i as f64)];
+        v.extend_from_slice(&self.reference);
+        for ex in &self.extrapolators {
+            let (h, primed) = ex.history();
+            v.push(if primed { 1.0 } else { 0.0 });
+            v.extend_from_slice(h);
+        }
+        let blocks: &[DiscreteBlock] = match &self.law {
+            Law::OpenLoop => &[],
+            Law::LoopShaping(k) => k.blocks(),
+            Law::Lqg(k) => std::slice::from_ref(k),
+        };
+        for b in blocks {
+            v.extend_from_slice(b.state());
+            v.extend_from_slice(b.input());
+        }
+        v.extend_from_slice(&self.inputs.x_target);
+        v.extend_from_slice(&self.inputs.x_meas);
+        v.extend_from_slice(&self.outputs.u);
+        v.extend_from_slice(&self.outputs.x_hat);
+        v
+    }
+
+    /// Restores a state saved with [`save_state`](Self::save_state).
+    pub fn restore_state(&mut self, v: &[f64]) -> Result<(), String> {
+        let mut it = v.iter().copied();
+        let mut take = |n: usize| -> Result<Vec<f64>, String> {
+            let out: Vec<f64> = it.by_ref().take(n).collect();
+            if out.len() == n { Ok(out) } else { Err("controller state: buffer too short".into()) }
+        };
+        let head = take(4)?;
+        let mut ex_states = Vec::new();
+        for ex in &self.extrapolators {
+            let n = ex.history().0.len();
+            let s = take(n + 1)?;
+            ex_states.push(s);
+        }
+        let mut block_states = Vec::new();
+        {
+            let blocks: &[DiscreteBlock] = match &self.law {
+                Law::OpenLoop => &[],
+                Law::LoopShaping(k) => k.blocks(),
+                Law::Lqg(k) => std::slice::from_ref(k),
+            };
+            for b in blocks {
+                block_states.push((take(b.state().len())?, take(b.ninputs())?));
+            }
+        }
+        let tail = take(8)?;
+        self.steps = head[0] as u64;
+        self.last_target_index = if head[1] < 0.0 { None } else { Some(head[1] as u64) };
+        self.reference = [head[2], head[3]];
+        for (ex, s) in self.extrapolators.iter_mut().zip(&ex_states) {
+            ex.set_history(&s[1..], s[0] != 0.0);
+        }
+        let blocks: &mut [DiscreteBlock] = match &mut self.law {
+            Law::OpenLoop => &mut [],
+            Law::LoopShaping(k) => k.blocks_mut(),
+            Law::Lqg(k) => std::slice::from_mut(k),
+        };
+        for (b, (x, u)) in blocks.iter_mut().zip(&block_states) {
+            b.set_state(x, u).map_err(|e| e.to_string())?;
+        }
+        self.inputs = ControllerInputs { x_target: [tail[0], tail[1]], x_meas: [tail[2], tail[3]] };
+        self.outputs = ControllerOutputs { u: [tail[4], tail[5]], x_hat: [tail[6], tail[7]] };
+        Ok(())
+    }
+
+    /// Back to the state right after the design.
+    pub fn reset(&mut self) {
+        match &mut self.law {
+            Law::OpenLoop => {}
+            Law::LoopShaping(k) => k.reset(),
+            Law::Lqg(k) => k.reset(),
+        }
+        self.extrapolators.iter_mut().for_each(Extrapolator::reset);
+        self.last_target_index = None;
+        self.reference = [0.0; 2];
+        self.steps = 0;
+        self.inputs = ControllerInputs::default();
+        self.outputs = ControllerOutputs::default();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rchp_design_at_initialisation_reproduces_the_paper() {
+        let c = Controller::design(&ControllerParams::default()).unwrap();
+        let s = c.summary();
+        assert!((s.gamma - 2.2489).abs() < 5e-4, "{s:?}");
+        assert!((s.tau_s[0] - 4.4e-3).abs() < 0.03 * 4.4e-3 && (s.tau_s[1] - 5.45e-3).abs() < 0.03 * 5.45e-3, "{s:?}");
+    }
+
+    #[test]
+    fn open_loop_passes_the_target_through() {
+        let mut c = Controller::design(&ControllerParams { mode: Mode::OpenLoop, ..Default::default() }).unwrap();
+        let out = c.evaluate(&ControllerInputs { x_target: [1.5, -2.0], x_meas: [0.3, 0.1] });
+        assert_eq!(out.u, [1.5, -2.0]);
+    }
+
+    #[test]
+    fn save_and_restore_continue_bit_for_bit() {
+        for mode in [Mode::Rchp, Mode::Lqg, Mode::HInfinity] {
+            let mut c = Controller::design(&ControllerParams { mode, ..Default::default() }).unwrap();
+            let input = |k: usize| ControllerInputs { x_target: [(k as f64 * 0.01).sin(), (k as f64 * 0.02).cos()], x_meas: [0.1 * k as f64, 0.0] };
+            for k in 0..50 {
+                c.step(&input(k));
+            }
+            let saved = c.save_state();
+            let mut twin = Controller::design(&ControllerParams { mode, ..Default::default() }).unwrap();
+            twin.restore_state(&saved).unwrap();
+            for k in 50..80 {
+                assert_eq!(c.evaluate(&input(k)), twin.evaluate(&input(k)));
+                c.step(&input(k));
+                twin.step(&input(k));
+            }
+        }
+    }
+
+    #[test]
+    fn multirate_holds_the_reference_within_a_target_period() {
+        // Controller at dt/4 with targets every dt: the extrapolation sees one sample per 4 steps.
+        let params = ControllerParams { sample_time_s: 1.0 / 4096.0, target_sample_time_s: 1.0 / 1024.0, ..Default::default() };
+        let mut c = Controller::design(&params).unwrap();
+        let mut pushed = 0;
+        for k in 0..16u64 {
+            let new = c.is_new_target_sample();
+            if new {
+                pushed += 1;
+            }
+            assert_eq!(new, k % 4 == 0, "step {k}");
+            c.step(&ControllerInputs { x_target: [(k / 4) as f64, 0.0], x_meas: [0.0; 2] });
+        }
+        assert_eq!(pushed, 4);
+        // eta is measured in target samples.
+        assert!((c.summary().eta[0] - c.summary().tau_s[0] * 1024.0).abs() < 1e-9);
+    }
+}

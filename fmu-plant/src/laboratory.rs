@@ -1,0 +1,432 @@
+//! The virtual laboratory: two servo-hydraulic actuators on the specimen through the coupler,
+//! with displacement sensors, the interface reconstruction and the specimen's restoring force.
+//!
+//! At communication point t_k with committed plant state x_k:
+//! `x_meas = C x_k + noise_j` (sensor sample `j` of period `noise_sample_time`, held in between),
+//! `x_est_i` = the measurement or a steady-state Kalman estimate, `(x, theta)` from the coupler
+//! kinematics, the specimen force from that displacement (updated every `force_sample_time`), and
+//! the command voltages from the inputs `u`. `doStep(t_k, h)` advances `x_{k+1} = Ad(h) x_k + Bd(h) u_k`
+//! (exact zero-order hold: the command is held over the step).
+
+use crate::uncertainty::{UncertaintyCoefficients, noise_sample, sample_plant};
+use marths_benchmark::plant_parameters::PlantParameters;
+use marths_benchmark::{COMMAND_VOLTAGE, Coupler, InterfaceForce, SensorNoise, Specimen};
+use marths_control::discretize::{Method, c2d};
+use marths_control::lqg::kalman;
+use marths_control::{Mat, StateSpace};
+use nalgebra::DVector;
+
+/// How the actuator displacements used for the interface are estimated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Estimator {
+    /// The raw measurement.
+    Raw = 0,
+    /// A steady-state Kalman estimator on the nominal plant.
+    Kalman = 1,
+}
+
+/// The laboratory's parameters.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LabParams {
+    pub uncertain: bool,
+    pub plant_seed: u64,
+    pub noise: bool,
+    pub noise_seed: u64,
+    pub noise_std_mm: f64,
+    pub noise_sample_time_s: f64,
+    pub estimator: Estimator,
+    /// Process-noise intensity on the command for the Kalman estimator (mm^2).
+    pub estimator_q: f64,
+    /// Period of the specimen's backward differences (s); the force is held in between.
+    pub force_sample_time_s: f64,
+    pub nominal: PlantParameters,
+    pub uncertainty: UncertaintyCoefficients,
+}
+
+impl Default for LabParams {
+    fn default() -> Self {
+        let noise = SensorNoise::benchmark();
+        Self {
+            uncertain: false,
+            plant_seed: 1,
+            noise: true,
+            noise_seed: 123,
+            noise_std_mm: noise.std_mm,
+            noise_sample_time_s: noise.sample_time_s,
+            estimator: Estimator::Raw,
+            estimator_q: 0.1,
+            force_sample_time_s: marths_benchmark::DT_S,
+            nominal: PlantParameters::benchmark(),
+            uncertainty: UncertaintyCoefficients::benchmark(),
+        }
+    }
+}
+
+/// Inputs (mm).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct LabInputs {
+    pub u: [f64; 2],
+}
+
+/// Outputs at one communication point.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct LabOutputs {
+    /// Measured actuator displacements, mm.
+    pub x_meas: [f64; 2],
+    /// Estimated actuator displacements, mm.
+    pub x_act_est: [f64; 2],
+    /// Interface displacement (mm) and rotation (rad) from the estimate.
+    pub x_est_mm: f64,
+    pub theta_est_rad: f64,
+    /// Specimen force and moments in the NS sign convention (N, N m).
+    pub force: InterfaceForce,
+    /// Command voltages (V).
+    pub v: [f64; 2],
+}
+
+/// A zero-order-hold discretisation kept for the last step size.
+#[derive(Debug, Clone, PartialEq)]
+struct Discrete {
+    h: f64,
+    ad: Mat,
+    bd: Mat,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+struct KalmanEstimator {
+    nominal: StateSpace,
+    q: f64,
+    r: f64,
+    h: f64,
+    ad: Mat,
+    bd: Mat,
+    m: Mat,
+    /// Predicted state x[k|k-1].
+    x_pred: DVector<f64>,
+    /// Current estimate x[k|k] (from the last evaluation).
+    x_curr: DVector<f64>,
+}
+
+impl KalmanEstimator {
+    fn new(nominal: StateSpace, q: f64, r: f64, h: f64) -> Result<Self, String> {
+        let n = nominal.nstates();
+        let mut k = Self { nominal, q, r, h: 0.0, ad: Mat::zeros(0, 0), bd: Mat::zeros(0, 0), m: Mat::zeros(0, 0), x_pred: DVector::zeros(n), x_curr: DVector::zeros(n) };
+        k.redesign(h)?;
+        Ok(k)
+    }
+
+    fn redesign(&mut self, h: f64) -> Result<(), String> {
+        let d = c2d(&self.nominal, h, Method::Zoh).map_err(|e| e.to_string())?;
+        let (m, _) = kalman(&d.a, &d.b, &d.c, &(Mat::identity(2, 2) * self.q), &(Mat::identity(2, 2) * self.r)).map_err(|e| format!("Kalman estimator: {e}"))?;
+        self.h = h;
+        self.ad = d.a;
+        self.bd = d.b;
+        self.m = m;
+        Ok(())
+    }
+}
+
+/// The laboratory with its state.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Laboratory {
+    params: LabParams,
+    /// The plant actually simulated (nominal or sampled).
+    plant_params: PlantParameters,
+    plant: StateSpace,
+    disc: Discrete,
+    x: DVector<f64>,
+    x_next: DVector<f64>,
+    u: DVector<f64>,
+    kalman: Option<KalmanEstimator>,
+    coupler: Coupler,
+    specimen: Specimen,
+    /// Force-sample index of the last committed specimen update and the force held since.
+    force_index: Option<u64>,
+    held_force: InterfaceForce,
+    time_s: f64,
+    outputs: LabOutputs,
+}
+
+impl Laboratory {
+    pub fn new(params: &LabParams) -> Result<Self, String> {
+        let p = params;
+        for (name, v) in [("noise_std", p.noise_std_mm), ("estimator_q", p.estimator_q)] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(format!("{name} = {v} must be finite and >= 0"));
+            }
+        }
+        for (name, v) in [("noise_sample_time", p.noise_sample_time_s), ("force_sample_time", p.force_sample_time_s)] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(format!("{name} = {v} s must be finite and > 0"));
+            }
+        }
+        p.nominal.validate()?;
+        p.uncertainty.validate()?;
+        let plant_params = if p.uncertain { sample_plant(&p.nominal, &p.uncertainty, p.plant_seed) } else { p.nominal };
+        let plant = plant_params.to_nominal().state_space().map_err(|e| format!("plant realisation: {e}"))?;
+        let h0 = p.noise_sample_time_s;
+        let d = c2d(&plant, h0, Method::Zoh).map_err(|e| e.to_string())?;
+        let kalman = match p.estimator {
+            Estimator::Raw => None,
+            Estimator::Kalman => {
+                if p.estimator_q <= 0.0 {
+                    return Err("estimator_q must be > 0 for the Kalman estimator".into());
+                }
+                let r = if p.noise && p.noise_std_mm > 0.0 { p.noise_std_mm.powi(2) } else { 1e-12 };
+                let nominal = p.nominal.to_nominal().state_space().map_err(|e| e.to_string())?;
+                Some(KalmanEstimator::new(nominal, p.estimator_q, r, h0)?)
+            }
+        };
+        let n = plant.nstates();
+        let mut lab = Self {
+            params: p.clone(),
+            plant_params,
+            disc: Discrete { h: h0, ad: d.a, bd: d.b },
+            plant,
+            x: DVector::zeros(n),
+            x_next: DVector::zeros(n),
+            u: DVector::zeros(2),
+            kalman,
+            coupler: Coupler::benchmark(),
+            specimen: Specimen::new(),
+            force_index: None,
+            held_force: InterfaceForce::ZERO,
+            time_s: 0.0,
+            outputs: LabOutputs::default(),
+        };
+        lab.evaluate(&LabInputs::default());
+        Ok(lab)
+    }
+
+    pub fn params(&self) -> &LabParams {
+        &self.params
+    }
+
+    /// The plant that is simulated (the sample, when uncertain).
+    pub fn plant_parameters(&self) -> &PlantParameters {
+        &self.plant_params
+    }
+
+    pub fn plant(&self) -> &StateSpace {
+        &self.plant
+    }
+
+    pub fn time(&self) -> f64 {
+        self.time_s
+    }
+
+    /// Sets the time of the first communication point (fmi2SetupExperiment's start time).
+    pub fn set_start_time(&mut self, t0: f64) {
+        self.time_s = t0;
+    }
+
+    fn sample_index(t: f64, period: f64) -> u64 {
+        (t / period + 1e-9).floor().max(0.0) as u64
+    }
+
+    /// Outputs at the current time for `inputs` (no state change).
+    pub fn evaluate(&mut self, inputs: &LabInputs) -> LabOutputs {
+        self.u.copy_from_slice(&inputs.u);
+        let y = &self.plant.c * &self.x;
+        let noise = if self.params.noise && self.params.noise_std_mm > 0.0 {
+            let n = noise_sample(self.params.noise_seed, Self::sample_index(self.time_s, self.params.noise_sample_time_s));
+            [n[0] * self.params.noise_std_mm, n[1] * self.params.noise_std_mm]
+        } else {
+            [0.0; 2]
+        };
+        let x_meas = [y[0] + noise[0], y[1] + noise[1]];
+        let x_act_est = match &mut self.kalman {
+            None => x_meas,
+            Some(k) => {
+                let c = &k.nominal.c;
+                let innov = DVector::from_column_slice(&x_meas) - c * &k.x_pred;
+                k.x_curr = &k.x_pred + &k.m * innov;
+                let e = c * &k.x_curr;
+                [e[0], e[1]]
+            }
+        };
+        let (x_m, theta) = self.coupler.interface_from_actuators(x_act_est);
+        let fi = Self::sample_index(self.time_s, self.params.force_sample_time_s);
+        let force = if self.force_index != Some(fi) { self.specimen.force(x_m, theta, self.params.force_sample_time_s) } else { self.held_force };
+        self.outputs = LabOutputs { x_meas, x_act_est, x_est_mm: 1000.0 * x_m, theta_est_rad: theta, force, v: COMMAND_VOLTAGE.volts(inputs.u) };
+        self.outputs
+    }
+
+    pub fn outputs(&self) -> LabOutputs {
+        self.outputs
+    }
+
+    /// Commits the current point (evaluated with `inputs`) and advances by `h` seconds.
+    pub fn step(&mut self, inputs: &LabInputs, h: f64) -> Result<(), String> {
+        if !(h.is_finite() && h > 0.0) {
+            return Err(format!("step size {h} must be finite and > 0"));
+        }
+        let out = self.evaluate(inputs);
+        let fi = Self::sample_index(self.time_s, self.params.force_sample_time_s);
+        if self.force_index != Some(fi) {
+            self.held_force = self.specimen.step(out.x_est_mm / 1000.0, out.theta_est_rad, self.params.force_sample_time_s);
+            self.force_index = Some(fi);
+        }
+        if (self.disc.h - h).abs() > 1e-12 * h {
+            let d = c2d(&self.plant, h, Method::Zoh).map_err(|e| e.to_string())?;
+            self.disc = Discrete { h, ad: d.a, bd: d.b };
+        }
+        self.x_next.gemv(1.0, &self.disc.ad, &self.x, 0.0);
+        self.x_next.gemv(1.0, &self.disc.bd, &self.u, 1.0);
+        std::mem::swap(&mut self.x, &mut self.x_next);
+        if let Some(k) = &mut self.kalman {
+            if (k.h - h).abs() > 1e-12 * h {
+                k.redesign(h)?;
+            }
+            k.x_pred = &k.ad * &k.x_curr + &k.bd * &self.u;
+        }
+        self.time_s += h;
+        Ok(())
+    }
+
+    /// Sets the time directly (the FMI layer keeps time as t0 + n h).
+    pub fn set_time(&mut self, t: f64) {
+        self.time_s = t;
+    }
+
+    /// The run-time state as numbers, for FMU-state serialisation.
+    pub fn save_state(&self) -> Vec<f64> {
+        let mut v = vec![self.time_s, self.force_index.map_or(-1.0, |i| i as f64)];
+        v.extend_from_slice(self.x.as_slice());
+        v.extend_from_slice(self.u.as_slice());
+        let f = self.held_force;
+        v.extend_from_slice(&[f.f_x, f.m_j7, f.m_j6]);
+        let s = self.specimen.state();
+        v.extend_from_slice(&s.u5);
+        v.extend_from_slice(&s.du5);
+        if let Some(k) = &self.kalman {
+            v.extend_from_slice(k.x_pred.as_slice());
+            v.extend_from_slice(k.x_curr.as_slice());
+        }
+        v
+    }
+
+    /// Restores a state saved by [`save_state`](Self::save_state) on a laboratory built from the
+    /// same parameters.
+    pub fn restore_state(&mut self, v: &[f64]) -> Result<(), String> {
+        let n = self.x.len();
+        let spec_len = 10;
+        let kal = self.kalman.as_ref().map_or(0, |k| 2 * k.x_pred.len());
+        let need = 2 + n + 2 + 3 + spec_len + kal;
+        if v.len() != need {
+            return Err(format!("plant state: {} numbers, expected {need}", v.len()));
+        }
+        self.time_s = v[0];
+        self.force_index = if v[1] < 0.0 { None } else { Some(v[1] as u64) };
+        self.x.copy_from_slice(&v[2..2 + n]);
+        self.u.copy_from_slice(&v[2 + n..4 + n]);
+        self.held_force = InterfaceForce { f_x: v[4 + n], m_j7: v[5 + n], m_j6: v[6 + n] };
+        let mut spec = marths_benchmark::SpecimenState::default();
+        spec.u5.copy_from_slice(&v[7 + n..12 + n]);
+        spec.du5.copy_from_slice(&v[12 + n..17 + n]);
+        self.specimen.set_state(spec);
+        if let Some(k) = &mut self.kalman {
+            let m = k.x_pred.len();
+            let o = 7 + n + spec_len;
+            k.x_pred.copy_from_slice(&v[o..o + m]);
+            k.x_curr.copy_from_slice(&v[o + m..o + 2 * m]);
+        }
+        let u = [self.u[0], self.u[1]];
+        self.evaluate(&LabInputs { u });
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn quiet() -> LabParams {
+        LabParams { noise: false, ..Default::default() }
+    }
+
+    #[test]
+    fn steady_states_match_the_static_gains() {
+        // A long constant command settles at the plant's static gains (0.864/0.140, 0.131/0.926).
+        for (input, expected) in [(0usize, [0.86381, 0.13961]), (1, [0.13107, 0.92579])] {
+            let mut lab = Laboratory::new(&quiet()).unwrap();
+            let mut u = [0.0; 2];
+            u[input] = 1.0;
+            for _ in 0..4096 {
+                lab.step(&LabInputs { u }, 1.0 / 1024.0).unwrap();
+            }
+            let y = lab.evaluate(&LabInputs { u }).x_meas;
+            for i in 0..2 {
+                assert!((y[i] - expected[i]).abs() < 1e-3, "input {input}: {y:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn noise_has_the_benchmark_standard_deviation() {
+        let mut lab = Laboratory::new(&LabParams::default()).unwrap();
+        let n = 20_000;
+        let mut s = 0.0;
+        for _ in 0..n {
+            let y = lab.evaluate(&LabInputs::default()).x_meas;
+            s += y[0] * y[0] + y[1] * y[1];
+            lab.step(&LabInputs::default(), 1.0 / 1024.0).unwrap();
+        }
+        let std = (s / (2.0 * n as f64)).sqrt();
+        // 40,000 samples: the standard error of the std is 0.35 %; tolerance 2 %.
+        assert!((std - 0.0123935).abs() < 0.02 * 0.0123935, "{std}");
+    }
+
+    #[test]
+    fn noise_is_held_between_sensor_samples() {
+        let mut lab = Laboratory::new(&LabParams::default()).unwrap();
+        let first = lab.evaluate(&LabInputs::default()).x_meas;
+        lab.step(&LabInputs::default(), 1.0 / 4096.0).unwrap();
+        // No input, zero state: x_meas is pure noise, and the sensor has not sampled again.
+        assert_eq!(lab.evaluate(&LabInputs::default()).x_meas, first);
+        for _ in 0..3 {
+            lab.step(&LabInputs::default(), 1.0 / 4096.0).unwrap();
+        }
+        assert_ne!(lab.evaluate(&LabInputs::default()).x_meas, first);
+    }
+
+    #[test]
+    fn save_restore_continues_bit_for_bit() {
+        for estimator in [Estimator::Raw, Estimator::Kalman] {
+            let params = LabParams { uncertain: true, plant_seed: 5, estimator, ..Default::default() };
+            let mut a = Laboratory::new(&params).unwrap();
+            let u = |k: usize| LabInputs { u: [(k as f64 * 0.05).sin(), 0.3] };
+            for k in 0..100 {
+                a.step(&u(k), 1.0 / 1024.0).unwrap();
+            }
+            let saved = a.save_state();
+            let mut b = Laboratory::new(&params).unwrap();
+            b.restore_state(&saved).unwrap();
+            for k in 100..150 {
+                assert_eq!(a.evaluate(&u(k)), b.evaluate(&u(k)));
+                a.step(&u(k), 1.0 / 1024.0).unwrap();
+                b.step(&u(k), 1.0 / 1024.0).unwrap();
+            }
+        }
+    }
+
+    #[test]
+    fn kalman_estimate_is_closer_to_the_truth_than_the_measurement() {
+        let params = LabParams { estimator: Estimator::Kalman, ..Default::default() };
+        let mut lab = Laboratory::new(&params).unwrap();
+        let (mut e_meas, mut e_est) = (0.0, 0.0);
+        for k in 0..8192 {
+            let inp = LabInputs { u: [2.0 * (k as f64 * 0.01).sin(), -(k as f64 * 0.013).sin()] };
+            let out = lab.evaluate(&inp);
+            let truth = &lab.plant.c * &lab.x;
+            if k > 1024 {
+                for i in 0..2 {
+                    e_meas += (out.x_meas[i] - truth[i]).powi(2);
+                    e_est += (out.x_act_est[i] - truth[i]).powi(2);
+                }
+            }
+            lab.step(&inp, 1.0 / 1024.0).unwrap();
+        }
+        assert!(e_est < 0.8 * e_meas, "estimate error {e_est}, measurement error {e_meas}");
+    }
+}
