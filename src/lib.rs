@@ -4,4 +4,5 @@
 //! * [`plot`]: PNG figures.
 
 pub mod design;
+pub mod metrics;
 pub mod plot;

@@ -12,12 +12,15 @@ pub mod coupler;
 pub mod frame;
 pub mod ground_motion;
 pub mod plant;
+pub mod plant_parameters;
 pub mod specimen;
 
 pub use coupler::Coupler;
 pub use frame::{IdealPs, Rayleigh, dof};
-pub use ground_motion::{BUILTIN_RECORDS, Record, RecordError};
-pub use plant::{COMMAND_VOLTAGE, PLANT_UNCERTAINTY, PlantNominal, SensorNoise, Zpk};
+pub use ground_motion::{BUILTIN_RECORDS, LineProblem, Record, RecordError};
+pub use plant::{
+    COMMAND_VOLTAGE, CommandVoltage, PLANT_UNCERTAINTY, PlantNominal, PlantUncertainty, SensorNoise, Zpk,
+};
 pub use specimen::{InterfaceForce, Specimen, SpecimenMatrices, SpecimenState};
 
 /// Sampling frequency of everything, Hz (benchmark.md "Time base"; `fs_Hz`).

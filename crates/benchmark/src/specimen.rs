@@ -247,6 +247,7 @@ mod tests {
             specimen_in_frame[(0, j)] = f.f_x / 1e-3;
             specimen_in_frame[(1, j)] = f.m_j7 / 1e-3;
         }
+        println!("condensed on [U27, U21]: specimen {specimen_in_frame} ideal PS {ideal}");
         for i in 0..2 {
             for j in 0..2 {
                 let ratio = specimen_in_frame[(i, j)] / ideal[(i, j)];

@@ -1,0 +1,251 @@
+//! The frame stepped at the communication points: the physics of the marths_structure FMU.
+//!
+//! # Timing (interfaces.md "One communication point")
+//! At communication point t_n = n dt the inputs are ag(t_n) and the specimen force F(t_n). The outputs at
+//! t_n are those of U_n, the Newmark solution computed from the *committed* state (U, V, A at t_n-1) and
+//! these inputs: the structure has direct feedthrough from ag and the forces to every output (implicit
+//! Newmark), as the benchmark's Simulink MATLAB Function blocks do (their Unit Delays hold the previous
+//! step). The state before the first step is rest, so the outputs at t_0 are computed from rest and
+//! ag(t_0), F(t_0).
+//!
+//! [`Structure::evaluate`] computes the outputs at t_n without committing (one O(n^2) back-substitution;
+//! repeated calls with unchanged inputs reuse the solution), so a wrapper can answer output requests after
+//! each change of inputs. [`Structure::step`] evaluates (or reuses the evaluation) and commits U_n, V_n, A_n:
+//! the next evaluation is then for t_n+1. After the step for t_n, `state().steps` = n + 1.
+//!
+//! # Force convention
+//! The load of step n is P_n = -F_n - M Gamma ag_n (the package's `R = ... - F - M Ag`), i.e.
+//! M a + C v + K u + F = -M Gamma ag: F is the specimen's restoring force along the frame's equations,
+//! F(27) = f_x, F(21) = m_j7, F(29) = m_j6 ([`InterfaceForce`], produced by [`marths_benchmark::Specimen`]).
+//! The reference ignores F; the substructure uses its own M_N in the ground term.
+
+use marths_benchmark::{Coupler, InterfaceForce, dof};
+use nalgebra::DVector;
+use thiserror::Error;
+
+use crate::frame::{Frame, FrameKind};
+use crate::newmark::{Newmark, NewmarkConstants};
+
+/// The outputs at one communication point (interfaces.md marths_structure).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Outputs {
+    /// Actuator targets x_target_1, x_target_2 by the coupler kinematics of (x, theta), mm.
+    pub x_target_mm: [f64; 2],
+    /// Interface (joint 7) horizontal displacement x = 1000 U27, mm.
+    pub x_mm: f64,
+    /// Interface rotation theta = -U21 (counter-clockwise), rad.
+    pub theta_rad: f64,
+    /// Storey 2 horizontal displacement x2 = U26, m.
+    pub x2_m: f64,
+    /// Joint 12 rotation theta2 = U22 (no sign flip), rad.
+    pub theta2_rad: f64,
+    /// Storey 3 horizontal displacement x3 = U13, m.
+    pub x3_m: f64,
+    /// Joint 16 rotation theta3 = U3 (no sign flip), rad.
+    pub theta3_rad: f64,
+    /// The ground acceleration applied, m/s^2.
+    pub ag_applied_mps2: f64,
+}
+
+/// The committed state: what an FMU must save to restore a run (besides its inputs).
+#[derive(Debug, Clone, PartialEq)]
+pub struct State {
+    /// Displacements U of the last committed step, 29 entries (m, rad).
+    pub u: DVector<f64>,
+    /// Velocities V, 29 entries (m/s, rad/s).
+    pub v: DVector<f64>,
+    /// Accelerations A, 29 entries (m/s^2, rad/s^2; immaterial on the massless equations).
+    pub a: DVector<f64>,
+    /// Number of committed steps.
+    pub steps: u64,
+    /// Ground acceleration of the last committed step, m/s^2 (reported by [`Structure::outputs`]).
+    pub ag_mps2: f64,
+}
+
+impl State {
+    fn rest(n: usize) -> Self {
+        Self {
+            u: DVector::zeros(n),
+            v: DVector::zeros(n),
+            a: DVector::zeros(n),
+            steps: 0,
+            ag_mps2: 0.0,
+        }
+    }
+}
+
+/// A state that does not fit the structure.
+#[derive(Debug, Error, PartialEq)]
+pub enum StateError {
+    /// A vector has the wrong length.
+    #[error("state vector {name} has {found} entries, the frame has {expected} equations")]
+    Length {
+        /// `u`, `v` or `a`.
+        name: &'static str,
+        /// The frame's number of equations (29).
+        expected: usize,
+        /// The vector's length.
+        found: usize,
+    },
+}
+
+/// The reference structure or the numerical substructure, stepped by Newmark's average acceleration rule.
+/// `Clone` copies everything (also a way to save and restore a run); stepping does not allocate.
+#[derive(Debug, Clone)]
+pub struct Structure {
+    kind: FrameKind,
+    dt_s: f64,
+    newmark: Newmark,
+    /// M Gamma (M_N Gamma for the substructure).
+    ground_load: DVector<f64>,
+    coupler: Coupler,
+    state: State,
+    /// Work vector for the load P_n.
+    load: DVector<f64>,
+    /// U_n of the last evaluation.
+    trial_u: DVector<f64>,
+    /// The inputs (bit patterns of ag, f_x, m_j7, m_j6) that `trial_u` was solved for, if still valid.
+    trial_inputs: Option<[u64; 4]>,
+}
+
+impl Structure {
+    /// The frame of `kind` at rest, with time step `dt_s` (the benchmark: 1/1024 s).
+    pub fn new(kind: FrameKind, dt_s: f64) -> Self {
+        assert!(
+            dt_s > 0.0 && dt_s.is_finite(),
+            "the time step must be positive, got {dt_s}"
+        );
+        let frame = Frame::new(kind);
+        let n = frame.k.nrows();
+        let ground_load = frame.ground_load_vector();
+        let newmark = Newmark::new(
+            frame.m,
+            frame.c,
+            &frame.k,
+            NewmarkConstants::average_acceleration(dt_s),
+        );
+        Self {
+            kind,
+            dt_s,
+            newmark,
+            ground_load,
+            coupler: Coupler::benchmark(),
+            state: State::rest(n),
+            load: DVector::zeros(n),
+            trial_u: DVector::zeros(n),
+            trial_inputs: None,
+        }
+    }
+
+    /// Which frame.
+    pub fn kind(&self) -> FrameKind {
+        self.kind
+    }
+
+    /// The time step, s.
+    pub fn dt_s(&self) -> f64 {
+        self.dt_s
+    }
+
+    /// The outputs at the current communication point for the inputs `ag_mps2` (m/s^2) and `force`,
+    /// without committing (see the module's timing notes). The reference ignores `force`.
+    pub fn evaluate(&mut self, ag_mps2: f64, force: InterfaceForce) -> Outputs {
+        let force = match self.kind {
+            FrameKind::Reference => InterfaceForce::ZERO,
+            FrameKind::Substructure => force,
+        };
+        let key = [ag_mps2, force.f_x, force.m_j7, force.m_j6].map(f64::to_bits);
+        if self.trial_inputs != Some(key) {
+            self.load.copy_from(&self.ground_load);
+            self.load *= -ag_mps2;
+            self.load[dof::STOREY_1_X] -= force.f_x;
+            self.load[dof::JOINT_7_ROTATION] -= force.m_j7;
+            self.load[dof::JOINT_6_ROTATION] -= force.m_j6;
+            let State { u, v, a, .. } = &self.state;
+            self.newmark.solve(u, v, a, &self.load, &mut self.trial_u);
+            self.trial_inputs = Some(key);
+        }
+        self.outputs_of(&self.trial_u, ag_mps2)
+    }
+
+    /// Evaluates the current communication point and commits it (advances to the next one). Returns the
+    /// outputs at the committed point.
+    pub fn step(&mut self, ag_mps2: f64, force: InterfaceForce) -> Outputs {
+        let outputs = self.evaluate(ag_mps2, force);
+        let State {
+            u,
+            v,
+            a,
+            steps,
+            ag_mps2: ag,
+        } = &mut self.state;
+        self.newmark.constants().advance(u, v, a, &self.trial_u);
+        *steps += 1;
+        *ag = ag_mps2;
+        self.trial_inputs = None;
+        outputs
+    }
+
+    /// The outputs of the last committed step (all zero at rest).
+    pub fn outputs(&self) -> Outputs {
+        self.outputs_of(&self.state.u, self.state.ag_mps2)
+    }
+
+    /// Back to rest, step count 0 (in place, no allocation).
+    pub fn reset(&mut self) {
+        let State {
+            u,
+            v,
+            a,
+            steps,
+            ag_mps2,
+        } = &mut self.state;
+        for x in [u, v, a] {
+            x.fill(0.0);
+        }
+        *steps = 0;
+        *ag_mps2 = 0.0;
+        self.trial_inputs = None;
+    }
+
+    /// The committed state.
+    pub fn state(&self) -> &State {
+        &self.state
+    }
+
+    /// Restores a committed state (e.g. deserialised from an FMU state). Copies into the existing buffers.
+    pub fn set_state(&mut self, state: &State) -> Result<(), StateError> {
+        let expected = self.state.u.len();
+        for (name, vector) in [("u", &state.u), ("v", &state.v), ("a", &state.a)] {
+            if vector.len() != expected {
+                return Err(StateError::Length {
+                    name,
+                    expected,
+                    found: vector.len(),
+                });
+            }
+        }
+        self.state.u.copy_from(&state.u);
+        self.state.v.copy_from(&state.v);
+        self.state.a.copy_from(&state.a);
+        self.state.steps = state.steps;
+        self.state.ag_mps2 = state.ag_mps2;
+        self.trial_inputs = None;
+        Ok(())
+    }
+
+    fn outputs_of(&self, u: &DVector<f64>, ag_mps2: f64) -> Outputs {
+        let x_m = u[dof::STOREY_1_X];
+        let theta_rad = -u[dof::JOINT_7_ROTATION];
+        Outputs {
+            x_target_mm: self.coupler.actuator_targets_mm(x_m, theta_rad),
+            x_mm: 1000.0 * x_m,
+            theta_rad,
+            x2_m: u[dof::STOREY_2_X],
+            theta2_rad: u[dof::JOINT_12_ROTATION],
+            x3_m: u[dof::STOREY_3_X],
+            theta3_rad: u[dof::JOINT_16_ROTATION],
+            ag_applied_mps2: ag_mps2,
+        }
+    }
+}

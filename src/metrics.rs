@@ -1,0 +1,276 @@
+//! The benchmark's evaluation criteria J1-J10 (Condori Uribe et al. 2023; definitions as in the
+//! benchmark package's code: standard deviations with N - 1, whole record).
+//!
+//! | J | what | signals |
+//! |---|---|---|
+//! | J1_i | delay (ms): lag maximising the cross-correlation, positive when the measurement lags | x_target_i, x_meas_i |
+//! | J2_i | 100 std(xm - xt) / std(xt) | same |
+//! | J3_i | 100 max abs(xm - xt) / max abs(xt) | same |
+//! | J4_i | as J1 for the estimated actuator displacement (the package copies J1 by mistake; here it is computed) | x_target_i, x_est_i |
+//! | J5, J6 | as J2, J3 for the interface estimate vs the NS target | (x, theta) est vs ns |
+//! | J7, J9 | as J2, J3 for the interface estimate vs the reference structure | (x, theta) est vs ref |
+//! | J8, J10 | as J2, J3 for the NS vs the reference structure | x2, theta2, x3, theta3 |
+
+use anyhow::{Context, Result, bail};
+use serde_json::{Value, json};
+use std::collections::HashMap;
+use std::path::Path;
+
+/// Largest lag (samples) searched by the cross-correlation delay (1 s at 1024 Hz).
+pub const MAX_LAG_SAMPLES: usize = 1024;
+
+/// The recorded signals the criteria need (all of equal length, sampled at `fs_hz`).
+#[derive(Debug, Clone, Default)]
+pub struct Signals {
+    pub fs_hz: f64,
+    /// Actuator targets (mm), from the numerical substructure.
+    pub x_target: [Vec<f64>; 2],
+    /// Measured actuator displacements (mm).
+    pub x_meas: [Vec<f64>; 2],
+    /// Estimated actuator displacements (mm).
+    pub x_act_est: [Vec<f64>; 2],
+    /// Interface [x (mm), theta (rad)]: estimated from the measurements, NS, reference.
+    pub interface_est: [Vec<f64>; 2],
+    pub interface_ns: [Vec<f64>; 2],
+    pub interface_ref: [Vec<f64>; 2],
+    /// Storeys 2 and 3 [x2, theta2, x3, theta3]: NS and reference.
+    pub storeys_ns: [Vec<f64>; 4],
+    pub storeys_ref: [Vec<f64>; 4],
+}
+
+/// J1-J10.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Metrics {
+    pub j1_ms: [f64; 2],
+    pub j2: [f64; 2],
+    pub j3: [f64; 2],
+    pub j4_ms: [f64; 2],
+    /// [x, theta]
+    pub j5: [f64; 2],
+    pub j6: [f64; 2],
+    pub j7: [f64; 2],
+    pub j9: [f64; 2],
+    /// [x2, theta2, x3, theta3]
+    pub j8: [f64; 4],
+    pub j10: [f64; 4],
+}
+
+/// Sample standard deviation (N - 1).
+pub fn std(v: &[f64]) -> f64 {
+    let n = v.len() as f64;
+    let mean = v.iter().sum::<f64>() / n;
+    (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
+}
+
+fn max_abs(v: &[f64]) -> f64 {
+    v.iter().fold(0.0, |m, x| m.max(x.abs()))
+}
+
+/// `100 std(a - b) / std(b)`.
+pub fn normalised_rms_error(a: &[f64], b: &[f64]) -> f64 {
+    let d: Vec<f64> = a.iter().zip(b).map(|(x, y)| x - y).collect();
+    100.0 * std(&d) / std(b)
+}
+
+/// `100 max|a - b| / max|b|`.
+pub fn normalised_peak_error(a: &[f64], b: &[f64]) -> f64 {
+    let d = a.iter().zip(b).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+    100.0 * d / max_abs(b)
+}
+
+/// Lag (samples) maximising `c(m) = sum_n y(n + m) x(n)`, |m| <= max_lag: positive when `y` lags `x`
+/// (MATLAB's `xcorr(y, x)`, no mean removal, no normalisation). Ties go to the smallest |m|.
+pub fn xcorr_lag(x: &[f64], y: &[f64], max_lag: usize) -> i64 {
+    let n = x.len().min(y.len());
+    let max_lag = max_lag.min(n.saturating_sub(1)) as i64;
+    let mut best = (f64::NEG_INFINITY, 0i64);
+    let mut lags: Vec<i64> = (0..=max_lag).flat_map(|m| if m == 0 { vec![0] } else { vec![-m, m] }).collect();
+    lags.sort_by_key(|m| m.abs());
+    for m in lags {
+        let (lo, hi) = if m >= 0 { (0, n - m as usize) } else { ((-m) as usize, n) };
+        let mut c = 0.0;
+        for k in lo..hi {
+            c += y[(k as i64 + m) as usize] * x[k];
+        }
+        if c > best.0 {
+            best = (c, m);
+        }
+    }
+    best.1
+}
+
+/// The delay criterion J1 (ms) of `measured` against `target`.
+pub fn delay_ms(target: &[f64], measured: &[f64], fs_hz: f64) -> f64 {
+    xcorr_lag(target, measured, MAX_LAG_SAMPLES) as f64 * 1000.0 / fs_hz
+}
+
+impl Metrics {
+    pub fn compute(s: &Signals) -> Result<Self> {
+        let n = s.x_target[0].len();
+        let all: Vec<&Vec<f64>> = s
+            .x_target
+            .iter()
+            .chain(&s.x_meas)
+            .chain(&s.x_act_est)
+            .chain(&s.interface_est)
+            .chain(&s.interface_ns)
+            .chain(&s.interface_ref)
+            .chain(&s.storeys_ns)
+            .chain(&s.storeys_ref)
+            .collect();
+        if n < 3 || all.iter().any(|v| v.len() != n) {
+            bail!("J1-J10 need at least 3 samples of every signal, all of equal length");
+        }
+        if let Some(v) = all.iter().find(|v| v.iter().any(|x| !x.is_finite())) {
+            let _ = v;
+            bail!("a recorded signal contains NaN or infinity: the run diverged");
+        }
+        let f2 = |f: &dyn Fn(usize) -> f64| [f(0), f(1)];
+        let f4 = |f: &dyn Fn(usize) -> f64| [f(0), f(1), f(2), f(3)];
+        Ok(Self {
+            j1_ms: f2(&|i| delay_ms(&s.x_target[i], &s.x_meas[i], s.fs_hz)),
+            j2: f2(&|i| normalised_rms_error(&s.x_meas[i], &s.x_target[i])),
+            j3: f2(&|i| normalised_peak_error(&s.x_meas[i], &s.x_target[i])),
+            j4_ms: f2(&|i| delay_ms(&s.x_target[i], &s.x_act_est[i], s.fs_hz)),
+            j5: f2(&|i| normalised_rms_error(&s.interface_est[i], &s.interface_ns[i])),
+            j6: f2(&|i| normalised_peak_error(&s.interface_est[i], &s.interface_ns[i])),
+            j7: f2(&|i| normalised_rms_error(&s.interface_est[i], &s.interface_ref[i])),
+            j9: f2(&|i| normalised_peak_error(&s.interface_est[i], &s.interface_ref[i])),
+            j8: f4(&|i| normalised_rms_error(&s.storeys_ns[i], &s.storeys_ref[i])),
+            j10: f4(&|i| normalised_peak_error(&s.storeys_ns[i], &s.storeys_ref[i])),
+        })
+    }
+
+    /// Named values, in the benchmark's order (`J1_1`, `J1_2`, ..., `J10_theta3`).
+    pub fn named(&self) -> Vec<(String, f64)> {
+        let mut v = Vec::new();
+        let act = ["1", "2"];
+        let itf = ["x", "theta"];
+        let st = ["x2", "theta2", "x3", "theta3"];
+        for (name, vals) in [("J1", &self.j1_ms), ("J2", &self.j2), ("J3", &self.j3), ("J4", &self.j4_ms)] {
+            for (a, x) in act.iter().zip(vals) {
+                v.push((format!("{name}_{a}"), *x));
+            }
+        }
+        for (name, vals) in [("J5", &self.j5), ("J6", &self.j6), ("J7", &self.j7), ("J9", &self.j9)] {
+            for (a, x) in itf.iter().zip(vals) {
+                v.push((format!("{name}_{a}"), *x));
+            }
+        }
+        for (name, vals) in [("J8", &self.j8), ("J10", &self.j10)] {
+            for (a, x) in st.iter().zip(vals) {
+                v.push((format!("{name}_{a}"), *x));
+            }
+        }
+        v.sort_by_key(|(k, _)| {
+            let num: usize = k[1..k.find('_').unwrap()].parse().unwrap();
+            num
+        });
+        v
+    }
+
+    pub fn to_json(&self) -> Value {
+        let mut m = serde_json::Map::new();
+        for (k, v) in self.named() {
+            m.insert(k, json!(v));
+        }
+        Value::Object(m)
+    }
+
+    /// A fixed-width table of J1-J10.
+    pub fn table(&self) -> String {
+        let mut s = String::new();
+        s += "  criterion                        value\n";
+        let unit = |k: &str| if k.starts_with("J1_") || k.starts_with("J4_") { "ms" } else { "%" };
+        let label = |k: &str| -> String {
+            let (j, what) = k.split_once('_').unwrap();
+            let desc = match j {
+                "J1" => "delay",
+                "J2" => "RMS tracking error",
+                "J3" => "peak tracking error",
+                "J4" => "delay of the estimate",
+                "J5" => "RMS estimate vs NS",
+                "J6" => "peak estimate vs NS",
+                "J7" => "RMS estimate vs reference",
+                "J8" => "RMS NS vs reference",
+                "J9" => "peak estimate vs reference",
+                "J10" => "peak NS vs reference",
+                _ => "",
+            };
+            let who = if what.chars().all(|c| c.is_ascii_digit()) { format!("actuator {what}") } else { what.to_string() };
+            format!("{j} {desc} ({who})")
+        };
+        for (k, v) in self.named() {
+            s += &format!("  {:<34} {:>9.4} {}\n", label(&k), v, unit(&k));
+        }
+        s
+    }
+}
+
+/// Reads a results CSV (header `time,instance.variable,...`) into columns by name.
+pub fn read_csv_columns(path: &Path) -> Result<HashMap<String, Vec<f64>>> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let mut lines = text.lines();
+    let header = lines.next().with_context(|| format!("{}: empty file", path.display()))?;
+    let names: Vec<String> = header.split(',').map(|s| s.trim().trim_matches('"').to_string()).collect();
+    let mut cols: Vec<Vec<f64>> = vec![Vec::new(); names.len()];
+    for (i, line) in lines.enumerate() {
+        if line.trim().is_empty() {
+            continue;
+        }
+        let fields: Vec<&str> = line.split(',').collect();
+        if fields.len() != names.len() {
+            bail!("{}:{}: {} fields, the header has {}", path.display(), i + 2, fields.len(), names.len());
+        }
+        for (j, f) in fields.iter().enumerate() {
+            let v: f64 = f.trim().parse().with_context(|| format!("{}:{}: column '{}': '{}' is not a number", path.display(), i + 2, names[j], f.trim()))?;
+            cols[j].push(v);
+        }
+    }
+    Ok(names.into_iter().zip(cols).collect())
+}
+
+/// Builds the signals from result columns named `<plant>.x_meas_1`, `<ns>.x_target_1`, etc.
+pub fn signals_from_columns(cols: &HashMap<String, Vec<f64>>, plant: &str, ns: &str, reference: &str, fs_hz: f64) -> Result<Signals> {
+    let get = |inst: &str, var: &str| -> Result<Vec<f64>> {
+        let key = format!("{inst}.{var}");
+        cols.get(&key).cloned().with_context(|| format!("results have no column '{key}'"))
+    };
+    Ok(Signals {
+        fs_hz,
+        x_target: [get(ns, "x_target_1")?, get(ns, "x_target_2")?],
+        x_meas: [get(plant, "x_meas_1")?, get(plant, "x_meas_2")?],
+        x_act_est: [get(plant, "x_act_est_1")?, get(plant, "x_act_est_2")?],
+        interface_est: [get(plant, "x_est")?, get(plant, "theta_est")?],
+        interface_ns: [get(ns, "x")?, get(ns, "theta")?],
+        interface_ref: [get(reference, "x")?, get(reference, "theta")?],
+        storeys_ns: [get(ns, "x2")?, get(ns, "theta2")?, get(ns, "x3")?, get(ns, "theta3")?],
+        storeys_ref: [get(reference, "x2")?, get(reference, "theta2")?, get(reference, "x3")?, get(reference, "theta3")?],
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn delay_of_a_shifted_signal() {
+        let x: Vec<f64> = (0..4000).map(|k| (k as f64 * 0.01).sin() * (k as f64 * 0.0007).cos()).collect();
+        for d in [-7i64, 0, 3, 40] {
+            let y: Vec<f64> = (0..4000i64).map(|k| if k - d >= 0 && k - d < 4000 { x[(k - d) as usize] } else { 0.0 }).collect();
+            assert_eq!(xcorr_lag(&x, &y, 100), d);
+            assert!((delay_ms(&x, &y, 1024.0) - d as f64 * 1000.0 / 1024.0).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn error_norms_by_hand() {
+        let b = [1.0, -1.0, 2.0, -2.0];
+        let a = [1.1, -0.9, 2.1, -1.9];
+        // a - b is constant 0.1: zero standard deviation; peak error 0.1 / 2.
+        assert!(normalised_rms_error(&a, &b).abs() < 1e-12);
+        assert!((normalised_peak_error(&a, &b) - 5.0).abs() < 1e-12);
+        // std with N - 1: [1, 2, 3, 4] -> sqrt(5/3)
+        assert!((std(&[1.0, 2.0, 3.0, 4.0]) - (5.0f64 / 3.0).sqrt()).abs() < 1e-15);
+    }
+}
