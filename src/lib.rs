@@ -5,4 +5,5 @@
 
 pub mod design;
 pub mod metrics;
+pub mod package;
 pub mod plot;

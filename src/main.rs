@@ -19,6 +19,21 @@ enum Command {
     /// Design the RCHP controller for the benchmark's nominal plant and print the design report
     /// (gamma, delays, settling times, extrapolation) beside the paper's numbers.
     Design(DesignArgs),
+    /// Package the three FMUs (marths_controller, marths_plant, marths_structure) into .fmu files.
+    Package(PackageArgs),
+}
+
+#[derive(clap::Args)]
+struct PackageArgs {
+    /// Folder of the built shared libraries (lib<modelIdentifier>.so).
+    #[arg(long, default_value = "target/release")]
+    lib_dir: PathBuf,
+    /// Output folder for the .fmu files.
+    #[arg(long, default_value = "dist")]
+    out: PathBuf,
+    /// Also write the generated model descriptions into this folder (the checked-in copies).
+    #[arg(long, value_name = "DIR")]
+    model_descriptions: Option<PathBuf>,
 }
 
 #[derive(clap::Args)]
@@ -53,7 +68,22 @@ fn main() -> Result<()> {
     let cli = Cli::parse();
     match cli.command {
         Command::Design(args) => design(args),
+        Command::Package(args) => package(args),
     }
+}
+
+fn package(args: PackageArgs) -> Result<()> {
+    let repo = std::env::current_dir()?;
+    for id in marths::package::FMUS {
+        let path = marths::package::package_fmu(id, &args.lib_dir, &repo, &args.out)?;
+        println!("{}", path.display());
+    }
+    if let Some(dir) = args.model_descriptions {
+        for p in marths::package::write_model_descriptions(&dir)? {
+            println!("{}", p.display());
+        }
+    }
+    Ok(())
 }
 
 fn design(args: DesignArgs) -> Result<()> {

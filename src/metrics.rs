@@ -255,7 +255,16 @@ mod tests {
 
     #[test]
     fn delay_of_a_shifted_signal() {
-        let x: Vec<f64> = (0..4000).map(|k| (k as f64 * 0.01).sin() * (k as f64 * 0.0007).cos()).collect();
+        // A broadband test signal (xorshift noise): a clear correlation peak at the true lag.
+        let mut state = 0x2545F4914F6CDD1Du64;
+        let x: Vec<f64> = (0..4000)
+            .map(|_| {
+                state ^= state << 13;
+                state ^= state >> 7;
+                state ^= state << 17;
+                (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+            })
+            .collect();
         for d in [-7i64, 0, 3, 40] {
             let y: Vec<f64> = (0..4000i64).map(|k| if k - d >= 0 && k - d < 4000 { x[(k - d) as usize] } else { 0.0 }).collect();
             assert_eq!(xcorr_lag(&x, &y, 100), d);

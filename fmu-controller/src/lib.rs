@@ -4,3 +4,4 @@
 
 pub mod design;
 pub mod controller;
+pub mod fmu;

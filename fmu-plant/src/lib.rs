@@ -3,3 +3,4 @@
 
 pub mod laboratory;
 pub mod uncertainty;
+pub mod fmu;

@@ -14,3 +14,4 @@ pub mod structure;
 pub use frame::{Frame, FrameKind, Modes};
 pub use newmark::{Newmark, NewmarkConstants};
 pub use structure::{Outputs, State, StateError, Structure};
+pub mod fmu;

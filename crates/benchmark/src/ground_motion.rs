@@ -24,6 +24,17 @@ const KOBE_CSV: &str = include_str!("../../../data/ground_motions/KobeAccelNoSca
 /// `data/ground_motions/MorganAccelNoScaling.csv`: Morgan Hill 1984, dt 0.005 s, unscaled.
 const MORGAN_HILL_CSV: &str = include_str!("../../../data/ground_motions/MorganAccelNoScaling.csv");
 
+/// The file name of a builtin record (as shipped in `data/ground_motions/` and in the structure
+/// FMU's `resources/ground_motions/`), `None` for any other name.
+pub fn builtin_file_name(name: &str) -> Option<&'static str> {
+    Some(match name {
+        "el-centro" => "ElCentroAccelNoScaling.csv",
+        "kobe" => "KobeAccelNoScaling.csv",
+        "morgan-hill" => "MorganAccelNoScaling.csv",
+        _ => return None,
+    })
+}
+
 /// A ground-acceleration record: strictly increasing time stamps (s, all >= 0) and acceleration (m/s^2).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Record {

@@ -1,1 +1,1 @@
-//! FMI 2.0 CS exports of marths_controller (filled in by the export layer's macro).
+marths_fmi2::export_fmi2!(marths_controller_model::fmu::ControllerFmu);

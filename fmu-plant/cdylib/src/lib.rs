@@ -1,1 +1,1 @@
-//! FMI 2.0 CS exports of marths_plant (filled in by the export layer's macro).
+marths_fmi2::export_fmi2!(marths_plant_model::fmu::PlantFmu);

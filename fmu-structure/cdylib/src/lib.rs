@@ -1,1 +1,1 @@
-//! FMI 2.0 CS exports of marths_structure (filled in by the export layer's macro).
+marths_fmi2::export_fmi2!(marths_structure_model::fmu::StructureFmu);

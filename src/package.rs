@@ -1,0 +1,128 @@
+//! Packaging of the three FMUs (`marths package`): model description generated from each model's
+//! variable table, the cdylib as `binaries/linux64/<modelIdentifier>.so`, resources and a
+//! documentation page.
+
+use anyhow::{Context, Result, bail};
+use marths_fmi2::{Causality, Model, Type, Variable};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use zip::write::SimpleFileOptions;
+
+/// The project's three FMUs.
+pub const FMUS: [&str; 3] = ["marths_controller", "marths_plant", "marths_structure"];
+
+/// The generated model description of one of [`FMUS`].
+pub fn model_description(model_identifier: &str) -> Result<String> {
+    Ok(match model_identifier {
+        "marths_controller" => marths_fmi2::model_description::<marths_controller_model::fmu::ControllerFmu>()?,
+        "marths_plant" => marths_fmi2::model_description::<marths_plant_model::fmu::PlantFmu>()?,
+        "marths_structure" => marths_fmi2::model_description::<marths_structure_model::fmu::StructureFmu>()?,
+        other => bail!("unknown FMU '{other}' (known: {FMUS:?})"),
+    })
+}
+
+fn variables(model_identifier: &str) -> &'static [Variable] {
+    match model_identifier {
+        "marths_controller" => marths_controller_model::fmu::ControllerFmu::variables(),
+        "marths_plant" => marths_plant_model::fmu::PlantFmu::variables(),
+        _ => marths_structure_model::fmu::StructureFmu::variables(),
+    }
+}
+
+fn description(model_identifier: &str) -> &'static str {
+    match model_identifier {
+        "marths_controller" => marths_controller_model::fmu::ControllerFmu::model_info().description,
+        "marths_plant" => marths_plant_model::fmu::PlantFmu::model_info().description,
+        _ => marths_structure_model::fmu::StructureFmu::model_info().description,
+    }
+}
+
+/// `documentation/index.html`: the variable table as a page.
+fn documentation(model_identifier: &str) -> String {
+    let esc = |s: &str| s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;");
+    let mut rows = String::new();
+    for v in variables(model_identifier) {
+        let (ty, start, unit) = match v.ty {
+            Type::Real { start, unit, .. } => ("Real", start.map(|s| format!("{s}")), unit),
+            Type::Integer { start, .. } => ("Integer", start.map(|s| format!("{s}")), None),
+            Type::Boolean { start } => ("Boolean", start.map(|s| format!("{s}")), None),
+            Type::String { start } => ("String", start.map(|s| format!("\"{s}\"")), None),
+            Type::Enumeration { start, enumeration } => ("Enumeration", start.map(|s| format!("{s} ({})", enumeration.item(s).map_or("", |i| i.name))), None),
+        };
+        let causality = match v.causality {
+            Causality::CalculatedParameter => "calculatedParameter",
+            c => c.as_str(),
+        };
+        rows += &format!(
+            "<tr><td><code>{}</code></td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
+            esc(v.name),
+            causality,
+            ty,
+            esc(&start.unwrap_or_default()),
+            unit.unwrap_or(""),
+            esc(v.description)
+        );
+    }
+    format!(
+        "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>{id}</title></head><body>\n<h1>{id}</h1>\n<p>{desc}</p>\n\
+         <p>Part of marths (RCHP for multi-axial real-time hybrid simulation). FMI 2.0 Co-Simulation, linux64.</p>\n\
+         <table border=\"1\" cellpadding=\"3\"><tr><th>name</th><th>causality</th><th>type</th><th>start</th><th>unit</th><th>description</th></tr>\n{rows}</table>\n</body></html>\n",
+        id = model_identifier,
+        desc = esc(description(model_identifier))
+    )
+}
+
+/// Resources shipped in an FMU: (path inside `resources/`, contents).
+fn resources(model_identifier: &str, repo: &Path) -> Result<Vec<(String, Vec<u8>)>> {
+    let mut out = Vec::new();
+    if model_identifier == "marths_structure" {
+        for name in marths_benchmark::BUILTIN_RECORDS {
+            let file = marths_benchmark::ground_motion::builtin_file_name(name).expect("builtin");
+            let path = repo.join("data/ground_motions").join(file);
+            out.push((format!("ground_motions/{file}"), std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?));
+        }
+        let src = repo.join("data/SOURCES.md");
+        out.push(("SOURCES.md".into(), std::fs::read(&src).with_context(|| format!("reading {}", src.display()))?));
+    }
+    Ok(out)
+}
+
+/// Writes `<out>/<id>.fmu` from the shared library `<lib_dir>/lib<id>.so`.
+pub fn package_fmu(model_identifier: &str, lib_dir: &Path, repo: &Path, out: &Path) -> Result<PathBuf> {
+    let so = lib_dir.join(format!("lib{model_identifier}.so"));
+    let binary = std::fs::read(&so).with_context(|| format!("reading {} (build it first: cargo build --release --workspace)", so.display()))?;
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let path = out.join(format!("{model_identifier}.fmu"));
+    let tmp = out.join(format!(".{model_identifier}.fmu.partial"));
+    {
+        let file = std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+        let mut zip = zip::ZipWriter::new(file);
+        let opts = SimpleFileOptions::default().compression_method(zip::CompressionMethod::Deflated).unix_permissions(0o644);
+        let mut add = |name: &str, bytes: &[u8], mode: u32| -> Result<()> {
+            zip.start_file(name, opts.unix_permissions(mode))?;
+            zip.write_all(bytes)?;
+            Ok(())
+        };
+        add("modelDescription.xml", model_description(model_identifier)?.as_bytes(), 0o644)?;
+        add(&format!("binaries/linux64/{model_identifier}.so"), &binary, 0o755)?;
+        add("documentation/index.html", documentation(model_identifier).as_bytes(), 0o644)?;
+        for (name, bytes) in resources(model_identifier, repo)? {
+            add(&format!("resources/{name}"), &bytes, 0o644)?;
+        }
+        zip.finish()?;
+    }
+    std::fs::rename(&tmp, &path).with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
+    Ok(path)
+}
+
+/// Writes the generated model descriptions into `dir` (the checked-in `modelDescription/`).
+pub fn write_model_descriptions(dir: &Path) -> Result<Vec<PathBuf>> {
+    std::fs::create_dir_all(dir)?;
+    FMUS.iter()
+        .map(|id| {
+            let p = dir.join(format!("{id}.xml"));
+            std::fs::write(&p, model_description(id)?).with_context(|| format!("writing {}", p.display()))?;
+            Ok(p)
+        })
+        .collect()
+}
