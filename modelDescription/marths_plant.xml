@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="marths_plant" guid="{f476d505-f694-86e5-b154-8891d3e5595c}" description="Virtual laboratory of the maRTHS benchmark: two servo-hydraulic actuators, coupler and specimen (nominal or uncertain plant), sensor noise, interface reconstruction, specimen restoring force" version="0.1.0" generationTool="marths" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="marths_plant" guid="{dd26beb8-6264-8615-aa6b-079a450b003d}" description="Virtual laboratory of the maRTHS benchmark: two servo-hydraulic actuators, coupler and specimen (nominal or uncertain plant), sensor noise, interface reconstruction, specimen restoring force" version="0.1.0" generationTool="marths" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="marths_plant" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true"/>
   <UnitDefinitions>
     <Unit name="mm">
@@ -126,6 +126,48 @@
     <ScalarVariable name="plant_frame_pole_im" valueReference="43" description="imaginary part (&gt; 0) of the frame pole pair, rad/s" causality="parameter" variability="fixed" initial="exact">
       <Real unit="rad/s" start="395.8406743523139"/>
     </ScalarVariable>
+    <ScalarVariable name="actual_h11_gain" valueReference="50" description="numerator gain of H11 (actuator 1 command -&gt; actuator 1 displacement)" causality="calculatedParameter" variability="fixed" initial="calculated">
+      <Real/>
+    </ScalarVariable>
+    <ScalarVariable name="actual_h21_gain" valueReference="51" description="numerator gain of H21 (actuator 1 command -&gt; actuator 2 displacement)" causality="calculatedParameter" variability="fixed" initial="calculated">
+      <Real/>
+    </ScalarVariable>
+    <ScalarVariable name="actual_h12_gain" valueReference="52" description="numerator gain of H12 (actuator 2 command -&gt; actuator 1 displacement)" causality="calculatedParameter" variability="fixed" initial="calculated">
+      <Real/>
+    </ScalarVariable>
+    <ScalarVariable name="actual_h22_gain" valueReference="53" description="numerator gain of H22 (actuator 2 command -&gt; actuator 2 displacement)" causality="calculatedParameter" variability="fixed" initial="calculated">
+      <Real/>
+    </ScalarVariable>
+    <ScalarVariable name="actual_h1_zero_1" valueReference="54" description="first zero of H11 and H21, rad/s" causality="calculatedParameter" variability="fixed" initial="calculated">
+      <Real unit="rad/s"/>
+    </ScalarVariable>
+    <ScalarVariable name="actual_h1_zero_2" valueReference="55" description="second zero of H11 and H21, rad/s" causality="calculatedParameter" variability="fixed" initial="calculated">
+      <Real unit="rad/s"/>
+    </ScalarVariable>
+    <ScalarVariable name="actual_h1_pole_1" valueReference="56" description="first real pole of H11 and H21, rad/s" causality="calculatedParameter" variability="fixed" initial="calculated">
+      <Real unit="rad/s"/>
+    </ScalarVariable>
+    <ScalarVariable name="actual_h1_pole_2" valueReference="57" description="second real pole of H11 and H21, rad/s" causality="calculatedParameter" variability="fixed" initial="calculated">
+      <Real unit="rad/s"/>
+    </ScalarVariable>
+    <ScalarVariable name="actual_h12_zero" valueReference="58" description="zero of H12, rad/s" causality="calculatedParameter" variability="fixed" initial="calculated">
+      <Real unit="rad/s"/>
+    </ScalarVariable>
+    <ScalarVariable name="actual_h22_zero" valueReference="59" description="zero of H22, rad/s" causality="calculatedParameter" variability="fixed" initial="calculated">
+      <Real unit="rad/s"/>
+    </ScalarVariable>
+    <ScalarVariable name="actual_h2_pole_1" valueReference="60" description="first real pole of H12 and H22, rad/s" causality="calculatedParameter" variability="fixed" initial="calculated">
+      <Real unit="rad/s"/>
+    </ScalarVariable>
+    <ScalarVariable name="actual_h2_pole_2" valueReference="61" description="second real pole of H12 and H22, rad/s" causality="calculatedParameter" variability="fixed" initial="calculated">
+      <Real unit="rad/s"/>
+    </ScalarVariable>
+    <ScalarVariable name="actual_frame_pole_re" valueReference="62" description="real part of the frame pole pair shared by all entries, rad/s" causality="calculatedParameter" variability="fixed" initial="calculated">
+      <Real unit="rad/s"/>
+    </ScalarVariable>
+    <ScalarVariable name="actual_frame_pole_im" valueReference="63" description="imaginary part (&gt; 0) of the frame pole pair, rad/s" causality="calculatedParameter" variability="fixed" initial="calculated">
+      <Real unit="rad/s"/>
+    </ScalarVariable>
     <ScalarVariable name="u_1" valueReference="100" description="actuator 1 command" causality="input" variability="continuous">
       <Real unit="mm" start="0.0"/>
     </ScalarVariable>
@@ -168,19 +210,21 @@
   </ModelVariables>
   <ModelStructure>
     <Outputs>
-      <Unknown index="30" dependencies=""/>
-      <Unknown index="31" dependencies=""/>
-      <Unknown index="32" dependencies=""/>
-      <Unknown index="33" dependencies=""/>
-      <Unknown index="34" dependencies=""/>
-      <Unknown index="35" dependencies=""/>
-      <Unknown index="36" dependencies=""/>
-      <Unknown index="37" dependencies=""/>
-      <Unknown index="38" dependencies=""/>
-      <Unknown index="39" dependencies="28" dependenciesKind="dependent"/>
-      <Unknown index="40" dependencies="29" dependenciesKind="dependent"/>
+      <Unknown index="44" dependencies=""/>
+      <Unknown index="45" dependencies=""/>
+      <Unknown index="46" dependencies=""/>
+      <Unknown index="47" dependencies=""/>
+      <Unknown index="48" dependencies=""/>
+      <Unknown index="49" dependencies=""/>
+      <Unknown index="50" dependencies=""/>
+      <Unknown index="51" dependencies=""/>
+      <Unknown index="52" dependencies=""/>
+      <Unknown index="53" dependencies="42" dependenciesKind="dependent"/>
+      <Unknown index="54" dependencies="43" dependenciesKind="dependent"/>
     </Outputs>
     <InitialUnknowns>
+      <Unknown index="28"/>
+      <Unknown index="29"/>
       <Unknown index="30"/>
       <Unknown index="31"/>
       <Unknown index="32"/>
@@ -192,6 +236,18 @@
       <Unknown index="38"/>
       <Unknown index="39"/>
       <Unknown index="40"/>
+      <Unknown index="41"/>
+      <Unknown index="44"/>
+      <Unknown index="45"/>
+      <Unknown index="46"/>
+      <Unknown index="47"/>
+      <Unknown index="48"/>
+      <Unknown index="49"/>
+      <Unknown index="50"/>
+      <Unknown index="51"/>
+      <Unknown index="52"/>
+      <Unknown index="53"/>
+      <Unknown index="54"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

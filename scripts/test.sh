@@ -6,5 +6,6 @@ cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 export CARGO_TERM_COLOR=never
 cargo build --release --workspace --locked
+./target/release/marths package --out dist
 cargo test --workspace --locked
-MARTHS_BIN="$PWD/target/release/marths" .venv/bin/python -m pytest tests/python -q
+MARTHS_BIN="$PWD/target/release/marths" MARTHS_DIST="$PWD/dist" .venv/bin/python -m pytest tests/python -q

@@ -24,6 +24,8 @@ pub mod vr {
     pub const UNCERTAINTY: u32 = 10;
     /// Nominal plant: 30..=43 in the order of `PLANT_PARAMETER_NAMES`.
     pub const PLANT: u32 = 30;
+    /// The plant actually simulated (the sample when uncertain): 50..=63, same order.
+    pub const ACTUAL: u32 = 50;
     pub const U_1: u32 = 100;
     pub const U_2: u32 = 101;
     pub const X_MEAS_1: u32 = 200;
@@ -55,6 +57,25 @@ const UNC_NAMES: [(&str, &str); 4] = [
     ("unc_frame", "relative standard deviation of the frame pole pair"),
 ];
 
+/// Names of the calculated parameters that report the simulated plant ("actual_" + the
+/// parameter name without "plant_").
+const ACTUAL_NAMES: [&str; 14] = [
+    "actual_h11_gain",
+    "actual_h21_gain",
+    "actual_h12_gain",
+    "actual_h22_gain",
+    "actual_h1_zero_1",
+    "actual_h1_zero_2",
+    "actual_h1_pole_1",
+    "actual_h1_pole_2",
+    "actual_h12_zero",
+    "actual_h22_zero",
+    "actual_h2_pole_1",
+    "actual_h2_pole_2",
+    "actual_frame_pole_re",
+    "actual_frame_pole_im",
+];
+
 static VARIABLES: LazyLock<Vec<Variable>> = LazyLock::new(|| {
     let d = LabParams::default();
     let mut v = vec![
@@ -76,6 +97,10 @@ static VARIABLES: LazyLock<Vec<Variable>> = LazyLock::new(|| {
     for (i, (name, desc)) in PLANT_PARAMETER_NAMES.iter().enumerate() {
         let ty = Type::real(d.nominal.get(i).expect("index"));
         v.push(Variable::parameter(vr::PLANT + i as u32, name, if i < 4 { ty } else { ty.unit("rad/s") }).description(desc));
+    }
+    for (i, (name, desc)) in ACTUAL_NAMES.iter().zip(PLANT_PARAMETER_NAMES.iter().map(|(_, d)| d)).enumerate() {
+        let ty = Type::REAL;
+        v.push(Variable::calculated_parameter(vr::ACTUAL + i as u32, name, if i < 4 { ty } else { ty.unit("rad/s") }).description(desc));
     }
     v.extend([
         Variable::input(vr::U_1, "u_1", Type::real(0.0).unit("mm")).description("actuator 1 command"),
@@ -157,6 +182,7 @@ impl Model for PlantFmu {
             12 => p.uncertainty.h2,
             13 => p.uncertainty.frame,
             30..=43 => p.nominal.get((r - vr::PLANT) as usize).expect("index"),
+            50..=63 => self.lab.as_ref().map_or(0.0, |l| l.plant_parameters().get((r - vr::ACTUAL) as usize).expect("index")),
             vr::U_1 => self.inputs.u[0],
             vr::U_2 => self.inputs.u[1],
             _ => {

@@ -1,0 +1,794 @@
+//! The FMI 2.0 functions, generic over the model. [`export_fmi2!`](crate::export_fmi2) defines
+//! the 34 `extern "C"` symbols as one-line calls of these.
+//!
+//! Every function here turns the host's pointers into checked slices and strings (NULL with a
+//! non-zero length, misaligned pointers and non-UTF-8 strings are errors with a message), checks
+//! the state machine, runs the body under `catch_unwind` (a panic logs, moves the instance to
+//! state Fatal and returns `fmi2Fatal`), logs every error with the function's name, and returns
+//! `fmi2Warning` instead of `fmi2OK` when the model logged a warning during the call. A NULL or
+//! foreign component pointer returns `fmi2Error` without logging: there is no logger to use.
+//!
+//! # Safety
+//!
+//! All functions are `unsafe`: they must be called as the FMI 2.0 standard prescribes, with
+//! pointers that are NULL or valid for the given lengths, and a component returned by
+//! [`instantiate`] of the same `M` that is not used by two threads at once.
+
+use std::any::Any;
+use std::ffi::{CStr, c_char, c_int};
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::ptr::null_mut;
+
+use crate::ffi::{
+    Boolean, Byte, CO_SIMULATION, CallbackFunctions, Component, FALSE, FmiString, FmuStatePointer,
+    Integer, Status, TRUE, ValueReference, status_kind,
+};
+use crate::instance::{Instance, Snapshot, instance_from, snapshot_from};
+use crate::logging::Logger;
+use crate::model::{Context, Model};
+use crate::model_description::guid;
+use crate::state::{self, Rule, State};
+use crate::uri::resource_dir_from_uri;
+
+fn panic_message(payload: &(dyn Any + Send)) -> &str {
+    payload
+        .downcast_ref::<&str>()
+        .copied()
+        .or_else(|| payload.downcast_ref::<String>().map(String::as_str))
+        .unwrap_or("(no message)")
+}
+
+fn check_pointer<T>(pointer: *const T, len: usize, what: &str) -> Result<(), String> {
+    if pointer.is_null() {
+        return Err(format!("{what} is NULL but {len} values were asked for"));
+    }
+    if !pointer.is_aligned() {
+        return Err(format!("{what} is not aligned for its type"));
+    }
+    if len
+        .checked_mul(size_of::<T>())
+        .is_none_or(|bytes| bytes > isize::MAX as usize)
+    {
+        return Err(format!("{what}: length {len} is too large"));
+    }
+    Ok(())
+}
+
+/// `len` values at `pointer`; an empty slice when `len` is 0, whatever the pointer.
+///
+/// # Safety
+/// A non-NULL `pointer` must be valid for reading `len` values.
+unsafe fn slice<'a, T>(pointer: *const T, len: usize, what: &str) -> Result<&'a [T], String> {
+    if len == 0 {
+        return Ok(&[]);
+    }
+    check_pointer(pointer, len, what)?;
+    Ok(unsafe { std::slice::from_raw_parts(pointer, len) })
+}
+
+/// As [`slice`], for writing.
+///
+/// # Safety
+/// A non-NULL `pointer` must be valid for writing `len` values.
+unsafe fn slice_mut<'a, T>(pointer: *mut T, len: usize, what: &str) -> Result<&'a mut [T], String> {
+    if len == 0 {
+        return Ok(&mut []);
+    }
+    check_pointer(pointer, len, what)?;
+    Ok(unsafe { std::slice::from_raw_parts_mut(pointer, len) })
+}
+
+/// The one value an out-parameter points to.
+///
+/// # Safety
+/// A non-NULL `pointer` must be valid for reading and writing a `T`.
+unsafe fn out<'a, T>(pointer: *mut T, what: &str) -> Result<&'a mut T, String> {
+    Ok(&mut unsafe { slice_mut(pointer, 1, what) }?[0])
+}
+
+/// A UTF-8 C string.
+///
+/// # Safety
+/// A non-NULL `s` must point to a NUL-terminated string.
+unsafe fn c_str<'a>(s: FmiString, what: &str) -> Result<&'a str, String> {
+    if s.is_null() {
+        return Err(format!("{what} is NULL"));
+    }
+    unsafe { CStr::from_ptr(s) }
+        .to_str()
+        .map_err(|_| format!("{what} is not valid UTF-8"))
+}
+
+/// `len` UTF-8 C strings.
+///
+/// # Safety
+/// As [`slice`] and [`c_str`].
+unsafe fn c_strs<'a>(
+    pointer: *const FmiString,
+    len: usize,
+    what: &str,
+) -> Result<Vec<&'a str>, String> {
+    let pointers = unsafe { slice(pointer, len, what) }?;
+    pointers
+        .iter()
+        .enumerate()
+        .map(|(i, &s)| unsafe { c_str(s, &format!("{what}[{i}]")) })
+        .collect()
+}
+
+/// Runs `body` on the instance behind `c` if `rule` allows the call in its state; see the
+/// module docs.
+///
+/// # Safety
+/// See the module docs.
+unsafe fn dispatch<M: Model>(
+    c: Component,
+    rule: &Rule,
+    body: impl FnOnce(&mut Instance<M>) -> Result<Status, String>,
+) -> Status {
+    let Some(instance) = (unsafe { instance_from::<M>(c) }) else {
+        return Status::Error;
+    };
+    if let Err(message) = rule.check(instance.state()) {
+        instance.log(Status::Error, &format!("{}: {message}", rule.function));
+        return Status::Error;
+    }
+    instance.ctx.logger.take_warning();
+    match catch_unwind(AssertUnwindSafe(|| body(&mut *instance))) {
+        Ok(Ok(Status::Ok)) if instance.ctx.logger.take_warning() => Status::Warning,
+        Ok(Ok(status)) => status,
+        Ok(Err(message)) => {
+            instance.log(Status::Error, &format!("{}: {message}", rule.function));
+            Status::Error
+        }
+        Err(payload) => {
+            instance.session.state = State::Fatal;
+            let message = panic_message(payload.as_ref());
+            instance.log(
+                Status::Fatal,
+                &format!(
+                    "{}: the model panicked: {message} (free the instance)",
+                    rule.function
+                ),
+            );
+            Status::Fatal
+        }
+    }
+}
+
+/// `fmi2Error` with a log message, for the capabilities the FMU does not have.
+///
+/// # Safety
+/// See the module docs.
+unsafe fn unsupported<M: Model>(c: Component, rule: &Rule, why: &str) -> Status {
+    unsafe { dispatch::<M>(c, rule, |_| Err(format!("not supported: {why}"))) }
+}
+
+/// `fmi2GetTypesPlatform`
+pub fn get_types_platform() -> *const c_char {
+    c"default".as_ptr()
+}
+
+/// `fmi2GetVersion`
+pub fn get_version() -> *const c_char {
+    c"2.0".as_ptr()
+}
+
+/// `fmi2SetDebugLogging`
+///
+/// # Safety
+/// See the module docs.
+pub unsafe fn set_debug_logging<M: Model>(
+    c: Component,
+    logging_on: Boolean,
+    n_categories: usize,
+    categories: *const FmiString,
+) -> Status {
+    unsafe {
+        dispatch::<M>(c, &state::SET_DEBUG_LOGGING, |instance| {
+            let names = c_strs(categories, n_categories, "categories")?;
+            instance.set_debug_logging(logging_on != FALSE, &names)
+        })
+    }
+}
+
+/// `fmi2Instantiate`: NULL for Model Exchange, a GUID of another build, an invalid variable table
+/// or a model that fails to instantiate, after logging why through the host's logger.
+///
+/// # Safety
+/// See the module docs.
+pub unsafe fn instantiate<M: Model>(
+    instance_name: FmiString,
+    fmu_type: c_int,
+    fmu_guid: FmiString,
+    fmu_resource_location: FmiString,
+    functions: *const CallbackFunctions,
+    _visible: Boolean,
+    logging_on: Boolean,
+) -> Component {
+    // Copied: the host may free its struct and strings after this call.
+    let callbacks =
+        (!functions.is_null() && functions.is_aligned()).then(|| unsafe { functions.read() });
+    let name = unsafe { c_str(instance_name, "instanceName") };
+    let logger = Logger::host(
+        callbacks.and_then(|c| c.logger),
+        callbacks.map_or(null_mut(), |c| c.component_environment),
+        name.as_deref().unwrap_or_default(),
+        logging_on != FALSE,
+    );
+    let result = catch_unwind(AssertUnwindSafe(|| {
+        let name = name?;
+        if fmu_type != CO_SIMULATION {
+            return Err(format!(
+                "fmuType {fmu_type} is not supported: {} is a Co-Simulation FMU (fmuType {CO_SIMULATION})",
+                M::MODEL_IDENTIFIER
+            ));
+        }
+        let ours = guid::<M>().map_err(|e| e.to_string())?;
+        let theirs = unsafe { c_str(fmu_guid, "fmuGUID") }?;
+        if theirs != ours {
+            return Err(format!(
+                "GUID mismatch: the host passed {theirs}, but this binary of {} has {ours} \
+                 (modelDescription.xml and binary come from different builds)",
+                M::MODEL_IDENTIFIER
+            ));
+        }
+        let resource_dir = if fmu_resource_location.is_null() {
+            None
+        } else {
+            match unsafe { c_str(fmu_resource_location, "fmuResourceLocation") }
+                .and_then(resource_dir_from_uri)
+            {
+                Ok(dir) => Some(dir),
+                Err(message) => {
+                    logger.log(
+                        Status::Warning,
+                        &format!("fmi2Instantiate: ignoring fmuResourceLocation: {message}"),
+                    );
+                    None
+                }
+            }
+        };
+        Instance::<M>::new(
+            Context::with_logger(name, resource_dir, logger.clone()),
+            ours,
+        )
+    }));
+    match result {
+        Ok(Ok(instance)) => Box::into_raw(Box::new(instance)).cast(),
+        Ok(Err(message)) => {
+            logger.log(Status::Error, &format!("fmi2Instantiate: {message}"));
+            null_mut()
+        }
+        Err(payload) => {
+            logger.log(
+                Status::Fatal,
+                &format!(
+                    "fmi2Instantiate: the model panicked: {}",
+                    panic_message(payload.as_ref())
+                ),
+            );
+            null_mut()
+        }
+    }
+}
+
+/// `fmi2FreeInstance` (NULL is ignored).
+///
+/// # Safety
+/// See the module docs; `c` is invalid afterwards.
+pub unsafe fn free_instance<M: Model>(c: Component) {
+    let Some(instance) = (unsafe { instance_from::<M>(c) }) else {
+        return;
+    };
+    instance.ctx.log_event(&format!(
+        "{}: {}",
+        state::FREE_INSTANCE.function,
+        instance.state()
+    ));
+    instance.untag();
+    // A panic in the model's Drop must not unwind into C; there is nobody left to tell.
+    let _ = catch_unwind(|| drop(unsafe { Box::from_raw(c.cast::<Instance<M>>()) }));
+}
+
+/// `fmi2SetupExperiment`
+///
+/// # Safety
+/// See the module docs.
+pub unsafe fn setup_experiment<M: Model>(
+    c: Component,
+    tolerance_defined: Boolean,
+    tolerance: f64,
+    start_time: f64,
+    stop_time_defined: Boolean,
+    stop_time: f64,
+) -> Status {
+    let tolerance = (tolerance_defined != FALSE).then_some(tolerance);
+    let stop_time = (stop_time_defined != FALSE).then_some(stop_time);
+    unsafe {
+        dispatch::<M>(c, &state::SETUP_EXPERIMENT, |i| {
+            i.setup_experiment(tolerance, start_time, stop_time)
+        })
+    }
+}
+
+/// `fmi2EnterInitializationMode`
+///
+/// # Safety
+/// See the module docs.
+pub unsafe fn enter_initialization_mode<M: Model>(c: Component) -> Status {
+    unsafe {
+        dispatch::<M>(
+            c,
+            &state::ENTER_INITIALIZATION_MODE,
+            Instance::enter_initialization_mode,
+        )
+    }
+}
+
+/// `fmi2ExitInitializationMode`
+///
+/// # Safety
+/// See the module docs.
+pub unsafe fn exit_initialization_mode<M: Model>(c: Component) -> Status {
+    unsafe {
+        dispatch::<M>(
+            c,
+            &state::EXIT_INITIALIZATION_MODE,
+            Instance::exit_initialization_mode,
+        )
+    }
+}
+
+/// `fmi2Terminate`
+///
+/// # Safety
+/// See the module docs.
+pub unsafe fn terminate<M: Model>(c: Component) -> Status {
+    unsafe { dispatch::<M>(c, &state::TERMINATE, Instance::terminate) }
+}
+
+/// `fmi2Reset`
+///
+/// # Safety
+/// See the module docs.
+pub unsafe fn reset<M: Model>(c: Component) -> Status {
+    unsafe { dispatch::<M>(c, &state::RESET, Instance::reset) }
+}
+
+/// `fmi2GetReal`
+///
+/// # Safety
+/// See the module docs.
+pub unsafe fn get_real<M: Model>(
+    c: Component,
+    vr: *const ValueReference,
+    nvr: usize,
+    value: *mut f64,
+) -> Status {
+    unsafe {
+        dispatch::<M>(c, &state::GET_REAL, |i| {
+            i.get_real(slice(vr, nvr, "vr")?, slice_mut(value, nvr, "value")?)
+        })
+    }
+}
+
+/// `fmi2GetInteger`
+///
+/// # Safety
+/// See the module docs.
+pub unsafe fn get_integer<M: Model>(
+    c: Component,
+    vr: *const ValueReference,
+    nvr: usize,
+    value: *mut Integer,
+) -> Status {
+    unsafe {
+        dispatch::<M>(c, &state::GET_INTEGER, |i| {
+            i.get_integer(slice(vr, nvr, "vr")?, slice_mut(value, nvr, "value")?)
+        })
+    }
+}
+
+/// `fmi2GetBoolean`
+///
+/// # Safety
+/// See the module docs.
+pub unsafe fn get_boolean<M: Model>(
+    c: Component,
+    vr: *const ValueReference,
+    nvr: usize,
+    value: *mut Boolean,
+) -> Status {
+    unsafe {
+        dispatch::<M>(c, &state::GET_BOOLEAN, |i| {
+            i.get_boolean(slice(vr, nvr, "vr")?, slice_mut(value, nvr, "value")?)
+        })
+    }
+}
+
+/// `fmi2GetString`: the strings stay valid until the next `fmi2GetString` on this instance.
+///
+/// # Safety
+/// See the module docs.
+pub unsafe fn get_string<M: Model>(
+    c: Component,
+    vr: *const ValueReference,
+    nvr: usize,
+    value: *mut FmiString,
+) -> Status {
+    unsafe {
+        dispatch::<M>(c, &state::GET_STRING, |i| {
+            i.get_string(slice(vr, nvr, "vr")?, slice_mut(value, nvr, "value")?)
+        })
+    }
+}
+
+/// `fmi2SetReal`
+///
+/// # Safety
+/// See the module docs.
+pub unsafe fn set_real<M: Model>(
+    c: Component,
+    vr: *const ValueReference,
+    nvr: usize,
+    value: *const f64,
+) -> Status {
+    unsafe {
+        dispatch::<M>(c, &state::SET_REAL, |i| {
+            i.set_real(slice(vr, nvr, "vr")?, slice(value, nvr, "value")?)
+        })
+    }
+}
+
+/// `fmi2SetInteger`
+///
+/// # Safety
+/// See the module docs.
+pub unsafe fn set_integer<M: Model>(
+    c: Component,
+    vr: *const ValueReference,
+    nvr: usize,
+    value: *const Integer,
+) -> Status {
+    unsafe {
+        dispatch::<M>(c, &state::SET_INTEGER, |i| {
+            i.set_integer(slice(vr, nvr, "vr")?, slice(value, nvr, "value")?)
+        })
+    }
+}
+
+/// `fmi2SetBoolean`
+///
+/// # Safety
+/// See the module docs.
+pub unsafe fn set_boolean<M: Model>(
+    c: Component,
+    vr: *const ValueReference,
+    nvr: usize,
+    value: *const Boolean,
+) -> Status {
+    unsafe {
+        dispatch::<M>(c, &state::SET_BOOLEAN, |i| {
+            i.set_boolean(slice(vr, nvr, "vr")?, slice(value, nvr, "value")?)
+        })
+    }
+}
+
+/// `fmi2SetString`
+///
+/// # Safety
+/// See the module docs.
+pub unsafe fn set_string<M: Model>(
+    c: Component,
+    vr: *const ValueReference,
+    nvr: usize,
+    value: *const FmiString,
+) -> Status {
+    unsafe {
+        dispatch::<M>(c, &state::SET_STRING, |i| {
+            i.set_string(slice(vr, nvr, "vr")?, &c_strs(value, nvr, "value")?)
+        })
+    }
+}
+
+const NOT_A_STATE: &str = "the FMUstate is not one of this FMU's (or was freed)";
+
+/// `fmi2GetFMUstate`: a new state if `*state` is NULL, else overwrites that earlier state.
+///
+/// # Safety
+/// See the module docs.
+pub unsafe fn get_fmu_state<M: Model>(c: Component, state: *mut FmuStatePointer) -> Status {
+    unsafe {
+        dispatch::<M>(c, &state::GET_FMU_STATE, |instance| {
+            let slot = out(state, "FMUstate")?;
+            if slot.is_null() {
+                *slot = Box::into_raw(Box::new(instance.snapshot())).cast();
+            } else {
+                instance.save_into(snapshot_from::<M>(*slot).ok_or(NOT_A_STATE)?);
+            }
+            Ok(Status::Ok)
+        })
+    }
+}
+
+/// `fmi2SetFMUstate`
+///
+/// # Safety
+/// See the module docs.
+pub unsafe fn set_fmu_state<M: Model>(c: Component, state: FmuStatePointer) -> Status {
+    unsafe {
+        dispatch::<M>(c, &state::SET_FMU_STATE, |instance| {
+            instance.restore(snapshot_from::<M>(state).ok_or(NOT_A_STATE)?);
+            Ok(Status::Ok)
+        })
+    }
+}
+
+/// `fmi2FreeFMUstate`: frees `*state` (NULL is fine) and sets it to NULL.
+///
+/// # Safety
+/// See the module docs.
+pub unsafe fn free_fmu_state<M: Model>(c: Component, state: *mut FmuStatePointer) -> Status {
+    unsafe {
+        dispatch::<M>(c, &state::FREE_FMU_STATE, |_| {
+            let slot = out(state, "FMUstate")?;
+            if !slot.is_null() {
+                snapshot_from::<M>(*slot).ok_or(NOT_A_STATE)?.untag();
+                drop(Box::from_raw((*slot).cast::<Snapshot<M>>()));
+                *slot = null_mut();
+            }
+            Ok(Status::Ok)
+        })
+    }
+}
+
+/// `fmi2SerializedFMUstateSize`
+///
+/// # Safety
+/// See the module docs.
+pub unsafe fn serialized_fmu_state_size<M: Model>(
+    c: Component,
+    state: FmuStatePointer,
+    size: *mut usize,
+) -> Status {
+    unsafe {
+        dispatch::<M>(c, &state::SERIALIZED_FMU_STATE_SIZE, |instance| {
+            let snapshot = snapshot_from::<M>(state).ok_or(NOT_A_STATE)?;
+            *out(size, "size")? = instance.serialize(snapshot).len();
+            Ok(Status::Ok)
+        })
+    }
+}
+
+/// `fmi2SerializeFMUstate`: `size` must be at least what `fmi2SerializedFMUstateSize` said.
+///
+/// # Safety
+/// See the module docs.
+pub unsafe fn serialize_fmu_state<M: Model>(
+    c: Component,
+    state: FmuStatePointer,
+    serialized_state: *mut Byte,
+    size: usize,
+) -> Status {
+    unsafe {
+        dispatch::<M>(c, &state::SERIALIZE_FMU_STATE, |instance| {
+            let snapshot = snapshot_from::<M>(state).ok_or(NOT_A_STATE)?;
+            let bytes = instance.serialize(snapshot);
+            if size < bytes.len() {
+                return Err(format!(
+                    "the buffer holds {size} bytes, the state needs {} (ask fmi2SerializedFMUstateSize)",
+                    bytes.len()
+                ));
+            }
+            slice_mut(
+                serialized_state.cast::<u8>(),
+                bytes.len(),
+                "serializedState",
+            )?
+            .copy_from_slice(&bytes);
+            Ok(Status::Ok)
+        })
+    }
+}
+
+/// `fmi2DeSerializeFMUstate`: a new state if `*state` is NULL, else overwrites that earlier state.
+///
+/// # Safety
+/// See the module docs.
+pub unsafe fn deserialize_fmu_state<M: Model>(
+    c: Component,
+    serialized_state: *const Byte,
+    size: usize,
+    state: *mut FmuStatePointer,
+) -> Status {
+    unsafe {
+        dispatch::<M>(c, &state::DESERIALIZE_FMU_STATE, |instance| {
+            let bytes = slice(serialized_state.cast::<u8>(), size, "serializedState")?;
+            let snapshot = instance.deserialize(bytes)?;
+            let slot = out(state, "FMUstate")?;
+            if slot.is_null() {
+                *slot = Box::into_raw(Box::new(snapshot)).cast();
+            } else {
+                *snapshot_from::<M>(*slot).ok_or(NOT_A_STATE)? = snapshot;
+            }
+            Ok(Status::Ok)
+        })
+    }
+}
+
+/// `fmi2GetDirectionalDerivative`: not supported.
+///
+/// # Safety
+/// See the module docs.
+pub unsafe fn get_directional_derivative<M: Model>(
+    c: Component,
+    _v_unknown_ref: *const ValueReference,
+    _n_unknown: usize,
+    _v_known_ref: *const ValueReference,
+    _n_known: usize,
+    _dv_known: *const f64,
+    _dv_unknown: *mut f64,
+) -> Status {
+    unsafe {
+        unsupported::<M>(
+            c,
+            &state::GET_DIRECTIONAL_DERIVATIVE,
+            "the FMU does not provide directional derivatives",
+        )
+    }
+}
+
+/// `fmi2SetRealInputDerivatives`: not supported.
+///
+/// # Safety
+/// See the module docs.
+pub unsafe fn set_real_input_derivatives<M: Model>(
+    c: Component,
+    _vr: *const ValueReference,
+    _nvr: usize,
+    _order: *const Integer,
+    _value: *const f64,
+) -> Status {
+    unsafe {
+        unsupported::<M>(
+            c,
+            &state::SET_REAL_INPUT_DERIVATIVES,
+            "canInterpolateInputs is false",
+        )
+    }
+}
+
+/// `fmi2GetRealOutputDerivatives`: not supported.
+///
+/// # Safety
+/// See the module docs.
+pub unsafe fn get_real_output_derivatives<M: Model>(
+    c: Component,
+    _vr: *const ValueReference,
+    _nvr: usize,
+    _order: *const Integer,
+    _value: *mut f64,
+) -> Status {
+    unsafe {
+        unsupported::<M>(
+            c,
+            &state::GET_REAL_OUTPUT_DERIVATIVES,
+            "maxOutputDerivativeOrder is 0",
+        )
+    }
+}
+
+/// `fmi2DoStep`
+///
+/// # Safety
+/// See the module docs.
+pub unsafe fn do_step<M: Model>(
+    c: Component,
+    current_communication_point: f64,
+    communication_step_size: f64,
+    _no_set_fmu_state_prior_to_current_point: Boolean,
+) -> Status {
+    unsafe {
+        dispatch::<M>(c, &state::DO_STEP, |i| {
+            i.do_step(current_communication_point, communication_step_size)
+        })
+    }
+}
+
+const SYNCHRONOUS: &str = "fmi2DoStep runs synchronously and never returns fmi2Pending";
+
+/// `fmi2CancelStep`: not supported.
+///
+/// # Safety
+/// See the module docs.
+pub unsafe fn cancel_step<M: Model>(c: Component) -> Status {
+    unsafe { unsupported::<M>(c, &state::CANCEL_STEP, SYNCHRONOUS) }
+}
+
+fn kind_name(kind: c_int) -> String {
+    match kind {
+        status_kind::DO_STEP_STATUS => "fmi2DoStepStatus".into(),
+        status_kind::PENDING_STATUS => "fmi2PendingStatus".into(),
+        status_kind::LAST_SUCCESSFUL_TIME => "fmi2LastSuccessfulTime".into(),
+        status_kind::TERMINATED => "fmi2Terminated".into(),
+        other => format!("unknown status kind {other}"),
+    }
+}
+
+/// `fmi2GetStatus`: not supported (it reports on asynchronous steps).
+///
+/// # Safety
+/// See the module docs.
+pub unsafe fn get_status<M: Model>(c: Component, kind: c_int, _value: *mut Status) -> Status {
+    let why = format!("{}: {SYNCHRONOUS}", kind_name(kind));
+    unsafe { unsupported::<M>(c, &state::GET_STATUS, &why) }
+}
+
+/// `fmi2GetRealStatus`: `fmi2LastSuccessfulTime`, the time the instance has reached.
+///
+/// # Safety
+/// See the module docs.
+pub unsafe fn get_real_status<M: Model>(c: Component, kind: c_int, value: *mut f64) -> Status {
+    unsafe {
+        dispatch::<M>(c, &state::GET_REAL_STATUS, |instance| match kind {
+            status_kind::LAST_SUCCESSFUL_TIME => {
+                *out(value, "value")? = instance.last_successful_time();
+                Ok(Status::Ok)
+            }
+            other => Err(format!(
+                "{} is not a Real status (only fmi2LastSuccessfulTime is)",
+                kind_name(other)
+            )),
+        })
+    }
+}
+
+/// `fmi2GetIntegerStatus`: no Integer status kind is defined.
+///
+/// # Safety
+/// See the module docs.
+pub unsafe fn get_integer_status<M: Model>(
+    c: Component,
+    kind: c_int,
+    _value: *mut Integer,
+) -> Status {
+    let why = format!("{}: FMI 2.0 defines no Integer status", kind_name(kind));
+    unsafe { unsupported::<M>(c, &state::GET_INTEGER_STATUS, &why) }
+}
+
+/// `fmi2GetBooleanStatus`: `fmi2Terminated`, true after a discarded step.
+///
+/// # Safety
+/// See the module docs.
+pub unsafe fn get_boolean_status<M: Model>(
+    c: Component,
+    kind: c_int,
+    value: *mut Boolean,
+) -> Status {
+    unsafe {
+        dispatch::<M>(c, &state::GET_BOOLEAN_STATUS, |instance| match kind {
+            status_kind::TERMINATED => {
+                *out(value, "value")? = if instance.terminated() { TRUE } else { FALSE };
+                Ok(Status::Ok)
+            }
+            other => Err(format!(
+                "{} is not a Boolean status (only fmi2Terminated is)",
+                kind_name(other)
+            )),
+        })
+    }
+}
+
+/// `fmi2GetStringStatus`: not supported (`fmi2PendingStatus` reports on asynchronous steps).
+///
+/// # Safety
+/// See the module docs.
+pub unsafe fn get_string_status<M: Model>(
+    c: Component,
+    kind: c_int,
+    _value: *mut FmiString,
+) -> Status {
+    let why = format!("{}: {SYNCHRONOUS}", kind_name(kind));
+    unsafe { unsupported::<M>(c, &state::GET_STRING_STATUS, &why) }
+}

@@ -1,0 +1,143 @@
+//! The co-simulation state machine: the states of an instance and where each FMI function may be
+//! called (FMI 2.0 section 4.2.4, see the table in the crate docs).
+
+use std::fmt;
+
+/// The state of one FMU instance.
+///
+/// `stepInProgress` and `stepCanceled` of the standard are never entered: `fmi2DoStep` runs
+/// synchronously and never returns `fmi2Pending`, so `fmi2CancelStep` has nothing to cancel.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum State {
+    /// After `fmi2Instantiate` or `fmi2Reset`.
+    Instantiated,
+    /// Between `fmi2EnterInitializationMode` and `fmi2ExitInitializationMode`.
+    InitializationMode,
+    /// Ready for `fmi2DoStep`.
+    StepComplete,
+    /// The model discarded or failed the last step.
+    StepFailed,
+    /// After `fmi2Terminate`.
+    Terminated,
+    /// A model callback other than `do_step` failed; only `fmi2Reset`, `fmi2SetFMUstate` and
+    /// `fmi2FreeInstance` lead out.
+    Error,
+    /// A call panicked; only `fmi2FreeInstance` (and `fmi2FreeFMUstate`) are accepted.
+    Fatal,
+}
+
+impl State {
+    /// Code in a serialized FMU state.
+    pub(crate) const fn code(self) -> u64 {
+        match self {
+            State::Instantiated => 0,
+            State::InitializationMode => 1,
+            State::StepComplete => 2,
+            State::StepFailed => 3,
+            State::Terminated => 4,
+            State::Error => 5,
+            State::Fatal => 6,
+        }
+    }
+
+    /// Inverse of [`State::code`]; a Fatal state is never saved, so it is not accepted either.
+    pub(crate) fn from_code(code: u64) -> Option<State> {
+        ALIVE.iter().copied().find(|s| s.code() == code)
+    }
+}
+
+impl fmt::Display for State {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        fmt::Debug::fmt(self, f)
+    }
+}
+
+use State::*;
+
+/// Every state but Fatal.
+const ALIVE: &[State] = &[
+    Instantiated,
+    InitializationMode,
+    StepComplete,
+    StepFailed,
+    Terminated,
+    Error,
+];
+const EVERY: &[State] = &[
+    Instantiated,
+    InitializationMode,
+    StepComplete,
+    StepFailed,
+    Terminated,
+    Error,
+    Fatal,
+];
+const READABLE: &[State] = &[InitializationMode, StepComplete, StepFailed, Terminated];
+const WRITABLE: &[State] = &[Instantiated, InitializationMode, StepComplete];
+const STEPPED: &[State] = &[StepComplete, StepFailed, Terminated];
+
+/// An FMI function and the states it may be called in.
+#[derive(Debug)]
+pub(crate) struct Rule {
+    pub function: &'static str,
+    pub allowed: &'static [State],
+}
+
+impl Rule {
+    const fn new(function: &'static str, allowed: &'static [State]) -> Rule {
+        Rule { function, allowed }
+    }
+
+    /// `Err` with a message naming the function, the state and the allowed states.
+    pub(crate) fn check(&self, state: State) -> Result<(), String> {
+        if self.allowed.contains(&state) {
+            return Ok(());
+        }
+        let allowed: Vec<String> = self.allowed.iter().map(State::to_string).collect();
+        let hint = match state {
+            Fatal => "; a previous call panicked: free the instance",
+            Error => "; call fmi2Reset or fmi2SetFMUstate to leave it",
+            _ => "",
+        };
+        Err(format!(
+            "not allowed in state {state} (only in {}){hint}",
+            allowed.join(", ")
+        ))
+    }
+}
+
+pub(crate) const SET_DEBUG_LOGGING: Rule = Rule::new("fmi2SetDebugLogging", ALIVE);
+pub(crate) const FREE_INSTANCE: Rule = Rule::new("fmi2FreeInstance", EVERY);
+pub(crate) const SETUP_EXPERIMENT: Rule = Rule::new("fmi2SetupExperiment", &[Instantiated]);
+pub(crate) const ENTER_INITIALIZATION_MODE: Rule =
+    Rule::new("fmi2EnterInitializationMode", &[Instantiated]);
+pub(crate) const EXIT_INITIALIZATION_MODE: Rule =
+    Rule::new("fmi2ExitInitializationMode", &[InitializationMode]);
+pub(crate) const TERMINATE: Rule = Rule::new("fmi2Terminate", &[StepComplete, StepFailed]);
+pub(crate) const RESET: Rule = Rule::new("fmi2Reset", ALIVE);
+pub(crate) const GET_REAL: Rule = Rule::new("fmi2GetReal", READABLE);
+pub(crate) const GET_INTEGER: Rule = Rule::new("fmi2GetInteger", READABLE);
+pub(crate) const GET_BOOLEAN: Rule = Rule::new("fmi2GetBoolean", READABLE);
+pub(crate) const GET_STRING: Rule = Rule::new("fmi2GetString", READABLE);
+pub(crate) const SET_REAL: Rule = Rule::new("fmi2SetReal", WRITABLE);
+pub(crate) const SET_INTEGER: Rule = Rule::new("fmi2SetInteger", WRITABLE);
+pub(crate) const SET_BOOLEAN: Rule = Rule::new("fmi2SetBoolean", WRITABLE);
+pub(crate) const SET_STRING: Rule = Rule::new("fmi2SetString", WRITABLE);
+pub(crate) const GET_FMU_STATE: Rule = Rule::new("fmi2GetFMUstate", ALIVE);
+pub(crate) const SET_FMU_STATE: Rule = Rule::new("fmi2SetFMUstate", ALIVE);
+pub(crate) const FREE_FMU_STATE: Rule = Rule::new("fmi2FreeFMUstate", EVERY);
+pub(crate) const SERIALIZED_FMU_STATE_SIZE: Rule = Rule::new("fmi2SerializedFMUstateSize", ALIVE);
+pub(crate) const SERIALIZE_FMU_STATE: Rule = Rule::new("fmi2SerializeFMUstate", ALIVE);
+pub(crate) const DESERIALIZE_FMU_STATE: Rule = Rule::new("fmi2DeSerializeFMUstate", ALIVE);
+pub(crate) const GET_DIRECTIONAL_DERIVATIVE: Rule =
+    Rule::new("fmi2GetDirectionalDerivative", ALIVE);
+pub(crate) const SET_REAL_INPUT_DERIVATIVES: Rule = Rule::new("fmi2SetRealInputDerivatives", ALIVE);
+pub(crate) const GET_REAL_OUTPUT_DERIVATIVES: Rule =
+    Rule::new("fmi2GetRealOutputDerivatives", ALIVE);
+pub(crate) const DO_STEP: Rule = Rule::new("fmi2DoStep", &[StepComplete]);
+pub(crate) const CANCEL_STEP: Rule = Rule::new("fmi2CancelStep", ALIVE);
+pub(crate) const GET_STATUS: Rule = Rule::new("fmi2GetStatus", STEPPED);
+pub(crate) const GET_REAL_STATUS: Rule = Rule::new("fmi2GetRealStatus", STEPPED);
+pub(crate) const GET_INTEGER_STATUS: Rule = Rule::new("fmi2GetIntegerStatus", STEPPED);
+pub(crate) const GET_BOOLEAN_STATUS: Rule = Rule::new("fmi2GetBooleanStatus", STEPPED);
+pub(crate) const GET_STRING_STATUS: Rule = Rule::new("fmi2GetStringStatus", STEPPED);
