@@ -40,7 +40,12 @@ fn panic_message(payload: &(dyn Any + Send)) -> &str {
 
 fn check_pointer<T>(pointer: *const T, len: usize, what: &str) -> Result<(), String> {
     if pointer.is_null() {
-        return Err(format!("{what} is NULL but {len} values were asked for"));
+        let length = if len == 1 {
+            String::new()
+        } else {
+            format!(" (length {len})")
+        };
+        return Err(format!("{what} is NULL{length}"));
     }
     if !pointer.is_aligned() {
         return Err(format!("{what} is not aligned for its type"));
@@ -281,11 +286,9 @@ pub unsafe fn free_instance<M: Model>(c: Component) {
     let Some(instance) = (unsafe { instance_from::<M>(c) }) else {
         return;
     };
-    instance.ctx.log_event(&format!(
-        "{}: {}",
-        state::FREE_INSTANCE.function,
-        instance.state()
-    ));
+    instance
+        .ctx
+        .log_event(&format!("fmi2FreeInstance in state {}", instance.state()));
     instance.untag();
     // A panic in the model's Drop must not unwind into C; there is nobody left to tell.
     let _ = catch_unwind(|| drop(unsafe { Box::from_raw(c.cast::<Instance<M>>()) }));

@@ -125,7 +125,7 @@ impl Table {
 }
 
 /// A new model with the table's start values set.
-pub(crate) fn fresh_model<M: Model>(ctx: &Context) -> Result<M, String> {
+fn fresh_model<M: Model>(ctx: &Context) -> Result<M, String> {
     let mut model = M::instantiate(ctx)?;
     let settable = M::variables()
         .iter()

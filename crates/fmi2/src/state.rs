@@ -107,7 +107,6 @@ impl Rule {
 }
 
 pub(crate) const SET_DEBUG_LOGGING: Rule = Rule::new("fmi2SetDebugLogging", ALIVE);
-pub(crate) const FREE_INSTANCE: Rule = Rule::new("fmi2FreeInstance", EVERY);
 pub(crate) const SETUP_EXPERIMENT: Rule = Rule::new("fmi2SetupExperiment", &[Instantiated]);
 pub(crate) const ENTER_INITIALIZATION_MODE: Rule =
     Rule::new("fmi2EnterInitializationMode", &[Instantiated]);
