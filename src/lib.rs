@@ -3,7 +3,11 @@
 //! * [`design`]: the RCHP design report (`marths design`).
 //! * [`plot`]: PNG figures.
 
+pub mod cosim;
 pub mod design;
+pub mod fmu;
 pub mod metrics;
 pub mod package;
 pub mod plot;
+pub mod run;
+pub mod ssp;

@@ -2,7 +2,9 @@
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
+use marths::cosim::Algorithm;
 use marths::design::DesignReport;
+use marths::run::{ControllerMode, RunSpec};
 use marths_control::discretize::Method;
 use marths_control::rchp::RchpSpec;
 use std::path::PathBuf;
@@ -19,8 +21,76 @@ enum Command {
     /// Design the RCHP controller for the benchmark's nominal plant and print the design report
     /// (gamma, delays, settling times, extrapolation) beside the paper's numbers.
     Design(DesignArgs),
+    /// Run a virtual RTHS of the benchmark (El Centro, Kobe, Morgan Hill or your own record) and
+    /// print J1-J10; writes results.csv (time + instance.variable columns) and metrics.json.
+    Run(RunArgs),
+    /// Compute J1-J10 from a results CSV written by `marths run` (or any CSV with the same columns).
+    Metrics(MetricsArgs),
     /// Package the three FMUs (marths_controller, marths_plant, marths_structure) into .fmu files.
     Package(PackageArgs),
+}
+
+#[derive(clap::Args)]
+struct RunArgs {
+    /// System to run: an .ssp archive or an .ssd file (default: the benchmark system in dist/).
+    #[arg(long, value_name = "FILE")]
+    system: Option<PathBuf>,
+    /// Run the tracking system of the paper's Table 1 (reference structure as the target source,
+    /// controller and plant only) instead of the full benchmark.
+    #[arg(long)]
+    tracking: bool,
+    /// Controller mode.
+    #[arg(long, value_enum, default_value_t = ControllerMode::Rchp)]
+    controller: ControllerMode,
+    /// Ground motion: el-centro, kobe, morgan-hill, or a CSV file time_s,accel_m_per_s2.
+    #[arg(long, default_value = "el-centro")]
+    record: String,
+    /// Intensity factor applied to the record (the benchmark's 0.4).
+    #[arg(long, default_value_t = 0.4)]
+    scale: f64,
+    /// Simulate a sampled uncertain plant instead of the nominal one.
+    #[arg(long)]
+    uncertain: bool,
+    /// Seed of the uncertain plant.
+    #[arg(long, default_value_t = 1)]
+    plant_seed: i32,
+    /// Seed of the sensor noise.
+    #[arg(long, default_value_t = 123)]
+    noise_seed: i32,
+    /// Switch the sensor noise off.
+    #[arg(long)]
+    no_noise: bool,
+    /// Controller and plant steps per 1/1024 s: 1 is the digital controller at 1024 Hz ("lab"),
+    /// 16 approximates the paper's continuous-time loop ("paper").
+    #[arg(long, default_value_t = 1)]
+    substeps: u32,
+    /// Couple with the Jacobi algorithm (every connection one step late) instead of dependency order.
+    #[arg(long)]
+    jacobi: bool,
+    /// Stop after this many seconds (default: the whole record).
+    #[arg(long, value_name = "S")]
+    duration: Option<f64>,
+    /// Set any FMU parameter: INSTANCE.VARIABLE=VALUE (e.g. controller.gamma_factor=1.2); repeatable.
+    #[arg(long = "set", value_name = "INSTANCE.VAR=VALUE")]
+    set: Vec<String>,
+    /// Output folder.
+    #[arg(long, default_value = "results/run")]
+    out: PathBuf,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+#[derive(clap::Args)]
+struct MetricsArgs {
+    /// Results CSV.
+    csv: PathBuf,
+    /// Instance names of the plant, the numerical substructure and the reference structure.
+    #[arg(long, num_args = 3, default_values = ["plant", "ns", "ref"])]
+    instances: Vec<String>,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(clap::Args)]
@@ -68,6 +138,8 @@ fn main() -> Result<()> {
     let cli = Cli::parse();
     match cli.command {
         Command::Design(args) => design(args),
+        Command::Run(args) => run(args),
+        Command::Metrics(args) => metrics(args),
         Command::Package(args) => package(args),
     }
 }
@@ -77,6 +149,11 @@ fn package(args: PackageArgs) -> Result<()> {
     for id in marths::package::FMUS {
         let path = marths::package::package_fmu(id, &args.lib_dir, &repo, &args.out)?;
         println!("{}", path.display());
+    }
+    for (name, sys) in [("benchmark.ssp", marths::ssp::benchmark_system("el-centro")), ("tracking.ssp", marths::ssp::tracking_system("kobe"))] {
+        let p = args.out.join(name);
+        marths::ssp::write_ssp(&sys, &args.out, &p)?;
+        println!("{}", p.display());
     }
     if let Some(dir) = args.model_descriptions {
         for p in marths::package::write_model_descriptions(&dir)? {
@@ -110,6 +187,109 @@ fn design(args: DesignArgs) -> Result<()> {
         for p in report.write_figures(&dir)? {
             println!("figure written to {}", p.display());
         }
+    }
+    Ok(())
+}
+
+fn parse_set(s: &str) -> Result<(String, String, String)> {
+    let (lhs, value) = s.split_once('=').with_context(|| format!("--set {s}: expected INSTANCE.VARIABLE=VALUE"))?;
+    let (inst, var) = lhs.split_once('.').with_context(|| format!("--set {s}: expected INSTANCE.VARIABLE=VALUE (no '.' in '{lhs}')"))?;
+    Ok((inst.trim().to_string(), var.trim().to_string(), value.to_string()))
+}
+
+fn run(args: RunArgs) -> Result<()> {
+    let spec = RunSpec {
+        controller: args.controller,
+        record: args.record.clone(),
+        scale: args.scale,
+        uncertain: args.uncertain,
+        plant_seed: args.plant_seed,
+        noise: !args.no_noise,
+        noise_seed: args.noise_seed,
+        substeps: args.substeps,
+        algorithm: if args.jacobi { Algorithm::Jacobi } else { Algorithm::GaussSeidel },
+        duration: args.duration,
+        overrides: args.set.iter().map(|s| parse_set(s)).collect::<Result<_>>()?,
+    };
+    // Fail early on an output folder we cannot write, before minutes of simulation.
+    std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create the output folder {}", args.out.display()))?;
+    let probe = args.out.join(".marths-write-test");
+    std::fs::write(&probe, b"").with_context(|| format!("the output folder {} is not writable", args.out.display()))?;
+    let _ = std::fs::remove_file(&probe);
+    let system_path = args.system.clone().unwrap_or_else(|| PathBuf::from(if args.tracking { "dist/tracking.ssp" } else { "dist/benchmark.ssp" }));
+    let (_, source) = marths::ssp::SystemDescription::load(&system_path)
+        .with_context(|| format!("loading the system (build it with `marths package`, or pass --system)"))?;
+    let desc = marths::run::benchmark_description(&spec, args.tracking);
+    let dt = marths_benchmark::DT_S;
+    let mut points = marths::run::record_points(&spec.record, dt)?;
+    if let Some(d) = spec.duration {
+        if !(d.is_finite() && d > 0.0) {
+            anyhow::bail!("--duration {d}: must be a positive number of seconds");
+        }
+        points = points.min((d / dt).round() as usize + 1);
+    }
+    let opts = marths::run::system_options(&spec);
+    let bar = if args.quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(points as u64) };
+    bar.set_style(indicatif::ProgressStyle::with_template("{spinner} {msg} [{bar:40}] {pos}/{len} points ({per_sec}, eta {eta})").expect("valid template").progress_chars("=> "));
+    bar.set_message(format!("{} / {} x {}", spec.controller.label(), spec.record, spec.scale));
+    let started = std::time::Instant::now();
+    let rec = marths::run::run_system(&desc, &source, &opts, points, |k| bar.set_position(k as u64))?;
+    bar.finish_and_clear();
+    let elapsed = started.elapsed().as_secs_f64();
+    let sim_s = (points - 1) as f64 * dt;
+    println!(
+        "{} on {} (x {}), {} plant{}, {} point{} in {:.2} s ({:.0}x faster than real time)",
+        spec.controller.label(),
+        spec.record,
+        spec.scale,
+        if spec.uncertain { format!("uncertain (seed {})", spec.plant_seed) } else { "nominal".into() },
+        if spec.noise { format!(", noise seed {}", spec.noise_seed) } else { ", no noise".into() },
+        points,
+        if points == 1 { "" } else { "s" },
+        elapsed,
+        sim_s / elapsed
+    );
+    let csv = args.out.join("results.csv");
+    rec.write_csv(&csv)?;
+    let metrics = if args.tracking {
+        let cols = rec.columns();
+        let tracking = marths::metrics::tracking_metrics(&cols, "target", "plant", marths_benchmark::FS_HZ)?;
+        println!("{}", tracking.table());
+        tracking.to_json()
+    } else {
+        let m = marths::run::benchmark_metrics(&rec)?;
+        println!("{}", m.table());
+        m.to_json()
+    };
+    let summary = serde_json::json!({
+        "controller": spec.controller.label(),
+        "record": spec.record,
+        "scale": spec.scale,
+        "uncertain": spec.uncertain,
+        "plant_seed": spec.plant_seed,
+        "noise": spec.noise,
+        "noise_seed": spec.noise_seed,
+        "substeps": spec.substeps,
+        "algorithm": if args.jacobi { "jacobi" } else { "gauss-seidel" },
+        "points": points,
+        "wall_time_s": elapsed,
+        "metrics": metrics,
+    });
+    let json = args.out.join("metrics.json");
+    marths::run::write_atomic(&json, &serde_json::to_string_pretty(&summary)?)?;
+    println!("results: {}  metrics: {}", csv.display(), json.display());
+    Ok(())
+}
+
+fn metrics(args: MetricsArgs) -> Result<()> {
+    let cols = marths::metrics::read_csv_columns(&args.csv)?;
+    let s = marths::metrics::signals_from_columns(&cols, &args.instances[0], &args.instances[1], &args.instances[2], marths_benchmark::FS_HZ)
+        .with_context(|| format!("{}", args.csv.display()))?;
+    let m = marths::metrics::Metrics::compute(&s)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&m.to_json())?);
+    } else {
+        print!("{}", m.table());
     }
     Ok(())
 }

@@ -180,7 +180,7 @@ impl Metrics {
     /// A fixed-width table of J1-J10.
     pub fn table(&self) -> String {
         let mut s = String::new();
-        s += "  criterion                        value\n";
+        s += &format!("  {:<42} {:>9}\n", "criterion", "value");
         let unit = |k: &str| if k.starts_with("J1_") || k.starts_with("J4_") { "ms" } else { "%" };
         let label = |k: &str| -> String {
             let (j, what) = k.split_once('_').unwrap();
@@ -201,7 +201,7 @@ impl Metrics {
             format!("{j} {desc} ({who})")
         };
         for (k, v) in self.named() {
-            s += &format!("  {:<34} {:>9.4} {}\n", label(&k), v, unit(&k));
+            s += &format!("  {:<42} {:>9.4} {}\n", label(&k), v, unit(&k));
         }
         s
     }
@@ -281,5 +281,40 @@ mod tests {
         assert!((normalised_peak_error(&a, &b) - 5.0).abs() < 1e-12);
         // std with N - 1: [1, 2, 3, 4] -> sqrt(5/3)
         assert!((std(&[1.0, 2.0, 3.0, 4.0]) - (5.0f64 / 3.0).sqrt()).abs() < 1e-15);
+    }
+}
+
+/// J1-J3 of a tracking run (paper Table 1): target from the instance `target`, measurement from `plant`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackingMetrics {
+    pub j1_ms: [f64; 2],
+    pub j2: [f64; 2],
+    pub j3: [f64; 2],
+}
+
+pub fn tracking_metrics(cols: &HashMap<String, Vec<f64>>, target: &str, plant: &str, fs_hz: f64) -> Result<TrackingMetrics> {
+    let get = |inst: &str, var: &str| -> Result<&Vec<f64>> {
+        let key = format!("{inst}.{var}");
+        cols.get(&key).with_context(|| format!("results have no column '{key}'"))
+    };
+    let xt = [get(target, "x_target_1")?, get(target, "x_target_2")?];
+    let xm = [get(plant, "x_meas_1")?, get(plant, "x_meas_2")?];
+    Ok(TrackingMetrics {
+        j1_ms: [delay_ms(xt[0], xm[0], fs_hz), delay_ms(xt[1], xm[1], fs_hz)],
+        j2: [normalised_rms_error(xm[0], xt[0]), normalised_rms_error(xm[1], xt[1])],
+        j3: [normalised_peak_error(xm[0], xt[0]), normalised_peak_error(xm[1], xt[1])],
+    })
+}
+
+impl TrackingMetrics {
+    pub fn to_json(&self) -> Value {
+        json!({"J1_1": self.j1_ms[0], "J1_2": self.j1_ms[1], "J2_1": self.j2[0], "J2_2": self.j2[1], "J3_1": self.j3[0], "J3_2": self.j3[1]})
+    }
+
+    pub fn table(&self) -> String {
+        format!(
+            "  criterion               actuator 1   actuator 2\n  J1 delay (ms)           {:>10.4}   {:>10.4}\n  J2 RMS error (%)        {:>10.4}   {:>10.4}\n  J3 peak error (%)       {:>10.4}   {:>10.4}\n",
+            self.j1_ms[0], self.j1_ms[1], self.j2[0], self.j2[1], self.j3[0], self.j3[1]
+        )
     }
 }

@@ -1,0 +1,485 @@
+//! The co-simulation master: instances, connections, the evaluation order from declared direct
+//! feedthrough, multi-rate fixed-step stepping, recording.
+//!
+//! At each communication point (dependency-ordered "Gauss-Seidel" algorithm, as Simulink sorts
+//! blocks): every instance due at this point gets its inputs from the current outputs of its
+//! sources and publishes its outputs, in topological order of the feedthrough graph; inputs whose
+//! sources come later in that order (no feedthrough, e.g. the command into the plant) are set
+//! before stepping; then every due instance steps. An instance may step at an integer fraction of
+//! the macro step; between its points its outputs are held. Time is always `t0 + n h`.
+//! The Jacobi option steps every instance on inputs from the previous point (one step of delay
+//! on every connection), for comparison.
+
+use crate::fmu::{Fmu, Slave, Value, VarType};
+use crate::ssp::{FmuSource, SystemDescription};
+use anyhow::{Context, Result, anyhow, bail};
+use fmi::fmi2::schema::Causality;
+use std::collections::HashMap;
+
+/// Coupling algorithm.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Algorithm {
+    /// Outputs propagated in dependency order at each point.
+    GaussSeidel,
+    /// All instances step on the previous point's values.
+    Jacobi,
+}
+
+/// A resolved connection: output `src_pos` of instance `src` (position in its output buffer) to
+/// input `dst_pos` of instance `dst` (position in its input buffer).
+#[derive(Debug, Clone, Copy)]
+struct Link {
+    src: usize,
+    src_pos: usize,
+    dst: usize,
+    dst_pos: usize,
+}
+
+struct Node {
+    name: String,
+    fmu: usize,
+    slave: Slave,
+    /// Real outputs read at each of its points.
+    out_vrs: Vec<u32>,
+    out_names: Vec<String>,
+    out: Vec<f64>,
+    /// Connected Real inputs.
+    in_vrs: Vec<u32>,
+    in_vals: Vec<f64>,
+    /// Steps per macro step.
+    substeps: u32,
+    /// Steps taken.
+    steps: u64,
+}
+
+/// A system ready to run.
+pub struct System {
+    // Field order matters: instances are freed before their FMU imports.
+    nodes: Vec<Node>,
+    links: Vec<Link>,
+    /// Evaluation order (indices into `nodes`).
+    order: Vec<usize>,
+    /// For each node, the links that end in it and whose source is evaluated before it (set before
+    /// it publishes) and those set just before stepping.
+    early_links: Vec<Vec<usize>>,
+    late_links: Vec<Vec<usize>>,
+    /// Nodes with outputs that depend directly on late inputs: re-read after those are set.
+    refresh: Vec<bool>,
+    pub dt: f64,
+    pub t0: f64,
+    algorithm: Algorithm,
+    max_substeps: u32,
+    /// Macro points completed.
+    macro_steps: u64,
+    fmus: Vec<Fmu>,
+}
+
+/// How to build a system.
+#[derive(Debug, Clone)]
+pub struct SystemOptions {
+    /// Macro communication step (s).
+    pub dt: f64,
+    pub algorithm: Algorithm,
+    /// Steps per macro step, by instance name (default 1).
+    pub substeps: HashMap<String, u32>,
+    /// Parameter overrides `instance.variable = text`, applied after the system's own values.
+    pub overrides: Vec<(String, String, String)>,
+}
+
+impl Default for SystemOptions {
+    fn default() -> Self {
+        Self { dt: 1.0 / 1024.0, algorithm: Algorithm::GaussSeidel, substeps: HashMap::new(), overrides: Vec::new() }
+    }
+}
+
+impl System {
+    /// Loads the FMUs of `desc`, instantiates and parameterises them, resolves the connections
+    /// and the evaluation order, and initialises (through exit of initialisation mode and the
+    /// first output propagation).
+    pub fn build(desc: &SystemDescription, source: &FmuSource, opts: &SystemOptions) -> Result<Self> {
+        if !(opts.dt.is_finite() && opts.dt > 0.0) {
+            bail!("communication step {} s must be finite and > 0", opts.dt);
+        }
+        // One import per distinct source.
+        let mut fmus: Vec<Fmu> = Vec::new();
+        let mut fmu_of_source: HashMap<String, usize> = HashMap::new();
+        let mut nodes = Vec::new();
+        for c in &desc.components {
+            let fi = match fmu_of_source.get(&c.source) {
+                Some(&i) => i,
+                None => {
+                    let (label, bytes) = source.read(&c.source).with_context(|| format!("component '{}'", c.name))?;
+                    fmus.push(Fmu::from_bytes(&label, bytes)?);
+                    fmu_of_source.insert(c.source.clone(), fmus.len() - 1);
+                    fmus.len() - 1
+                }
+            };
+            let fmu = &fmus[fi];
+            let slave = fmu.instantiate(&c.name)?;
+            let substeps = opts.substeps.get(&c.name).copied().unwrap_or(1);
+            if substeps == 0 {
+                bail!("instance '{}': substeps must be >= 1", c.name);
+            }
+            let outs: Vec<_> = fmu.variables.iter().filter(|v| v.causality == Causality::Output && v.ty == VarType::Real).collect();
+            nodes.push(Node {
+                name: c.name.clone(),
+                fmu: fi,
+                slave,
+                out_vrs: outs.iter().map(|v| v.vr).collect(),
+                out_names: outs.iter().map(|v| v.name.clone()).collect(),
+                out: vec![0.0; outs.len()],
+                in_vrs: Vec::new(),
+                in_vals: Vec::new(),
+                substeps,
+                steps: 0,
+            });
+        }
+        for name in opts.substeps.keys() {
+            if !nodes.iter().any(|n| &n.name == name) {
+                bail!("substeps given for the unknown instance '{name}'");
+            }
+        }
+        let max_substeps = nodes.iter().map(|n| n.substeps).max().unwrap_or(1);
+        for n in &nodes {
+            if max_substeps % n.substeps != 0 {
+                bail!("instance '{}' steps {} times per macro step, which does not divide the fastest rate ({max_substeps})", n.name, n.substeps);
+            }
+        }
+        let index: HashMap<String, usize> = nodes.iter().enumerate().map(|(i, n)| (n.name.clone(), i)).collect();
+        // Resolve connections.
+        let mut links = Vec::new();
+        let mut driven: HashMap<(usize, u32), String> = HashMap::new();
+        for c in &desc.connections {
+            let what = format!("connection {}.{} -> {}.{}", c.start_element, c.start_connector, c.end_element, c.end_connector);
+            let (si, di) = (index[&c.start_element], index[&c.end_element]);
+            let sf = &fmus[nodes[si].fmu];
+            let df = &fmus[nodes[di].fmu];
+            let sv = sf.variable(&c.start_connector).ok_or_else(|| anyhow!("{what}: '{}' ({}) has no variable '{}'", c.start_element, sf.model_identifier, c.start_connector))?;
+            let dv = df.variable(&c.end_connector).ok_or_else(|| anyhow!("{what}: '{}' ({}) has no variable '{}'", c.end_element, df.model_identifier, c.end_connector))?;
+            if sv.causality != Causality::Output {
+                bail!("{what}: {}.{} is not an output (causality {:?})", c.start_element, c.start_connector, sv.causality);
+            }
+            if dv.causality != Causality::Input {
+                bail!("{what}: {}.{} is not an input (causality {:?})", c.end_element, c.end_connector, dv.causality);
+            }
+            if sv.ty != dv.ty {
+                bail!("{what}: type mismatch: {} is {} but {} is {}", c.start_connector, sv.ty.as_str(), c.end_connector, dv.ty.as_str());
+            }
+            if sv.ty != VarType::Real {
+                bail!("{what}: only Real connections are supported (this one is {})", sv.ty.as_str());
+            }
+            if let Some(prev) = driven.insert((di, dv.vr), what.clone()) {
+                bail!("{what}: input {}.{} is already driven by {prev}", c.end_element, c.end_connector);
+            }
+            let src_pos = nodes[si].out_vrs.iter().position(|&v| v == sv.vr).expect("Real output in the buffer");
+            let dst_pos = nodes[di].in_vrs.len();
+            nodes[di].in_vrs.push(dv.vr);
+            nodes[di].in_vals.push(0.0);
+            links.push(Link { src: si, src_pos, dst: di, dst_pos });
+        }
+        let order = evaluation_order(&nodes, &fmus, &links)?;
+        let rank: Vec<usize> = {
+            let mut r = vec![0; nodes.len()];
+            for (k, &i) in order.iter().enumerate() {
+                r[i] = k;
+            }
+            r
+        };
+        let mut early_links = vec![Vec::new(); nodes.len()];
+        let mut late_links = vec![Vec::new(); nodes.len()];
+        for (li, l) in links.iter().enumerate() {
+            if opts.algorithm == Algorithm::GaussSeidel && rank[l.src] < rank[l.dst] {
+                early_links[l.dst].push(li);
+            } else {
+                late_links[l.dst].push(li);
+            }
+        }
+        let refresh: Vec<bool> = (0..nodes.len())
+            .map(|i| {
+                let f = &fmus[nodes[i].fmu];
+                late_links[i].iter().any(|&li: &usize| {
+                    let vr = nodes[i].in_vrs[links[li].dst_pos];
+                    let dv = f.variables.iter().position(|v| v.vr == vr && v.causality == Causality::Input).expect("known");
+                    f.variables.iter().any(|o| o.causality == Causality::Output && o.depends_on.contains(&dv))
+                })
+            })
+            .collect();
+        let mut sys = System { nodes, links, order, early_links, late_links, refresh, dt: opts.dt, t0: desc.start_time, algorithm: opts.algorithm, max_substeps, macro_steps: 0, fmus };
+        sys.initialise(desc, opts)?;
+        Ok(sys)
+    }
+
+    fn initialise(&mut self, desc: &SystemDescription, opts: &SystemOptions) -> Result<()> {
+        for (i, c) in desc.components.iter().enumerate() {
+            let n = &mut self.nodes[i];
+            n.slave.setup_experiment(self.t0, None)?;
+            let fmu = &self.fmus[n.fmu];
+            for (name, value) in &c.parameters {
+                let var = fmu.variable(name).ok_or_else(|| anyhow!("system parameter {}.{name}: {} has no variable '{name}'", c.name, fmu.model_identifier))?;
+                let value = coerce(var.ty, value).map_err(|m| anyhow!("system parameter {}.{name}: {m}", c.name))?;
+                n.slave.set(var, &value)?;
+            }
+        }
+        for (inst, name, text) in &opts.overrides {
+            let i = self.nodes.iter().position(|n| &n.name == inst).ok_or_else(|| {
+                anyhow!("--set {inst}.{name}={text}: no instance '{inst}' (instances: {})", self.nodes.iter().map(|n| n.name.as_str()).collect::<Vec<_>>().join(", "))
+            })?;
+            let fmu = &self.fmus[self.nodes[i].fmu];
+            let var = fmu.variable(name).ok_or_else(|| anyhow!("--set {inst}.{name}={text}: {} has no variable '{name}'", fmu.model_identifier))?;
+            if !matches!(var.causality, Causality::Parameter | Causality::Input) {
+                bail!("--set {inst}.{name}={text}: '{name}' is not a parameter (causality {:?})", var.causality);
+            }
+            let value = Value::parse(var.ty, text).map_err(|m| anyhow!("--set {inst}.{name}={text}: {m}"))?;
+            self.nodes[i].slave.set(var, &value)?;
+        }
+        for n in &mut self.nodes {
+            n.slave.enter_initialization_mode()?;
+        }
+        for n in &mut self.nodes {
+            n.slave.exit_initialization_mode()?;
+        }
+        self.propagate(0)?;
+        Ok(())
+    }
+
+    /// Instance names in evaluation order.
+    pub fn order(&self) -> Vec<&str> {
+        self.order.iter().map(|&i| self.nodes[i].name.as_str()).collect()
+    }
+
+    /// `instance.variable` names of every Real output, in recording order.
+    pub fn output_names(&self) -> Vec<String> {
+        self.nodes.iter().flat_map(|n| n.out_names.iter().map(move |v| format!("{}.{v}", n.name))).collect()
+    }
+
+    /// The current values of every Real output (same order as [`output_names`](Self::output_names)).
+    pub fn outputs_into(&self, out: &mut Vec<f64>) {
+        out.clear();
+        for n in &self.nodes {
+            out.extend_from_slice(&n.out);
+        }
+    }
+
+    /// Current time: `t0 + macro_steps * dt`.
+    pub fn time(&self) -> f64 {
+        self.t0 + self.macro_steps as f64 * self.dt
+    }
+
+    fn due(&self, i: usize, tick: u32) -> bool {
+        tick % (self.max_substeps / self.nodes[i].substeps) == 0
+    }
+
+    fn set_inputs(&mut self, i: usize, links: &[usize]) -> Result<()> {
+        if links.is_empty() {
+            return Ok(());
+        }
+        for &li in links {
+            let l = self.links[li];
+            let v = self.nodes[l.src].out[l.src_pos];
+            self.nodes[l.dst].in_vals[l.dst_pos] = v;
+        }
+        let n = &mut self.nodes[i];
+        n.slave.set_reals(&n.in_vrs, &n.in_vals)
+    }
+
+    /// Publishes the outputs of the instances due at `tick` (in order, Gauss-Seidel).
+    fn propagate(&mut self, tick: u32) -> Result<()> {
+        for k in 0..self.order.len() {
+            let i = self.order[k];
+            if !self.due(i, tick) {
+                continue;
+            }
+            let links = std::mem::take(&mut self.early_links[i]);
+            let r = self.set_inputs(i, &links);
+            self.early_links[i] = links;
+            r?;
+            let n = &mut self.nodes[i];
+            n.slave.get_reals(&n.out_vrs, &mut n.out)?;
+        }
+        if self.algorithm == Algorithm::GaussSeidel {
+            for k in 0..self.order.len() {
+                let i = self.order[k];
+                if self.refresh[i] && self.due(i, tick) {
+                    let links = std::mem::take(&mut self.late_links[i]);
+                    let r = self.set_inputs(i, &links);
+                    self.late_links[i] = links;
+                    r?;
+                    let n = &mut self.nodes[i];
+                    n.slave.get_reals(&n.out_vrs, &mut n.out)?;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Advances one macro step (all sub-steps). The outputs at the new point are published.
+    pub fn step(&mut self) -> Result<()> {
+        for tick in 0..self.max_substeps {
+            if tick > 0 && self.algorithm == Algorithm::GaussSeidel {
+                self.propagate(tick)?;
+            }
+            for k in 0..self.order.len() {
+                let i = self.order[k];
+                if !self.due(i, tick) {
+                    continue;
+                }
+                let links = std::mem::take(&mut self.late_links[i]);
+                let r = self.set_inputs(i, &links);
+                self.late_links[i] = links;
+                r?;
+            }
+            for k in 0..self.order.len() {
+                let i = self.order[k];
+                if !self.due(i, tick) {
+                    continue;
+                }
+                let n = &mut self.nodes[i];
+                let h = self.dt / n.substeps as f64;
+                let t = self.t0 + n.steps as f64 * h;
+                n.slave.do_step(t, h).with_context(|| format!("stopped at t = {t} s, the last completed point"))?;
+                n.steps += 1;
+            }
+            if self.algorithm == Algorithm::Jacobi {
+                for n in &mut self.nodes {
+                    n.slave.get_reals(&n.out_vrs, &mut n.out)?;
+                }
+            }
+        }
+        self.macro_steps += 1;
+        if self.algorithm == Algorithm::GaussSeidel {
+            self.propagate(0)?;
+        }
+        Ok(())
+    }
+
+    /// Terminates every instance.
+    pub fn terminate(&mut self) -> Result<()> {
+        for n in &mut self.nodes {
+            n.slave.terminate()?;
+        }
+        Ok(())
+    }
+}
+
+fn coerce(ty: VarType, v: &Value) -> Result<Value, String> {
+    Ok(match (ty, v) {
+        (VarType::Real, Value::Integer(i)) => Value::Real(*i as f64),
+        (VarType::Enumeration, Value::Integer(i)) => Value::Integer(*i),
+        (_, v) => v.clone(),
+    })
+}
+
+/// Topological order of the instances over the direct-feedthrough graph; an algebraic loop is
+/// reported with its cycle of variables.
+fn evaluation_order(nodes: &[Node], fmus: &[Fmu], links: &[Link]) -> Result<Vec<usize>> {
+    // Variable-level graph: node = (instance, variable index). Edges: connection output -> input;
+    // input -> every output of the same instance that depends on it.
+    let mut ids: HashMap<(usize, usize), usize> = HashMap::new();
+    let mut labels: Vec<String> = Vec::new();
+    let mut id = |inst: usize, var: usize, labels: &mut Vec<String>| -> usize {
+        *ids.entry((inst, var)).or_insert_with(|| {
+            labels.push(format!("{}.{}", nodes[inst].name, fmus[nodes[inst].fmu].variables[var].name));
+            labels.len() - 1
+        })
+    };
+    let mut edges: Vec<(usize, usize)> = Vec::new();
+    let mut inst_edges: Vec<(usize, usize)> = Vec::new();
+    for l in links {
+        let sf = &fmus[nodes[l.src].fmu];
+        let df = &fmus[nodes[l.dst].fmu];
+        let sv = sf.variable_index(&nodes[l.src].out_names[l.src_pos]).expect("known");
+        let dvr = nodes[l.dst].in_vrs[l.dst_pos];
+        let dv = df.variables.iter().position(|v| v.vr == dvr && v.causality == Causality::Input).expect("known");
+        let a = id(l.src, sv, &mut labels);
+        let b = id(l.dst, dv, &mut labels);
+        edges.push((a, b));
+        // The instance-level order only needs the outputs that feed other instances; outputs that
+        // depend on late inputs but feed nobody (e.g. the plant's command voltages) are refreshed
+        // after the late inputs are set.
+        let mut feeds = false;
+        for (oi, o) in df.variables.iter().enumerate() {
+            if o.causality == Causality::Output && o.depends_on.contains(&dv) {
+                let c = id(l.dst, oi, &mut labels);
+                edges.push((b, c));
+                let coupled = links.iter().any(|m| m.src == l.dst && nodes[m.src].out_names[m.src_pos] == o.name);
+                feeds |= coupled;
+            }
+        }
+        if feeds {
+            inst_edges.push((l.src, l.dst));
+        }
+    }
+    // Cycle detection (iterative DFS with colours) on the variable graph.
+    let nv = labels.len();
+    let mut adj = vec![Vec::new(); nv];
+    for &(a, b) in &edges {
+        adj[a].push(b);
+    }
+    let mut colour = vec![0u8; nv];
+    let mut parent = vec![usize::MAX; nv];
+    for s in 0..nv {
+        if colour[s] != 0 {
+            continue;
+        }
+        let mut stack = vec![(s, 0usize)];
+        colour[s] = 1;
+        while let Some(&mut (u, ref mut k)) = stack.last_mut() {
+            if *k < adj[u].len() {
+                let v = adj[u][*k];
+                *k += 1;
+                match colour[v] {
+                    0 => {
+                        colour[v] = 1;
+                        parent[v] = u;
+                        stack.push((v, 0));
+                    }
+                    1 => {
+                        let mut cycle = vec![labels[v].clone()];
+                        let mut w = u;
+                        while w != v {
+                            cycle.push(labels[w].clone());
+                            w = parent[w];
+                        }
+                        cycle.push(labels[v].clone());
+                        cycle[1..].reverse();
+                        bail!("algebraic loop through direct feedthrough: {}", cycle.join(" -> "));
+                    }
+                    _ => {}
+                }
+            } else {
+                colour[u] = 2;
+                stack.pop();
+            }
+        }
+    }
+    // Kahn's algorithm on instances, ties by declaration order.
+    let n = nodes.len();
+    let mut indeg = vec![0usize; n];
+    let mut out_adj = vec![Vec::new(); n];
+    inst_edges.sort();
+    inst_edges.dedup();
+    for &(a, b) in &inst_edges {
+        if a != b {
+            indeg[b] += 1;
+            out_adj[a].push(b);
+        }
+    }
+    let mut order = Vec::with_capacity(n);
+    let mut ready: Vec<usize> = (0..n).filter(|&i| indeg[i] == 0).collect();
+    while !ready.is_empty() {
+        ready.sort_unstable_by(|a, b| b.cmp(a));
+        let i = ready.pop().expect("non-empty");
+        order.push(i);
+        for &j in &out_adj[i] {
+            indeg[j] -= 1;
+            if indeg[j] == 0 {
+                ready.push(j);
+            }
+        }
+    }
+    if order.len() != n {
+        let stuck: Vec<&str> = (0..n).filter(|i| !order.contains(i)).map(|i| nodes[i].name.as_str()).collect();
+        bail!("the instances {stuck:?} depend on each other through direct feedthrough in both directions; no evaluation order exists");
+    }
+    Ok(order)
+}

@@ -1,0 +1,214 @@
+//! One virtual RTHS run of a system: build, step to the end of the record, record every output,
+//! write the results (CSV, metrics JSON) atomically.
+
+use crate::cosim::{Algorithm, System, SystemOptions};
+use crate::metrics::{Metrics, signals_from_columns};
+use crate::ssp::{FmuSource, SystemDescription};
+use anyhow::{Context, Result, bail};
+use std::collections::HashMap;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Controller modes (the controller FMU's `mode`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ControllerMode {
+    OpenLoop,
+    Hinf,
+    Rchp,
+    Lqg,
+}
+
+impl ControllerMode {
+    pub fn fmi_value(self) -> i32 {
+        match self {
+            ControllerMode::OpenLoop => 0,
+            ControllerMode::Hinf => 1,
+            ControllerMode::Rchp => 2,
+            ControllerMode::Lqg => 3,
+        }
+    }
+    pub fn label(self) -> &'static str {
+        match self {
+            ControllerMode::OpenLoop => "open loop",
+            ControllerMode::Hinf => "H-infinity",
+            ControllerMode::Rchp => "RCHP",
+            ControllerMode::Lqg => "LQG",
+        }
+    }
+}
+
+/// Everything that defines one run.
+#[derive(Debug, Clone)]
+pub struct RunSpec {
+    pub controller: ControllerMode,
+    /// Ground motion: "el-centro", "kobe", "morgan-hill" or a CSV path.
+    pub record: String,
+    pub scale: f64,
+    pub uncertain: bool,
+    pub plant_seed: i32,
+    pub noise: bool,
+    pub noise_seed: i32,
+    /// Controller and plant steps per 1/1024 s (1: the digital controller at 1024 Hz; 16: the
+    /// paper's continuous-time loop, approximated).
+    pub substeps: u32,
+    pub algorithm: Algorithm,
+    /// Stop time (s); `None`: the record's end.
+    pub duration: Option<f64>,
+    /// Extra `instance.variable=value` settings.
+    pub overrides: Vec<(String, String, String)>,
+}
+
+impl Default for RunSpec {
+    fn default() -> Self {
+        Self {
+            controller: ControllerMode::Rchp,
+            record: "el-centro".into(),
+            scale: 0.4,
+            uncertain: false,
+            plant_seed: 1,
+            noise: true,
+            noise_seed: 123,
+            substeps: 1,
+            algorithm: Algorithm::GaussSeidel,
+            duration: None,
+            overrides: Vec::new(),
+        }
+    }
+}
+
+/// The recorded outputs of a run, sampled at every macro point.
+#[derive(Debug, Clone)]
+pub struct Recording {
+    pub names: Vec<String>,
+    pub time: Vec<f64>,
+    /// Row-major: `data[k * names.len() + j]`.
+    pub data: Vec<f64>,
+}
+
+impl Recording {
+    pub fn column(&self, name: &str) -> Option<Vec<f64>> {
+        let j = self.names.iter().position(|n| n == name)?;
+        let w = self.names.len();
+        Some(self.time.iter().enumerate().map(|(k, _)| self.data[k * w + j]).collect())
+    }
+
+    pub fn columns(&self) -> HashMap<String, Vec<f64>> {
+        self.names.iter().filter_map(|n| self.column(n).map(|c| (n.clone(), c))).collect()
+    }
+
+    /// Writes `time,<names>` CSV atomically (a partial file never carries the final name).
+    pub fn write_csv(&self, path: &Path) -> Result<()> {
+        let tmp = partial_path(path);
+        {
+            let file = std::fs::File::create(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
+            let mut w = std::io::BufWriter::new(file);
+            write!(w, "time")?;
+            for n in &self.names {
+                write!(w, ",{n}")?;
+            }
+            writeln!(w)?;
+            let cols = self.names.len();
+            for (k, t) in self.time.iter().enumerate() {
+                write!(w, "{t:?}")?;
+                for v in &self.data[k * cols..(k + 1) * cols] {
+                    write!(w, ",{v:?}")?;
+                }
+                writeln!(w)?;
+            }
+            w.flush().with_context(|| format!("writing {}", tmp.display()))?;
+        }
+        std::fs::rename(&tmp, path).with_context(|| format!("cannot move {} to {}", tmp.display(), path.display()))
+    }
+}
+
+fn partial_path(path: &Path) -> PathBuf {
+    let mut name = path.file_name().unwrap_or_default().to_os_string();
+    name.push(".partial");
+    path.with_file_name(name)
+}
+
+/// Writes text atomically.
+pub fn write_atomic(path: &Path, text: &str) -> Result<()> {
+    let tmp = partial_path(path);
+    std::fs::write(&tmp, text).with_context(|| format!("cannot write {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("cannot move {} to {}", tmp.display(), path.display()))
+}
+
+/// Number of macro points of a record run: 0 ..= round(t_end / dt) (the benchmark's count).
+pub fn record_points(record: &str, dt: f64) -> Result<usize> {
+    let r = marths_benchmark::Record::resolve(record).with_context(|| format!("ground motion '{record}'"))?;
+    Ok(r.n_samples(dt))
+}
+
+/// The benchmark system description with the run's settings applied.
+pub fn benchmark_description(spec: &RunSpec, tracking: bool) -> SystemDescription {
+    use crate::fmu::Value;
+    let mut sys = if tracking { crate::ssp::tracking_system(&spec.record) } else { crate::ssp::benchmark_system(&spec.record) };
+    for c in &mut sys.components {
+        let set = |c: &mut crate::ssp::Component, name: &str, v: Value| match c.parameters.iter_mut().find(|(n, _)| n == name) {
+            Some(p) => p.1 = v,
+            None => c.parameters.push((name.to_string(), v)),
+        };
+        match c.name.as_str() {
+            "ns" | "ref" | "target" => set(c, "ground_motion_scale", Value::Real(spec.scale)),
+            "plant" => {
+                set(c, "uncertain", Value::Boolean(spec.uncertain));
+                set(c, "plant_seed", Value::Integer(spec.plant_seed));
+                set(c, "noise", Value::Boolean(spec.noise));
+                set(c, "noise_seed", Value::Integer(spec.noise_seed));
+            }
+            "controller" => {
+                set(c, "mode", Value::Integer(spec.controller.fmi_value()));
+                if spec.substeps > 1 {
+                    set(c, "sample_time", Value::Real(marths_benchmark::DT_S / spec.substeps as f64));
+                    set(c, "target_sample_time", Value::Real(marths_benchmark::DT_S));
+                }
+            }
+            _ => {}
+        }
+    }
+    sys
+}
+
+/// Runs a system to `points` macro points, recording every output; `progress` is called with the
+/// number of points done.
+pub fn run_system(desc: &SystemDescription, source: &FmuSource, opts: &SystemOptions, points: usize, mut progress: impl FnMut(usize)) -> Result<Recording> {
+    let mut sys = System::build(desc, source, opts)?;
+    let names = sys.output_names();
+    let w = names.len();
+    let mut time = Vec::with_capacity(points);
+    let mut data = Vec::with_capacity(points * w);
+    let mut row = Vec::with_capacity(w);
+    for k in 0..points {
+        if k > 0 {
+            sys.step()?;
+        }
+        time.push(sys.time());
+        sys.outputs_into(&mut row);
+        if let Some(j) = row.iter().position(|v| !v.is_finite()) {
+            bail!("{} became {} at t = {} s: the loop is unstable (stopped there)", names[j], row[j], sys.time());
+        }
+        data.extend_from_slice(&row);
+        if k % 1024 == 0 {
+            progress(k);
+        }
+    }
+    progress(points);
+    sys.terminate()?;
+    Ok(Recording { names, time, data })
+}
+
+/// The options of a run of the benchmark system.
+pub fn system_options(spec: &RunSpec) -> SystemOptions {
+    let mut substeps = HashMap::new();
+    if spec.substeps > 1 {
+        substeps.insert("controller".to_string(), spec.substeps);
+        substeps.insert("plant".to_string(), spec.substeps);
+    }
+    SystemOptions { dt: marths_benchmark::DT_S, algorithm: spec.algorithm, substeps, overrides: spec.overrides.clone() }
+}
+
+/// J1-J10 of a benchmark recording.
+pub fn benchmark_metrics(rec: &Recording) -> Result<Metrics> {
+    Metrics::compute(&signals_from_columns(&rec.columns(), "plant", "ns", "ref", marths_benchmark::FS_HZ)?)
+}
