@@ -217,9 +217,9 @@ fn run(args: RunArgs) -> Result<()> {
     std::fs::write(&probe, b"").with_context(|| format!("the output folder {} is not writable", args.out.display()))?;
     let _ = std::fs::remove_file(&probe);
     let system_path = args.system.clone().unwrap_or_else(|| PathBuf::from(if args.tracking { "dist/tracking.ssp" } else { "dist/benchmark.ssp" }));
-    let (_, source) = marths::ssp::SystemDescription::load(&system_path)
-        .with_context(|| format!("loading the system (build it with `marths package`, or pass --system)"))?;
-    let desc = marths::run::benchmark_description(&spec, args.tracking);
+    let (mut desc, source) = marths::ssp::SystemDescription::load(&system_path)
+        .with_context(|| "loading the system (build it with `marths package`, or pass --system)".to_string())?;
+    marths::run::apply_spec(&mut desc, &spec);
     let dt = marths_benchmark::DT_S;
     let mut points = marths::run::record_points(&spec.record, dt)?;
     if let Some(d) = spec.duration {

@@ -140,17 +140,21 @@ pub fn record_points(record: &str, dt: f64) -> Result<usize> {
     Ok(r.n_samples(dt))
 }
 
-/// The benchmark system description with the run's settings applied.
-pub fn benchmark_description(spec: &RunSpec, tracking: bool) -> SystemDescription {
+/// Applies a run's settings to a system description, by component name: structures "ns", "ref"
+/// and "target" get the record and scale, "plant" the plant and noise settings, "controller" the
+/// mode and (multi-rate) sample times. Components with other names are left as they are.
+pub fn apply_spec(sys: &mut SystemDescription, spec: &RunSpec) {
     use crate::fmu::Value;
-    let mut sys = if tracking { crate::ssp::tracking_system(&spec.record) } else { crate::ssp::benchmark_system(&spec.record) };
     for c in &mut sys.components {
         let set = |c: &mut crate::ssp::Component, name: &str, v: Value| match c.parameters.iter_mut().find(|(n, _)| n == name) {
             Some(p) => p.1 = v,
             None => c.parameters.push((name.to_string(), v)),
         };
         match c.name.as_str() {
-            "ns" | "ref" | "target" => set(c, "ground_motion_scale", Value::Real(spec.scale)),
+            "ns" | "ref" | "target" => {
+                set(c, "ground_motion", Value::String(spec.record.clone()));
+                set(c, "ground_motion_scale", Value::Real(spec.scale));
+            }
             "plant" => {
                 set(c, "uncertain", Value::Boolean(spec.uncertain));
                 set(c, "plant_seed", Value::Integer(spec.plant_seed));
@@ -167,6 +171,12 @@ pub fn benchmark_description(spec: &RunSpec, tracking: bool) -> SystemDescriptio
             _ => {}
         }
     }
+}
+
+/// The shipped benchmark (or tracking) system with a run's settings applied.
+pub fn benchmark_description(spec: &RunSpec, tracking: bool) -> SystemDescription {
+    let mut sys = if tracking { crate::ssp::tracking_system(&spec.record) } else { crate::ssp::benchmark_system(&spec.record) };
+    apply_spec(&mut sys, spec);
     sys
 }
 

@@ -143,16 +143,24 @@ pub struct ControllerFmu {
 }
 
 impl ControllerFmu {
-    fn outputs(&mut self) -> ControllerOutputs {
-        match (&self.outputs, &mut self.controller) {
-            (Some(o), _) => *o,
-            (None, Some(c)) => {
-                let o = c.evaluate(&self.inputs);
-                self.outputs = Some(o);
-                o
-            }
-            (None, None) => ControllerOutputs::default(),
+    /// The designed controller, designing it now from the current parameters if needed (so that
+    /// calculated parameters and outputs can be read in Initialization Mode too).
+    fn designed(&mut self) -> Result<&mut Controller, String> {
+        if self.controller.is_none() {
+            self.controller = Some(Controller::design(&self.params)?);
+            self.outputs = None;
         }
+        Ok(self.controller.as_mut().expect("just designed"))
+    }
+
+    fn outputs(&mut self) -> Result<ControllerOutputs, String> {
+        if let Some(o) = self.outputs {
+            return Ok(o);
+        }
+        let inputs = self.inputs;
+        let o = self.designed()?.evaluate(&inputs);
+        self.outputs = Some(o);
+        Ok(o)
     }
 
     fn write_params(&self, w: &mut StateWriter) {
@@ -226,8 +234,15 @@ impl Model for ControllerFmu {
     }
 
     fn get_real(&mut self, r: u32) -> Result<f64, String> {
+        if (vr::U_1..=vr::X_HAT_2).contains(&r) {
+            let o = self.outputs()?;
+            return Ok([o.u[0], o.u[1], o.x_hat[0], o.x_hat[1]][(r - vr::U_1) as usize]);
+        }
+        if (vr::GAMMA_MIN..=vr::ETA_2).contains(&r) {
+            let s = *self.designed()?.summary();
+            return Ok([s.gamma_min, s.gamma, s.tau_s[0], s.tau_s[1], s.eta[0], s.eta[1]][(r - vr::GAMMA_MIN) as usize]);
+        }
         let p = &self.params;
-        let s = self.controller.as_ref().map(|c| *c.summary()).unwrap_or_default();
         Ok(match r {
             1..=6 => p.weights.w1[(r as usize - 1) / 3][(r as usize - 1) % 3],
             7..=10 => p.weights.w2[(r as usize - 7) / 2][(r as usize - 7) % 2],
@@ -247,21 +262,15 @@ impl Model for ControllerFmu {
             vr::X_TARGET_2 => self.inputs.x_target[1],
             vr::X_MEAS_1 => self.inputs.x_meas[0],
             vr::X_MEAS_2 => self.inputs.x_meas[1],
-            vr::U_1 => self.outputs().u[0],
-            vr::U_2 => self.outputs().u[1],
-            vr::X_HAT_1 => self.outputs().x_hat[0],
-            vr::X_HAT_2 => self.outputs().x_hat[1],
-            vr::GAMMA_MIN => s.gamma_min,
-            vr::GAMMA => s.gamma,
-            vr::TAU_1 => s.tau_s[0],
-            vr::TAU_2 => s.tau_s[1],
-            vr::ETA_1 => s.eta[0],
-            vr::ETA_2 => s.eta[1],
             _ => return Err(format!("no Real variable with value reference {r}")),
         })
     }
 
     fn set_real(&mut self, r: u32, value: f64) -> Result<(), String> {
+        if r < vr::X_TARGET_1 {
+            // A parameter: any design made from the old value is void.
+            self.controller = None;
+        }
         let p = &mut self.params;
         match r {
             1..=6 => p.weights.w1[(r as usize - 1) / 3][(r as usize - 1) % 3] = value,
@@ -309,6 +318,7 @@ impl Model for ControllerFmu {
     }
 
     fn set_integer(&mut self, r: u32, value: i32) -> Result<(), String> {
+        self.controller = None;
         match r {
             vr::MODE => self.params.mode = Mode::from_i32(value).ok_or_else(|| format!("mode = {value}: must be 0 (open loop), 1 (H-infinity), 2 (RCHP) or 3 (LQG)"))?,
             vr::PE_ORDER => {
@@ -323,8 +333,7 @@ impl Model for ControllerFmu {
     }
 
     fn exit_initialization_mode(&mut self, _ctx: &Context) -> Result<(), String> {
-        self.controller = Some(Controller::design(&self.params)?);
-        self.outputs = None;
+        self.designed()?;
         Ok(())
     }
 

@@ -131,16 +131,26 @@ pub struct PlantFmu {
 }
 
 impl PlantFmu {
-    fn outputs(&mut self) -> LabOutputs {
-        match (&self.outputs, &mut self.lab) {
-            (Some(o), _) => *o,
-            (None, Some(lab)) => {
-                let o = lab.evaluate(&self.inputs);
-                self.outputs = Some(o);
-                o
-            }
-            (None, None) => LabOutputs::default(),
+    /// The laboratory, built now from the current parameters if needed (so that calculated
+    /// parameters and outputs can be read in Initialization Mode too).
+    fn built(&mut self) -> Result<&mut Laboratory, String> {
+        if self.lab.is_none() {
+            let mut lab = Laboratory::new(&self.params)?;
+            lab.set_time(self.t0);
+            self.lab = Some(lab);
+            self.outputs = None;
         }
+        Ok(self.lab.as_mut().expect("just built"))
+    }
+
+    fn outputs(&mut self) -> Result<LabOutputs, String> {
+        if let Some(o) = self.outputs {
+            return Ok(o);
+        }
+        let inputs = self.inputs;
+        let o = self.built()?.evaluate(&inputs);
+        self.outputs = Some(o);
+        Ok(o)
     }
 
     fn seed(name: &str, value: i32) -> Result<u64, String> {
@@ -171,22 +181,21 @@ impl Model for PlantFmu {
     }
 
     fn get_real(&mut self, r: u32) -> Result<f64, String> {
-        let p = &self.params;
         Ok(match r {
-            vr::NOISE_STD => p.noise_std_mm,
-            vr::NOISE_SAMPLE_TIME => p.noise_sample_time_s,
-            vr::ESTIMATOR_Q => p.estimator_q,
-            vr::FORCE_SAMPLE_TIME => p.force_sample_time_s,
-            10 => p.uncertainty.h1_zeros,
-            11 => p.uncertainty.h1_poles,
-            12 => p.uncertainty.h2,
-            13 => p.uncertainty.frame,
-            30..=43 => p.nominal.get((r - vr::PLANT) as usize).expect("index"),
-            50..=63 => self.lab.as_ref().map_or(0.0, |l| l.plant_parameters().get((r - vr::ACTUAL) as usize).expect("index")),
+            vr::NOISE_STD => self.params.noise_std_mm,
+            vr::NOISE_SAMPLE_TIME => self.params.noise_sample_time_s,
+            vr::ESTIMATOR_Q => self.params.estimator_q,
+            vr::FORCE_SAMPLE_TIME => self.params.force_sample_time_s,
+            10 => self.params.uncertainty.h1_zeros,
+            11 => self.params.uncertainty.h1_poles,
+            12 => self.params.uncertainty.h2,
+            13 => self.params.uncertainty.frame,
+            30..=43 => self.params.nominal.get((r - vr::PLANT) as usize).expect("index"),
+            50..=63 => self.built()?.plant_parameters().get((r - vr::ACTUAL) as usize).expect("index"),
             vr::U_1 => self.inputs.u[0],
             vr::U_2 => self.inputs.u[1],
             _ => {
-                let o = self.outputs();
+                let o = self.outputs()?;
                 match r {
                     vr::X_MEAS_1 => o.x_meas[0],
                     vr::X_MEAS_2 => o.x_meas[1],
@@ -206,6 +215,9 @@ impl Model for PlantFmu {
     }
 
     fn set_real(&mut self, r: u32, value: f64) -> Result<(), String> {
+        if r < vr::U_1 {
+            self.lab = None;
+        }
         let p = &mut self.params;
         let positive = |name: &str| if value > 0.0 { Ok(value) } else { Err(format!("{name} = {value} s must be > 0")) };
         match r {
@@ -245,6 +257,7 @@ impl Model for PlantFmu {
     }
 
     fn set_integer(&mut self, r: u32, value: i32) -> Result<(), String> {
+        self.lab = None;
         match r {
             vr::PLANT_SEED => self.params.plant_seed = Self::seed("plant_seed", value)?,
             vr::NOISE_SEED => self.params.noise_seed = Self::seed("noise_seed", value)?,
@@ -269,6 +282,7 @@ impl Model for PlantFmu {
     }
 
     fn set_boolean(&mut self, r: u32, value: bool) -> Result<(), String> {
+        self.lab = None;
         match r {
             vr::UNCERTAIN => self.params.uncertain = value,
             vr::NOISE => self.params.noise = value,
@@ -279,14 +293,12 @@ impl Model for PlantFmu {
 
     fn enter_initialization_mode(&mut self, experiment: &Experiment, _ctx: &Context) -> Result<(), String> {
         self.t0 = experiment.start_time;
+        self.lab = None;
         Ok(())
     }
 
     fn exit_initialization_mode(&mut self, _ctx: &Context) -> Result<(), String> {
-        let mut lab = Laboratory::new(&self.params)?;
-        lab.set_time(self.t0);
-        self.lab = Some(lab);
-        self.outputs = None;
+        self.built()?;
         Ok(())
     }
 

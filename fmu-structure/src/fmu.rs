@@ -86,8 +86,20 @@ impl StructureFmu {
         }
     }
 
-    fn outputs(&mut self) -> Outputs {
-        let Some(mut run) = self.run.take() else { return Outputs::default() };
+    /// The run, built now from the current parameters if needed (so that outputs can be read in
+    /// Initialization Mode too).
+    fn ensure_run(&mut self) -> Result<(), String> {
+        if self.run.is_none() {
+            let record = self.load_record()?;
+            let kind = if self.reference_model { FrameKind::Reference } else { FrameKind::Substructure };
+            self.run = Some(Run { structure: Structure::new(kind, self.dt_s), record, t0: self.pending_t0, outputs: None });
+        }
+        Ok(())
+    }
+
+    fn outputs(&mut self) -> Result<Outputs, String> {
+        self.ensure_run()?;
+        let mut run = self.run.take().expect("ensured");
         let out = match run.outputs {
             Some(o) => o,
             None => {
@@ -98,7 +110,7 @@ impl StructureFmu {
             }
         };
         self.run = Some(run);
-        out
+        Ok(out)
     }
 
     fn invalidate(&mut self) {
@@ -167,7 +179,7 @@ impl Model for StructureFmu {
             vr::M_J7 => self.force.m_j7,
             vr::M_J6 => self.force.m_j6,
             _ => {
-                let o = self.outputs();
+                let o = self.outputs()?;
                 match r {
                     vr::X_TARGET_1 => o.x_target_mm[0],
                     vr::X_TARGET_2 => o.x_target_mm[1],
@@ -185,6 +197,9 @@ impl Model for StructureFmu {
     }
 
     fn set_real(&mut self, r: u32, value: f64) -> Result<(), String> {
+        if r < vr::AG {
+            self.run = None;
+        }
         match r {
             vr::GROUND_MOTION_SCALE => self.scale = value,
             vr::INTEGRATION_STEP => {
@@ -213,6 +228,7 @@ impl Model for StructureFmu {
     fn set_boolean(&mut self, r: u32, value: bool) -> Result<(), String> {
         match r {
             vr::REFERENCE_MODEL => {
+                self.run = None;
                 self.reference_model = value;
                 Ok(())
             }
@@ -230,6 +246,7 @@ impl Model for StructureFmu {
     fn set_string(&mut self, r: u32, value: &str) -> Result<(), String> {
         match r {
             vr::GROUND_MOTION => {
+                self.run = None;
                 self.ground_motion = value.to_string();
                 Ok(())
             }
@@ -245,10 +262,7 @@ impl Model for StructureFmu {
     }
 
     fn exit_initialization_mode(&mut self, _ctx: &Context) -> Result<(), String> {
-        let record = self.load_record()?;
-        let kind = if self.reference_model { FrameKind::Reference } else { FrameKind::Substructure };
-        self.run = Some(Run { structure: Structure::new(kind, self.dt_s), record, t0: self.pending_t0, outputs: None });
-        Ok(())
+        self.ensure_run()
     }
 
     fn do_step(&mut self, _t: f64, h: f64, _ctx: &Context) -> Result<(), StepError> {

@@ -4,6 +4,8 @@
 * ``marths_bin``  - path of the Rust CLI: $MARTHS_BIN, default <repo>/target/release/marths.
                     A missing binary is a test FAILURE (not a skip), with instructions.
 * ``rust_design`` - the JSON written by ``marths design --json PATH``, run once per session.
+* ``dist``        - folder of the FMUs: $MARTHS_DIST, default <repo>/dist. Missing FMUs are a test
+                    FAILURE (not a skip), with instructions (used by test_fmus.py).
 """
 from __future__ import annotations
 
@@ -72,3 +74,23 @@ def rust_design(marths_bin, tmp_path_factory) -> dict:
             return json.load(f)
         except json.JSONDecodeError as exc:
             pytest.fail(f"{out} is not valid JSON: {exc}", pytrace=False)
+
+
+# --------------------------------------------------------------------------- FMUs (tests/python/test_fmus.py)
+FMU_IDENTIFIERS = ("marths_controller", "marths_plant", "marths_structure")
+
+
+@pytest.fixture(scope="session")
+def dist() -> Path:
+    """Folder with the three FMUs: $MARTHS_DIST, default <repo>/dist. Missing FMUs are a FAILURE (not a skip)."""
+    folder = Path(os.environ.get("MARTHS_DIST", REPO / "dist"))
+    missing = [f"{name}.fmu" for name in FMU_IDENTIFIERS if not (folder / f"{name}.fmu").is_file()]
+    if missing:
+        pytest.fail(
+            f"FMUs missing in {folder}: {', '.join(missing)}. Build them with "
+            f"`cd {REPO} && cargo build --release --workspace && ./target/release/marths package --out dist` "
+            "or point MARTHS_DIST at the folder that holds them. "
+            "(The FMU tests fail rather than skip when the FMUs are missing.)",
+            pytrace=False,
+        )
+    return folder
