@@ -282,6 +282,18 @@ impl System {
         n.slave.set_reals(&n.in_vrs, &n.in_vals)
     }
 
+    /// Reads the outputs of node `i` and stops on a non-finite value (an unstable loop), naming
+    /// the variable and the time (`tick` sub-ticks into the current macro step).
+    fn read_outputs(&mut self, i: usize, tick: u32) -> Result<()> {
+        let n = &mut self.nodes[i];
+        n.slave.get_reals(&n.out_vrs, &mut n.out)?;
+        if let Some(j) = n.out.iter().position(|v| !v.is_finite()) {
+            let t = self.t0 + (self.macro_steps as f64 + tick as f64 / self.max_substeps as f64) * self.dt;
+            bail!("{}.{} became {} at t = {t} s: the loop is unstable (stopped there)", n.name, n.out_names[j], n.out[j]);
+        }
+        Ok(())
+    }
+
     /// Publishes the outputs of the instances due at `tick` (in order, Gauss-Seidel).
     fn propagate(&mut self, tick: u32) -> Result<()> {
         for k in 0..self.order.len() {
@@ -293,8 +305,7 @@ impl System {
             let r = self.set_inputs(i, &links);
             self.early_links[i] = links;
             r?;
-            let n = &mut self.nodes[i];
-            n.slave.get_reals(&n.out_vrs, &mut n.out)?;
+            self.read_outputs(i, tick)?;
         }
         if self.algorithm == Algorithm::GaussSeidel {
             for k in 0..self.order.len() {
@@ -304,8 +315,7 @@ impl System {
                     let r = self.set_inputs(i, &links);
                     self.late_links[i] = links;
                     r?;
-                    let n = &mut self.nodes[i];
-                    n.slave.get_reals(&n.out_vrs, &mut n.out)?;
+                    self.read_outputs(i, tick)?;
                 }
             }
         }
@@ -340,8 +350,8 @@ impl System {
                 n.steps += 1;
             }
             if self.algorithm == Algorithm::Jacobi {
-                for n in &mut self.nodes {
-                    n.slave.get_reals(&n.out_vrs, &mut n.out)?;
+                for i in 0..self.nodes.len() {
+                    self.read_outputs(i, tick + 1)?;
                 }
             }
         }

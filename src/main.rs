@@ -228,6 +228,9 @@ fn run(args: RunArgs) -> Result<()> {
         }
         points = points.min((d / dt).round() as usize + 1);
     }
+    if points < 3 {
+        anyhow::bail!("the run would have {points} points; J1-J10 need at least 3 (use a --duration of at least {} s)", 2.0 * dt);
+    }
     let opts = marths::run::system_options(&spec);
     let bar = if args.quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(points as u64) };
     bar.set_style(indicatif::ProgressStyle::with_template("{spinner} {msg} [{bar:40}] {pos}/{len} points ({per_sec}, eta {eta})").expect("valid template").progress_chars("=> "));
@@ -249,8 +252,7 @@ fn run(args: RunArgs) -> Result<()> {
         elapsed,
         sim_s / elapsed
     );
-    let csv = args.out.join("results.csv");
-    rec.write_csv(&csv)?;
+    // Metrics first: a run whose evaluation fails leaves no results behind.
     let metrics = if args.tracking {
         let cols = rec.columns();
         let tracking = marths::metrics::tracking_metrics(&cols, "target", "plant", marths_benchmark::FS_HZ)?;
@@ -275,6 +277,8 @@ fn run(args: RunArgs) -> Result<()> {
         "wall_time_s": elapsed,
         "metrics": metrics,
     });
+    let csv = args.out.join("results.csv");
+    rec.write_csv(&csv)?;
     let json = args.out.join("metrics.json");
     marths::run::write_atomic(&json, &serde_json::to_string_pretty(&summary)?)?;
     println!("results: {}  metrics: {}", csv.display(), json.display());
