@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="marths_controller" guid="{4b874e4e-89e1-894f-aee5-9d9b98a9d8cd}" description="RCHP actuator controller (Xie et al. 2025): Glover-McFarlane H-infinity loop shaping + polynomial extrapolation, with open-loop, H-infinity-only and LQG modes" version="0.1.0" generationTool="marths" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="marths_controller" guid="{4cdd3745-1d5c-8e1d-a5d1-89e50d13e1ea}" description="RCHP actuator controller (Xie et al. 2025): Glover-McFarlane H-infinity loop shaping + polynomial extrapolation, with open-loop, H-infinity-only and LQG modes" version="0.1.0" generationTool="marths" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="marths_controller" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true"/>
   <UnitDefinitions>
     <Unit name="s">
@@ -90,19 +90,22 @@
       <Real unit="s" min="0.0" start="0.0"/>
     </ScalarVariable>
     <ScalarVariable name="lqg_q_integral" valueReference="18" description="LQG weight on the integrated tracking error (per mm2 s2)" causality="parameter" variability="fixed" initial="exact">
-      <Real min="0.0" start="40000.0"/>
+      <Real min="0.0" start="1000000.0"/>
     </ScalarVariable>
     <ScalarVariable name="lqg_q_output" valueReference="19" description="LQG weight on the measured displacement (per mm2)" causality="parameter" variability="fixed" initial="exact">
       <Real min="0.0" start="1.0"/>
     </ScalarVariable>
     <ScalarVariable name="lqg_r_input" valueReference="20" description="LQG weight on the command (per mm2)" causality="parameter" variability="fixed" initial="exact">
-      <Real min="0.0" start="1.0"/>
+      <Real min="0.0" start="0.1"/>
     </ScalarVariable>
     <ScalarVariable name="lqg_w_process" valueReference="21" description="LQG Kalman filter: process-noise variance on the command per sample" causality="parameter" variability="fixed" initial="exact">
       <Real unit="mm2" min="0.0" start="0.01"/>
     </ScalarVariable>
     <ScalarVariable name="lqg_v_measurement" valueReference="22" description="LQG Kalman filter: measurement-noise variance" causality="parameter" variability="fixed" initial="exact">
       <Real unit="mm2" min="0.0" start="0.00015"/>
+    </ScalarVariable>
+    <ScalarVariable name="lqg_feedforward" valueReference="23" description="LQG: fraction (0..1) of the static reference feedforward" causality="parameter" variability="fixed" initial="exact">
+      <Real min="0.0" start="0.8"/>
     </ScalarVariable>
     <ScalarVariable name="plant_h11_gain" valueReference="30" description="numerator gain of H11 (actuator 1 command -&gt; actuator 1 displacement)" causality="parameter" variability="fixed" initial="exact">
       <Real start="2165.2"/>
@@ -191,13 +194,12 @@
   </ModelVariables>
   <ModelStructure>
     <Outputs>
-      <Unknown index="42" dependencies="38 39 40 41" dependenciesKind="dependent dependent dependent dependent"/>
-      <Unknown index="43" dependencies="38 39 40 41" dependenciesKind="dependent dependent dependent dependent"/>
-      <Unknown index="44" dependencies="40 41" dependenciesKind="dependent dependent"/>
-      <Unknown index="45" dependencies="40 41" dependenciesKind="dependent dependent"/>
+      <Unknown index="43" dependencies="39 40 41 42" dependenciesKind="dependent dependent dependent dependent"/>
+      <Unknown index="44" dependencies="39 40 41 42" dependenciesKind="dependent dependent dependent dependent"/>
+      <Unknown index="45" dependencies="41 42" dependenciesKind="dependent dependent"/>
+      <Unknown index="46" dependencies="41 42" dependenciesKind="dependent dependent"/>
     </Outputs>
     <InitialUnknowns>
-      <Unknown index="42"/>
       <Unknown index="43"/>
       <Unknown index="44"/>
       <Unknown index="45"/>
@@ -207,6 +209,7 @@
       <Unknown index="49"/>
       <Unknown index="50"/>
       <Unknown index="51"/>
+      <Unknown index="52"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

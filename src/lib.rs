@@ -9,5 +9,7 @@ pub mod fmu;
 pub mod metrics;
 pub mod package;
 pub mod plot;
+pub mod reproduce;
 pub mod run;
 pub mod ssp;
+pub mod tune;

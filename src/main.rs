@@ -26,6 +26,13 @@ enum Command {
     Run(RunArgs),
     /// Compute J1-J10 from a results CSV written by `marths run` (or any CSV with the same columns).
     Metrics(MetricsArgs),
+    /// Reproduce the paper: design, Table 1, nominal vRTHS (Table 2, Fig. 10-13) and the
+    /// 600-trial robustness study (Fig. 14), in the lab and paper configurations; writes a
+    /// Markdown report with figures and CSV tables.
+    Reproduce(ReproduceArgs),
+    /// Search LQG weights whose Table 1 numbers come closest to the paper's LQG (the benchmark's
+    /// own weights are not public): prints the best candidates.
+    TuneLqg(TuneArgs),
     /// Package the three FMUs (marths_controller, marths_plant, marths_structure) into .fmu files.
     Package(PackageArgs),
 }
@@ -79,6 +86,38 @@ struct RunArgs {
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
+}
+
+#[derive(clap::Args)]
+struct ReproduceArgs {
+    /// Report folder.
+    #[arg(long, default_value = "results/reproduce")]
+    out: PathBuf,
+    /// Folder with the packaged FMUs and systems.
+    #[arg(long, default_value = "dist")]
+    dist: PathBuf,
+    /// Uncertain-plant trials per record and controller (the paper: 200).
+    #[arg(long, default_value_t = 200)]
+    trials: usize,
+    /// Configurations to run.
+    #[arg(long, value_delimiter = ',', default_values = ["lab", "paper"])]
+    configs: Vec<String>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Skip the robustness study.
+    #[arg(long)]
+    no_campaign: bool,
+}
+
+#[derive(clap::Args)]
+struct TuneArgs {
+    /// Controller and plant steps per 1/1024 s (16: the paper's configuration).
+    #[arg(long, default_value_t = 16)]
+    substeps: u32,
+    /// How many candidates to print.
+    #[arg(long, default_value_t = 10)]
+    top: usize,
 }
 
 #[derive(clap::Args)]
@@ -140,6 +179,8 @@ fn main() -> Result<()> {
         Command::Design(args) => design(args),
         Command::Run(args) => run(args),
         Command::Metrics(args) => metrics(args),
+        Command::TuneLqg(args) => tune_lqg(args),
+        Command::Reproduce(args) => reproduce(args),
         Command::Package(args) => package(args),
     }
 }
@@ -279,9 +320,10 @@ fn run(args: RunArgs) -> Result<()> {
     });
     let csv = args.out.join("results.csv");
     rec.write_csv(&csv)?;
+    let figures = marths::plot::write_run_figures(&rec, if args.tracking { "target" } else { "ns" }, &args.out, spec.controller.label())?;
     let json = args.out.join("metrics.json");
     marths::run::write_atomic(&json, &serde_json::to_string_pretty(&summary)?)?;
-    println!("results: {}  metrics: {}", csv.display(), json.display());
+    println!("results: {}  metrics: {}  figures: {}", csv.display(), json.display(), figures.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", "));
     Ok(())
 }
 
@@ -295,5 +337,42 @@ fn metrics(args: MetricsArgs) -> Result<()> {
     } else {
         print!("{}", m.table());
     }
+    Ok(())
+}
+
+fn tune_lqg(args: TuneArgs) -> Result<()> {
+    let dt = marths_benchmark::DT_S;
+    let target = marths::tune::tracking_target("kobe", 0.4, dt)?;
+    let started = std::time::Instant::now();
+    let found = marths::tune::search(&target, dt, args.substeps);
+    println!("{} candidates in {:.1} s; paper LQG: J1 {:?} ms, J2 {:?} %, J3 {:?} %", found.len(), started.elapsed().as_secs_f64(), marths::tune::PAPER_LQG[0], marths::tune::PAPER_LQG[1], marths::tune::PAPER_LQG[2]);
+    println!("{:>10} {:>8} {:>5} | {:>8} {:>8} | {:>7} {:>7} | {:>7} {:>7} | {:>6}", "q_int", "r_u", "ff", "J1_1", "J1_2", "J2_1", "J2_2", "J3_1", "J3_2", "dist");
+    for c in found.iter().take(args.top) {
+        let w = &c.weights;
+        let m = &c.metrics;
+        println!(
+            "{:>10.0e} {:>8.0e} {:>5.2} | {:>8.4} {:>8.4} | {:>7.3} {:>7.3} | {:>7.3} {:>7.3} | {:>6.3}",
+            w.q_integral, w.r_input, w.feedforward, m[0][0], m[0][1], m[1][0], m[1][1], m[2][0], m[2][1], c.distance
+        );
+    }
+    Ok(())
+}
+
+fn reproduce(args: ReproduceArgs) -> Result<()> {
+    let configs = args
+        .configs
+        .iter()
+        .map(|c| match c.as_str() {
+            "lab" => Ok(marths::reproduce::LAB),
+            "paper" => Ok(marths::reproduce::PAPER),
+            other => anyhow::bail!("unknown configuration '{other}' (lab, paper)"),
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let threads = args.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    rayon::ThreadPoolBuilder::new().num_threads(threads).build_global().ok();
+    let opts = marths::reproduce::ReproduceOptions { out: args.out, dist: args.dist, trials: args.trials, configs, threads, no_campaign: args.no_campaign };
+    let started = std::time::Instant::now();
+    let report = marths::reproduce::reproduce(&opts, |m| eprintln!("[{:>6.1} s] {m}", started.elapsed().as_secs_f64()))?;
+    println!("report: {}", report.display());
     Ok(())
 }

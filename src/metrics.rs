@@ -141,6 +141,11 @@ impl Metrics {
         })
     }
 
+    /// The names of [`named`](Self::named), in the same order (values zero).
+    pub fn named_keys() -> Vec<(String, f64)> {
+        Self { j1_ms: [0.0; 2], j2: [0.0; 2], j3: [0.0; 2], j4_ms: [0.0; 2], j5: [0.0; 2], j6: [0.0; 2], j7: [0.0; 2], j9: [0.0; 2], j8: [0.0; 4], j10: [0.0; 4] }.named()
+    }
+
     /// Named values, in the benchmark's order (`J1_1`, `J1_2`, ..., `J10_theta3`).
     pub fn named(&self) -> Vec<(String, f64)> {
         let mut v = Vec::new();

@@ -128,3 +128,43 @@ pub fn write_png(path: &Path, width: u32, height: u32, rows: usize, cols: usize,
     root.present().with_context(|| format!("writing {}", path.display()))?;
     Ok(())
 }
+
+/// Fig. 11-like actuator time histories (target vs measured) and Fig. 12-like synchronisation
+/// subspace plots (measured vs target) of a benchmark or tracking recording.
+pub fn write_run_figures(rec: &crate::run::Recording, target_instance: &str, dir: &Path, title: &str) -> Result<Vec<std::path::PathBuf>> {
+    let t = &rec.time;
+    let mut panels = Vec::new();
+    let mut sync = Vec::new();
+    for a in 1..=2 {
+        let xt = rec.column(&format!("{target_instance}.x_target_{a}")).with_context(|| format!("no column {target_instance}.x_target_{a}"))?;
+        let xm = rec.column(&format!("plant.x_meas_{a}")).context("no column plant.x_meas")?;
+        let pk = xt.iter().enumerate().max_by(|a, b| a.1.abs().total_cmp(&b.1.abs())).map(|(i, _)| i).unwrap_or(0);
+        // A 1.5 s window around the peak shows the tracking error; the whole record would not.
+        let lo = pk.saturating_sub(768);
+        let hi = (pk + 768).min(t.len());
+        let zip = |v: &[f64]| t[lo..hi].iter().copied().zip(v[lo..hi].iter().copied()).collect::<Vec<_>>();
+        panels.push(Panel {
+            title: format!("{title}: actuator {a} near its peak"),
+            x_label: "time (s)".into(),
+            y_label: "displacement (mm)".into(),
+            log_x: false,
+            series: vec![Series::new("target", zip(&xt), GREY), Series::new("measured", zip(&xm), BLUE).dashed()],
+        });
+        sync.push(Panel {
+            title: format!("actuator {a}: synchronisation subspace"),
+            x_label: "target (mm)".into(),
+            y_label: "measured (mm)".into(),
+            log_x: false,
+            series: vec![
+                Series::new("measured vs target", xt.iter().copied().zip(xm.iter().copied()).collect(), BLUE),
+                Series::new("ideal (45 degrees)", vec![(xt[pk].abs() * -1.0, xt[pk].abs() * -1.0), (xt[pk].abs(), xt[pk].abs())], RED).dashed(),
+            ],
+        });
+    }
+    std::fs::create_dir_all(dir)?;
+    let p1 = dir.join("actuator_tracking.png");
+    write_png(&p1, 1100, 450, 1, 2, &panels)?;
+    let p2 = dir.join("synchronisation_subspace.png");
+    write_png(&p2, 1000, 480, 1, 2, &sync)?;
+    Ok(vec![p1, p2])
+}

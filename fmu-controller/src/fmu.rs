@@ -23,7 +23,7 @@ pub mod vr {
     pub const DELAY_BAND: u32 = 15;
     pub const SAMPLE_TIME: u32 = 16;
     pub const TARGET_SAMPLE_TIME: u32 = 17;
-    /// LQG q_integral, q_output, r_input, w_process, v_measurement: 18..=22
+    /// LQG q_integral, q_output, r_input, w_process, v_measurement, feedforward: 18..=23
     pub const LQG: u32 = 18;
     /// Design plant: 30..=43 in the order of `PLANT_PARAMETER_NAMES`.
     pub const PLANT: u32 = 30;
@@ -71,12 +71,13 @@ const W2_NAMES: [(&str, &str); 4] = [
     ("w2_2_c1", "W2_2 = (c1 s + 1)/(d1 s + 1): c1"),
     ("w2_2_d1", "W2_2: d1"),
 ];
-const LQG_NAMES: [(&str, &str, Option<&str>); 5] = [
+const LQG_NAMES: [(&str, &str, Option<&str>); 6] = [
     ("lqg_q_integral", "LQG weight on the integrated tracking error (per mm2 s2)", None),
     ("lqg_q_output", "LQG weight on the measured displacement (per mm2)", None),
     ("lqg_r_input", "LQG weight on the command (per mm2)", None),
     ("lqg_w_process", "LQG Kalman filter: process-noise variance on the command per sample", Some("mm2")),
     ("lqg_v_measurement", "LQG Kalman filter: measurement-noise variance", Some("mm2")),
+    ("lqg_feedforward", "LQG: fraction (0..1) of the static reference feedforward", None),
 ];
 
 static VARIABLES: LazyLock<Vec<Variable>> = LazyLock::new(|| {
@@ -99,7 +100,7 @@ static VARIABLES: LazyLock<Vec<Variable>> = LazyLock::new(|| {
         Variable::parameter(vr::SAMPLE_TIME, "sample_time", Type::real(d.sample_time_s).unit("s").min(0.0)).description("the controller's sample time (every doStep is one sample)"),
         Variable::parameter(vr::TARGET_SAMPLE_TIME, "target_sample_time", Type::real(0.0).unit("s").min(0.0)).description("period of the target samples the extrapolation works on (0: sample_time)"),
     ]);
-    let lqg = [d.lqg.q_integral, d.lqg.q_output, d.lqg.r_input, d.lqg.w_process, d.lqg.v_measurement];
+    let lqg = [d.lqg.q_integral, d.lqg.q_output, d.lqg.r_input, d.lqg.w_process, d.lqg.v_measurement, d.lqg.feedforward];
     for (i, (name, desc, unit)) in LQG_NAMES.iter().enumerate() {
         let ty = Type::real(lqg[i]).min(0.0);
         v.push(Variable::parameter(vr::LQG + i as u32, name, unit.map_or(ty, |u| ty.unit(u))).description(desc));
@@ -175,7 +176,7 @@ impl ControllerFmu {
         w.write_f64(p.sample_time_s);
         w.write_f64(p.target_sample_time_s);
         let l = &p.lqg;
-        w.write_f64s(&[l.q_integral, l.q_output, l.r_input, l.w_process, l.v_measurement]);
+        w.write_f64s(&[l.q_integral, l.q_output, l.r_input, l.w_process, l.v_measurement, l.feedforward]);
         w.write_f64s(&(0..PLANT_PARAMETER_NAMES.len()).map(|i| p.plant.get(i).expect("index")).collect::<Vec<_>>());
     }
 
@@ -190,7 +191,7 @@ impl ControllerFmu {
         let delay_band_rad_s = r.read_f64()?;
         let sample_time_s = r.read_f64()?;
         let target_sample_time_s = r.read_f64()?;
-        let l = fixed(r.read_f64s()?, 5, "LQG weights")?;
+        let l = fixed(r.read_f64s()?, 6, "LQG weights")?;
         let pl = fixed(r.read_f64s()?, PLANT_PARAMETER_NAMES.len(), "plant")?;
         let mut plant = PlantParameters::benchmark();
         for (i, v) in pl.iter().enumerate() {
@@ -205,7 +206,7 @@ impl ControllerFmu {
             delay_band_rad_s,
             sample_time_s,
             target_sample_time_s,
-            lqg: marths_control::lqg::LqgWeights { q_integral: l[0], q_output: l[1], r_input: l[2], w_process: l[3], v_measurement: l[4] },
+            lqg: marths_control::lqg::LqgWeights { q_integral: l[0], q_output: l[1], r_input: l[2], w_process: l[3], v_measurement: l[4], feedforward: l[5] },
             plant,
         })
     }
@@ -257,6 +258,7 @@ impl Model for ControllerFmu {
             20 => p.lqg.r_input,
             21 => p.lqg.w_process,
             22 => p.lqg.v_measurement,
+            23 => p.lqg.feedforward,
             30..=43 => p.plant.get((r - vr::PLANT) as usize).expect("index"),
             vr::X_TARGET_1 => self.inputs.x_target[0],
             vr::X_TARGET_2 => self.inputs.x_target[1],
@@ -296,6 +298,12 @@ impl Model for ControllerFmu {
             20 => p.lqg.r_input = value,
             21 => p.lqg.w_process = value,
             22 => p.lqg.v_measurement = value,
+            23 => {
+                if value > 1.0 {
+                    return Err(format!("lqg_feedforward = {value}: must be in [0, 1]"));
+                }
+                p.lqg.feedforward = value
+            }
             30..=43 => {
                 p.plant.set((r - vr::PLANT) as usize, value);
             }

@@ -41,17 +41,27 @@ pub struct LqgWeights {
     pub w_process: f64,
     /// Measurement-noise variance (mm^2).
     pub v_measurement: f64,
+    /// Fraction (0..=1) of the static reference feedforward `u = N_u r + K_x N_x r` (the steady
+    /// state that holds y = r); 0 leaves tracking to the integral action alone.
+    pub feedforward: f64,
 }
 
 impl Default for LqgWeights {
     fn default() -> Self {
-        Self { q_integral: 4.0e4, q_output: 1.0, r_input: 1.0, w_process: 1.0e-2, v_measurement: 1.5e-4 }
+        // The reconstruction of the benchmark's LQG baseline: the candidate of `marths tune-lqg`
+        // (grid over q_integral, r_input, feedforward; paper configuration) closest to the paper's
+        // Table 1 LQG row on actuator 1 (J1 1.95 ms, J2 4.1 %, J3 4.3 %); with the same weights on
+        // both channels actuator 2 tracks better than the paper's LQG (J2 2.7 % against 8.8 %).
+        Self { q_integral: 1.0e6, q_output: 1.0, r_input: 0.1, w_process: 1.0e-2, v_measurement: 1.5e-4, feedforward: 0.8 }
     }
 }
 
-/// LQG tracker on a discrete plant `(A, B, C, 0)`: a current Kalman estimator, LQR state feedback
-/// and integral action on `r - y`. As one discrete system with inputs `[r; y]` and outputs
-/// `[u; y_hat]` (`y_hat = C x[k|k]`), states `[x[k|k-1]; q]`, `q[k+1] = q[k] + h (r - y)`.
+/// LQG tracker on a discrete plant `(A, B, C, 0)`: a current Kalman estimator, LQR state feedback,
+/// integral action on `r - y` and a static reference feedforward:
+/// `u = f (N_u + K_x N_x) r - K_x x[k|k] - K_q q` with `N_u = G(1)^-1`, `N_x = (I - A)^-1 B N_u`
+/// (the steady state that holds `y = r`) and `f` = `weights.feedforward`.
+/// As one discrete system with inputs `[r; y]` and outputs `[u; y_hat]` (`y_hat = C x[k|k]`),
+/// states `[x[k|k-1]; q]`, `q[k+1] = q[k] + h (r - y)`.
 pub fn lqg_tracker(plant: &StateSpace, weights: &LqgWeights) -> Result<StateSpace> {
     let h = plant.dt.ok_or_else(|| ControlError::InvalidParameter("lqg_tracker needs a discrete plant".into()))?;
     let (a, b, c) = (&plant.a, &plant.b, &plant.c);
@@ -63,6 +73,9 @@ pub fn lqg_tracker(plant: &StateSpace, weights: &LqgWeights) -> Result<StateSpac
         if !(v.is_finite() && v > 0.0) {
             return Err(ControlError::InvalidParameter(format!("LQG weight {name} = {v} must be finite and > 0")));
         }
+    }
+    if !(w.feedforward.is_finite() && (0.0..=1.0).contains(&w.feedforward)) {
+        return Err(ControlError::InvalidParameter(format!("LQG feedforward = {} must be in [0, 1]", w.feedforward)));
     }
     let (n, m, p) = (plant.nstates(), plant.ninputs(), plant.noutputs());
     // Augmented plant for the regulator: [x; q], q+ = q - h C x (r = 0 for the design).
@@ -78,12 +91,19 @@ pub fn lqg_tracker(plant: &StateSpace, weights: &LqgWeights) -> Result<StateSpac
     let kq = k.columns(n, p).into_owned();
     let (mk, _) = kalman(a, b, c, &(Mat::identity(m, m) * w.w_process), &(Mat::identity(p, p) * w.v_measurement))?;
     let i_mc = Mat::identity(n, n) - &mk * c;
+    // Static feedforward from the plant's steady state.
+    let i_a = Mat::identity(n, n) - a;
+    let g1 = c * solve(&i_a, b, "lqg feedforward: plant pole at z = 1")?;
+    let nu = crate::linalg::inv(&g1, "lqg feedforward: singular static gain")?;
+    let nx = solve(&i_a, &(b * &nu), "lqg feedforward")?;
+    let ff = (&nu + &kx * &nx) * w.feedforward;
     let a_bk = a - b * &kx;
     let mut ac = Mat::zeros(n + p, n + p);
     ac.view_mut((0, 0), (n, n)).copy_from(&(&a_bk * &i_mc));
     ac.view_mut((0, n), (n, p)).copy_from(&(-(b * &kq)));
     ac.view_mut((n, n), (p, p)).copy_from(&Mat::identity(p, p));
     let mut bc = Mat::zeros(n + p, 2 * p);
+    bc.view_mut((0, 0), (n, p)).copy_from(&(b * &ff));
     bc.view_mut((0, p), (n, p)).copy_from(&(&a_bk * &mk));
     bc.view_mut((n, 0), (p, p)).copy_from(&(Mat::identity(p, p) * h));
     bc.view_mut((n, p), (p, p)).copy_from(&(Mat::identity(p, p) * -h));
@@ -92,6 +112,7 @@ pub fn lqg_tracker(plant: &StateSpace, weights: &LqgWeights) -> Result<StateSpac
     cc.view_mut((0, n), (m, p)).copy_from(&(-kq));
     cc.view_mut((m, 0), (p, n)).copy_from(&(c * &i_mc));
     let mut dc = Mat::zeros(m + p, 2 * p);
+    dc.view_mut((0, 0), (m, p)).copy_from(&ff);
     dc.view_mut((0, p), (m, p)).copy_from(&(-(&kx * &mk)));
     dc.view_mut((m, p), (p, p)).copy_from(&(c * &mk));
     StateSpace::with_dt(ac, bc, cc, dc, Some(h))
