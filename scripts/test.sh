@@ -7,5 +7,7 @@ bash scripts/setup.sh
 export CARGO_TERM_COLOR=never
 cargo build --release --workspace --locked
 ./target/release/marths package --out dist
-cargo test --workspace --locked
+# Tests run in release mode: they reuse the release build above instead of compiling every
+# dependency a second time, and the simulations in them run at full speed.
+cargo test --release --workspace --locked
 MARTHS_BIN="$PWD/target/release/marths" MARTHS_DIST="$PWD/dist" .venv/bin/python -m pytest tests/python -q

@@ -294,9 +294,12 @@ impl Slave {
         self.check(r, "fmi2SetReal").map(|_| ())
     }
 
-    /// One communication step; Discard and Error become errors naming the time.
+    /// One communication step; Discard and Error become errors naming the time (the message is
+    /// only formatted on failure: a step allocates nothing).
     pub fn do_step(&mut self, t: f64, h: f64) -> Result<()> {
-        let r = self.instance.do_step(t, h, true);
-        self.check(r, &format!("fmi2DoStep(t = {t} s, h = {h} s)")).map(|_| ())
+        match self.instance.do_step(t, h, true) {
+            Ok(_) => Ok(()),
+            Err(e) => Err(with_messages(&self.name, format!("{}: fmi2DoStep(t = {t} s, h = {h} s) returned {e}", self.name))),
+        }
     }
 }

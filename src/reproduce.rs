@@ -206,6 +206,35 @@ pub fn reproduce(opts: &ReproduceOptions, mut log: impl FnMut(&str)) -> Result<P
         writeln!(md, "![Fig. 10 {}]({f})\n", cfg.name)?;
     }
     crate::run::write_atomic(&opts.out.join("table1.csv"), &table1_csv)?;
+    // The noise-free RCHP numbers converge to the paper's as the loop approaches continuous time.
+    log("table 1, convergence of the noise-free RCHP loop");
+    writeln!(md, "### Noise-free RCHP against the loop's sample rate
+")?;
+    writeln!(md, "The paper quotes RCHP actuator 2 without noise as J2 = 0.0949 %, J3 = 0.1438 %. These small residuals are sensitive to how closely the simulated loop approaches the paper's continuous-time one; with controller and plant stepped `substeps` times per 1/1024 s (target still at 1024 Hz):\n")?;
+    writeln!(md, "| substeps | J2 a1 (%) | J2 a2 (%) | J3 a1 (%) | J3 a2 (%) | J2 a2 vs paper | J3 a2 vs paper |\n|---|---|---|---|---|---|---|")?;
+    let levels = [1u32, 4, 16, 32, 64];
+    let rows: Vec<Result<(u32, TrackingMetrics)>> = levels
+        .par_iter()
+        .map(|&n| {
+            let spec = RunSpec { record: "kobe".into(), noise: false, substeps: n, ..RunSpec::default() };
+            let rec = run_one(&tracking_desc, &tracking_src, &spec)?;
+            Ok((n, tracking_metrics(&rec.columns(), "target", "plant", marths_benchmark::FS_HZ)?))
+        })
+        .collect();
+    for r in rows {
+        let (n, m) = r?;
+        writeln!(
+            md,
+            "| {n} | {:.4} | {:.4} | {:.4} | {:.4} | {:+.1} % | {:+.1} % |",
+            m.j2[0],
+            m.j2[1],
+            m.j3[0],
+            m.j3[1],
+            100.0 * (m.j2[1] / 0.0949 - 1.0),
+            100.0 * (m.j3[1] / 0.1438 - 1.0)
+        )?;
+    }
+    writeln!(md, "\nThe paper's values are the continuous-time limit: the 16-substep \"paper\" configuration is not yet converged for these small residuals (the noisy Table 1 numbers above are).\n")?;
 
     // Nominal virtual RTHS (Fig. 11-13, Table 2 nominal rows).
     writeln!(md, "## 3. Nominal virtual RTHS (Table 2 nominal rows, Fig. 11-13)\n")?;

@@ -105,12 +105,27 @@ struct KalmanEstimator {
     x_pred: DVector<f64>,
     /// Current estimate x[k|k] (from the last evaluation).
     x_curr: DVector<f64>,
+    /// Work buffers: innovation and estimated output.
+    innov: DVector<f64>,
+    y_est: DVector<f64>,
 }
 
 impl KalmanEstimator {
     fn new(nominal: StateSpace, q: f64, r: f64, h: f64) -> Result<Self, String> {
         let n = nominal.nstates();
-        let mut k = Self { nominal, q, r, h: 0.0, ad: Mat::zeros(0, 0), bd: Mat::zeros(0, 0), m: Mat::zeros(0, 0), x_pred: DVector::zeros(n), x_curr: DVector::zeros(n) };
+        let mut k = Self {
+            nominal,
+            q,
+            r,
+            h: 0.0,
+            ad: Mat::zeros(0, 0),
+            bd: Mat::zeros(0, 0),
+            m: Mat::zeros(0, 0),
+            x_pred: DVector::zeros(n),
+            x_curr: DVector::zeros(n),
+            innov: DVector::zeros(2),
+            y_est: DVector::zeros(2),
+        };
         k.redesign(h)?;
         Ok(k)
     }
@@ -137,6 +152,8 @@ pub struct Laboratory {
     x: DVector<f64>,
     x_next: DVector<f64>,
     u: DVector<f64>,
+    /// Work buffer for C x.
+    y: DVector<f64>,
     kalman: Option<KalmanEstimator>,
     coupler: Coupler,
     specimen: Specimen,
@@ -186,6 +203,7 @@ impl Laboratory {
             x: DVector::zeros(n),
             x_next: DVector::zeros(n),
             u: DVector::zeros(2),
+            y: DVector::zeros(2),
             kalman,
             coupler: Coupler::benchmark(),
             specimen: Specimen::new(),
@@ -227,7 +245,8 @@ impl Laboratory {
     /// Outputs at the current time for `inputs` (no state change).
     pub fn evaluate(&mut self, inputs: &LabInputs) -> LabOutputs {
         self.u.copy_from_slice(&inputs.u);
-        let y = &self.plant.c * &self.x;
+        self.y.gemv(1.0, &self.plant.c, &self.x, 0.0);
+        let y = &self.y;
         let noise = if self.params.noise && self.params.noise_std_mm > 0.0 {
             let n = noise_sample(self.params.noise_seed, Self::sample_index(self.time_s, self.params.noise_sample_time_s));
             [n[0] * self.params.noise_std_mm, n[1] * self.params.noise_std_mm]
@@ -238,11 +257,14 @@ impl Laboratory {
         let x_act_est = match &mut self.kalman {
             None => x_meas,
             Some(k) => {
+                // x[k|k] = x[k|k-1] + M (y - C x[k|k-1]), without allocating.
                 let c = &k.nominal.c;
-                let innov = DVector::from_column_slice(&x_meas) - c * &k.x_pred;
-                k.x_curr = &k.x_pred + &k.m * innov;
-                let e = c * &k.x_curr;
-                [e[0], e[1]]
+                k.innov.copy_from_slice(&x_meas);
+                k.innov.gemv(-1.0, c, &k.x_pred, 1.0);
+                k.x_curr.copy_from(&k.x_pred);
+                k.x_curr.gemv(1.0, &k.m, &k.innov, 1.0);
+                k.y_est.gemv(1.0, c, &k.x_curr, 0.0);
+                [k.y_est[0], k.y_est[1]]
             }
         };
         let (x_m, theta) = self.coupler.interface_from_actuators(x_act_est);
@@ -278,7 +300,8 @@ impl Laboratory {
             if (k.h - h).abs() > 1e-12 * h {
                 k.redesign(h)?;
             }
-            k.x_pred = &k.ad * &k.x_curr + &k.bd * &self.u;
+            k.x_pred.gemv(1.0, &k.ad, &k.x_curr, 0.0);
+            k.x_pred.gemv(1.0, &k.bd, &self.u, 1.0);
         }
         self.time_s += h;
         Ok(())
