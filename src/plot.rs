@@ -101,7 +101,10 @@ pub fn write_png(path: &Path, width: u32, height: u32, rows: usize, cols: usize,
                     .draw()?;
                 for s in &panel.series {
                     let pts = s.points.iter().copied().filter(|(x, y)| x.is_finite() && y.is_finite());
-                    let style = ShapeStyle::from(&s.color).stroke_width(2);
+                    // Plotters' bitmap backend draws steep segments of wide lines with spurious
+                    // spikes: dense (noisy) series are drawn 1 px wide.
+                    let width = if s.points.len() > 400 { 1 } else { 2 };
+                    let style = ShapeStyle::from(&s.color).stroke_width(width);
                     let anno = if s.dashed {
                         chart.draw_series(DashedLineSeries::new(pts, 6, 4, style))?
                     } else {
@@ -134,6 +137,7 @@ pub fn write_png(path: &Path, width: u32, height: u32, rows: usize, cols: usize,
 pub fn write_run_figures(rec: &crate::run::Recording, target_instance: &str, dir: &Path, title: &str) -> Result<Vec<std::path::PathBuf>> {
     let t = &rec.time;
     let mut panels = Vec::new();
+    let mut errors = Vec::new();
     let mut sync = Vec::new();
     for a in 1..=2 {
         let xt = rec.column(&format!("{target_instance}.x_target_{a}")).with_context(|| format!("no column {target_instance}.x_target_{a}"))?;
@@ -150,6 +154,14 @@ pub fn write_run_figures(rec: &crate::run::Recording, target_instance: &str, dir
             log_x: false,
             series: vec![Series::new("target", zip(&xt), GREY), Series::new("measured", zip(&xm), BLUE).dashed()],
         });
+        let err: Vec<f64> = xm.iter().zip(&xt).map(|(m, t)| m - t).collect();
+        errors.push(Panel {
+            title: format!("actuator {a}: tracking error (measured - target)"),
+            x_label: "time (s)".into(),
+            y_label: "error (mm)".into(),
+            log_x: false,
+            series: vec![Series::new("error", zip(&err), RED)],
+        });
         sync.push(Panel {
             title: format!("actuator {a}: synchronisation subspace"),
             x_label: "target (mm)".into(),
@@ -163,7 +175,8 @@ pub fn write_run_figures(rec: &crate::run::Recording, target_instance: &str, dir
     }
     std::fs::create_dir_all(dir)?;
     let p1 = dir.join("actuator_tracking.png");
-    write_png(&p1, 1100, 450, 1, 2, &panels)?;
+    panels.extend(errors);
+    write_png(&p1, 1100, 800, 2, 2, &panels)?;
     let p2 = dir.join("synchronisation_subspace.png");
     write_png(&p2, 1000, 480, 1, 2, &sync)?;
     Ok(vec![p1, p2])
