@@ -1,7 +1,8 @@
 //! Time- and frequency-domain analysis: step responses, settling time, delay versus frequency.
 
 use crate::discretize::{Method, c2d};
-use crate::{ControlError, Result, StateSpace};
+use crate::ss::FrequencyEvaluator;
+use crate::{C64, ControlError, Result, StateSpace};
 
 /// Step response of a continuous system to a unit step on input `input`, sampled every `h`
 /// seconds up to `t_end` (exact: zero-order-hold discretisation of a step is exact).
@@ -54,12 +55,31 @@ pub fn settling_time(t: &[f64], y: &[f64], y_final: f64, band: f64) -> Option<f6
 /// Phase delay `-phase(H_ij(jw)) / w` (seconds) on a frequency grid (rad/s, increasing, > 0),
 /// with the phase unwrapped along the grid from its low-frequency end.
 pub fn phase_delay(sys: &StateSpace, i: usize, j: usize, grid: &[f64]) -> Vec<f64> {
+    let fe = FrequencyEvaluator::new(sys);
+    let h: Vec<C64> = grid.iter().map(|&w| fe.freqresp(w)[(i, j)]).collect();
+    unwrapped_delay(&h, grid)
+}
+
+/// Phase delays of every diagonal channel `H_ii`, one frequency response per grid point.
+pub fn diagonal_phase_delays(sys: &StateSpace, grid: &[f64]) -> Vec<Vec<f64>> {
+    let fe = FrequencyEvaluator::new(sys);
+    let n = sys.ninputs().min(sys.noutputs());
+    let mut h = vec![Vec::with_capacity(grid.len()); n];
+    for &w in grid {
+        let g = fe.freqresp(w);
+        for (i, hi) in h.iter_mut().enumerate() {
+            hi.push(g[(i, i)]);
+        }
+    }
+    h.iter().map(|hi| unwrapped_delay(hi, grid)).collect()
+}
+
+fn unwrapped_delay(h: &[C64], grid: &[f64]) -> Vec<f64> {
     let mut out = Vec::with_capacity(grid.len());
     let mut prev = 0.0;
     let mut offset = 0.0;
-    for (k, &w) in grid.iter().enumerate() {
-        let h = sys.freqresp(w)[(i, j)];
-        let mut ph = h.arg() + offset;
+    for (k, (&w, hk)) in grid.iter().zip(h).enumerate() {
+        let mut ph = hk.arg() + offset;
         if k > 0 {
             while ph - prev > std::f64::consts::PI {
                 ph -= 2.0 * std::f64::consts::PI;

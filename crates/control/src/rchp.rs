@@ -1,7 +1,7 @@
 //! RCHP (Xie et al., 2025): H-infinity loop shaping for a square plant plus one polynomial
 //! extrapolator per channel whose horizon is the designed closed loop's own delay.
 
-use crate::analysis::{linear_grid, mean_min_max, phase_delay, settling_time, step_response};
+use crate::analysis::{diagonal_phase_delays, linear_grid, mean_min_max, settling_time, step_response};
 use crate::discretize::Method;
 use crate::extrapolation::lagrange_coefficients;
 use crate::loopshaping::{DiscreteCascade, LoopShapingDesign, diagonal_first_order};
@@ -161,9 +161,10 @@ impl RchpDesign {
         let discrete = loop_shaping.discretise(spec.dt, spec.method)?;
         let t = loop_shaping.complementary_sensitivity()?;
         let grid = linear_grid(spec.delay_band, spec.delay_points);
-        let closed_loop_delay: Vec<DelayStats> = (0..ch)
-            .map(|i| {
-                let (mean, min, max) = mean_min_max(&phase_delay(&t, i, i, &grid));
+        let closed_loop_delay: Vec<DelayStats> = diagonal_phase_delays(&t, &grid)
+            .iter()
+            .map(|d| {
+                let (mean, min, max) = mean_min_max(d);
                 DelayStats { mean, min, max }
             })
             .collect();
@@ -183,9 +184,10 @@ impl RchpDesign {
     /// Open-loop delay statistics of the plant's diagonal over the same band.
     pub fn open_loop_delay(&self) -> Vec<DelayStats> {
         let grid = linear_grid(self.spec.delay_band, self.spec.delay_points);
-        (0..self.loop_shaping.plant.ninputs())
-            .map(|i| {
-                let (mean, min, max) = mean_min_max(&phase_delay(&self.loop_shaping.plant, i, i, &grid));
+        diagonal_phase_delays(&self.loop_shaping.plant, &grid)
+            .iter()
+            .map(|d| {
+                let (mean, min, max) = mean_min_max(d);
                 DelayStats { mean, min, max }
             })
             .collect()

@@ -297,6 +297,86 @@ impl StateSpace {
     }
 }
 
+/// Frequency responses at many points from one Hessenberg reduction `A = Q H Q'`:
+/// `G(s) = (C Q) (sI - H)^-1 (Q' B) + D`, each point an O(n^2) elimination instead of an O(n^3)
+/// LU (Laub 1981).
+#[derive(Debug, Clone)]
+pub struct FrequencyEvaluator {
+    h: DMatrix<C64>,
+    qb: DMatrix<C64>,
+    cq: DMatrix<C64>,
+    d: DMatrix<C64>,
+    dt: Option<f64>,
+}
+
+impl FrequencyEvaluator {
+    pub fn new(sys: &StateSpace) -> Self {
+        let c = |m: &Mat| m.map(|v| C64::new(v, 0.0));
+        if sys.nstates() == 0 {
+            return Self { h: DMatrix::zeros(0, 0), qb: DMatrix::zeros(0, sys.ninputs()), cq: DMatrix::zeros(sys.noutputs(), 0), d: c(&sys.d), dt: sys.dt };
+        }
+        let (q, h) = sys.a.clone().hessenberg().unpack();
+        Self { h: c(&h), qb: c(&(q.transpose() * &sys.b)), cq: c(&(&sys.c * &q)), d: c(&sys.d), dt: sys.dt }
+    }
+
+    /// `G(s)` at the complex point `s` (continuous) or `z` (discrete).
+    pub fn eval(&self, s: C64) -> DMatrix<C64> {
+        let n = self.h.nrows();
+        if n == 0 {
+            return self.d.clone();
+        }
+        // Solve (sI - H) X = Q'B: Gaussian elimination on the Hessenberg structure with adjacent-row
+        // partial pivoting, then back substitution.
+        let mut m = -self.h.clone();
+        for i in 0..n {
+            m[(i, i)] += s;
+        }
+        let mut x = self.qb.clone();
+        let cols = x.ncols();
+        for k in 0..n - 1 {
+            if m[(k + 1, k)].norm() > m[(k, k)].norm() {
+                m.swap_rows(k, k + 1);
+                x.swap_rows(k, k + 1);
+            }
+            let piv = m[(k, k)];
+            if piv.norm() == 0.0 {
+                continue;
+            }
+            let f = m[(k + 1, k)] / piv;
+            if f.norm() == 0.0 {
+                continue;
+            }
+            for j in k..n {
+                let v = m[(k, j)];
+                m[(k + 1, j)] -= f * v;
+            }
+            for j in 0..cols {
+                let v = x[(k, j)];
+                x[(k + 1, j)] -= f * v;
+            }
+        }
+        for k in (0..n).rev() {
+            let piv = m[(k, k)];
+            for j in 0..cols {
+                let mut acc = x[(k, j)];
+                for l in k + 1..n {
+                    acc -= m[(k, l)] * x[(l, j)];
+                }
+                x[(k, j)] = acc / piv;
+            }
+        }
+        &self.cq * x + &self.d
+    }
+
+    /// Frequency response at `w` rad/s.
+    pub fn freqresp(&self, w: f64) -> DMatrix<C64> {
+        self.eval(match self.dt {
+            None => C64::new(0.0, w),
+            Some(h) => C64::new(0.0, w * h).exp(),
+        })
+    }
+}
+
 /// Block-diagonal matrix `[[a, 0], [0, b]]`.
 pub fn block_diag(a: &Mat, b: &Mat) -> Mat {
     let (r1, c1) = a.shape();
@@ -353,6 +433,19 @@ mod tests {
         assert!((bal.eval(s)[(0, 0)] - 1.0 / (s + 3.0)).norm() < 1e-12);
         // Hankel singular value of 1/(s+3): 1/(2*3)
         assert!((hsv[0] - 1.0 / 6.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn hessenberg_evaluator_equals_direct_solve() {
+        let g = crate::Zpk::real(&[-3.0, -40.0], &[-1.0, -8.0, -20.0, -200.0], 50.0).to_ss().unwrap();
+        let k = crate::Zpk::new(vec![C64::new(-5.0, 30.0), C64::new(-5.0, -30.0)], vec![C64::new(-2.0, 0.0), C64::new(-7.0, 0.0), C64::new(-60.0, 0.0)], 3.0).to_ss().unwrap();
+        let sys = g.append(&k).unwrap();
+        let fe = FrequencyEvaluator::new(&sys);
+        for w in [0.0, 0.3, 7.0, 99.0, 2500.0] {
+            let a = fe.freqresp(w);
+            let b = sys.freqresp(w);
+            assert!((a - &b).norm() < 1e-12 * b.norm(), "w = {w}");
+        }
     }
 
     #[test]
