@@ -134,6 +134,8 @@ pub struct Machine {
     pub clocksource: String,
     /// 1-minute load average at the start (other users' builds show here).
     pub load_average_1m: f64,
+    /// 1-minute load average at the end of the bench.
+    pub load_average_1m_end: f64,
     /// Median cost of one `Instant::now()` (included in every per-call sample).
     pub timer_overhead_s: f64,
 }
@@ -146,9 +148,13 @@ pub struct FmuCost {
     pub n_outputs: usize,
     pub n_inputs: usize,
     pub do_step: Stats,
-    /// Mean of `fmi_calls` back-to-back `fmi2DoStep` calls timed as one block (no timer overhead).
+    /// Median over blocks of 100 back-to-back `fmi2DoStep` calls of the block mean (no timer
+    /// overhead per call).
     pub do_step_batched_mean_s: f64,
     pub get_outputs: Stats,
+    /// The same `fmi2GetReal` again right after (outputs already evaluated): the per-call and
+    /// per-variable cost of the FMI layer alone.
+    pub get_outputs_again: Stats,
     /// `None`: the instance has no Real inputs.
     pub set_inputs: Option<Stats>,
 }
@@ -200,6 +206,11 @@ pub struct CampaignBench {
     /// median serial time / median parallel time.
     pub speedup: f64,
     pub ok: bool,
+    /// CPU time (user + system, all threads of the process) of each campaign: equal CPU time on 1
+    /// and N threads with a speed-up below N means the cores were not ours (a shared machine),
+    /// more CPU time on N threads means contention in the work itself.
+    pub serial_cpu_s: Vec<f64>,
+    pub parallel_cpu_s: Vec<f64>,
     /// Both thread counts gave identical J1-J10 for every trial.
     pub deterministic: bool,
 }
@@ -211,7 +222,8 @@ pub struct FmpyBench {
     pub python_version: String,
     pub fmpy_version: String,
     pub fmpy_step: Stats,
-    /// The Rust master over the same steps (first timed run of (b)).
+    /// The Rust master over the same steps: all runs of (b) when the fmpy loop ran the whole
+    /// record, else the first steps of the first run of (b).
     pub rust_step: Stats,
     /// fmpy median / Rust median.
     pub ratio: f64,
@@ -253,6 +265,7 @@ impl BenchReport {
                 "kernel": m.kernel,
                 "clocksource": m.clocksource,
                 "load_average_1m": m.load_average_1m,
+                "load_average_1m_end": m.load_average_1m_end,
                 "timer_overhead_s": m.timer_overhead_s,
             },
             "record": self.record,
@@ -265,6 +278,7 @@ impl BenchReport {
                 "do_step": stats_json(&f.do_step),
                 "do_step_batched_mean_s": f.do_step_batched_mean_s,
                 "get_outputs": stats_json(&f.get_outputs),
+                "get_outputs_again": stats_json(&f.get_outputs_again),
                 "set_inputs": f.set_inputs.as_ref().map(stats_json),
             })).collect::<Vec<_>>(),
             "step": {
@@ -291,6 +305,8 @@ impl BenchReport {
                 "serial_trials_per_s": self.campaign.serial_trials_per_s,
                 "parallel_trials_per_s": self.campaign.parallel_trials_per_s,
                 "speedup": self.campaign.speedup,
+                "serial_cpu_s": self.campaign.serial_cpu_s,
+                "parallel_cpu_s": self.campaign.parallel_cpu_s,
                 "target": SPEEDUP_TARGET,
                 "ok": self.campaign.ok,
                 "deterministic": self.campaign.deterministic,
@@ -319,7 +335,7 @@ impl BenchReport {
         let mut s = String::new();
         let ok = |b: bool| if b { "ok" } else { "MISSED" };
         let m = &self.machine;
-        let _ = writeln!(s, "machine: {} ({} logical CPUs), kernel {}, clocksource {}, load average {:.2} at start, Instant::now {:.0} ns", m.cpu_model, m.logical_cpus, m.kernel, m.clocksource, m.load_average_1m, m.timer_overhead_s * 1e9);
+        let _ = writeln!(s, "machine: {} ({} logical CPUs), kernel {}, clocksource {}, load average {:.2} at start / {:.2} at end, Instant::now {:.0} ns", m.cpu_model, m.logical_cpus, m.kernel, m.clocksource, m.load_average_1m, m.load_average_1m_end, m.timer_overhead_s * 1e9);
         let _ = writeln!(s, "record: {}; communication step {:.2} us; budget per point: median {:.2} us, p99.9 {:.2} us", self.record, us(COMM_STEP_S), us(BUDGET_MEDIAN_S), us(BUDGET_P999_S));
         let _ = writeln!(s);
         let _ = writeln!(s, "(a) FMU calls, each instance alone (us per call; {} timed calls each)", self.fmus.first().map(|f| f.do_step.n).unwrap_or(0));
@@ -329,8 +345,9 @@ impl BenchReport {
                 let _ = writeln!(s, "{:<11} {:<19} {:>5} {:>8.3} {:>8.3} {:>8.3} {:>8.2}", f.instance, call, vars, us(st.median_s), us(st.p99_s), us(st.p999_s), us(st.max_s));
             };
             row(&mut s, "fmi2DoStep", 0, &f.do_step);
-            let _ = writeln!(s, "{:<11} {:<19} {:>5} {:>8.3}   (mean of back-to-back calls)", f.instance, "fmi2DoStep", "", us(f.do_step_batched_mean_s));
+            let _ = writeln!(s, "{:<11} {:<19} {:>5} {:>8.3}   (median of 100-call block means)", f.instance, "fmi2DoStep", "", us(f.do_step_batched_mean_s));
             row(&mut s, "fmi2GetReal (outs)", f.n_outputs, &f.get_outputs);
+            row(&mut s, "  same, again", f.n_outputs, &f.get_outputs_again);
             if let Some(st) = &f.set_inputs {
                 row(&mut s, "fmi2SetReal (ins)", f.n_inputs, st);
             }
@@ -384,6 +401,7 @@ impl BenchReport {
             if c.deterministic { "; identical J1-J10 on 1 and N threads" } else { "; J1-J10 DIFFER between 1 and N threads" }
         );
         let _ = writeln!(s, "    campaign wall times: 1 thread {:?} s, {} threads {:?} s", round3(&c.serial_s), c.threads, round3(&c.parallel_s));
+        let _ = writeln!(s, "    campaign CPU times (process user+sys): 1 thread {:?} s, {} threads {:?} s", round3(&c.serial_cpu_s), c.threads, round3(&c.parallel_cpu_s));
         match &self.fmpy {
             Ok(f) => {
                 let _ = writeln!(
@@ -421,6 +439,21 @@ fn read_trim(path: &str) -> String {
     std::fs::read_to_string(path).map(|s| s.trim().to_string()).unwrap_or_else(|_| "unknown".into())
 }
 
+/// User + system CPU time of this process (all threads), s; from /proc/self/stat (clock ticks
+/// of 10 ms).
+fn process_cpu_s() -> f64 {
+    let stat = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
+    // Fields after the parenthesised command name: state is field 3, utime 14, stime 15.
+    let rest = stat.rsplit_once(')').map(|(_, r)| r).unwrap_or("");
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let tick = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(f64::NAN);
+    (tick(11) + tick(12)) / 100.0
+}
+
+fn load_average() -> f64 {
+    read_trim("/proc/loadavg").split_whitespace().next().and_then(|v| v.parse().ok()).unwrap_or(f64::NAN)
+}
+
 fn timer_overhead() -> f64 {
     let mut ns: Vec<u64> = (0..10_001)
         .map(|_| {
@@ -436,13 +469,14 @@ fn timer_overhead() -> f64 {
 pub fn machine() -> Machine {
     let cpuinfo = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
     let cpu_model = cpuinfo.lines().find_map(|l| l.strip_prefix("model name").and_then(|r| r.split_once(':')).map(|(_, v)| v.trim().to_string())).unwrap_or_else(|| "unknown".into());
-    let load_average_1m = read_trim("/proc/loadavg").split_whitespace().next().and_then(|v| v.parse().ok()).unwrap_or(f64::NAN);
+    let load_average_1m = load_average();
     Machine {
         cpu_model,
         logical_cpus: std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
         kernel: read_trim("/proc/sys/kernel/osrelease"),
         clocksource: read_trim("/sys/devices/system/clocksource/clocksource0/current_clocksource"),
         load_average_1m,
+        load_average_1m_end: f64::NAN,
         timer_overhead_s: timer_overhead(),
     }
 }
@@ -497,6 +531,7 @@ fn fmu_costs(desc: &SystemDescription, opts: &BenchOptions) -> Result<Vec<FmuCos
         }
         let mut t_step = Vec::with_capacity(calls);
         let mut t_get = Vec::with_capacity(calls);
+        let mut t_get2 = Vec::with_capacity(calls);
         let mut t_set = Vec::with_capacity(calls);
         for _ in 0..calls {
             if !in_vrs.is_empty() {
@@ -511,13 +546,22 @@ fn fmu_costs(desc: &SystemDescription, opts: &BenchOptions) -> Result<Vec<FmuCos
             let t = Instant::now();
             slave.get_reals(&out_vrs, &mut outs)?;
             t_get.push(elapsed_ns(t));
+            let t = Instant::now();
+            slave.get_reals(&out_vrs, &mut outs)?;
+            t_get2.push(elapsed_ns(t));
         }
-        let t = Instant::now();
-        for _ in 0..calls {
-            slave.do_step(k as f64 * h, h)?;
-            k += 1;
+        // Blocks of BLOCK back-to-back calls; the median block mean is robust to preemption.
+        const BLOCK: usize = 100;
+        let mut blocks: Vec<u64> = Vec::with_capacity(calls / BLOCK + 1);
+        for _ in 0..calls.div_ceil(BLOCK) {
+            let t = Instant::now();
+            for _ in 0..BLOCK {
+                slave.do_step(k as f64 * h, h)?;
+                k += 1;
+            }
+            blocks.push(elapsed_ns(t));
         }
-        let batched = t.elapsed().as_secs_f64() / calls as f64;
+        let batched = Stats::from_ns(&mut blocks).median_s / BLOCK as f64;
         slave.terminate()?;
         out.push(FmuCost {
             instance: c.name.clone(),
@@ -527,6 +571,7 @@ fn fmu_costs(desc: &SystemDescription, opts: &BenchOptions) -> Result<Vec<FmuCos
             do_step: Stats::from_ns(&mut t_step),
             do_step_batched_mean_s: batched,
             get_outputs: Stats::from_ns(&mut t_get),
+            get_outputs_again: Stats::from_ns(&mut t_get2),
             set_inputs: if in_vrs.is_empty() { None } else { Some(Stats::from_ns(&mut t_set)) },
         });
     }
@@ -629,23 +674,28 @@ fn campaign(desc: &SystemDescription, source: &FmuSource, opts: &BenchOptions, p
     let pool = |n: usize| rayon::ThreadPoolBuilder::new().num_threads(n).build().map_err(|e| anyhow!("thread pool: {e}"));
     let (p1, pn) = (pool(1)?, pool(threads)?);
     let duration = if points < record_points { Some((points - 1) as f64 * COMM_STEP_S) } else { None };
-    let run = |p: &rayon::ThreadPool| -> Result<(f64, Vec<serde_json::Value>)> {
+    let run = |p: &rayon::ThreadPool| -> Result<(f64, f64, Vec<serde_json::Value>)> {
+        let cpu = process_cpu_s();
         let t = Instant::now();
         // Each System is built inside its worker (fmi instances are !Send).
         let r: Result<Vec<_>> = p.install(|| (0..trials).into_par_iter().map(|i| trial(desc, source, &opts.record, i, duration, points)).collect());
-        Ok((t.elapsed().as_secs_f64(), r?))
+        Ok((t.elapsed().as_secs_f64(), process_cpu_s() - cpu, r?))
     };
     let mut serial_s = Vec::new();
     let mut parallel_s = Vec::new();
+    let mut serial_cpu_s = Vec::new();
+    let mut parallel_cpu_s = Vec::new();
     let mut deterministic = true;
     // Warm-up (page cache, temp folders): one trial per worker.
     pn.install(|| (0..threads).into_par_iter().map(|i| trial(desc, source, &opts.record, i, duration, points.min(2048))).collect::<Result<Vec<_>>>())?;
     for _ in 0..opts.campaign_repeats.max(1) {
-        let (ts, ms) = run(&p1)?;
-        let (tp, mp) = run(&pn)?;
+        let (ts, cs, ms) = run(&p1)?;
+        let (tp, cp, mp) = run(&pn)?;
         deterministic &= ms == mp;
         serial_s.push(ts);
         parallel_s.push(tp);
+        serial_cpu_s.push(cs);
+        parallel_cpu_s.push(cp);
     }
     let ms = Stats::from_secs(&serial_s).median_s;
     let mp = Stats::from_secs(&parallel_s).median_s;
@@ -660,12 +710,15 @@ fn campaign(desc: &SystemDescription, source: &FmuSource, opts: &BenchOptions, p
         parallel_trials_per_s: trials as f64 / mp,
         speedup,
         ok: speedup >= SPEEDUP_TARGET,
+        serial_cpu_s,
+        parallel_cpu_s,
         deterministic,
     })
 }
 
-/// (f) Runs the fmpy loop script; `rust_first_run` are the Rust step times of a full run in order.
-fn fmpy_bench(opts: &BenchOptions, python: &Path, steps: usize, rust_first_run: &[u64]) -> std::result::Result<FmpyBench, String> {
+/// (f) Runs the fmpy loop script; `rust_first_run` are the Rust step times of a full run in order,
+/// `pooled` the statistics of all of (b).
+fn fmpy_bench(opts: &BenchOptions, python: &Path, steps: usize, rust_first_run: &[u64], pooled: Option<Stats>) -> std::result::Result<FmpyBench, String> {
     let steps = steps.min(rust_first_run.len());
     let out = std::process::Command::new(python)
         .arg(&opts.fmpy_script)
@@ -698,8 +751,12 @@ fn fmpy_bench(opts: &BenchOptions, python: &Path, steps: usize, rust_first_run: 
     if fmpy_step.n != steps {
         return Err(format!("fmpy loop timed {} steps, asked for {steps}", fmpy_step.n));
     }
-    let mut rust: Vec<u64> = rust_first_run[..steps].to_vec();
-    let rust_step = Stats::from_ns(&mut rust);
+    // The same steps of the Rust master: all of (b) when the fmpy run covers whole runs, else the
+    // first `steps` of its first run.
+    let rust_step = match pooled {
+        Some(p) if steps == rust_first_run.len() => p,
+        _ => Stats::from_ns(&mut rust_first_run[..steps].to_vec()),
+    };
     let ratio = fmpy_step.median_s / rust_step.median_s;
     Ok(FmpyBench {
         steps,
@@ -742,7 +799,7 @@ pub fn run_bench_with(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Re
     let fmpy = match &opts.python {
         Some(py) => {
             progress("(f) fmpy loop");
-            fmpy_bench(opts, py, limit(opts.fmpy_duration_s)? - 1, &first_run)
+            fmpy_bench(opts, py, limit(opts.fmpy_duration_s)? - 1, &first_run, Some(step.step))
         }
         None => Err("no Python given".into()),
     };
@@ -756,6 +813,8 @@ pub fn run_bench_with(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Re
     } else {
         None
     };
+    let mut machine = machine;
+    machine.load_average_1m_end = load_average();
     Ok(BenchReport { machine, record: opts.record.clone(), fmus, step, end_to_end, design, campaign, fmpy, realtime, wall_s: started.elapsed().as_secs_f64() })
 }
 

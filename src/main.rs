@@ -277,7 +277,7 @@ fn run(args: RunArgs) -> Result<()> {
     bar.set_style(indicatif::ProgressStyle::with_template("{spinner} {msg} [{bar:40}] {pos}/{len} points ({per_sec}, eta {eta})").expect("valid template").progress_chars("=> "));
     bar.set_message(format!("{} / {} x {}", spec.controller.label(), spec.record, spec.scale));
     let started = std::time::Instant::now();
-    let rec = marths::run::run_system(&desc, &source, &opts, points, |k| bar.set_position(k as u64))?;
+    let rec = marths::run::run_system(&desc, &source, &opts, points, |k| bar.set_position(k as u64)).with_context(|| format!("system {}", system_path.display()))?;
     bar.finish_and_clear();
     let elapsed = started.elapsed().as_secs_f64();
     let sim_s = (points - 1) as f64 * dt;
@@ -318,9 +318,10 @@ fn run(args: RunArgs) -> Result<()> {
         "wall_time_s": elapsed,
         "metrics": metrics,
     });
+    // Figures, then the results: a run that fails anywhere leaves no results.csv behind.
+    let figures = marths::plot::write_run_figures(&rec, if args.tracking { "target" } else { "ns" }, &args.out, spec.controller.label())?;
     let csv = args.out.join("results.csv");
     rec.write_csv(&csv)?;
-    let figures = marths::plot::write_run_figures(&rec, if args.tracking { "target" } else { "ns" }, &args.out, spec.controller.label())?;
     let json = args.out.join("metrics.json");
     marths::run::write_atomic(&json, &serde_json::to_string_pretty(&summary)?)?;
     println!("results: {}  metrics: {}  figures: {}", csv.display(), json.display(), figures.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", "));

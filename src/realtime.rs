@@ -8,7 +8,7 @@
 //! that is released late (its predecessor overran) starts at once, nothing is skipped, and the
 //! following steps catch up on the same absolute schedule.
 //!
-//! Waiting: `std::thread::sleep` until `spin` before the release (default 80 us; sleeping on a
+//! Waiting: `std::thread::sleep` until `spin` before the release (default 100 us; sleeping on a
 //! busy VM can overshoot by tens of microseconds), then a busy-wait (`spin_loop`) to the release.
 //!
 //! Measured per step (nanoseconds, into buffers allocated before the loop, so the pacing loop
@@ -20,11 +20,14 @@
 //! CPU isolation/pinning, locked memory.
 
 use crate::cosim::System;
-use anyhow::{Result, bail};
+use crate::run::{RunSpec, apply_spec, record_points, system_options};
+use crate::ssp::SystemDescription;
+use anyhow::{Context, Result, bail};
+use std::path::Path;
 use std::time::{Duration, Instant};
 
 /// Default busy-wait window before each release.
-pub const DEFAULT_SPIN: Duration = Duration::from_micros(80);
+pub const DEFAULT_SPIN: Duration = Duration::from_micros(100);
 
 /// Order statistics of a set of durations (seconds). Percentiles are nearest-rank.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -60,7 +63,7 @@ impl Stats {
         Self::from_ns(&mut ns)
     }
 
-    pub fn to_json(&self) -> serde_json::Value {
+    pub fn to_json(self) -> serde_json::Value {
         serde_json::json!({
             "n": self.n,
             "min_s": self.min_s,
@@ -212,4 +215,24 @@ pub fn run_realtime_with(sys: &mut System, points: usize, period: Duration, spin
         wall_s: last_done.saturating_duration_since(t0).as_secs_f64(),
         final_lag_s,
     })
+}
+
+/// `marths realtime`: loads `system` (an .ssp or .ssd), applies `spec` (as `marths run` does),
+/// builds it and runs it paced at the benchmark's 1024 Hz, for the whole record or
+/// `spec.duration` seconds.
+pub fn run_system_realtime(system: &Path, spec: &RunSpec, spin: Duration) -> Result<RealtimeReport> {
+    let (mut desc, source) = SystemDescription::load(system).with_context(|| "loading the system (build it with `marths package`, or pass --system)".to_string())?;
+    apply_spec(&mut desc, spec);
+    let dt = marths_benchmark::DT_S;
+    let mut points = record_points(&spec.record, dt)?;
+    if let Some(d) = spec.duration {
+        if !(d.is_finite() && d > 0.0) {
+            bail!("duration {d}: must be a positive number of seconds");
+        }
+        points = points.min((d / dt).round() as usize + 1);
+    }
+    let mut sys = System::build(&desc, &source, &system_options(spec))?;
+    let report = run_realtime_with(&mut sys, points.saturating_sub(1), Duration::from_secs_f64(dt), spin, |_, _| Ok(()))?;
+    sys.terminate()?;
+    Ok(report)
 }

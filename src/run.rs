@@ -96,11 +96,20 @@ impl Recording {
         self.names.iter().filter_map(|n| self.column(n).map(|c| (n.clone(), c))).collect()
     }
 
-    /// Writes `time,<names>` CSV atomically (a partial file never carries the final name).
+    /// Writes `time,<names>` CSV atomically (a partial file never carries the final name, and is
+    /// removed when writing fails).
     pub fn write_csv(&self, path: &Path) -> Result<()> {
         let tmp = partial_path(path);
+        let r = self.write_csv_to(&tmp).and_then(|_| std::fs::rename(&tmp, path).with_context(|| format!("cannot move {} to {}", tmp.display(), path.display())));
+        if r.is_err() {
+            let _ = std::fs::remove_file(&tmp);
+        }
+        r
+    }
+
+    fn write_csv_to(&self, tmp: &Path) -> Result<()> {
         {
-            let file = std::fs::File::create(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
+            let file = std::fs::File::create(tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
             let mut w = std::io::BufWriter::new(file);
             write!(w, "time")?;
             for n in &self.names {
@@ -117,7 +126,7 @@ impl Recording {
             }
             w.flush().with_context(|| format!("writing {}", tmp.display()))?;
         }
-        std::fs::rename(&tmp, path).with_context(|| format!("cannot move {} to {}", tmp.display(), path.display()))
+        Ok(())
     }
 }
 
@@ -127,11 +136,16 @@ fn partial_path(path: &Path) -> PathBuf {
     path.with_file_name(name)
 }
 
-/// Writes text atomically.
+/// Writes text atomically (no partial file is left behind on failure).
 pub fn write_atomic(path: &Path, text: &str) -> Result<()> {
     let tmp = partial_path(path);
-    std::fs::write(&tmp, text).with_context(|| format!("cannot write {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("cannot move {} to {}", tmp.display(), path.display()))
+    let r = std::fs::write(&tmp, text)
+        .with_context(|| format!("cannot write {}", tmp.display()))
+        .and_then(|_| std::fs::rename(&tmp, path).with_context(|| format!("cannot move {} to {}", tmp.display(), path.display())));
+    if r.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    r
 }
 
 /// Number of macro points of a record run: 0 ..= round(t_end / dt) (the benchmark's count).

@@ -70,18 +70,19 @@ impl FmuSource {
     }
 }
 
-fn attr(e: &BytesStart, key: &str) -> Result<Option<String>> {
+fn attr(e: &BytesStart, key: &str, label: &str, pos: u64) -> Result<Option<String>> {
+    let bad = |m: String| anyhow!("{label}: byte {pos}: malformed attribute of <{}>: {m}", e.local_name().as_ref());
     for a in e.attributes() {
-        let a = a?;
+        let a = a.map_err(|x| bad(x.to_string()))?;
         if a.key.local_name().as_ref() == key {
-            return Ok(Some(a.normalized_value(quick_xml::XmlVersion::Implicit1_0)?.into_owned()));
+            return Ok(Some(a.normalized_value(quick_xml::XmlVersion::Implicit1_0).map_err(|x| bad(x.to_string()))?.into_owned()));
         }
     }
     Ok(None)
 }
 
 fn required(e: &BytesStart, key: &str, label: &str, pos: u64) -> Result<String> {
-    attr(e, key)?.ok_or_else(|| anyhow!("{label}: byte {pos}: <{}> lacks the attribute '{key}'", e.local_name().as_ref()))
+    attr(e, key, label, pos)?.ok_or_else(|| anyhow!("{label}: byte {pos}: <{}> lacks the attribute '{key}'", e.local_name().as_ref()))
 }
 
 impl SystemDescription {
@@ -114,16 +115,21 @@ impl SystemDescription {
         let mut saw_root = false;
         let mut current: Option<Component> = None;
         let mut param_name: Option<String> = None;
+        // Open elements: a document that ends with any still open is truncated.
+        let mut depth = 0usize;
         loop {
             let pos = reader.buffer_position();
             let ev = reader.read_event().map_err(|e| anyhow!("{label}: malformed XML at byte {pos}: {e}"))?;
             match ev {
                 Event::Start(ref e) | Event::Empty(ref e) => {
                     let is_empty = matches!(ev, Event::Empty(_));
+                    if !is_empty {
+                        depth += 1;
+                    }
                     match e.local_name().as_ref() {
                         "SystemStructureDescription" => {
                             saw_root = true;
-                            sys.name = attr(e, "name")?.unwrap_or_default();
+                            sys.name = attr(e, "name", label, pos)?.unwrap_or_default();
                         }
                         "Component" => {
                             if current.is_some() {
@@ -143,7 +149,7 @@ impl SystemDescription {
                         }
                         "Connector" => {
                             if let Some(c) = current.as_mut() {
-                                c.connectors.push((required(e, "name", label, pos)?, attr(e, "kind")?.unwrap_or_default(), String::new()));
+                                c.connectors.push((required(e, "name", label, pos)?, attr(e, "kind", label, pos)?.unwrap_or_default(), String::new()));
                             }
                         }
                         "Real" | "Integer" | "Boolean" | "String" | "Enumeration" if param_name.is_some() => {
@@ -176,7 +182,7 @@ impl SystemDescription {
                         }),
                         "DefaultExperiment" => {
                             let num = |k: &str| -> Result<Option<f64>> {
-                                attr(e, k)?.map(|s| s.trim().parse::<f64>().map_err(|_| anyhow!("{label}: byte {pos}: DefaultExperiment@{k} = '{s}' is not a number"))).transpose()
+                                attr(e, k, label, pos)?.map(|s| s.trim().parse::<f64>().map_err(|_| anyhow!("{label}: byte {pos}: DefaultExperiment@{k} = '{s}' is not a number"))).transpose()
                             };
                             sys.start_time = num("startTime")?.unwrap_or(0.0);
                             sys.stop_time = num("stopTime")?;
@@ -184,12 +190,20 @@ impl SystemDescription {
                         _ => {}
                     }
                 }
-                Event::End(ref e) => match e.local_name().as_ref() {
-                    "Component" => sys.components.push(current.take().ok_or_else(|| anyhow!("{label}: unbalanced </Component>"))?),
-                    "Parameter" => param_name = None,
-                    _ => {}
-                },
-                Event::Eof => break,
+                Event::End(ref e) => {
+                    depth = depth.saturating_sub(1);
+                    match e.local_name().as_ref() {
+                        "Component" => sys.components.push(current.take().ok_or_else(|| anyhow!("{label}: unbalanced </Component>"))?),
+                        "Parameter" => param_name = None,
+                        _ => {}
+                    }
+                }
+                Event::Eof => {
+                    if depth > 0 {
+                        bail!("{label}: the document is truncated ({depth} element(s) still open at its end)");
+                    }
+                    break;
+                }
                 _ => {}
             }
         }

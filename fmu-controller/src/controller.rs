@@ -143,13 +143,22 @@ impl Controller {
                 return Err(format!("{name} = {v} must be finite"));
             }
         }
-        if p.sample_time_s <= 0.0 {
-            return Err(format!("sample_time = {} s must be > 0", p.sample_time_s));
+        if !(1e-6..=1.0).contains(&p.sample_time_s) {
+            return Err(format!("sample_time = {} s must be within [1e-6, 1] s", p.sample_time_s));
+        }
+        if !(p.gamma_factor > 1.0 && p.gamma_factor <= 100.0) {
+            return Err(format!("gamma_factor = {}: must be in (1, 100]", p.gamma_factor));
+        }
+        if !(p.delay_band_rad_s > 0.0 && p.delay_band_rad_s <= 1e5) {
+            return Err(format!("delay_band = {} rad/s: must be in (0, 1e5]", p.delay_band_rad_s));
         }
         if !(p.target_sample_time_s.is_finite() && p.target_sample_time_s >= 0.0) {
             return Err(format!("target_sample_time = {} s must be >= 0 (0: equal to sample_time)", p.target_sample_time_s));
         }
         let target_dt = p.target_sample_time();
+        if target_dt > 1.0 {
+            return Err(format!("target_sample_time = {target_dt} s must be at most 1 s"));
+        }
         if target_dt < p.sample_time_s * (1.0 - 1e-9) {
             return Err(format!(
                 "target_sample_time = {target_dt} s is shorter than sample_time = {} s: the controller cannot see targets faster than it samples",
@@ -157,8 +166,8 @@ impl Controller {
             ));
         }
         for (i, d) in p.pe_delay_s.iter().enumerate() {
-            if !(d.is_finite() && *d >= 0.0) {
-                return Err(format!("pe_delay_{} = {d} s must be >= 0 (0: the designed loop's delay)", i + 1));
+            if !(d.is_finite() && (0.0..=1.0).contains(d)) {
+                return Err(format!("pe_delay_{} = {d} s must be within [0, 1] s (0: the designed loop's delay)", i + 1));
             }
         }
         p.plant.validate()?;
@@ -198,6 +207,9 @@ impl Controller {
                 Law::Lqg(DiscreteBlock::new(&k).map_err(|e| e.to_string())?)
             }
         };
+        if pe_coefficients.iter().flatten().any(|c| !c.is_finite()) || ![summary.gamma, summary.tau_s[0], summary.tau_s[1], summary.eta[0], summary.eta[1]].iter().all(|v| v.is_finite()) {
+            return Err("the design produced non-finite numbers: a parameter is out of any usable range".into());
+        }
         let order = pe_coefficients[0].len() - 1;
         let extrapolators = std::array::from_fn(|i| Extrapolator::new(order, if order == 0 { 0.0 } else { summary.eta[i] }));
         Ok(Self {

@@ -167,20 +167,23 @@ pub struct Laboratory {
 impl Laboratory {
     pub fn new(params: &LabParams) -> Result<Self, String> {
         let p = params;
-        for (name, v) in [("noise_std", p.noise_std_mm), ("estimator_q", p.estimator_q)] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(format!("{name} = {v} must be finite and >= 0"));
+        for (name, v, max) in [("noise_std", p.noise_std_mm, 100.0), ("estimator_q", p.estimator_q, 1e6)] {
+            if !(v.is_finite() && (0.0..=max).contains(&v)) {
+                return Err(format!("{name} = {v} must be within [0, {max}]"));
             }
         }
         for (name, v) in [("noise_sample_time", p.noise_sample_time_s), ("force_sample_time", p.force_sample_time_s)] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(format!("{name} = {v} s must be finite and > 0"));
+            if !(1e-6..=1.0).contains(&v) {
+                return Err(format!("{name} = {v} s must be within [1e-6, 1] s"));
             }
         }
         p.nominal.validate()?;
         p.uncertainty.validate()?;
         let plant_params = if p.uncertain { sample_plant(&p.nominal, &p.uncertainty, p.plant_seed) } else { p.nominal };
         let plant = plant_params.to_nominal().state_space().map_err(|e| format!("plant realisation: {e}"))?;
+        if !plant.is_stable() || !plant.dc_gain().is_ok_and(|g| g.iter().all(|v| v.is_finite() && v.abs() < 1e6)) {
+            return Err("the plant parameters give an unusable plant (unstable, or static gains beyond 1e6): check the plant_* values".into());
+        }
         let h0 = p.noise_sample_time_s;
         let d = c2d(&plant, h0, Method::Zoh).map_err(|e| e.to_string())?;
         let kalman = match p.estimator {
@@ -290,6 +293,9 @@ impl Laboratory {
             self.force_index = Some(fi);
         }
         if (self.disc.h - h).abs() > 1e-12 * h {
+            if h > 1.0 {
+                return Err(format!("step size {h} s: the plant steps at most 1 s at a time"));
+            }
             let d = c2d(&self.plant, h, Method::Zoh).map_err(|e| e.to_string())?;
             self.disc = Discrete { h, ad: d.a, bd: d.b };
         }

@@ -90,6 +90,12 @@ impl StructureFmu {
     /// Initialization Mode too).
     fn ensure_run(&mut self) -> Result<(), String> {
         if self.run.is_none() {
+            if !(1e-6..=1.0).contains(&self.dt_s) {
+                return Err(format!("integration_step = {} s must be within [1e-6, 1] s", self.dt_s));
+            }
+            if !(0.0..=100.0).contains(&self.scale) {
+                return Err(format!("ground_motion_scale = {} must be within [0, 100]", self.scale));
+            }
             let record = self.load_record()?;
             let kind = if self.reference_model { FrameKind::Reference } else { FrameKind::Substructure };
             self.run = Some(Run { structure: Structure::new(kind, self.dt_s), record, t0: self.pending_t0, outputs: None });

@@ -17,12 +17,35 @@ pub fn norm1(a: &Mat) -> f64 {
     a.column_iter().map(|c| c.iter().map(|v| v.abs()).sum::<f64>()).fold(0.0, f64::max)
 }
 
-/// Eigenvalues of a real square matrix (real Schur form).
+/// Iteration limit of the Schur and SVD decompositions (nalgebra's default is unbounded, which
+/// hangs on matrices with non-finite or astronomically large entries).
+pub const MAX_QR_ITERATIONS: usize = 10_000;
+
+/// Eigenvalues of a real square matrix (real Schur form). A matrix with non-finite entries, or one
+/// whose Schur iteration does not converge, yields NaN eigenvalues (so that stability checks fail
+/// instead of hanging).
 pub fn eigenvalues(a: &Mat) -> Vec<C64> {
-    if a.nrows() == 0 {
+    let n = a.nrows();
+    if n == 0 {
         return Vec::new();
     }
-    a.clone().complex_eigenvalues().iter().copied().collect()
+    let nan = || vec![C64::new(f64::NAN, f64::NAN); n];
+    if !a.iter().all(|v| v.is_finite()) {
+        return nan();
+    }
+    match nalgebra::Schur::try_new(a.clone(), f64::EPSILON, MAX_QR_ITERATIONS) {
+        Some(s) => s.complex_eigenvalues().iter().copied().collect(),
+        None => nan(),
+    }
+}
+
+/// Checks that every entry of `m` is finite; `what` names the matrix in the error.
+pub fn check_finite(m: &Mat, what: &str) -> Result<()> {
+    if m.iter().all(|v| v.is_finite()) {
+        Ok(())
+    } else {
+        Err(ControlError::InvalidParameter(format!("{what} has non-finite entries (a parameter is out of any usable range)")))
+    }
 }
 
 /// Spectral radius max |lambda_i|.
@@ -169,7 +192,9 @@ pub fn dlyap(a: &Mat, q: &Mat) -> Result<Mat> {
 /// (negative round-off eigenvalues are clamped to zero).
 pub fn psd_factor(p: &Mat) -> Mat {
     let sym = (p + p.transpose()) * 0.5;
-    let eig = sym.symmetric_eigen();
+    let Some(eig) = nalgebra::SymmetricEigen::try_new(sym, f64::EPSILON, MAX_QR_ITERATIONS) else {
+        return Mat::from_element(p.nrows(), p.ncols(), f64::NAN);
+    };
     let mut l = eig.eigenvectors.clone();
     for (j, lam) in eig.eigenvalues.iter().enumerate() {
         let s = lam.max(0.0).sqrt();

@@ -41,6 +41,9 @@ pub fn ncf_synthesis(gs: &StateSpace, gamma_factor: f64) -> Result<NcfSynthesis>
         )));
     }
     let (a, b, c, d) = (&gs.a, &gs.b, &gs.c, &gs.d);
+    for (m, name) in [(a, "A"), (b, "B"), (c, "C"), (d, "D")] {
+        crate::linalg::check_finite(m, &format!("shaped plant {name}"))?;
+    }
     let n = gs.nstates();
     let (p, m) = (gs.noutputs(), gs.ninputs());
     let s = Mat::identity(m, m) + d.transpose() * d;
@@ -64,6 +67,9 @@ pub fn ncf_synthesis(gs: &StateSpace, gamma_factor: f64) -> Result<NcfSynthesis>
     let ck = b.transpose() * &x;
     let dk = -d.transpose();
     let ks = StateSpace::new(ak, bk, ck, dk)?;
+    for (m, name) in [(&ks.a, "A"), (&ks.b, "B"), (&ks.c, "C"), (&ks.d, "D")] {
+        crate::linalg::check_finite(m, &format!("central controller {name}"))?;
+    }
     // The positive-feedback loop of Gs and Ks must be internally stable.
     let cl = gs.feedback(&ks, 1.0)?;
     if eigenvalues(&cl.a).iter().any(|l| l.re >= 0.0) {

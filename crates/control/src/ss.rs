@@ -219,7 +219,13 @@ impl StateSpace {
     /// Singular values of the frequency response at `w`, largest first.
     pub fn sigma(&self, w: f64) -> Vec<f64> {
         let h = self.freqresp(w);
-        let mut s: Vec<f64> = h.svd(false, false).singular_values.iter().copied().collect();
+        if !h.iter().all(|v| v.re.is_finite() && v.im.is_finite()) {
+            return vec![f64::NAN; h.nrows().min(h.ncols())];
+        }
+        let Some(svd) = nalgebra::SVD::try_new(h.clone(), false, false, f64::EPSILON, crate::linalg::MAX_QR_ITERATIONS) else {
+            return vec![f64::NAN; h.nrows().min(h.ncols())];
+        };
+        let mut s: Vec<f64> = svd.singular_values.iter().copied().collect();
         s.sort_by(|a, b| b.total_cmp(a));
         s
     }
@@ -258,11 +264,17 @@ impl StateSpace {
         if n == 0 {
             return Ok((self.clone(), Vec::new()));
         }
+        for (m, name) in [(&self.a, "A"), (&self.b, "B"), (&self.c, "C"), (&self.d, "D")] {
+            crate::linalg::check_finite(m, &format!("balreal: {name}"))?;
+        }
         let p = lyap(&self.a, &(&self.b * self.b.transpose()))?;
         let q = lyap(&self.a.transpose(), &(self.c.transpose() * &self.c))?;
         let lp = psd_factor(&p);
         let lq = psd_factor(&q);
-        let svd = (lq.transpose() * &lp).svd(true, true);
+        let prod = lq.transpose() * &lp;
+        crate::linalg::check_finite(&prod, "balreal: Gramian factors")?;
+        let svd = nalgebra::SVD::try_new(prod, true, true, f64::EPSILON, crate::linalg::MAX_QR_ITERATIONS)
+            .ok_or(ControlError::NoConvergence { what: "balreal SVD", iterations: crate::linalg::MAX_QR_ITERATIONS, change: f64::NAN })?;
         let u = svd.u.unwrap();
         let v_t = svd.v_t.unwrap();
         let mut idx: Vec<usize> = (0..svd.singular_values.len()).collect();

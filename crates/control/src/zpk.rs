@@ -53,6 +53,9 @@ impl Zpk {
 
     /// Realisation as a cascade of first- and second-order sections.
     pub fn to_ss(&self) -> Result<StateSpace> {
+        if !self.gain.is_finite() || self.zeros.iter().chain(&self.poles).any(|r| !(r.re.is_finite() && r.im.is_finite())) {
+            return Err(ControlError::InvalidParameter("zero-pole-gain data must be finite".into()));
+        }
         if self.zeros.len() > self.poles.len() {
             return Err(ControlError::InvalidParameter(format!(
                 "improper transfer function ({} zeros, {} poles)",
@@ -169,6 +172,9 @@ pub fn tf_matrix_to_ss(entries: &[Vec<Zpk>]) -> Result<StateSpace> {
             d: stack_cols(&sys.d, &c.d),
             dt: None,
         };
+    }
+    for (m, name) in [(&sys.a, "A"), (&sys.b, "B"), (&sys.c, "C"), (&sys.d, "D")] {
+        crate::linalg::check_finite(m, &format!("realisation {name}"))?;
     }
     if sys.nstates() > 0 && sys.is_stable() {
         Ok(sys.balreal(MINIMAL_HSV_TOL)?.0)
