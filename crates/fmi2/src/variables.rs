@@ -586,14 +586,17 @@ impl Variable {
             ));
         }
         if let Type::Real { min, max, unit, .. } = self.ty {
-            let unit = unit.map(|u| format!(" {u}")).unwrap_or_default();
+            // Formatted only on the error paths: setting a value must not allocate.
+            let unit = || unit.map(|u| format!(" {u}")).unwrap_or_default();
             if let Some(min) = min.filter(|&min| value < min) {
+                let unit = unit();
                 return Err(format!(
                     "{} = {value}{unit} is below its minimum {min}{unit}",
                     self.describe()
                 ));
             }
             if let Some(max) = max.filter(|&max| value > max) {
+                let unit = unit();
                 return Err(format!(
                     "{} = {value}{unit} is above its maximum {max}{unit}",
                     self.describe()
