@@ -105,18 +105,16 @@ impl StructureFmu {
 
     fn outputs(&mut self) -> Result<Outputs, String> {
         self.ensure_run()?;
-        let mut run = self.run.take().expect("ensured");
-        let out = match run.outputs {
-            Some(o) => o,
-            None => {
-                let ag = self.ag_now(&run);
-                let o = run.structure.evaluate(ag, self.force);
-                run.outputs = Some(o);
-                o
-            }
-        };
-        self.run = Some(run);
-        Ok(out)
+        let run = self.run.as_ref().expect("ensured");
+        if let Some(o) = run.outputs {
+            return Ok(o);
+        }
+        let ag = self.ag_now(run);
+        let force = self.force;
+        let run = self.run.as_mut().expect("ensured");
+        let o = run.structure.evaluate(ag, force);
+        run.outputs = Some(o);
+        Ok(o)
     }
 
     fn invalidate(&mut self) {

@@ -40,9 +40,16 @@ impl Tag {
     fn new<M: Model>(magic: u64) -> Tag {
         Tag {
             magic,
-            model: fnv1a_128(M::MODEL_IDENTIFIER.as_bytes()) as u64,
+            model: ModelHash::<M>::HASH,
         }
     }
+}
+
+/// The model identifier's hash, computed at compile time (the tag is checked on every call).
+struct ModelHash<M>(std::marker::PhantomData<M>);
+
+impl<M: Model> ModelHash<M> {
+    const HASH: u64 = fnv1a_128(M::MODEL_IDENTIFIER.as_bytes()) as u64;
 }
 
 /// What the layer itself keeps of a run, saved with the model in an FMU state.
@@ -83,30 +90,48 @@ impl<M> Snapshot<M> {
     }
 }
 
-/// The variable table with an index by value reference.
+/// Value references below this are looked up in a dense array, others in a hash map.
+const DENSE_VR_LIMIT: usize = 1 << 16;
+
+/// The variable table with an index by value reference (a dense array for the usual small value
+/// references: the lookup runs for every value of every get/set call).
 #[derive(Debug)]
 struct Table {
     variables: &'static [Variable],
-    index: HashMap<ValueReference, usize>,
+    dense: Vec<u32>,
+    sparse: HashMap<ValueReference, usize>,
 }
 
 impl Table {
     fn new(variables: &'static [Variable]) -> Table {
-        let index = variables
-            .iter()
-            .enumerate()
-            .map(|(i, v)| (v.value_reference, i))
-            .collect();
-        Table { variables, index }
+        let max_dense = variables.iter().map(|v| v.value_reference as usize).filter(|&vr| vr < DENSE_VR_LIMIT).max().map_or(0, |m| m + 1);
+        let mut dense = vec![u32::MAX; max_dense];
+        let mut sparse = HashMap::new();
+        for (i, v) in variables.iter().enumerate() {
+            let vr = v.value_reference as usize;
+            if vr < DENSE_VR_LIMIT {
+                dense[vr] = i as u32;
+            } else {
+                sparse.insert(v.value_reference, i);
+            }
+        }
+        Table { variables, dense, sparse }
+    }
+
+    fn index_of(&self, vr: ValueReference) -> Option<usize> {
+        match self.dense.get(vr as usize) {
+            Some(&i) if i != u32::MAX => Some(i as usize),
+            Some(_) => None,
+            None => self.sparse.get(&vr).copied(),
+        }
     }
 
     /// The variable `vr`, which must be read and written with `base`'s functions.
     fn lookup(&self, vr: ValueReference, base: BaseType) -> Result<&'static Variable, String> {
         let variables = self.variables;
         let v = self
-            .index
-            .get(&vr)
-            .map(|&i| &variables[i])
+            .index_of(vr)
+            .map(|i| &variables[i])
             .ok_or_else(|| format!("unknown value reference {vr}"))?;
         let actual = v.ty.base_type();
         if actual != base {
@@ -120,7 +145,7 @@ impl Table {
 
     fn name(&self, vr: ValueReference) -> &'static str {
         let variables = self.variables;
-        self.index.get(&vr).map_or("?", |&i| variables[i].name)
+        self.index_of(vr).map_or("?", |i| variables[i].name)
     }
 }
 

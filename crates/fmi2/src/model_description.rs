@@ -47,12 +47,16 @@ pub fn guid<M: Model>() -> Result<String, TableError> {
 }
 
 /// 128-bit FNV-1a.
-pub(crate) fn fnv1a_128(bytes: &[u8]) -> u128 {
+pub(crate) const fn fnv1a_128(bytes: &[u8]) -> u128 {
     const OFFSET_BASIS: u128 = 0x6c62272e07bb014262b821756295c58d;
     const PRIME: u128 = 0x0000000001000000000000000000013b;
-    bytes.iter().fold(OFFSET_BASIS, |hash, &b| {
-        (hash ^ u128::from(b)).wrapping_mul(PRIME)
-    })
+    let mut hash = OFFSET_BASIS;
+    let mut i = 0;
+    while i < bytes.len() {
+        hash = (hash ^ bytes[i] as u128).wrapping_mul(PRIME);
+        i += 1;
+    }
+    hash
 }
 
 /// `{:?}` of an f64 is the shortest string that reads back to the same bits ("0.5", "1e-7"), and
