@@ -33,6 +33,12 @@ enum Command {
     /// Search LQG weights whose Table 1 numbers come closest to the paper's LQG (the benchmark's
     /// own weights are not public): prints the best candidates.
     TuneLqg(TuneArgs),
+    /// Measure: FMU call costs, one communication point, a full run, the controller synthesis,
+    /// campaign throughput on 1 and all cores, and the same FMUs driven by an fmpy loop.
+    Bench(BenchArgs),
+    /// Run the benchmark system paced to the wall clock at 1024 Hz and report deadline misses and
+    /// the step-latency distribution.
+    Realtime(RealtimeArgs),
     /// Package the three FMUs (marths_controller, marths_plant, marths_structure) into .fmu files.
     Package(PackageArgs),
 }
@@ -111,6 +117,35 @@ struct ReproduceArgs {
 }
 
 #[derive(clap::Args)]
+struct BenchArgs {
+    /// A short smoke-test configuration (5 s records, fewer repeats).
+    #[arg(long)]
+    quick: bool,
+    /// Also write the report as JSON.
+    #[arg(long, value_name = "FILE")]
+    json: Option<PathBuf>,
+    /// Skip the fmpy comparison.
+    #[arg(long)]
+    no_fmpy: bool,
+    /// Length of the paced real-time run in seconds (0 skips it).
+    #[arg(long)]
+    realtime: Option<f64>,
+    /// Campaign trials per thread count.
+    #[arg(long)]
+    trials: Option<usize>,
+}
+
+#[derive(clap::Args)]
+struct RealtimeArgs {
+    /// Seconds of simulated (= wall) time.
+    #[arg(long, default_value_t = 10.0)]
+    duration: f64,
+    /// System to run.
+    #[arg(long, default_value = "dist/benchmark.ssp")]
+    system: PathBuf,
+}
+
+#[derive(clap::Args)]
 struct TuneArgs {
     /// Controller and plant steps per 1/1024 s (16: the paper's configuration).
     #[arg(long, default_value_t = 16)]
@@ -181,6 +216,8 @@ fn main() -> Result<()> {
         Command::Metrics(args) => metrics(args),
         Command::TuneLqg(args) => tune_lqg(args),
         Command::Reproduce(args) => reproduce(args),
+        Command::Bench(args) => bench(args),
+        Command::Realtime(args) => realtime(args),
         Command::Package(args) => package(args),
     }
 }
@@ -375,5 +412,37 @@ fn reproduce(args: ReproduceArgs) -> Result<()> {
     let started = std::time::Instant::now();
     let report = marths::reproduce::reproduce(&opts, |m| eprintln!("[{:>6.1} s] {m}", started.elapsed().as_secs_f64()))?;
     println!("report: {}", report.display());
+    Ok(())
+}
+
+fn bench(args: BenchArgs) -> Result<()> {
+    let mut opts = if args.quick { marths::bench::BenchOptions::quick() } else { marths::bench::BenchOptions::default() };
+    if args.no_fmpy {
+        opts.python = None;
+    }
+    if let Some(s) = args.realtime {
+        opts.realtime_s = s;
+    }
+    if let Some(k) = args.trials {
+        opts.trials = k;
+    }
+    let started = std::time::Instant::now();
+    let report = marths::bench::run_bench_with(&opts, |m| eprintln!("[{:>6.1} s] {m}", started.elapsed().as_secs_f64()))?;
+    print!("{}", report.table());
+    if let Some(p) = args.json {
+        marths::run::write_atomic(&p, &serde_json::to_string_pretty(&report.to_json())?)?;
+        println!("report: {}", p.display());
+    }
+    Ok(())
+}
+
+fn realtime(args: RealtimeArgs) -> Result<()> {
+    let (mut desc, source) = marths::ssp::SystemDescription::load(&args.system)?;
+    let spec = RunSpec::default();
+    marths::run::apply_spec(&mut desc, &spec);
+    let mut sys = marths::cosim::System::build(&desc, &source, &marths::run::system_options(&spec)).with_context(|| format!("system {}", args.system.display()))?;
+    let points = (args.duration * 1024.0).round() as usize;
+    let report = marths::realtime::run_realtime(&mut sys, points, std::time::Duration::from_nanos(976_562))?;
+    print!("{}", report.table());
     Ok(())
 }
