@@ -114,6 +114,9 @@ struct ReproduceArgs {
     /// Skip the robustness study.
     #[arg(long)]
     no_campaign: bool,
+    /// Give each robustness trial its own noise seed (default: one noise realisation for all).
+    #[arg(long)]
+    vary_noise: bool,
 }
 
 #[derive(clap::Args)]
@@ -408,7 +411,7 @@ fn reproduce(args: ReproduceArgs) -> Result<()> {
         .collect::<Result<Vec<_>>>()?;
     let threads = args.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     rayon::ThreadPoolBuilder::new().num_threads(threads).build_global().ok();
-    let opts = marths::reproduce::ReproduceOptions { out: args.out, dist: args.dist, trials: args.trials, configs, threads, no_campaign: args.no_campaign };
+    let opts = marths::reproduce::ReproduceOptions { out: args.out, dist: args.dist, trials: args.trials, configs, threads, no_campaign: args.no_campaign, vary_noise: args.vary_noise };
     let started = std::time::Instant::now();
     let report = marths::reproduce::reproduce(&opts, |m| eprintln!("[{:>6.1} s] {m}", started.elapsed().as_secs_f64()))?;
     println!("report: {}", report.display());

@@ -69,6 +69,9 @@ pub struct ReproduceOptions {
     pub threads: usize,
     /// Skip the robustness study.
     pub no_campaign: bool,
+    /// Give every robustness trial its own noise seed (1000 + trial) instead of the benchmark's
+    /// one noise realisation (seed 123) for all trials.
+    pub vary_noise: bool,
 }
 
 fn load(dist: &Path, name: &str) -> Result<(SystemDescription, FmuSource)> {
@@ -385,7 +388,7 @@ fn campaign(
     md: &mut String,
     log: &mut impl FnMut(&str),
 ) -> Result<()> {
-    let dir = opts.out.join(format!("campaign_{}", cfg.name));
+    let dir = opts.out.join(if opts.vary_noise { format!("campaign_{}_varied_noise", cfg.name) } else { format!("campaign_{}", cfg.name) });
     std::fs::create_dir_all(&dir)?;
     let path = dir.join("trials.jsonl");
     // Resume: keep every finished trial.
@@ -417,7 +420,8 @@ fn campaign(
     let new: Vec<Result<Trial>> = todo
         .par_iter()
         .map(|(key, record, label, mode, seed)| {
-            let spec = RunSpec { controller: *mode, record: record.to_string(), uncertain: true, plant_seed: *seed, noise_seed: 1000 + *seed, substeps: cfg.substeps, ..RunSpec::default() };
+            let noise_seed = if opts.vary_noise { 1000 + *seed } else { RunSpec::default().noise_seed };
+            let spec = RunSpec { controller: *mode, record: record.to_string(), uncertain: true, plant_seed: *seed, noise_seed, substeps: cfg.substeps, ..RunSpec::default() };
             let rec = run_one(desc, src, &spec)?;
             let m = crate::run::benchmark_metrics(&rec)?;
             let t = Trial { key: key.clone(), config: cfg.name.into(), record: record.to_string(), controller: label.to_string(), seed: *seed, metrics: m.named() };
@@ -437,7 +441,8 @@ fn campaign(
     let campaign_s = started.elapsed().as_secs_f64();
     // Table 2: nominal / mean / SD.
     writeln!(md, "## 5. Robustness study, {} configuration: {} uncertain-plant trials per record and controller\n", cfg.name, opts.trials)?;
-    writeln!(md, "Each trial samples the benchmark's uncertainty model (plant seed = trial number) and its own noise (noise seed = 1000 + trial number). {} new trials ran in {campaign_s:.0} s (finished trials are kept in `campaign_{}/trials.jsonl`; an interrupted study resumes).\n", total, cfg.name)?;
+    let noise = if opts.vary_noise { "its own sensor noise (noise seed = 1000 + trial number)" } else { "the same sensor-noise realisation (seed 123) as the nominal run, as the benchmark's fixed-seed noise block" };
+    writeln!(md, "Each trial samples the benchmark's uncertainty model (plant seed = trial number) with {noise}. {} new trials ran in {campaign_s:.0} s (finished trials are kept in `{}/trials.jsonl`; an interrupted study resumes).\n", total, dir.file_name().unwrap_or_default().to_string_lossy())?;
     let keys = ["J7_x", "J7_theta", "J8_x2", "J8_theta2", "J8_x3", "J8_theta3", "J9_x", "J9_theta", "J10_x2", "J10_theta2", "J10_x3", "J10_theta3"];
     let mut csv = String::from("config,record,controller,metric,nominal,mean,sd,min,max,n\n");
     writeln!(md, "| record | controller | row | {} |\n|---|---|---|{}", keys.join(" | "), "---|".repeat(keys.len()))?;
