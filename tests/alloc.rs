@@ -38,12 +38,7 @@ use std::ffi::c_void;
 use std::path::PathBuf;
 use std::sync::Mutex;
 
-// The real-time loop, compiled into this test until `marths::realtime` is declared in lib.rs
-// (then `use marths::realtime;` replaces these lines). `crate::cosim` etc. resolve to this `use`.
-use marths::{cosim, run, ssp};
-#[allow(dead_code)]
-#[path = "../src/realtime.rs"]
-mod realtime;
+use marths::realtime;
 
 const WARMUP_STEPS: usize = 300;
 const MEASURED_STEPS: usize = 2000;
