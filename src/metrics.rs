@@ -121,8 +121,7 @@ impl Metrics {
         if n < 3 || all.iter().any(|v| v.len() != n) {
             bail!("J1-J10 need at least 3 samples of every signal, all of equal length");
         }
-        if let Some(v) = all.iter().find(|v| v.iter().any(|x| !x.is_finite())) {
-            let _ = v;
+        if all.iter().any(|v| v.iter().any(|x| !x.is_finite())) {
             bail!("a recorded signal contains NaN or infinity: the run diverged");
         }
         let f2 = |f: &dyn Fn(usize) -> f64| [f(0), f(1)];

@@ -316,72 +316,60 @@ impl SystemDescription {
     }
 }
 
-/// The benchmark system (paper section 5): structure "ns", plant, controller, and structure "ref"
-/// as ground truth, coupled as in the benchmark's Simulink model.
-pub fn benchmark_system(record: &str) -> SystemDescription {
-    let conn = |a: &str, o: &str, b: &str, i: &str| Connection { start_element: a.into(), start_connector: o.into(), end_element: b.into(), end_connector: i.into() };
-    let connections = vec![
-        conn("plant", "f_x", "ns", "f_x"),
-        conn("plant", "m_j7", "ns", "m_j7"),
-        conn("plant", "m_j6", "ns", "m_j6"),
-        conn("ns", "x_target_1", "controller", "x_target_1"),
-        conn("ns", "x_target_2", "controller", "x_target_2"),
-        conn("plant", "x_meas_1", "controller", "x_meas_1"),
-        conn("plant", "x_meas_2", "controller", "x_meas_2"),
-        conn("controller", "u_1", "plant", "u_1"),
-        conn("controller", "u_2", "plant", "u_2"),
-    ];
-    let structure = |name: &str, reference: bool| Component {
+fn conn(a: &str, o: &str, b: &str, i: &str) -> Connection {
+    Connection { start_element: a.into(), start_connector: o.into(), end_element: b.into(), end_connector: i.into() }
+}
+
+/// A structure instance driven by `record` at the benchmark's 40 % intensity.
+fn structure(name: &str, reference: bool, record: &str) -> Component {
+    Component {
         name: name.into(),
         source: "resources/marths_structure.fmu".into(),
         connectors: Vec::new(),
         parameters: vec![("reference_model".into(), Value::Boolean(reference)), ("ground_motion".into(), Value::String(record.into())), ("ground_motion_scale".into(), Value::Real(0.4))],
-    };
-    let mut sys = SystemDescription {
-        name: "marths-benchmark".into(),
-        components: vec![
-            structure("ns", false),
-            Component { name: "plant".into(), source: "resources/marths_plant.fmu".into(), connectors: Vec::new(), parameters: Vec::new() },
-            Component { name: "controller".into(), source: "resources/marths_controller.fmu".into(), connectors: Vec::new(), parameters: vec![("mode".into(), Value::Integer(2))] },
-            structure("ref", true),
-        ],
-        connections,
-        start_time: 0.0,
-        stop_time: None,
-    };
+    }
+}
+
+fn plant() -> Component {
+    Component { name: "plant".into(), source: "resources/marths_plant.fmu".into(), connectors: Vec::new(), parameters: Vec::new() }
+}
+
+/// The controller in RCHP mode.
+fn controller() -> Component {
+    Component { name: "controller".into(), source: "resources/marths_controller.fmu".into(), connectors: Vec::new(), parameters: vec![("mode".into(), Value::Integer(2))] }
+}
+
+/// The loop shared by both systems: `target` provides x_target_1/2; measurement and command
+/// close the loop between plant and controller.
+fn control_loop(target: &str) -> Vec<Connection> {
+    vec![
+        conn(target, "x_target_1", "controller", "x_target_1"),
+        conn(target, "x_target_2", "controller", "x_target_2"),
+        conn("plant", "x_meas_1", "controller", "x_meas_1"),
+        conn("plant", "x_meas_2", "controller", "x_meas_2"),
+        conn("controller", "u_1", "plant", "u_1"),
+        conn("controller", "u_2", "plant", "u_2"),
+    ]
+}
+
+fn system(name: &str, components: Vec<Component>, connections: Vec<Connection>) -> SystemDescription {
+    let mut sys = SystemDescription { name: name.into(), components, connections, start_time: 0.0, stop_time: None };
     add_connectors(&mut sys);
     sys
+}
+
+/// The benchmark system (paper section 5): structure "ns", plant, controller, and structure "ref"
+/// as ground truth, coupled as in the benchmark's Simulink model.
+pub fn benchmark_system(record: &str) -> SystemDescription {
+    let mut connections = vec![conn("plant", "f_x", "ns", "f_x"), conn("plant", "m_j7", "ns", "m_j7"), conn("plant", "m_j6", "ns", "m_j6")];
+    connections.extend(control_loop("ns"));
+    system("marths-benchmark", vec![structure("ns", false, record), plant(), controller(), structure("ref", true, record)], connections)
 }
 
 /// The tracking system of the paper's Table 1: the reference structure driven by a record provides
 /// the prescribed target; controller and plant track it (no force feedback).
 pub fn tracking_system(record: &str) -> SystemDescription {
-    let conn = |a: &str, o: &str, b: &str, i: &str| Connection { start_element: a.into(), start_connector: o.into(), end_element: b.into(), end_connector: i.into() };
-    let mut sys = SystemDescription {
-        name: "marths-tracking".into(),
-        components: vec![
-            Component {
-                name: "target".into(),
-                source: "resources/marths_structure.fmu".into(),
-                connectors: Vec::new(),
-                parameters: vec![("reference_model".into(), Value::Boolean(true)), ("ground_motion".into(), Value::String(record.into())), ("ground_motion_scale".into(), Value::Real(0.4))],
-            },
-            Component { name: "plant".into(), source: "resources/marths_plant.fmu".into(), connectors: Vec::new(), parameters: Vec::new() },
-            Component { name: "controller".into(), source: "resources/marths_controller.fmu".into(), connectors: Vec::new(), parameters: vec![("mode".into(), Value::Integer(2))] },
-        ],
-        connections: vec![
-            conn("target", "x_target_1", "controller", "x_target_1"),
-            conn("target", "x_target_2", "controller", "x_target_2"),
-            conn("plant", "x_meas_1", "controller", "x_meas_1"),
-            conn("plant", "x_meas_2", "controller", "x_meas_2"),
-            conn("controller", "u_1", "plant", "u_1"),
-            conn("controller", "u_2", "plant", "u_2"),
-        ],
-        start_time: 0.0,
-        stop_time: None,
-    };
-    add_connectors(&mut sys);
-    sys
+    system("marths-tracking", vec![structure("target", true, record), plant(), controller()], control_loop("target"))
 }
 
 /// Declares on each component the connectors its connections use (SSP tools expect them).
