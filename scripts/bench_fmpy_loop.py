@@ -9,7 +9,10 @@ time.perf_counter_ns(), from the first step, as the Rust bench times System::ste
 outputs is not timed (nor is it in the Rust measurement).
 
 Prints one JSON object on stdout:
-  {"steps", "min_s", "mean_s", "median_s", "p99_s", "p999_s", "max_s", "python", "fmpy", "numpy"}
+  {"steps", "min_s", "mean_s", "median_s", "p99_s", "p999_s", "max_s", "calls_per_step",
+   "getreal_call_median_s", "python", "fmpy", "numpy"}
+After the timed loop it counts the FMI calls of one more step and times 20 000 getReal calls on the
+controller's 4 outputs (the importer's cost per call).
 
 Usage: .venv/bin/python scripts/bench_fmpy_loop.py [--ssp dist/benchmark.ssp] [--record el-centro]
        [--steps N | --duration S]
@@ -41,6 +44,41 @@ def nearest_rank(sorted_ns: np.ndarray, q: float) -> float:
     return float(sorted_ns[rank - 1]) * 1e-9
 
 
+def count_calls(m) -> dict:
+    """FMI calls that one PyMaster.step() makes, by function (counted on one extra step)."""
+    counts = {"getReal": 0, "setReal": 0, "doStep": 0}
+    saved = []
+    for n in m.nodes:
+        for name in counts:
+            f = getattr(n.slave, name)
+            saved.append((n.slave, name, f))
+
+            def counted(*a, _f=f, _name=name, **k):
+                counts[_name] += 1
+                return _f(*a, **k)
+            setattr(n.slave, name, counted)
+    try:
+        m.step()
+    finally:
+        for slave, name, f in saved:
+            setattr(slave, name, f)
+    return counts
+
+
+def time_get_real(node, repeats: int = 20000) -> np.ndarray:
+    """Per-call cost of fmpy's getReal on the controller's outputs (already evaluated: the
+    importer's own cost), each call timed."""
+    clock = time.perf_counter_ns
+    ns = np.empty(repeats, dtype=np.int64)
+    vrs = node.out_vrs
+    get = node.slave.getReal
+    for i in range(repeats):
+        t = clock()
+        get(vrs)
+        ns[i] = clock() - t
+    return ns
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--ssp", type=Path, default=REPO / "dist" / "benchmark.ssp")
@@ -66,6 +104,8 @@ def main() -> int:
             if not all(math.isfinite(v) for v in row):
                 print(f"non-finite output at step {k + 1}", file=sys.stderr)
                 return 1
+        calls = count_calls(m)
+        call_ns = time_get_real(m.by_name["controller"])
     s = np.sort(ns)
     print(json.dumps({
         "steps": steps,
@@ -75,6 +115,8 @@ def main() -> int:
         "p99_s": nearest_rank(s, 0.99),
         "p999_s": nearest_rank(s, 0.999),
         "max_s": float(s[-1]) * 1e-9,
+        "calls_per_step": calls,
+        "getreal_call_median_s": float(np.median(call_ns)) * 1e-9,
         "python": platform.python_version(),
         "fmpy": fmpy.__version__,
         "numpy": np.__version__,

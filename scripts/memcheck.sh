@@ -166,6 +166,7 @@ from pathlib import Path
 
 out = Path(sys.argv[1])
 OURS = re.compile(r"(marths_(controller|plant|structure)\.so|/marths)$")
+STATIC_INIT = re.compile(r"\b(once_lock::OnceLock<.*>::initialize|lazy_lock::LazyLock<.*>::force|once::Once::call_once)")
 ACCESS = {"InvalidRead", "InvalidWrite", "InvalidFree", "MismatchedFree", "InvalidJump", "Overlap",
           "UninitCondition", "UninitValue", "SyscallParam", "ClientCheck", "FishyValue"}
 report = {}
@@ -187,7 +188,10 @@ for case in sys.argv[2:]:
         if kind in ACCESS:
             counts["invalid_access_ours" if ours else "invalid_access_foreign"] += 1
         elif kind == "Leak_DefinitelyLost":
-            static = any(file.endswith(("lazy_lock.rs", "once_lock.rs")) for _, _, file, _ in frames)
+            # By source file where the FMU has line tables, else by function name (the shipped FMU
+            # binaries have no debug information, only symbols).
+            static = any(file.endswith(("lazy_lock.rs", "once_lock.rs")) or STATIC_INIT.search(fn)
+                         for _, fn, file, _ in frames)
             nbytes = int(err.findtext("xwhat/leakedbytes") or 0)
             if ours and static:
                 counts["static_lost_on_unload"] += 1

@@ -228,6 +228,10 @@ pub struct FmpyBench {
     /// fmpy median / Rust median.
     pub ratio: f64,
     pub ok: bool,
+    /// FMI calls per point of the fmpy loop (getReal + setReal + doStep), counted on one step.
+    pub calls_per_step: usize,
+    /// fmpy's `getReal` of the controller's 4 evaluated outputs, median per call.
+    pub fmpy_get_call_s: f64,
 }
 
 /// Everything measured.
@@ -319,6 +323,8 @@ impl BenchReport {
                     "fmpy_step": stats_json(&f.fmpy_step),
                     "rust_step": stats_json(&f.rust_step),
                     "ratio": f.ratio,
+                    "calls_per_step": f.calls_per_step,
+                    "fmpy_get_call_s": f.fmpy_get_call_s,
                     "target": FMPY_RATIO_TARGET,
                     "ok": f.ok,
                 }),
@@ -418,6 +424,24 @@ impl BenchReport {
                     ok(f.ok),
                     FMPY_RATIO_TARGET
                 );
+                // What bounds the ratio: the importer's cost per call, paid on every call of a point.
+                if let Some(c) = self.fmus.iter().find(|c| c.instance == "controller") {
+                    let rust_call = (c.get_outputs_again.median_s - self.machine.timer_overhead_s).max(1e-9);
+                    let n = f.calls_per_step as f64;
+                    let fmu_work = (f.rust_step.median_s - n * rust_call).max(0.0);
+                    let _ = writeln!(
+                        s,
+                        "    per FMI call (controller getReal of 4 evaluated outputs, median): fmpy {:.2} us, Rust {:.3} us (net of the timer), {:.0}x; {} calls per point. Rust's point = {:.2} us of calls + {:.2} us of FMU work and coupling; the same work under fmpy's calls predicts {:.0}x, and FMUs doing no work at all about {:.0}x",
+                        us(f.fmpy_get_call_s),
+                        us(rust_call),
+                        f.fmpy_get_call_s / rust_call,
+                        f.calls_per_step,
+                        us(n * rust_call),
+                        us(fmu_work),
+                        (n * f.fmpy_get_call_s + fmu_work) / f.rust_step.median_s,
+                        f.fmpy_get_call_s / rust_call
+                    );
+                }
             }
             Err(why) => {
                 let _ = writeln!(s, "(f) fmpy loop: skipped ({why})");
@@ -758,7 +782,15 @@ fn fmpy_bench(opts: &BenchOptions, python: &Path, steps: usize, rust_first_run: 
         _ => Stats::from_ns(&mut rust_first_run[..steps].to_vec()),
     };
     let ratio = fmpy_step.median_s / rust_step.median_s;
+    let calls_per_step = v
+        .get("calls_per_step")
+        .and_then(|c| c.as_object())
+        .map(|c| c.values().filter_map(|x| x.as_u64()).sum::<u64>() as usize)
+        .ok_or("fmpy JSON lacks 'calls_per_step'")?;
+    let fmpy_get_call_s = num("getreal_call_median_s")?;
     Ok(FmpyBench {
+        calls_per_step,
+        fmpy_get_call_s,
         steps,
         python_version: v.get("python").and_then(|x| x.as_str()).unwrap_or("?").to_string(),
         fmpy_version: v.get("fmpy").and_then(|x| x.as_str()).unwrap_or("?").to_string(),

@@ -46,8 +46,13 @@ struct Node {
     /// Connected Real inputs.
     in_vrs: Vec<u32>,
     in_vals: Vec<f64>,
+    /// Whether `in_vals` are what the instance holds (FMI inputs keep their values until set again,
+    /// so an unchanged set is skipped).
+    inputs_sent: bool,
     /// Steps per macro step.
     substeps: u32,
+    /// Sub-ticks between its steps (max substeps / substeps).
+    stride: u32,
     /// Steps taken.
     steps: u64,
 }
@@ -130,7 +135,9 @@ impl System {
                 out: vec![0.0; outs.len()],
                 in_vrs: Vec::new(),
                 in_vals: Vec::new(),
+                inputs_sent: false,
                 substeps,
+                stride: 1,
                 steps: 0,
             });
         }
@@ -140,10 +147,11 @@ impl System {
             }
         }
         let max_substeps = nodes.iter().map(|n| n.substeps).max().unwrap_or(1);
-        for n in &nodes {
+        for n in &mut nodes {
             if max_substeps % n.substeps != 0 {
                 bail!("instance '{}' steps {} times per macro step, which does not divide the fastest rate ({max_substeps})", n.name, n.substeps);
             }
+            n.stride = max_substeps / n.substeps;
         }
         let index: HashMap<String, usize> = nodes.iter().enumerate().map(|(i, n)| (n.name.clone(), i)).collect();
         // Resolve connections.
@@ -266,20 +274,29 @@ impl System {
     }
 
     fn due(&self, i: usize, tick: u32) -> bool {
-        tick % (self.max_substeps / self.nodes[i].substeps) == 0
+        let stride = self.nodes[i].stride;
+        stride == 1 || tick % stride == 0
     }
 
     fn set_inputs(&mut self, i: usize, links: &[usize]) -> Result<()> {
         if links.is_empty() {
             return Ok(());
         }
+        let mut changed = !self.nodes[i].inputs_sent;
         for &li in links {
             let l = self.links[li];
             let v = self.nodes[l.src].out[l.src_pos];
-            self.nodes[l.dst].in_vals[l.dst_pos] = v;
+            let slot = &mut self.nodes[l.dst].in_vals[l.dst_pos];
+            changed |= slot.to_bits() != v.to_bits();
+            *slot = v;
+        }
+        if !changed {
+            return Ok(());
         }
         let n = &mut self.nodes[i];
-        n.slave.set_reals(&n.in_vrs, &n.in_vals)
+        n.slave.set_reals(&n.in_vrs, &n.in_vals)?;
+        n.inputs_sent = true;
+        Ok(())
     }
 
     /// Reads the outputs of node `i` and stops on a non-finite value (an unstable loop), naming

@@ -117,6 +117,10 @@ struct ReproduceArgs {
     /// Give each robustness trial its own noise seed (default: one noise realisation for all).
     #[arg(long)]
     vary_noise: bool,
+    /// Skip the sensitivity study (each uncertain root moved by +1 SD; lab configuration only,
+    /// about 12 El Centro runs).
+    #[arg(long)]
+    no_sensitivity: bool,
 }
 
 #[derive(clap::Args)]
@@ -411,7 +415,16 @@ fn reproduce(args: ReproduceArgs) -> Result<()> {
         .collect::<Result<Vec<_>>>()?;
     let threads = args.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     rayon::ThreadPoolBuilder::new().num_threads(threads).build_global().ok();
-    let opts = marths::reproduce::ReproduceOptions { out: args.out, dist: args.dist, trials: args.trials, configs, threads, no_campaign: args.no_campaign, vary_noise: args.vary_noise };
+    let opts = marths::reproduce::ReproduceOptions {
+        out: args.out,
+        dist: args.dist,
+        trials: args.trials,
+        configs,
+        threads,
+        no_campaign: args.no_campaign,
+        vary_noise: args.vary_noise,
+        no_sensitivity: args.no_sensitivity,
+    };
     let started = std::time::Instant::now();
     let report = marths::reproduce::reproduce(&opts, |m| eprintln!("[{:>6.1} s] {m}", started.elapsed().as_secs_f64()))?;
     println!("report: {}", report.display());

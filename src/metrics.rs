@@ -87,16 +87,33 @@ pub fn xcorr_lag(x: &[f64], y: &[f64], max_lag: usize) -> i64 {
     let mut lags: Vec<i64> = (0..=max_lag).flat_map(|m| if m == 0 { vec![0] } else { vec![-m, m] }).collect();
     lags.sort_by_key(|m| m.abs());
     for m in lags {
-        let (lo, hi) = if m >= 0 { (0, n - m as usize) } else { ((-m) as usize, n) };
-        let mut c = 0.0;
-        for k in lo..hi {
-            c += y[(k as i64 + m) as usize] * x[k];
-        }
+        let c = if m >= 0 {
+            let m = m as usize;
+            dot(&x[..n - m], &y[m..n])
+        } else {
+            let m = (-m) as usize;
+            dot(&x[m..n], &y[..n - m])
+        };
         if c > best.0 {
             best = (c, m);
         }
     }
     best.1
+}
+
+/// Sum of a[k] b[k] in eight interleaved partial sums (vectorisable; a fixed order, so the same
+/// inputs give the same sum bit for bit).
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [0.0f64; 8];
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (pa, pb) in ca.zip(cb) {
+        for i in 0..8 {
+            acc[i] += pa[i] * pb[i];
+        }
+    }
+    let tail: f64 = ra.iter().zip(rb).map(|(p, q)| p * q).sum();
+    ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7])) + tail
 }
 
 /// The delay criterion J1 (ms) of `measured` against `target`.

@@ -9,6 +9,8 @@ use crate::plot::{BLUE, GREEN, GREY, ORANGE, Panel, RED, Series, write_png};
 use crate::run::{ControllerMode, Recording, RunSpec, apply_spec, record_points, run_system, system_options};
 use crate::ssp::{FmuSource, SystemDescription};
 use anyhow::{Context, Result};
+use marths_benchmark::plant_parameters::{PLANT_PARAMETER_NAMES, PlantParameters};
+use marths_plant_model::uncertainty::UncertaintyCoefficients;
 use rayon::prelude::*;
 use std::collections::{BTreeMap, HashSet};
 use std::fmt::Write as _;
@@ -72,6 +74,8 @@ pub struct ReproduceOptions {
     /// Give every robustness trial its own noise seed (1000 + trial) instead of the benchmark's
     /// one noise realisation (seed 123) for all trials.
     pub vary_noise: bool,
+    /// Skip the sensitivity study (one-SD perturbations of each uncertain root, lab configuration).
+    pub no_sensitivity: bool,
 }
 
 fn load(dist: &Path, name: &str) -> Result<(SystemDescription, FmuSource)> {
@@ -367,10 +371,23 @@ pub fn reproduce(opts: &ReproduceOptions, mut log: impl FnMut(&str)) -> Result<P
     )?;
 
     // Robustness study.
+    let mut lab_trials: Option<Vec<Trial>> = None;
     if !opts.no_campaign {
         for cfg in &opts.configs {
-            campaign(opts, cfg, &bench_desc, &bench_src, &nominal, &mut md, &mut log)?;
+            let trials = campaign(opts, cfg, &bench_desc, &bench_src, &nominal, &mut md, &mut log)?;
+            if *cfg == LAB {
+                lab_trials = Some(trials);
+            }
         }
+    }
+    // Sensitivity to each uncertain root (lab configuration). It follows the lab campaign so that
+    // its SD can be compared; without a campaign in this run, an earlier run's trials are used.
+    if !opts.no_sensitivity && opts.configs.contains(&LAB) {
+        let trials = match lab_trials {
+            Some(t) => t,
+            None => load_trials(&campaign_dir(opts, &LAB).join("trials.jsonl"))?,
+        };
+        sensitivity(opts, &bench_desc, &bench_src, &design.design.tau, &trials, &mut md, &mut log)?;
     }
     let elapsed = started.elapsed().as_secs_f64();
     writeln!(md, "---\nThe whole study took {elapsed:.0} s of wall time on {} threads.\n", opts.threads)?;
@@ -379,6 +396,25 @@ pub fn reproduce(opts: &ReproduceOptions, mut log: impl FnMut(&str)) -> Result<P
     Ok(report)
 }
 
+/// The folder of a configuration's robustness study.
+fn campaign_dir(opts: &ReproduceOptions, cfg: &Config) -> PathBuf {
+    opts.out.join(if opts.vary_noise { format!("campaign_{}_varied_noise", cfg.name) } else { format!("campaign_{}", cfg.name) })
+}
+
+/// The finished trials in a `trials.jsonl` (none when the file does not exist).
+fn load_trials(path: &Path) -> Result<Vec<Trial>> {
+    let mut done = Vec::new();
+    if let Ok(f) = std::fs::File::open(path) {
+        for line in std::io::BufReader::new(f).lines() {
+            if let Some(t) = Trial::from_line(&line.with_context(|| format!("reading {}", path.display()))?) {
+                done.push(t);
+            }
+        }
+    }
+    Ok(done)
+}
+
+/// The robustness study of one configuration (section 5); returns every finished trial.
 fn campaign(
     opts: &ReproduceOptions,
     cfg: &Config,
@@ -387,19 +423,12 @@ fn campaign(
     nominal: &BTreeMap<(String, String, String), Metrics>,
     md: &mut String,
     log: &mut impl FnMut(&str),
-) -> Result<()> {
-    let dir = opts.out.join(if opts.vary_noise { format!("campaign_{}_varied_noise", cfg.name) } else { format!("campaign_{}", cfg.name) });
+) -> Result<Vec<Trial>> {
+    let dir = campaign_dir(opts, cfg);
     std::fs::create_dir_all(&dir)?;
     let path = dir.join("trials.jsonl");
     // Resume: keep every finished trial.
-    let mut done: Vec<Trial> = Vec::new();
-    if let Ok(f) = std::fs::File::open(&path) {
-        for line in std::io::BufReader::new(f).lines() {
-            if let Some(t) = Trial::from_line(&line?) {
-                done.push(t);
-            }
-        }
-    }
+    let mut done = load_trials(&path)?;
     let have: HashSet<String> = done.iter().map(|t| t.key.clone()).collect();
     let mut todo = Vec::new();
     for record in RECORDS {
@@ -444,24 +473,42 @@ fn campaign(
     let noise = if opts.vary_noise { "its own sensor noise (noise seed = 1000 + trial number)" } else { "the same sensor-noise realisation (seed 123) as the nominal run, as the benchmark's fixed-seed noise block" };
     writeln!(md, "Each trial samples the benchmark's uncertainty model (plant seed = trial number) with {noise}. {} new trials ran in {campaign_s:.0} s (finished trials are kept in `{}/trials.jsonl`; an interrupted study resumes).\n", total, dir.file_name().unwrap_or_default().to_string_lossy())?;
     let keys = ["J7_x", "J7_theta", "J8_x2", "J8_theta2", "J8_x3", "J8_theta3", "J9_x", "J9_theta", "J10_x2", "J10_theta2", "J10_x3", "J10_theta3"];
-    let mut csv = String::from("config,record,controller,metric,nominal,mean,sd,min,max,n\n");
+    let mut csv = String::from("config,record,controller,metric,nominal,mean,sd,cv,min,max,n\n");
+    // RCHP J7, J8, J10 entries (J9 left out) beside the paper's SD column: (our SD, our SD/mean, paper).
+    let mut vs_paper: Vec<(f64, f64, f64)> = Vec::new();
+    // The largest RCHP SD: (SD, metric, record).
+    let mut largest_sd: Option<(f64, &str, &str)> = None;
     writeln!(md, "| record | controller | row | {} |\n|---|---|---|{}", keys.join(" | "), "---|".repeat(keys.len()))?;
     for record in RECORDS {
         for label in ["RCHP", "LQG"] {
             let trials: Vec<&Trial> = done.iter().filter(|t| t.record == record && t.controller == label && t.config == cfg.name).collect();
             let nom = nominal.get(&(cfg.name.to_string(), record.to_string(), label.to_string()));
-            let mut rows = [Vec::new(), Vec::new(), Vec::new()];
-            for key in keys {
+            let paper_sd = if label == "RCHP" { paper_rchp_sd(record) } else { None };
+            let mut rows = [Vec::new(), Vec::new(), Vec::new(), Vec::new()];
+            for (i, &key) in keys.iter().enumerate() {
                 let v: Vec<f64> = trials.iter().filter_map(|t| t.metrics.iter().find(|(k, _)| k == key).map(|(_, x)| *x)).collect();
                 let (m, sd) = mean_sd(&v);
+                let cv = sd / m;
                 let n = nom.map(|m| m.named().into_iter().find(|(k, _)| k == key).map(|(_, x)| x).unwrap_or(f64::NAN)).unwrap_or(f64::NAN);
                 let (lo, hi) = v.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(*x), b.max(*x)));
-                writeln!(csv, "{},{record},{label},{key},{n},{m},{sd},{lo},{hi},{}", cfg.name, v.len())?;
+                writeln!(csv, "{},{record},{label},{key},{n},{m},{sd},{cv},{lo},{hi},{}", cfg.name, v.len())?;
                 rows[0].push(format!("{n:.2}"));
                 rows[1].push(format!("{m:.2}"));
                 rows[2].push(format!("{sd:.3}"));
+                rows[3].push(format!("{cv:.3}"));
+                if label == "RCHP" && sd.is_finite() {
+                    if largest_sd.is_none_or(|(s, _, _)| sd > s) {
+                        largest_sd = Some((sd, key, record));
+                    }
+                    if let Some(p) = paper_sd
+                        && !key.starts_with("J9")
+                        && cv.is_finite()
+                    {
+                        vs_paper.push((sd, cv, p[i]));
+                    }
+                }
             }
-            for (row, name) in rows.iter().zip(["nominal", "mean", "SD"]) {
+            for (row, name) in rows.iter().zip(["nominal", "mean", "SD", "SD/mean"]) {
                 writeln!(md, "| {record} | {label} | {name} | {} |", row.join(" | "))?;
             }
             if label == "RCHP"
@@ -472,6 +519,7 @@ fn campaign(
         }
     }
     writeln!(md, "\nThe paper's RCHP standard deviations are at most 0.074 (LQG up to 1.344).\n")?;
+    writeln!(md, "{}\n", sd_definition_paragraph(largest_sd, &vs_paper))?;
     // Tracking metrics: J2, J3 distributions vs the paper's bounds; Fig. 14.
     writeln!(md, "| record | controller | max J2 a1 | max J2 a2 | max J3 a1 | max J3 a2 | max J5 x | max J5 theta | max J6 x | max J6 theta |\n|---|---|---|---|---|---|---|---|---|---|")?;
     let mut panels = Vec::new();
@@ -499,5 +547,291 @@ fn campaign(
     write_png(&opts.out.join(&f), 1100, 800, 2, 2, &panels)?;
     writeln!(md, "![Fig. 14 {}]({f})\n", cfg.name)?;
     crate::run::write_atomic(&dir.join("table2.csv"), &csv)?;
+    Ok(done)
+}
+
+/// The paragraph after Table 2: our RCHP standard deviations against the paper's SD column, read
+/// as absolute standard deviations and as coefficients of variation (J7, J8, J10; J9 left out).
+fn sd_definition_paragraph(largest_sd: Option<(f64, &str, &str)>, vs_paper: &[(f64, f64, f64)]) -> String {
+    let fold = |v: &mut dyn Iterator<Item = f64>| v.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
+    let (ratio_lo, ratio_hi) = fold(&mut vs_paper.iter().filter(|(_, _, p)| *p > 0.0).map(|(sd, _, p)| sd / p));
+    let (_, sd_diff) = fold(&mut vs_paper.iter().map(|(sd, _, p)| (sd - p).abs()));
+    let (_, cv_diff) = fold(&mut vs_paper.iter().map(|(_, cv, p)| (cv - p).abs()));
+    let Some((sd_max, key, record)) = largest_sd.filter(|_| ratio_lo.is_finite() && cv_diff.is_finite()) else {
+        return "With fewer than two trials per record and controller there are no standard deviations to set beside the paper's.".into();
+    };
+    format!(
+        "The largest RCHP SD is {sd_max:.3} ({key}, {record}). Read as absolute standard deviations, ours are {ratio_lo:.1}-{ratio_hi:.1} times the paper's (J7, J8 and J10; differences up to {sd_diff:.3}); our coefficients of variation (SD/mean) agree with the paper's SD column for J7, J8 and J10 to within {cv_diff:.3}. The paper's LQG column (SD 1.096 for J7 x at a mean of 10.44) cannot be a coefficient of variation, so the paper's definition stays open."
+    )
+}
+
+/// The global metrics of the sensitivity study.
+const SENSITIVITY_KEYS: [&str; 9] = ["J2_1", "J2_2", "J7_x", "J7_theta", "J8_x2", "J8_theta2", "J8_x3", "J8_theta3", "J10_x2"];
+
+/// The change of the extrapolation horizons in the sensitivity study (s).
+const HORIZON_STEP_S: f64 = 1e-4;
+
+/// About 7 significant digits, without trailing zeros.
+fn fmt_g(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() {
+        return format!("{v}");
+    }
+    let e = v.abs().log10().floor() as i32;
+    if !(-3..8).contains(&e) {
+        return format!("{v:.6e}");
+    }
+    let s = format!("{v:.*}", (6 - e).max(0) as usize);
+    if s.contains('.') { s.trim_end_matches('0').trim_end_matches('.').to_string() } else { s }
+}
+
+/// Rescales the numerator gains of `p` so that its four static gains are those of `nominal` (the
+/// benchmark's uncertainty model keeps the static gains).
+pub fn with_nominal_static_gains(nominal: &PlantParameters, mut p: PlantParameters) -> PlantParameters {
+    let (d0, d) = (nominal.to_nominal().dc_gain, p.to_nominal().dc_gain);
+    // `gains` is [H11, H21, H12, H22]; `dc_gain[i][j]` is H(i+1)(j+1).
+    for (g, (i, j)) in p.gains.iter_mut().zip([(0, 0), (1, 0), (0, 1), (1, 1)]) {
+        *g *= d0[i][j] / d[i][j];
+    }
+    p
+}
+
+/// One uncertain root moved by +1 standard deviation.
+#[derive(Debug, Clone)]
+pub struct RootPerturbation {
+    /// Parameter name without the `plant_` prefix.
+    pub name: String,
+    /// Relative standard deviation `c` (the root `p` becomes `p (1 + c)`).
+    pub c: f64,
+    /// The root's nominal and perturbed values (`[re, im]` for the frame pole pair).
+    pub nominal: Vec<f64>,
+    pub perturbed: Vec<f64>,
+    /// The perturbed plant, static gains nominal.
+    pub plant: PlantParameters,
+}
+
+/// Every uncertain root of the benchmark's uncertainty model moved by +1 SD, one at a time.
+pub fn one_sd_root_perturbations(nominal: &PlantParameters, c: &UncertaintyCoefficients) -> Vec<RootPerturbation> {
+    let mut out = Vec::new();
+    for (i, rel) in [(4, c.h1_zeros), (5, c.h1_zeros), (6, c.h1_poles), (7, c.h1_poles), (8, c.h2), (9, c.h2), (10, c.h2), (11, c.h2)] {
+        let v = nominal.get(i).expect("parameter index");
+        let mut p = *nominal;
+        p.set(i, v * (1.0 + rel));
+        let name = PLANT_PARAMETER_NAMES[i].0.trim_start_matches("plant_").to_string();
+        out.push(RootPerturbation { name, c: rel, nominal: vec![v], perturbed: vec![v * (1.0 + rel)], plant: with_nominal_static_gains(nominal, p) });
+    }
+    let mut p = *nominal;
+    p.frame_pole = nominal.frame_pole.map(|v| v * (1.0 + c.frame));
+    out.push(RootPerturbation {
+        name: "frame_pole re and im".into(),
+        c: c.frame,
+        nominal: nominal.frame_pole.to_vec(),
+        perturbed: p.frame_pole.to_vec(),
+        plant: with_nominal_static_gains(nominal, p),
+    });
+    out
+}
+
+/// One run of the sensitivity study.
+struct SensitivityCase {
+    label: String,
+    /// The changed parameter's nominal and perturbed values (empty for the base run).
+    nominal: Vec<f64>,
+    perturbed: Vec<f64>,
+    overrides: Vec<(String, String, String)>,
+}
+
+/// Overrides setting all of instance `plant`'s plant parameters.
+fn plant_overrides(p: &PlantParameters) -> Vec<(String, String, String)> {
+    PLANT_PARAMETER_NAMES.iter().enumerate().map(|(i, (name, _))| ("plant".to_string(), name.to_string(), format!("{:?}", p.get(i).expect("parameter index")))).collect()
+}
+
+/// A root's or horizon's value for the report (`re ± im j` for a complex pair).
+fn fmt_root(v: &[f64]) -> String {
+    match v {
+        [re, im] => format!("{} ± {}j", fmt_g(*re), fmt_g(*im)),
+        _ => v.iter().map(|x| fmt_g(*x)).collect::<Vec<_>>().join(", "),
+    }
+}
+
+/// Section 6: the change of the global metrics when each uncertain root moves by +1 SD (lab
+/// configuration, El Centro, RCHP, no noise), their first-order RSS against the lab campaign's
+/// SD, and the effect of a 0.1 ms longer extrapolation horizon; writes `sensitivity.csv`.
+fn sensitivity(opts: &ReproduceOptions, desc: &SystemDescription, src: &FmuSource, tau: &[f64], trials: &[Trial], md: &mut String, log: &mut impl FnMut(&str)) -> Result<()> {
+    log("sensitivity to the uncertain roots, lab");
+    let started = std::time::Instant::now();
+    let nominal = PlantParameters::benchmark();
+    let roots = one_sd_root_perturbations(&nominal, &UncertaintyCoefficients::benchmark());
+    let base_overrides = plant_overrides(&nominal);
+    // The base run, the roots, the two horizons.
+    let mut cases = vec![SensitivityCase { label: "base run".into(), nominal: vec![], perturbed: vec![], overrides: base_overrides.clone() }];
+    for r in &roots {
+        cases.push(SensitivityCase { label: format!("{} (c = {} %)", r.name, 100.0 * r.c), nominal: r.nominal.clone(), perturbed: r.perturbed.clone(), overrides: plant_overrides(&r.plant) });
+    }
+    for (i, t) in tau.iter().take(2).enumerate() {
+        let mut o = base_overrides.clone();
+        o.push(("controller".into(), format!("pe_delay_{}", i + 1), format!("{:?}", t + HORIZON_STEP_S)));
+        cases.push(SensitivityCase { label: format!("pe_delay_{} (s), +{} ms", i + 1, HORIZON_STEP_S * 1e3), nominal: vec![*t], perturbed: vec![t + HORIZON_STEP_S], overrides: o });
+    }
+    let results: Vec<Result<Vec<f64>>> = cases
+        .par_iter()
+        .map(|case| {
+            let spec = RunSpec {
+                controller: ControllerMode::Rchp,
+                record: "el-centro".into(),
+                scale: marths_benchmark::DEFAULT_INTENSITY,
+                uncertain: false,
+                noise: false,
+                substeps: LAB.substeps,
+                overrides: case.overrides.clone(),
+                ..RunSpec::default()
+            };
+            let m = crate::run::benchmark_metrics(&run_one(desc, src, &spec)?)?.named();
+            Ok(SENSITIVITY_KEYS.iter().map(|k| m.iter().find(|(n, _)| n == k).map_or(f64::NAN, |(_, v)| *v)).collect())
+        })
+        .collect();
+    let values: Vec<Vec<f64>> = results.into_iter().collect::<Result<_>>()?;
+    let base = &values[0];
+    let delta = |row: &Vec<f64>| -> Vec<f64> { row.iter().zip(base).map(|(v, b)| v - b).collect() };
+    let root_d: Vec<Vec<f64>> = values[1..=roots.len()].iter().map(delta).collect();
+    let horizon_d: Vec<Vec<f64>> = values[roots.len() + 1..].iter().map(delta).collect();
+    let k = SENSITIVITY_KEYS.len();
+    let rss: Vec<f64> = (0..k).map(|j| root_d.iter().map(|d| d[j] * d[j]).sum::<f64>().sqrt()).collect();
+    let camp: Vec<&Trial> = trials.iter().filter(|t| t.config == LAB.name && t.record == "el-centro" && t.controller == "RCHP").collect();
+    let campaign_sd: Option<Vec<f64>> =
+        (camp.len() > 1).then(|| SENSITIVITY_KEYS.iter().map(|key| mean_sd(&camp.iter().filter_map(|t| t.metrics.iter().find(|(n, _)| n == key).map(|(_, x)| *x)).collect::<Vec<_>>()).1).collect());
+    let elapsed = started.elapsed().as_secs_f64();
+
+    // Report.
+    writeln!(md, "## 6. Sensitivity of the global metrics to each uncertain root\n")?;
+    writeln!(
+        md,
+        "Lab configuration, El Centro x {}, RCHP, no sensor noise, nominal plant set through the plant FMU's parameters. One run per uncertain root of the benchmark's uncertainty model, moved by +1 standard deviation (p -> p (1 + c)), with the numerator gains rescaled so that the four static gains stay nominal, as the uncertainty model does (the frame pole pair: real and imaginary parts both scaled). The first row is the base run; the others give the change from it (percentage points). The RSS of the root rows is the first-order prediction of the campaign's SD; the last rows lengthen each extrapolation horizon by {} ms from the designed delay. {} runs, {elapsed:.0} s; written to `sensitivity.csv`.\n",
+        marths_benchmark::DEFAULT_INTENSITY,
+        HORIZON_STEP_S * 1e3,
+        cases.len()
+    )?;
+    let mut csv = format!("kind,parameter,nominal,perturbed,{}\n", SENSITIVITY_KEYS.join(","));
+    let csv_vals = |v: &[f64]| v.iter().map(|x| format!("{x:?}")).collect::<Vec<_>>().join(";");
+    let csv_row = |csv: &mut String, kind: &str, label: &str, nom: &[f64], pert: &[f64], row: &[f64]| {
+        let cells: Vec<String> = row.iter().map(|x| format!("{x:?}")).collect();
+        let _ = writeln!(csv, "{kind},{label},{},{},{}", csv_vals(nom), csv_vals(pert), cells.join(","));
+    };
+    writeln!(md, "| parameter | nominal | +1 SD | {} |\n|---|---|---|{}", SENSITIVITY_KEYS.map(|k| format!("Δ{k}")).join(" | "), "---|".repeat(k))?;
+    let signed = |row: &[f64]| row.iter().map(|x| format!("{x:+.4}")).collect::<Vec<_>>().join(" | ");
+    let plain = |row: &[f64]| row.iter().map(|x| format!("{x:.4}")).collect::<Vec<_>>().join(" | ");
+    writeln!(md, "| base run (values, not changes) | - | - | {} |", plain(base))?;
+    csv_row(&mut csv, "base", "base run", &[], &[], base);
+    for (case, d) in cases[1..=roots.len()].iter().zip(&root_d) {
+        writeln!(md, "| {} | {} | {} | {} |", case.label, fmt_root(&case.nominal), fmt_root(&case.perturbed), signed(d))?;
+        csv_row(&mut csv, "root", &case.label, &case.nominal, &case.perturbed, d);
+    }
+    writeln!(md, "| RSS (first-order SD prediction) | | | {} |", plain(&rss))?;
+    csv_row(&mut csv, "rss", "RSS (first-order SD prediction)", &[], &[], &rss);
+    if let Some(sd) = &campaign_sd {
+        writeln!(md, "| campaign SD ({} lab trials) | | | {} |", camp.len(), plain(sd))?;
+        csv_row(&mut csv, "campaign_sd", &format!("campaign SD ({} lab trials)", camp.len()), &[], &[], sd);
+    }
+    for (case, d) in cases[roots.len() + 1..].iter().zip(&horizon_d) {
+        writeln!(md, "| {} | {} | {} | {} |", case.label, fmt_root(&case.nominal), fmt_root(&case.perturbed), signed(d))?;
+        csv_row(&mut csv, "horizon", &case.label, &case.nominal, &case.perturbed, d);
+    }
+    crate::run::write_atomic(&opts.out.join("sensitivity.csv"), &csv)?;
+
+    // What the numbers say, for J8_x2.
+    let j = SENSITIVITY_KEYS.iter().position(|k| *k == "J8_x2").expect("J8_x2");
+    let mut order: Vec<usize> = (0..roots.len()).collect();
+    order.sort_by(|a, b| root_d[*b][j].abs().total_cmp(&root_d[*a][j].abs()));
+    let top = &order[..3.min(order.len())];
+    let share = 100.0 * top.iter().map(|i| root_d[*i][j].powi(2)).sum::<f64>() / rss[j].powi(2);
+    let names: Vec<String> = top.iter().map(|i| format!("{} ({:+.4})", roots[*i].name, root_d[*i][j])).collect();
+    write!(md, "\nJ8_x2 is dominated by {}: together they carry {share:.0} % of the sum of squares behind its RSS of {:.4}. ", names.join(", "), rss[j])?;
+    match &campaign_sd {
+        Some(sd) => {
+            let ratios: Vec<f64> = rss.iter().zip(sd).map(|(r, s)| r / s).filter(|x| x.is_finite()).collect();
+            let (lo, hi) = ratios.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(*x), b.max(*x)));
+            let noise = if opts.vary_noise { "each trial has its own noise realisation" } else { "the trials share one noise realisation" };
+            write!(
+                md,
+                "The first-order prediction is {:.2} times the lab campaign's SD of J8_x2 ({:.4}, {} trials; {noise}, while these runs are noise-free); over the nine columns RSS / campaign SD lies between {lo:.2} and {hi:.2}. ",
+                rss[j] / sd[j],
+                sd[j],
+                camp.len()
+            )?;
+        }
+        None => write!(md, "No lab campaign trials for El Centro / RCHP were available (two or more are needed), so the RSS is not set beside a campaign SD. ")?,
+    }
+    // The horizons: their own actuator's J2 against J8.
+    let largest_root = root_d.iter().map(|d| d[j].abs()).fold(0.0, f64::max);
+    let largest_horizon = horizon_d.iter().map(|d| d[j].abs()).fold(0.0, f64::max);
+    let j8: Vec<usize> = (0..k).filter(|i| SENSITIVITY_KEYS[*i].starts_with("J8")).collect();
+    let j8_max = |rows: &[Vec<f64>]| rows.iter().flat_map(|d| j8.iter().map(|i| d[*i].abs())).fold(0.0, f64::max);
+    let own_j2: Vec<String> = horizon_d.iter().enumerate().map(|(i, d)| format!("{:+.4} (pe_delay_{})", d[i], i + 1)).collect();
+    let on_j8: Vec<String> = horizon_d.iter().map(|d| format!("{:+.4}", d[j])).collect();
+    write!(
+        md,
+        "Lengthening an extrapolation horizon by {} ms moves its own actuator's J2 by {}, but J8_x2 only by {} ({:.0} % of the largest single-root change; at most {:.4} over the four J8 columns, against {:.4} for the roots)",
+        HORIZON_STEP_S * 1e3,
+        own_j2.join(" and "),
+        on_j8.join(" and "),
+        100.0 * largest_horizon / largest_root,
+        j8_max(&horizon_d),
+        j8_max(&root_d)
+    )?;
+    if let Some((_, p8, _, _)) = paper_table2("el-centro", "RCHP")
+        && largest_horizon > 0.0
+    {
+        let needed = (base[j] - p8[0]).abs() / largest_horizon * HORIZON_STEP_S * 1e3;
+        write!(md, "; at this rate, closing the base run's gap to the paper's nominal J8_x2 ({:.4} against {:.2}) through a horizon alone would take about {needed:.1} ms", base[j], p8[0])?;
+    }
+    if largest_horizon < 0.25 * largest_root {
+        write!(md, ". The residual delay is not what drives J8")?;
+    }
+    writeln!(md, ".\n")?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn one_sd_perturbations_keep_static_gains_as_the_uncertainty_model() {
+        let nominal = PlantParameters::benchmark();
+        let c = UncertaintyCoefficients::benchmark();
+        let roots = one_sd_root_perturbations(&nominal, &c);
+        assert_eq!(roots.len(), 9);
+        let g = nominal.gains;
+        let close = |a: [f64; 4], b: [f64; 4]| a.iter().zip(&b).all(|(x, y)| ((x - y) / y).abs() < 1e-12);
+        let (z1, p1, h2, f) = (1.0 + c.h1_zeros, 1.0 + c.h1_poles, 1.0 + c.h2, 1.0 + c.frame);
+        let expected = [
+            [g[0] / z1, g[1] / z1, g[2], g[3]],
+            [g[0] / z1, g[1] / z1, g[2], g[3]],
+            [g[0] * p1, g[1] * p1, g[2], g[3]],
+            [g[0] * p1, g[1] * p1, g[2], g[3]],
+            [g[0], g[1], g[2] / h2, g[3]],
+            [g[0], g[1], g[2], g[3] / h2],
+            [g[0], g[1], g[2] * h2, g[3] * h2],
+            [g[0], g[1], g[2] * h2, g[3] * h2],
+            [g[0] * f * f, g[1] * f * f, g[2] * f * f, g[3] * f * f],
+        ];
+        for (r, e) in roots.iter().zip(expected) {
+            assert!(close(r.plant.gains, e), "{}: {:?} vs {e:?}", r.name, r.plant.gains);
+            let (d0, d) = (nominal.to_nominal().dc_gain, r.plant.to_nominal().dc_gain);
+            for i in 0..2 {
+                for j in 0..2 {
+                    assert!(((d[i][j] - d0[i][j]) / d0[i][j]).abs() < 1e-12);
+                }
+            }
+        }
+        assert_eq!(roots[8].perturbed, vec![nominal.frame_pole[0] * f, nominal.frame_pole[1] * f]);
+    }
+
+    #[test]
+    fn fmt_g_keeps_seven_digits() {
+        assert_eq!(fmt_g(2165.2), "2165.2");
+        assert_eq!(fmt_g(-753.9822368615503), "-753.9822");
+        assert_eq!(fmt_g(19238000.0), "19238000");
+        assert_eq!(fmt_g(0.0044497), "0.0044497");
+        assert_eq!(fmt_g(1.0e9), "1.000000e9");
+    }
 }

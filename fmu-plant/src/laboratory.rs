@@ -8,7 +8,7 @@
 //! the command voltages from the inputs `u`. `doStep(t_k, h)` advances `x_{k+1} = Ad(h) x_k + Bd(h) u_k`
 //! (exact zero-order hold: the command is held over the step).
 
-use crate::uncertainty::{UncertaintyCoefficients, noise_sample, sample_plant};
+use crate::uncertainty::{NoiseSource, UncertaintyCoefficients, sample_plant};
 use marths_benchmark::plant_parameters::PlantParameters;
 use marths_benchmark::{COMMAND_VOLTAGE, Coupler, InterfaceForce, SensorNoise, Specimen};
 use marths_control::discretize::{Method, c2d};
@@ -162,6 +162,10 @@ pub struct Laboratory {
     held_force: InterfaceForce,
     time_s: f64,
     outputs: LabOutputs,
+    /// The sensor-noise generator of `params.noise_seed`.
+    noise_source: NoiseSource,
+    /// Bits of (time, inputs) that `outputs` was evaluated for, while the state is unchanged.
+    evaluated: Option<[u64; 3]>,
 }
 
 impl Laboratory {
@@ -214,6 +218,8 @@ impl Laboratory {
             held_force: InterfaceForce::ZERO,
             time_s: 0.0,
             outputs: LabOutputs::default(),
+            noise_source: NoiseSource::new(p.noise_seed),
+            evaluated: None,
         };
         lab.evaluate(&LabInputs::default());
         Ok(lab)
@@ -238,6 +244,7 @@ impl Laboratory {
 
     /// Sets the time of the first communication point (fmi2SetupExperiment's start time).
     pub fn set_start_time(&mut self, t0: f64) {
+        self.evaluated = None;
         self.time_s = t0;
     }
 
@@ -247,11 +254,17 @@ impl Laboratory {
 
     /// Outputs at the current time for `inputs` (no state change).
     pub fn evaluate(&mut self, inputs: &LabInputs) -> LabOutputs {
+        // Repeated evaluations of the same point (a host reading outputs, then stepping) are free.
+        let key = [self.time_s.to_bits(), inputs.u[0].to_bits(), inputs.u[1].to_bits()];
+        if self.evaluated == Some(key) {
+            return self.outputs;
+        }
         self.u.copy_from_slice(&inputs.u);
         self.y.gemv(1.0, &self.plant.c, &self.x, 0.0);
         let y = &self.y;
         let noise = if self.params.noise && self.params.noise_std_mm > 0.0 {
-            let n = noise_sample(self.params.noise_seed, Self::sample_index(self.time_s, self.params.noise_sample_time_s));
+            // A pure function of (seed, sample index); the source draws each sample once.
+            let n = self.noise_source.sample(Self::sample_index(self.time_s, self.params.noise_sample_time_s));
             [n[0] * self.params.noise_std_mm, n[1] * self.params.noise_std_mm]
         } else {
             [0.0; 2]
@@ -274,6 +287,7 @@ impl Laboratory {
         let fi = Self::sample_index(self.time_s, self.params.force_sample_time_s);
         let force = if self.force_index != Some(fi) { self.specimen.force(x_m, theta, self.params.force_sample_time_s) } else { self.held_force };
         self.outputs = LabOutputs { x_meas, x_act_est, x_est_mm: 1000.0 * x_m, theta_est_rad: theta, force, v: COMMAND_VOLTAGE.volts(inputs.u) };
+        self.evaluated = Some(key);
         self.outputs
     }
 
@@ -287,6 +301,7 @@ impl Laboratory {
             return Err(format!("step size {h} must be finite and > 0"));
         }
         let out = self.evaluate(inputs);
+        self.evaluated = None; // the state changes from here
         let fi = Self::sample_index(self.time_s, self.params.force_sample_time_s);
         if self.force_index != Some(fi) {
             self.held_force = self.specimen.step(out.x_est_mm / 1000.0, out.theta_est_rad, self.params.force_sample_time_s);
@@ -310,11 +325,13 @@ impl Laboratory {
             k.x_pred.gemv(1.0, &k.bd, &self.u, 1.0);
         }
         self.time_s += h;
+        self.evaluated = None;
         Ok(())
     }
 
     /// Sets the time directly (the FMI layer keeps time as t0 + n h).
     pub fn set_time(&mut self, t: f64) {
+        self.evaluated = None;
         self.time_s = t;
     }
 
@@ -338,6 +355,7 @@ impl Laboratory {
     /// Restores a state saved by [`save_state`](Self::save_state) on a laboratory built from the
     /// same parameters.
     pub fn restore_state(&mut self, v: &[f64]) -> Result<(), String> {
+        self.evaluated = None;
         let n = self.x.len();
         let spec_len = 10;
         let kal = self.kalman.as_ref().map_or(0, |k| 2 * k.x_pred.len());

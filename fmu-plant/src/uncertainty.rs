@@ -52,13 +52,62 @@ pub fn normal_pair(rng: &mut ChaCha20Rng) -> [f64; 2] {
     [r * a.cos(), r * a.sin()]
 }
 
+/// Noise samples per ChaCha20 stream: one refill of the generator's buffer (4 blocks, 64 words) holds
+/// 16 samples of 4 words (two 64-bit uniforms).
+const SAMPLES_PER_STREAM: u64 = 16;
+const WORDS_PER_SAMPLE: u128 = 4;
+
 /// The sensor-noise sample number `index` of a run seeded with `seed`: two standard normals (one per
-/// actuator), a pure function of `(seed, index)` (ChaCha20 stream `index`), so the noise does not
-/// depend on how often or in which order a host reads outputs, and needs no state to serialise.
+/// actuator), a pure function of `(seed, index)` (ChaCha20 stream `index / 16`, words from
+/// `4 (index mod 16)`), so the noise does not depend on how often or in which order a host reads
+/// outputs, and needs no state to serialise. [`NoiseSource`] gives the same numbers faster.
 pub fn noise_sample(seed: u64, index: u64) -> [f64; 2] {
     let mut rng = ChaCha20Rng::seed_from_u64(seed);
-    rng.set_stream(index);
+    rng.set_stream(index / SAMPLES_PER_STREAM);
+    rng.set_word_pos(WORDS_PER_SAMPLE * u128::from(index % SAMPLES_PER_STREAM));
     normal_pair(&mut rng)
+}
+
+/// [`noise_sample`] for one seed, with the generator kept between calls: consecutive indices draw on
+/// (one ChaCha20 refill per 16 samples), any other index repositions. Same numbers, bit for bit.
+#[derive(Debug, Clone)]
+pub struct NoiseSource {
+    seed: u64,
+    rng: ChaCha20Rng,
+    /// The index the generator is positioned at, if any.
+    next: Option<u64>,
+    /// The last sample drawn and its index.
+    last: Option<(u64, [f64; 2])>,
+}
+
+/// Two sources are equal when they give the same numbers (same seed), wherever they are positioned.
+impl PartialEq for NoiseSource {
+    fn eq(&self, other: &Self) -> bool {
+        self.seed == other.seed
+    }
+}
+
+impl NoiseSource {
+    pub fn new(seed: u64) -> Self {
+        Self { seed, rng: ChaCha20Rng::seed_from_u64(seed), next: None, last: None }
+    }
+
+    /// Sample `index` (repeated requests for the same index cost nothing).
+    pub fn sample(&mut self, index: u64) -> [f64; 2] {
+        if let Some((i, n)) = self.last
+            && i == index
+        {
+            return n;
+        }
+        if self.next != Some(index) || index % SAMPLES_PER_STREAM == 0 {
+            self.rng.set_stream(index / SAMPLES_PER_STREAM);
+            self.rng.set_word_pos(WORDS_PER_SAMPLE * u128::from(index % SAMPLES_PER_STREAM));
+        }
+        let n = normal_pair(&mut self.rng);
+        self.next = Some(index + 1);
+        self.last = Some((index, n));
+        n
+    }
 }
 
 /// Draws one uncertain plant. The normals are drawn in this order: H1 zeros (2), H1 poles (2),
@@ -112,6 +161,20 @@ mod tests {
         assert!((cross / nf).abs() < 0.025);
         assert_eq!(noise_sample(7, 123), noise_sample(7, 123));
         assert_ne!(noise_sample(7, 123), noise_sample(8, 123));
+    }
+
+    #[test]
+    fn noise_source_equals_the_pure_function_in_any_order() {
+        let mut src = NoiseSource::new(123);
+        let forward: Vec<u64> = (0..100).collect();
+        let jumps = [5, 5, 4, 16, 15, 17, 1000, 0, 33, 32, 31, u64::MAX / 2];
+        for &j in forward.iter().chain(&jumps) {
+            let (a, b) = (src.sample(j), noise_sample(123, j));
+            assert_eq!([a[0].to_bits(), a[1].to_bits()], [b[0].to_bits(), b[1].to_bits()], "index {j}");
+        }
+        // Neighbouring samples and the two actuators differ.
+        assert_ne!(noise_sample(123, 15), noise_sample(123, 16));
+        assert_ne!(noise_sample(123, 16)[0], noise_sample(123, 16)[1]);
     }
 
     #[test]

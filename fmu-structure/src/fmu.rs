@@ -75,13 +75,20 @@ struct Run {
     t0: f64,
     /// Outputs for the current inputs, when valid.
     outputs: Option<Outputs>,
+    /// The record interval of the last lookup (the run moves forward: O(1) per step).
+    record_hint: std::cell::Cell<usize>,
 }
 
 impl StructureFmu {
     /// The ground acceleration at the current point.
     fn ag_now(&self, run: &Run) -> f64 {
         match &run.record {
-            Some(rec) => self.scale * rec.accel_at(run.t0 + run.structure.state().steps as f64 * self.dt_s),
+            Some(rec) => {
+                let mut hint = run.record_hint.get();
+                let a = rec.accel_at_hinted(run.t0 + run.structure.state().steps as f64 * self.dt_s, &mut hint);
+                run.record_hint.set(hint);
+                self.scale * a
+            }
             None => self.ag_input,
         }
     }
@@ -98,7 +105,7 @@ impl StructureFmu {
             }
             let record = self.load_record()?;
             let kind = if self.reference_model { FrameKind::Reference } else { FrameKind::Substructure };
-            self.run = Some(Run { structure: Structure::new(kind, self.dt_s), record, t0: self.pending_t0, outputs: None });
+            self.run = Some(Run { structure: Structure::new(kind, self.dt_s), record, t0: self.pending_t0, outputs: None, record_hint: Default::default() });
         }
         Ok(())
     }
@@ -328,7 +335,7 @@ impl Model for StructureFmu {
             let mut structure = Structure::new(kind, self.dt_s);
             let state = crate::State { u: u.into(), v: v.into(), a: a.into(), steps, ag_mps2: ag };
             structure.set_state(&state).map_err(|e| e.to_string())?;
-            self.run = Some(Run { structure, record, t0, outputs: None });
+            self.run = Some(Run { structure, record, t0, outputs: None, record_hint: Default::default() });
         }
         Ok(())
     }

@@ -96,12 +96,8 @@ pub struct Structure {
     kind: FrameKind,
     dt_s: f64,
     newmark: Newmark,
-    /// M Gamma (M_N Gamma for the substructure).
-    ground_load: DVector<f64>,
     coupler: Coupler,
     state: State,
-    /// Work vector for the load P_n.
-    load: DVector<f64>,
     /// U_n of the last evaluation.
     trial_u: DVector<f64>,
     /// The inputs (bit patterns of ag, f_x, m_j7, m_j6) that `trial_u` was solved for, if still valid.
@@ -118,20 +114,32 @@ impl Structure {
         let frame = Frame::new(kind);
         let n = frame.k.nrows();
         let ground_load = frame.ground_load_vector();
-        let newmark = Newmark::new(
+        // Load shapes: P_n = -M Gamma ag_n - e27 F27 - e21 F21 - e29 F29 (the reference has no force).
+        let unit = |j: usize| DVector::from_fn(n, |i, _| f64::from(u8::from(i == j)));
+        let mut loads = vec![ground_load];
+        if kind == FrameKind::Substructure {
+            loads.extend(
+                [
+                    dof::STOREY_1_X,
+                    dof::JOINT_7_ROTATION,
+                    dof::JOINT_6_ROTATION,
+                ]
+                .map(unit),
+            );
+        }
+        let newmark = Newmark::with_loads(
             frame.m,
             frame.c,
             &frame.k,
             NewmarkConstants::average_acceleration(dt_s),
+            &loads,
         );
         Self {
             kind,
             dt_s,
             newmark,
-            ground_load,
             coupler: Coupler::benchmark(),
             state: State::rest(n),
-            load: DVector::zeros(n),
             trial_u: DVector::zeros(n),
             trial_inputs: None,
         }
@@ -156,13 +164,13 @@ impl Structure {
         };
         let key = [ag_mps2, force.f_x, force.m_j7, force.m_j6].map(f64::to_bits);
         if self.trial_inputs != Some(key) {
-            self.load.copy_from(&self.ground_load);
-            self.load *= -ag_mps2;
-            self.load[dof::STOREY_1_X] -= force.f_x;
-            self.load[dof::JOINT_7_ROTATION] -= force.m_j7;
-            self.load[dof::JOINT_6_ROTATION] -= force.m_j6;
             let State { u, v, a, .. } = &self.state;
-            self.newmark.solve(u, v, a, &self.load, &mut self.trial_u);
+            let p = [-ag_mps2, -force.f_x, -force.m_j7, -force.m_j6];
+            let p = match self.kind {
+                FrameKind::Reference => &p[..1],
+                FrameKind::Substructure => &p[..],
+            };
+            self.newmark.step_into(u, v, a, p, &mut self.trial_u);
             self.trial_inputs = Some(key);
         }
         self.outputs_of(&self.trial_u, ag_mps2)

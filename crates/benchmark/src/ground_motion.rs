@@ -267,6 +267,30 @@ impl Record {
         a0 + (a1 - a0) * (t_s - t0) / (t1 - t0)
     }
 
+    /// [`Record::accel_at`] for times that mostly move forward: `hint` (any value; updated) is the interval
+    /// of the last call, checked and advanced by one before falling back to the binary search. Same result,
+    /// bit for bit, at O(1) per sample along a run.
+    pub fn accel_at_hinted(&self, t_s: f64, hint: &mut usize) -> f64 {
+        let n = self.time_s.len();
+        if t_s <= self.time_s[0] || t_s >= self.time_s[n - 1] {
+            return self.accel_at(t_s);
+        }
+        // hi: first index with time > t_s (1 <= hi <= n - 1).
+        let inside =
+            |hi: usize| hi >= 1 && hi < n && self.time_s[hi - 1] <= t_s && t_s < self.time_s[hi];
+        let hi = if inside(*hint) {
+            *hint
+        } else if inside(*hint + 1) {
+            *hint + 1
+        } else {
+            self.time_s.partition_point(|&t| t <= t_s)
+        };
+        *hint = hi;
+        let (t0, t1) = (self.time_s[hi - 1], self.time_s[hi]);
+        let (a0, a1) = (self.accel[hi - 1], self.accel[hi]);
+        a0 + (a1 - a0) * (t_s - t0) / (t1 - t0)
+    }
+
     /// The applied ground acceleration of sample `k`: `scale` * record(k * dt), m/s^2.
     pub fn sample(&self, k: usize, dt_s: f64, scale: f64) -> f64 {
         scale * self.accel_at(k as f64 * dt_s)
@@ -417,5 +441,25 @@ mod tests {
                 .starts_with("/nonexistent/elcentro.csv: cannot read"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn hinted_lookup_equals_the_binary_search_bit_for_bit() {
+        for name in ["el-centro", "kobe", "morgan-hill"] {
+            let r = Record::builtin(name).expect("builtin record");
+            let mut hint = 0;
+            let dt = 1.0 / 1024.0;
+            // Forward along the run, then jumps back and beyond both ends.
+            let times = (0..r.n_samples(dt) + 10)
+                .map(|k| k as f64 * dt)
+                .chain([3.3, 0.0, -1.0, 1e9, 12.345, 12.346]);
+            for t in times {
+                assert_eq!(
+                    r.accel_at_hinted(t, &mut hint).to_bits(),
+                    r.accel_at(t).to_bits(),
+                    "{name} at {t} s"
+                );
+            }
+        }
     }
 }
