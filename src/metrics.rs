@@ -104,6 +104,26 @@ pub fn xcorr_lag(x: &[f64], y: &[f64], max_lag: usize) -> i64 {
 /// Sum of a[k] b[k] in eight interleaved partial sums (vectorisable; a fixed order, so the same
 /// inputs give the same sum bit for bit).
 fn dot(a: &[f64], b: &[f64]) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx") {
+        // SAFETY: AVX is present.
+        return unsafe { dot_avx(a, b) };
+    }
+    dot_portable(a, b)
+}
+
+/// [`dot_portable`] compiled for AVX: the same operations in the same order, so the same sum.
+///
+/// # Safety
+/// The CPU must support AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn dot_avx(a: &[f64], b: &[f64]) -> f64 {
+    dot_portable(a, b)
+}
+
+#[inline(always)]
+fn dot_portable(a: &[f64], b: &[f64]) -> f64 {
     let mut acc = [0.0f64; 8];
     let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
     let (ra, rb) = (ca.remainder(), cb.remainder());
@@ -143,11 +163,13 @@ impl Metrics {
         }
         let f2 = |f: &dyn Fn(usize) -> f64| [f(0), f(1)];
         let f4 = |f: &dyn Fn(usize) -> f64| [f(0), f(1), f(2), f(3)];
+        let j1_ms = f2(&|i| delay_ms(&s.x_target[i], &s.x_meas[i], s.fs_hz));
         Ok(Self {
-            j1_ms: f2(&|i| delay_ms(&s.x_target[i], &s.x_meas[i], s.fs_hz)),
+            j1_ms,
             j2: f2(&|i| normalised_rms_error(&s.x_meas[i], &s.x_target[i])),
             j3: f2(&|i| normalised_peak_error(&s.x_meas[i], &s.x_target[i])),
-            j4_ms: f2(&|i| delay_ms(&s.x_target[i], &s.x_act_est[i], s.fs_hz)),
+            // The estimate is often the measurement itself (no estimator): then J4 is J1.
+            j4_ms: f2(&|i| if s.x_act_est[i] == s.x_meas[i] { j1_ms[i] } else { delay_ms(&s.x_target[i], &s.x_act_est[i], s.fs_hz) }),
             j5: f2(&|i| normalised_rms_error(&s.interface_est[i], &s.interface_ns[i])),
             j6: f2(&|i| normalised_peak_error(&s.interface_est[i], &s.interface_ns[i])),
             j7: f2(&|i| normalised_rms_error(&s.interface_est[i], &s.interface_ref[i])),
@@ -273,6 +295,37 @@ pub fn signals_from_columns(cols: &HashMap<String, Vec<f64>>, plant: &str, ns: &
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_vectorised_correlation_picks_the_naive_lag_and_both_kernels_agree() {
+        // Deterministic pseudo-random signals (xorshift), y = x delayed by d plus a small disturbance.
+        let mut state = 0x9E37_79B9_7F4A_7C15u64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let n = 3001;
+        let x: Vec<f64> = (0..n).map(|_| next()).collect();
+        for d in [-37i64, 0, 5, 250] {
+            let y: Vec<f64> = (0..n as i64).map(|k| x[(k - d).rem_euclid(n as i64) as usize] + 0.01 * next()).collect();
+            let naive = (-300i64..=300)
+                .map(|m| {
+                    let c: f64 = (0..n as i64).filter(|k| (0..n as i64).contains(&(k + m))).map(|k| y[(k + m) as usize] * x[k as usize]).sum();
+                    (c, m)
+                })
+                .fold((f64::NEG_INFINITY, 0i64), |b, c| if c.0 > b.0 || (c.0 == b.0 && c.1.abs() < b.1.abs()) { c } else { b });
+            assert_eq!(xcorr_lag(&x, &y, 300), naive.1, "delay {d}");
+            assert_eq!(naive.1, d);
+        }
+        for len in [0, 1, 7, 8, 9, 100, 1001] {
+            let (a, b) = (&x[..len], &x[1..len + 1]);
+            assert_eq!(dot(a, b).to_bits(), dot_portable(a, b).to_bits(), "length {len}");
+            let plain: f64 = a.iter().zip(b).map(|(p, q)| p * q).sum();
+            assert!((dot(a, b) - plain).abs() <= 1e-12 * (1.0 + plain.abs()), "length {len}");
+        }
+    }
 
     #[test]
     fn delay_of_a_shifted_signal() {

@@ -132,6 +132,8 @@ pub struct Controller {
     outputs: ControllerOutputs,
     /// Scratch buffer for the LQG input [r; y].
     lqg_in: [f64; 4],
+    /// (steps, input bits) that `outputs` was evaluated for, while the state is unchanged.
+    evaluated: Option<(u64, [u64; 4])>,
 }
 
 impl Controller {
@@ -223,6 +225,7 @@ impl Controller {
             inputs: ControllerInputs::default(),
             outputs: ControllerOutputs::default(),
             lqg_in: [0.0; 4],
+            evaluated: None,
         })
     }
 
@@ -251,6 +254,11 @@ impl Controller {
 
     /// Outputs at the current sample for `inputs` (state unchanged).
     pub fn evaluate(&mut self, inputs: &ControllerInputs) -> ControllerOutputs {
+        // Repeated evaluations of one sample (a host reading outputs, then stepping) are free.
+        let key = (self.steps, [inputs.x_target[0], inputs.x_target[1], inputs.x_meas[0], inputs.x_meas[1]].map(f64::to_bits));
+        if self.evaluated == Some(key) {
+            return self.outputs;
+        }
         self.inputs = *inputs;
         let new_sample = self.is_new_target_sample();
         let r: [f64; 2] = std::array::from_fn(|i| {
@@ -271,6 +279,7 @@ impl Controller {
                 ControllerOutputs { u: [out[0], out[1]], x_hat: [out[2], out[3]] }
             }
         };
+        self.evaluated = Some(key);
         self.outputs
     }
 
@@ -282,6 +291,7 @@ impl Controller {
     /// Commits the current sample (evaluating it with `inputs` first) and advances one sample.
     pub fn step(&mut self, inputs: &ControllerInputs) {
         self.evaluate(inputs);
+        self.evaluated = None;
         if self.is_new_target_sample() {
             for (ex, x) in self.extrapolators.iter_mut().zip(inputs.x_target) {
                 ex.push(x);
@@ -328,6 +338,7 @@ impl Controller {
 
     /// Restores a state saved with [`save_state`](Self::save_state).
     pub fn restore_state(&mut self, v: &[f64]) -> Result<(), String> {
+        self.evaluated = None;
         let mut it = v.iter().copied();
         let mut take = |n: usize| -> Result<Vec<f64>, String> {
             let out: Vec<f64> = it.by_ref().take(n).collect();
@@ -384,6 +395,7 @@ impl Controller {
         self.steps = 0;
         self.inputs = ControllerInputs::default();
         self.outputs = ControllerOutputs::default();
+        self.evaluated = None;
     }
 }
 

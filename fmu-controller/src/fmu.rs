@@ -268,6 +268,23 @@ impl Model for ControllerFmu {
         })
     }
 
+    fn get_reals(&mut self, vrs: &[u32], values: &mut [f64]) -> Result<(), (usize, String)> {
+        // The outputs are evaluated at most once per call.
+        let mut outputs = None;
+        for (i, (&r, value)) in vrs.iter().zip(values).enumerate() {
+            *value = if (vr::U_1..=vr::X_HAT_2).contains(&r) {
+                let o = match outputs {
+                    Some(o) => o,
+                    None => *outputs.insert(self.outputs().map_err(|e| (i, e))?),
+                };
+                [o.u[0], o.u[1], o.x_hat[0], o.x_hat[1]][(r - vr::U_1) as usize]
+            } else {
+                self.get_real(r).map_err(|e| (i, e))?
+            };
+        }
+        Ok(())
+    }
+
     fn set_real(&mut self, r: u32, value: f64) -> Result<(), String> {
         if r < vr::X_TARGET_1 {
             // A parameter: any design made from the old value is void.

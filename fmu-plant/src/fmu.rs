@@ -133,6 +133,24 @@ pub struct PlantFmu {
 impl PlantFmu {
     /// The laboratory, built now from the current parameters if needed (so that calculated
     /// parameters and outputs can be read in Initialization Mode too).
+    /// The output `r` of `o` (`None`: `r` is not an output).
+    fn output_value(o: &LabOutputs, r: u32) -> Option<f64> {
+        Some(match r {
+            vr::X_MEAS_1 => o.x_meas[0],
+            vr::X_MEAS_2 => o.x_meas[1],
+            vr::X_ACT_EST_1 => o.x_act_est[0],
+            vr::X_ACT_EST_2 => o.x_act_est[1],
+            vr::X_EST => o.x_est_mm,
+            vr::THETA_EST => o.theta_est_rad,
+            vr::F_X => o.force.f_x,
+            vr::M_J7 => o.force.m_j7,
+            vr::M_J6 => o.force.m_j6,
+            vr::V_1 => o.v[0],
+            vr::V_2 => o.v[1],
+            _ => return None,
+        })
+    }
+
     fn built(&mut self) -> Result<&mut Laboratory, String> {
         if self.lab.is_none() {
             let mut lab = Laboratory::new(&self.params)?;
@@ -196,22 +214,27 @@ impl Model for PlantFmu {
             vr::U_2 => self.inputs.u[1],
             _ => {
                 let o = self.outputs()?;
-                match r {
-                    vr::X_MEAS_1 => o.x_meas[0],
-                    vr::X_MEAS_2 => o.x_meas[1],
-                    vr::X_ACT_EST_1 => o.x_act_est[0],
-                    vr::X_ACT_EST_2 => o.x_act_est[1],
-                    vr::X_EST => o.x_est_mm,
-                    vr::THETA_EST => o.theta_est_rad,
-                    vr::F_X => o.force.f_x,
-                    vr::M_J7 => o.force.m_j7,
-                    vr::M_J6 => o.force.m_j6,
-                    vr::V_1 => o.v[0],
-                    vr::V_2 => o.v[1],
-                    _ => return Err(format!("no Real variable with value reference {r}")),
-                }
+                Self::output_value(&o, r).ok_or_else(|| format!("no Real variable with value reference {r}"))?
             }
         })
+    }
+
+    fn get_reals(&mut self, vrs: &[u32], values: &mut [f64]) -> Result<(), (usize, String)> {
+        // The outputs are evaluated at most once per call.
+        let mut outputs = None;
+        for (i, (&r, value)) in vrs.iter().zip(values).enumerate() {
+            // Outputs are the references `output_value` knows (probed on any value).
+            *value = if Self::output_value(&LabOutputs::default(), r).is_some() {
+                let o = match outputs {
+                    Some(o) => o,
+                    None => *outputs.insert(self.outputs().map_err(|e| (i, e))?),
+                };
+                Self::output_value(&o, r).expect("an output")
+            } else {
+                self.get_real(r).map_err(|e| (i, e))?
+            };
+        }
+        Ok(())
     }
 
     fn set_real(&mut self, r: u32, value: f64) -> Result<(), String> {

@@ -80,6 +80,35 @@ struct Run {
 }
 
 impl StructureFmu {
+    /// A Real parameter or input, `None` for outputs (and unknown references).
+    fn parameter_value(&self, r: u32) -> Option<f64> {
+        Some(match r {
+            vr::GROUND_MOTION_SCALE => self.scale,
+            vr::INTEGRATION_STEP => self.dt_s,
+            vr::AG => self.ag_input,
+            vr::F_X => self.force.f_x,
+            vr::M_J7 => self.force.m_j7,
+            vr::M_J6 => self.force.m_j6,
+            _ => return None,
+        })
+    }
+
+    /// The output `r` of `o`.
+    fn output_value(o: &Outputs, r: u32) -> Option<f64> {
+        Some(match r {
+            vr::X_TARGET_1 => o.x_target_mm[0],
+            vr::X_TARGET_2 => o.x_target_mm[1],
+            vr::X => o.x_mm,
+            vr::THETA => o.theta_rad,
+            vr::X2 => o.x2_m,
+            vr::THETA2 => o.theta2_rad,
+            vr::X3 => o.x3_m,
+            vr::THETA3 => o.theta3_rad,
+            vr::AG_APPLIED => o.ag_applied_mps2,
+            _ => return None,
+        })
+    }
+
     /// The ground acceleration at the current point.
     fn ag_now(&self, run: &Run) -> f64 {
         match &run.record {
@@ -182,29 +211,29 @@ impl Model for StructureFmu {
     }
 
     fn get_real(&mut self, r: u32) -> Result<f64, String> {
-        Ok(match r {
-            vr::GROUND_MOTION_SCALE => self.scale,
-            vr::INTEGRATION_STEP => self.dt_s,
-            vr::AG => self.ag_input,
-            vr::F_X => self.force.f_x,
-            vr::M_J7 => self.force.m_j7,
-            vr::M_J6 => self.force.m_j6,
-            _ => {
-                let o = self.outputs()?;
-                match r {
-                    vr::X_TARGET_1 => o.x_target_mm[0],
-                    vr::X_TARGET_2 => o.x_target_mm[1],
-                    vr::X => o.x_mm,
-                    vr::THETA => o.theta_rad,
-                    vr::X2 => o.x2_m,
-                    vr::THETA2 => o.theta2_rad,
-                    vr::X3 => o.x3_m,
-                    vr::THETA3 => o.theta3_rad,
-                    vr::AG_APPLIED => o.ag_applied_mps2,
-                    _ => return Err(format!("no Real variable with value reference {r}")),
+        if let Some(x) = self.parameter_value(r) {
+            return Ok(x);
+        }
+        let o = self.outputs()?;
+        Self::output_value(&o, r).ok_or_else(|| format!("no Real variable with value reference {r}"))
+    }
+
+    fn get_reals(&mut self, vrs: &[u32], values: &mut [f64]) -> Result<(), (usize, String)> {
+        // The outputs are evaluated (the Newmark solve) at most once per call.
+        let mut outputs = None;
+        for (i, (&r, value)) in vrs.iter().zip(values).enumerate() {
+            *value = match self.parameter_value(r) {
+                Some(x) => x,
+                None => {
+                    let o = match outputs {
+                        Some(o) => o,
+                        None => *outputs.insert(self.outputs().map_err(|e| (i, e))?),
+                    };
+                    Self::output_value(&o, r).ok_or_else(|| (i, format!("no Real variable with value reference {r}")))?
                 }
-            }
-        })
+            };
+        }
+        Ok(())
     }
 
     fn set_real(&mut self, r: u32, value: f64) -> Result<(), String> {
@@ -284,11 +313,10 @@ impl Model for StructureFmu {
             )));
         }
         let force = self.force;
-        let Some(mut run) = self.run.take() else { return Err(StepError::Error("not initialised".into())) };
-        let ag = self.ag_now(&run);
-        run.structure.step(ag, force);
+        let Some(ag) = self.run.as_ref().map(|run| self.ag_now(run)) else { return Err(StepError::Error("not initialised".into())) };
+        let run = self.run.as_mut().expect("checked");
+        run.structure.commit(ag, force);
         run.outputs = None;
-        self.run = Some(run);
         Ok(())
     }
 

@@ -158,6 +158,12 @@ impl Structure {
     /// The outputs at the current communication point for the inputs `ag_mps2` (m/s^2) and `force`,
     /// without committing (see the module's timing notes). The reference ignores `force`.
     pub fn evaluate(&mut self, ag_mps2: f64, force: InterfaceForce) -> Outputs {
+        self.solve(ag_mps2, force);
+        self.outputs_of(&self.trial_u, ag_mps2)
+    }
+
+    /// U_n for the inputs into `trial_u` (reused while the inputs are unchanged).
+    fn solve(&mut self, ag_mps2: f64, force: InterfaceForce) {
         let force = match self.kind {
             FrameKind::Reference => InterfaceForce::ZERO,
             FrameKind::Substructure => force,
@@ -173,13 +179,12 @@ impl Structure {
             self.newmark.step_into(u, v, a, p, &mut self.trial_u);
             self.trial_inputs = Some(key);
         }
-        self.outputs_of(&self.trial_u, ag_mps2)
     }
 
-    /// Evaluates the current communication point and commits it (advances to the next one). Returns the
-    /// outputs at the committed point.
-    pub fn step(&mut self, ag_mps2: f64, force: InterfaceForce) -> Outputs {
-        let outputs = self.evaluate(ag_mps2, force);
+    /// Commits the current communication point for these inputs (as [`Structure::step`], without
+    /// computing the outputs).
+    pub fn commit(&mut self, ag_mps2: f64, force: InterfaceForce) {
+        self.solve(ag_mps2, force);
         let State {
             u,
             v,
@@ -191,6 +196,13 @@ impl Structure {
         *steps += 1;
         *ag = ag_mps2;
         self.trial_inputs = None;
+    }
+
+    /// Evaluates the current communication point and commits it (advances to the next one). Returns the
+    /// outputs at the committed point.
+    pub fn step(&mut self, ag_mps2: f64, force: InterfaceForce) -> Outputs {
+        let outputs = self.evaluate(ag_mps2, force);
+        self.commit(ag_mps2, force);
         outputs
     }
 

@@ -349,13 +349,12 @@ impl<M: Model> Instance<M> {
         vrs: &[ValueReference],
         values: &mut [f64],
     ) -> Result<Status, String> {
-        for (&vr, value) in vrs.iter().zip(values) {
-            let v = self.table.lookup(vr, BaseType::Real)?;
-            *value = self
-                .model
-                .get_real(vr)
-                .map_err(|e| format!("'{}': {e}", v.name))?;
+        for &vr in vrs {
+            self.table.lookup(vr, BaseType::Real)?;
         }
+        self.model
+            .get_reals(vrs, values)
+            .map_err(|(i, e)| format!("'{}': {e}", self.table.name(vrs[i])))?;
         Ok(Status::Ok)
     }
 

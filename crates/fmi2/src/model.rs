@@ -157,6 +157,17 @@ pub trait Model: Clone + Send + 'static {
     /// Sets the Real variable `vr`.
     fn set_real(&mut self, vr: ValueReference, value: f64) -> Result<(), String>;
 
+    /// Several Real variables at once (one `fmi2GetReal`): `vrs` are known Real variables (the layer
+    /// checked them), `values` as long. The default asks [`Model::get_real`] for each; a model whose
+    /// outputs share work overrides it to do that work once per call. `Err((i, message))` names the
+    /// position of the variable that failed.
+    fn get_reals(&mut self, vrs: &[ValueReference], values: &mut [f64]) -> Result<(), (usize, String)> {
+        for (i, (&vr, value)) in vrs.iter().zip(values).enumerate() {
+            *value = self.get_real(vr).map_err(|e| (i, e))?;
+        }
+        Ok(())
+    }
+
     /// The Integer or enumeration variable `vr`.
     fn get_integer(&mut self, vr: ValueReference) -> Result<i32, String> {
         Err(format!(
