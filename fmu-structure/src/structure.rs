@@ -8,7 +8,7 @@
 //! step). The state before the first step is rest, so the outputs at t_0 are computed from rest and
 //! ag(t_0), F(t_0).
 //!
-//! [`Structure::evaluate`] computes the outputs at t_n without committing (one O(n^2) back-substitution;
+//! [`Structure::evaluate`] computes the outputs at t_n without committing (one precomputed O(n^2) product;
 //! repeated calls with unchanged inputs reuse the solution), so a wrapper can answer output requests after
 //! each change of inputs. [`Structure::step`] evaluates (or reuses the evaluation) and commits U_n, V_n, A_n:
 //! the next evaluation is then for t_n+1. After the step for t_n, `state().steps` = n + 1.
