@@ -1052,3 +1052,27 @@ def test_initial_unknowns_are_computed_in_initialization_mode(kind, open_slave):
     after = s.get(names)
     assert np.all(after != 0.0)
     np.testing.assert_array_equal(during, after, err_msg=f"{kind}: {names} in Initialization Mode vs after it")
+
+
+@pytest.mark.parametrize("kind", ["structure", "plant", "controller"])
+def test_one_get_real_of_every_variable_equals_the_calls_one_by_one(open_slave, kind):
+    """Models evaluate their outputs once per fmi2GetReal (Model::get_reals): the batch, in any order
+    and mixing parameters, inputs, outputs and calculated parameters, must return exactly what one
+    call per variable returns, at every point of a run with changing inputs."""
+    s = open_slave(kind, f"batch-{kind}")
+    params = {"structure": {"reference_model": False, "ground_motion": "el-centro"}, "plant": {"noise": True}, "controller": {}}[kind]
+    s.initialize(**params)
+    reals = [v for v in s.md.modelVariables if v.type == "Real"]
+    vrs = [v.valueReference for v in reals]
+    inputs = [v.name for v in reals if v.causality == "input"]
+    rng = np.random.default_rng(7)
+    shuffled = list(rng.permutation(vrs))
+    for k in range(40):
+        s.set(**{name: 0.5 * np.sin(0.1 * k + i) for i, name in enumerate(inputs)})
+        batch = s.fmu.getReal(shuffled)
+        single = [s.fmu.getReal([vr])[0] for vr in shuffled]
+        assert np.array_equal(np.array(batch), np.array(single)), f"{kind} at step {k}"
+        assert s.fmu.getReal(shuffled) == batch, "a repeated read changed the values"
+        s.step()
+    outs = [v.valueReference for v in reals if v.causality == "output"]
+    assert len(outs) >= 4 and any(x != 0.0 for x in s.fmu.getReal(outs)), "the run must move the outputs"
