@@ -154,6 +154,17 @@ impl ControllerFmu {
         Ok(self.controller.as_mut().expect("just designed"))
     }
 
+    /// The output `r` of `o` (`None`: `r` is not an output).
+    fn output_value(o: &ControllerOutputs, r: u32) -> Option<f64> {
+        Some(match r {
+            vr::U_1 => o.u[0],
+            vr::U_2 => o.u[1],
+            vr::X_HAT_1 => o.x_hat[0],
+            vr::X_HAT_2 => o.x_hat[1],
+            _ => return None,
+        })
+    }
+
     fn outputs(&mut self) -> Result<ControllerOutputs, String> {
         if let Some(o) = self.outputs {
             return Ok(o);
@@ -235,9 +246,9 @@ impl Model for ControllerFmu {
     }
 
     fn get_real(&mut self, r: u32) -> Result<f64, String> {
-        if (vr::U_1..=vr::X_HAT_2).contains(&r) {
+        if Self::output_value(&ControllerOutputs::default(), r).is_some() {
             let o = self.outputs()?;
-            return Ok([o.u[0], o.u[1], o.x_hat[0], o.x_hat[1]][(r - vr::U_1) as usize]);
+            return Ok(Self::output_value(&o, r).expect("an output"));
         }
         if (vr::GAMMA_MIN..=vr::ETA_2).contains(&r) {
             let s = *self.designed()?.summary();
@@ -270,19 +281,7 @@ impl Model for ControllerFmu {
 
     fn get_reals(&mut self, vrs: &[u32], values: &mut [f64]) -> Result<(), (usize, String)> {
         // The outputs are evaluated at most once per call.
-        let mut outputs = None;
-        for (i, (&r, value)) in vrs.iter().zip(values).enumerate() {
-            *value = if (vr::U_1..=vr::X_HAT_2).contains(&r) {
-                let o = match outputs {
-                    Some(o) => o,
-                    None => *outputs.insert(self.outputs().map_err(|e| (i, e))?),
-                };
-                [o.u[0], o.u[1], o.x_hat[0], o.x_hat[1]][(r - vr::U_1) as usize]
-            } else {
-                self.get_real(r).map_err(|e| (i, e))?
-            };
-        }
-        Ok(())
+        marths_fmi2::get_reals_evaluating_once(self, vrs, values, Self::outputs, Self::output_value)
     }
 
     fn set_real(&mut self, r: u32, value: f64) -> Result<(), String> {

@@ -221,20 +221,7 @@ impl Model for PlantFmu {
 
     fn get_reals(&mut self, vrs: &[u32], values: &mut [f64]) -> Result<(), (usize, String)> {
         // The outputs are evaluated at most once per call.
-        let mut outputs = None;
-        for (i, (&r, value)) in vrs.iter().zip(values).enumerate() {
-            // Outputs are the references `output_value` knows (probed on any value).
-            *value = if Self::output_value(&LabOutputs::default(), r).is_some() {
-                let o = match outputs {
-                    Some(o) => o,
-                    None => *outputs.insert(self.outputs().map_err(|e| (i, e))?),
-                };
-                Self::output_value(&o, r).expect("an output")
-            } else {
-                self.get_real(r).map_err(|e| (i, e))?
-            };
-        }
-        Ok(())
+        marths_fmi2::get_reals_evaluating_once(self, vrs, values, Self::outputs, Self::output_value)
     }
 
     fn set_real(&mut self, r: u32, value: f64) -> Result<(), String> {

@@ -220,20 +220,7 @@ impl Model for StructureFmu {
 
     fn get_reals(&mut self, vrs: &[u32], values: &mut [f64]) -> Result<(), (usize, String)> {
         // The outputs are evaluated (the Newmark solve) at most once per call.
-        let mut outputs = None;
-        for (i, (&r, value)) in vrs.iter().zip(values).enumerate() {
-            *value = match self.parameter_value(r) {
-                Some(x) => x,
-                None => {
-                    let o = match outputs {
-                        Some(o) => o,
-                        None => *outputs.insert(self.outputs().map_err(|e| (i, e))?),
-                    };
-                    Self::output_value(&o, r).ok_or_else(|| (i, format!("no Real variable with value reference {r}")))?
-                }
-            };
-        }
-        Ok(())
+        marths_fmi2::get_reals_evaluating_once(self, vrs, values, Self::outputs, Self::output_value)
     }
 
     fn set_real(&mut self, r: u32, value: f64) -> Result<(), String> {

@@ -249,3 +249,29 @@ pub trait Model: Clone + Send + 'static {
     /// serialized). On `Err`, `self` is dropped.
     fn deserialize(&mut self, r: &mut StateReader<'_>) -> Result<(), String>;
 }
+
+/// [`Model::get_reals`] for a model whose outputs all come from one evaluation: `evaluate` runs at most
+/// once per call, and only if an output is asked for; `output(o, vr)` picks output `vr` from the
+/// evaluated outputs (`None`: `vr` is not an output, it is read with [`Model::get_real`]). Whether `vr`
+/// is an output is asked of `output` on `O::default()`.
+pub fn get_reals_evaluating_once<M: Model, O: Copy + Default>(
+    model: &mut M,
+    vrs: &[ValueReference],
+    values: &mut [f64],
+    evaluate: fn(&mut M) -> Result<O, String>,
+    output: fn(&O, ValueReference) -> Option<f64>,
+) -> Result<(), (usize, String)> {
+    let mut evaluated: Option<O> = None;
+    for (i, (&vr, value)) in vrs.iter().zip(values).enumerate() {
+        *value = if output(&O::default(), vr).is_some() {
+            let o = match evaluated {
+                Some(o) => o,
+                None => *evaluated.insert(evaluate(model).map_err(|e| (i, e))?),
+            };
+            output(&o, vr).expect("an output")
+        } else {
+            model.get_real(vr).map_err(|e| (i, e))?
+        };
+    }
+    Ok(())
+}
