@@ -139,8 +139,6 @@ pub struct ControllerFmu {
     params: ControllerParams,
     inputs: ControllerInputs,
     controller: Option<Controller>,
-    /// Outputs for the current inputs, when valid.
-    outputs: Option<ControllerOutputs>,
 }
 
 impl ControllerFmu {
@@ -149,7 +147,6 @@ impl ControllerFmu {
     fn designed(&mut self) -> Result<&mut Controller, String> {
         if self.controller.is_none() {
             self.controller = Some(Controller::design(&self.params)?);
-            self.outputs = None;
         }
         Ok(self.controller.as_mut().expect("just designed"))
     }
@@ -165,14 +162,10 @@ impl ControllerFmu {
         })
     }
 
+    /// The outputs for the current inputs (the controller evaluates each sample and input once).
     fn outputs(&mut self) -> Result<ControllerOutputs, String> {
-        if let Some(o) = self.outputs {
-            return Ok(o);
-        }
         let inputs = self.inputs;
-        let o = self.designed()?.evaluate(&inputs);
-        self.outputs = Some(o);
-        Ok(o)
+        Ok(self.designed()?.evaluate(&inputs))
     }
 
     fn write_params(&self, w: &mut StateWriter) {
@@ -242,7 +235,7 @@ impl Model for ControllerFmu {
     }
 
     fn instantiate(_ctx: &Context) -> Result<Self, String> {
-        Ok(Self { params: ControllerParams::default(), inputs: ControllerInputs::default(), controller: None, outputs: None })
+        Ok(Self { params: ControllerParams::default(), inputs: ControllerInputs::default(), controller: None })
     }
 
     fn get_real(&mut self, r: u32) -> Result<f64, String> {
@@ -329,7 +322,6 @@ impl Model for ControllerFmu {
             vr::X_MEAS_2 => self.inputs.x_meas[1] = value,
             _ => return Err(format!("no settable Real variable with value reference {r}")),
         }
-        self.outputs = None;
         Ok(())
     }
 
@@ -370,7 +362,6 @@ impl Model for ControllerFmu {
         }
         let c = self.controller.as_mut().ok_or_else(|| StepError::Error("not initialised".into()))?;
         c.step(&self.inputs);
-        self.outputs = None;
         Ok(())
     }
 
@@ -404,7 +395,6 @@ impl Model for ControllerFmu {
         };
         self.params = params;
         self.inputs = ControllerInputs { x_target: [inp[0], inp[1]], x_meas: [inp[2], inp[3]] };
-        self.outputs = None;
         Ok(())
     }
 }

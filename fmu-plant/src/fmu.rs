@@ -127,7 +127,6 @@ pub struct PlantFmu {
     inputs: LabInputs,
     t0: f64,
     lab: Option<Laboratory>,
-    outputs: Option<LabOutputs>,
 }
 
 impl PlantFmu {
@@ -156,19 +155,14 @@ impl PlantFmu {
             let mut lab = Laboratory::new(&self.params)?;
             lab.set_time(self.t0);
             self.lab = Some(lab);
-            self.outputs = None;
         }
         Ok(self.lab.as_mut().expect("just built"))
     }
 
+    /// The outputs for the current inputs (the laboratory evaluates each point and input once).
     fn outputs(&mut self) -> Result<LabOutputs, String> {
-        if let Some(o) = self.outputs {
-            return Ok(o);
-        }
         let inputs = self.inputs;
-        let o = self.built()?.evaluate(&inputs);
-        self.outputs = Some(o);
-        Ok(o)
+        Ok(self.built()?.evaluate(&inputs))
     }
 
     fn seed(name: &str, value: i32) -> Result<u64, String> {
@@ -195,7 +189,7 @@ impl Model for PlantFmu {
     }
 
     fn instantiate(_ctx: &Context) -> Result<Self, String> {
-        Ok(Self { params: LabParams::default(), inputs: LabInputs::default(), t0: 0.0, lab: None, outputs: None })
+        Ok(Self { params: LabParams::default(), inputs: LabInputs::default(), t0: 0.0, lab: None })
     }
 
     fn get_real(&mut self, r: u32) -> Result<f64, String> {
@@ -253,7 +247,6 @@ impl Model for PlantFmu {
             vr::U_2 => self.inputs.u[1] = value,
             _ => return Err(format!("no settable Real variable with value reference {r}")),
         }
-        self.outputs = None;
         Ok(())
     }
 
@@ -317,7 +310,6 @@ impl Model for PlantFmu {
         lab.set_time(t);
         lab.step(&self.inputs, h).map_err(StepError::Error)?;
         lab.set_time(t + h);
-        self.outputs = None;
         Ok(())
     }
 
@@ -376,7 +368,6 @@ impl Model for PlantFmu {
         self.params = p;
         self.inputs = LabInputs { u: [u[0], u[1]] };
         self.t0 = t0;
-        self.outputs = None;
         Ok(())
     }
 }

@@ -164,7 +164,8 @@ pub struct Laboratory {
     outputs: LabOutputs,
     /// The sensor-noise generator of `params.noise_seed`.
     noise_source: NoiseSource,
-    /// Bits of (time, inputs) that `outputs` was evaluated for, while the state is unchanged.
+    /// Bits of (time, inputs) that `outputs` was evaluated for; cleared when the state changes at the
+    /// same time (a step, a restore). A new time alone changes the key.
     evaluated: Option<[u64; 3]>,
 }
 
@@ -244,7 +245,6 @@ impl Laboratory {
 
     /// Sets the time of the first communication point (fmi2SetupExperiment's start time).
     pub fn set_start_time(&mut self, t0: f64) {
-        self.evaluated = None;
         self.time_s = t0;
     }
 
@@ -325,13 +325,11 @@ impl Laboratory {
             k.x_pred.gemv(1.0, &k.bd, &self.u, 1.0);
         }
         self.time_s += h;
-        self.evaluated = None;
         Ok(())
     }
 
     /// Sets the time directly (the FMI layer keeps time as t0 + n h).
     pub fn set_time(&mut self, t: f64) {
-        self.evaluated = None;
         self.time_s = t;
     }
 

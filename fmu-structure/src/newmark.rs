@@ -118,19 +118,9 @@ pub struct Newmark {
 }
 
 impl Newmark {
-    /// The integrator for M, C, K (n x n) with the given constants and no load shapes (see
-    /// [`Newmark::with_loads`]). Panics if Kbar = K + a0 M + a1 C is not symmetric positive definite (it is
-    /// for any stable structure).
-    pub fn new(
-        m: DMatrix<f64>,
-        c: DMatrix<f64>,
-        k: &DMatrix<f64>,
-        constants: NewmarkConstants,
-    ) -> Self {
-        Self::with_loads(m, c, k, constants, &[])
-    }
-
-    /// The integrator with load shapes b_j (each n entries): [`Newmark::step_into`] takes their amplitudes.
+    /// The integrator for M, C, K (n x n) with the given constants and load shapes b_j (each n entries):
+    /// [`Newmark::step_into`] takes their amplitudes. Panics if Kbar = K + a0 M + a1 C is not symmetric
+    /// positive definite (it is for any stable structure).
     pub fn with_loads(
         m: DMatrix<f64>,
         c: DMatrix<f64>,
