@@ -1054,7 +1054,7 @@ def test_initial_unknowns_are_computed_in_initialization_mode(kind, open_slave):
     np.testing.assert_array_equal(during, after, err_msg=f"{kind}: {names} in Initialization Mode vs after it")
 
 
-@pytest.mark.parametrize("kind", ["structure", "plant", "controller"])
+@pytest.mark.parametrize("kind", KINDS)
 def test_one_get_real_of_every_variable_equals_the_calls_one_by_one(open_slave, kind):
     """Models evaluate their outputs once per fmi2GetReal (Model::get_reals): the batch, in any order
     and mixing parameters, inputs, outputs and calculated parameters, must return exactly what one
