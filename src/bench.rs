@@ -24,7 +24,9 @@
 use crate::cosim::{System, SystemOptions};
 use crate::fmu::{Fmu, Value, VarType};
 use crate::realtime::{RealtimeReport, Stats};
-use crate::run::{RunSpec, apply_spec, benchmark_metrics, record_points, run_system, system_options};
+use crate::run::{
+    RunSpec, apply_spec, benchmark_metrics, record_points, run_system, system_options,
+};
 use crate::ssp::{FmuSource, SystemDescription};
 use anyhow::{Context, Result, anyhow, bail};
 use fmi::fmi2::schema::Causality;
@@ -99,7 +101,11 @@ impl Default for BenchOptions {
             trial_duration_s: None,
             campaign_repeats: 3,
             threads: 0,
-            python: Some(if venv.exists() { venv } else { PathBuf::from("python3") }),
+            python: Some(if venv.exists() {
+                venv
+            } else {
+                PathBuf::from("python3")
+            }),
             fmpy_script: PathBuf::from("scripts/bench_fmpy_loop.py"),
             fmpy_duration_s: None,
             realtime_s: 10.0,
@@ -341,17 +347,59 @@ impl BenchReport {
         let mut s = String::new();
         let ok = |b: bool| if b { "ok" } else { "MISSED" };
         let m = &self.machine;
-        let _ = writeln!(s, "machine: {} ({} logical CPUs), kernel {}, clocksource {}, load average {:.2} at start / {:.2} at end, Instant::now {:.0} ns", m.cpu_model, m.logical_cpus, m.kernel, m.clocksource, m.load_average_1m, m.load_average_1m_end, m.timer_overhead_s * 1e9);
-        let _ = writeln!(s, "record: {}; communication step {:.2} us; budget per point: median {:.2} us, p99.9 {:.2} us", self.record, us(COMM_STEP_S), us(BUDGET_MEDIAN_S), us(BUDGET_P999_S));
+        let _ = writeln!(
+            s,
+            "machine: {} ({} logical CPUs), kernel {}, clocksource {}, load average {:.2} at start / {:.2} at end, Instant::now {:.0} ns",
+            m.cpu_model,
+            m.logical_cpus,
+            m.kernel,
+            m.clocksource,
+            m.load_average_1m,
+            m.load_average_1m_end,
+            m.timer_overhead_s * 1e9
+        );
+        let _ = writeln!(
+            s,
+            "record: {}; communication step {:.2} us; budget per point: median {:.2} us, p99.9 {:.2} us",
+            self.record,
+            us(COMM_STEP_S),
+            us(BUDGET_MEDIAN_S),
+            us(BUDGET_P999_S)
+        );
         let _ = writeln!(s);
-        let _ = writeln!(s, "(a) FMU calls, each instance alone (us per call; {} timed calls each)", self.fmus.first().map(|f| f.do_step.n).unwrap_or(0));
-        let _ = writeln!(s, "{:<11} {:<19} {:>5} {:>8} {:>8} {:>8} {:>8}", "instance", "call", "vars", "median", "p99", "p99.9", "max");
+        let _ = writeln!(
+            s,
+            "(a) FMU calls, each instance alone (us per call; {} timed calls each)",
+            self.fmus.first().map(|f| f.do_step.n).unwrap_or(0)
+        );
+        let _ = writeln!(
+            s,
+            "{:<11} {:<19} {:>5} {:>8} {:>8} {:>8} {:>8}",
+            "instance", "call", "vars", "median", "p99", "p99.9", "max"
+        );
         for f in &self.fmus {
             let row = |s: &mut String, call: &str, vars: usize, st: &Stats| {
-                let _ = writeln!(s, "{:<11} {:<19} {:>5} {:>8.3} {:>8.3} {:>8.3} {:>8.2}", f.instance, call, vars, us(st.median_s), us(st.p99_s), us(st.p999_s), us(st.max_s));
+                let _ = writeln!(
+                    s,
+                    "{:<11} {:<19} {:>5} {:>8.3} {:>8.3} {:>8.3} {:>8.2}",
+                    f.instance,
+                    call,
+                    vars,
+                    us(st.median_s),
+                    us(st.p99_s),
+                    us(st.p999_s),
+                    us(st.max_s)
+                );
             };
             row(&mut s, "fmi2DoStep", 0, &f.do_step);
-            let _ = writeln!(s, "{:<11} {:<19} {:>5} {:>8.3}   (median of 100-call block means)", f.instance, "fmi2DoStep", "", us(f.do_step_batched_mean_s));
+            let _ = writeln!(
+                s,
+                "{:<11} {:<19} {:>5} {:>8.3}   (median of 100-call block means)",
+                f.instance,
+                "fmi2DoStep",
+                "",
+                us(f.do_step_batched_mean_s)
+            );
             row(&mut s, "fmi2GetReal (outs)", f.n_outputs, &f.get_outputs);
             row(&mut s, "  same, again", f.n_outputs, &f.get_outputs_again);
             if let Some(st) = &f.set_inputs {
@@ -372,9 +420,17 @@ impl BenchReport {
             ok(st.p999_ok),
             us(st.step.max_s),
             us(st.step.mean_s),
-            st.run_medians_s.iter().map(|v| (us(*v) * 1000.0).round() / 1000.0).collect::<Vec<_>>()
+            st.run_medians_s
+                .iter()
+                .map(|v| (us(*v) * 1000.0).round() / 1000.0)
+                .collect::<Vec<_>>()
         );
-        let _ = writeln!(s, "    = {:.2} % of the step at the median (budget 1 %), {:.2} % at p99.9 (budget 5 %)", 100.0 * st.step.median_s / COMM_STEP_S, 100.0 * st.step.p999_s / COMM_STEP_S);
+        let _ = writeln!(
+            s,
+            "    = {:.2} % of the step at the median (budget 1 %), {:.2} % at p99.9 (budget 5 %)",
+            100.0 * st.step.median_s / COMM_STEP_S,
+            100.0 * st.step.p999_s / COMM_STEP_S
+        );
         let e = &self.end_to_end;
         let _ = writeln!(
             s,
@@ -390,7 +446,16 @@ impl BenchReport {
             e.build.max_s * 1e3
         );
         let d = &self.design.design;
-        let _ = writeln!(s, "(d) controller synthesis (Controller::design, default params, {} runs): median {:.2} ms [{}; target < {:.0} ms], p99 {:.2} ms, max {:.2} ms", d.n, d.median_s * 1e3, ok(self.design.ok), DESIGN_TARGET_S * 1e3, d.p99_s * 1e3, d.max_s * 1e3);
+        let _ = writeln!(
+            s,
+            "(d) controller synthesis (Controller::design, default params, {} runs): median {:.2} ms [{}; target < {:.0} ms], p99 {:.2} ms, max {:.2} ms",
+            d.n,
+            d.median_s * 1e3,
+            ok(self.design.ok),
+            DESIGN_TARGET_S * 1e3,
+            d.p99_s * 1e3,
+            d.max_s * 1e3
+        );
         let c = &self.campaign;
         let _ = writeln!(
             s,
@@ -404,10 +469,26 @@ impl BenchReport {
             c.speedup,
             ok(c.ok),
             SPEEDUP_TARGET,
-            if c.deterministic { "; identical J1-J10 on 1 and N threads" } else { "; J1-J10 DIFFER between 1 and N threads" }
+            if c.deterministic {
+                "; identical J1-J10 on 1 and N threads"
+            } else {
+                "; J1-J10 DIFFER between 1 and N threads"
+            }
         );
-        let _ = writeln!(s, "    campaign wall times: 1 thread {:?} s, {} threads {:?} s", round3(&c.serial_s), c.threads, round3(&c.parallel_s));
-        let _ = writeln!(s, "    campaign CPU times (process user+sys): 1 thread {:?} s, {} threads {:?} s", round3(&c.serial_cpu_s), c.threads, round3(&c.parallel_cpu_s));
+        let _ = writeln!(
+            s,
+            "    campaign wall times: 1 thread {:?} s, {} threads {:?} s",
+            round3(&c.serial_s),
+            c.threads,
+            round3(&c.parallel_s)
+        );
+        let _ = writeln!(
+            s,
+            "    campaign CPU times (process user+sys): 1 thread {:?} s, {} threads {:?} s",
+            round3(&c.serial_cpu_s),
+            c.threads,
+            round3(&c.parallel_cpu_s)
+        );
         match &self.fmpy {
             Ok(f) => {
                 let _ = writeln!(
@@ -426,7 +507,8 @@ impl BenchReport {
                 );
                 // What bounds the ratio: the importer's cost per call, paid on every call of a point.
                 if let Some(c) = self.fmus.iter().find(|c| c.instance == "controller") {
-                    let rust_call = (c.get_outputs_again.median_s - self.machine.timer_overhead_s).max(1e-9);
+                    let rust_call =
+                        (c.get_outputs_again.median_s - self.machine.timer_overhead_s).max(1e-9);
                     let n = f.calls_per_step as f64;
                     let fmu_work = (f.rust_step.median_s - n * rust_call).max(0.0);
                     let _ = writeln!(
@@ -460,7 +542,9 @@ fn round3(v: &[f64]) -> Vec<f64> {
 }
 
 fn read_trim(path: &str) -> String {
-    std::fs::read_to_string(path).map(|s| s.trim().to_string()).unwrap_or_else(|_| "unknown".into())
+    std::fs::read_to_string(path)
+        .map(|s| s.trim().to_string())
+        .unwrap_or_else(|_| "unknown".into())
 }
 
 /// User + system CPU time of this process (all threads), s; from /proc/self/stat (clock ticks
@@ -470,12 +554,20 @@ fn process_cpu_s() -> f64 {
     // Fields after the parenthesised command name: state is field 3, utime 14, stime 15.
     let rest = stat.rsplit_once(')').map(|(_, r)| r).unwrap_or("");
     let f: Vec<&str> = rest.split_whitespace().collect();
-    let tick = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(f64::NAN);
+    let tick = |i: usize| {
+        f.get(i)
+            .and_then(|v| v.parse::<f64>().ok())
+            .unwrap_or(f64::NAN)
+    };
     (tick(11) + tick(12)) / 100.0
 }
 
 fn load_average() -> f64 {
-    read_trim("/proc/loadavg").split_whitespace().next().and_then(|v| v.parse().ok()).unwrap_or(f64::NAN)
+    read_trim("/proc/loadavg")
+        .split_whitespace()
+        .next()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(f64::NAN)
 }
 
 fn timer_overhead() -> f64 {
@@ -492,11 +584,20 @@ fn timer_overhead() -> f64 {
 /// The machine the bench runs on.
 pub fn machine() -> Machine {
     let cpuinfo = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
-    let cpu_model = cpuinfo.lines().find_map(|l| l.strip_prefix("model name").and_then(|r| r.split_once(':')).map(|(_, v)| v.trim().to_string())).unwrap_or_else(|| "unknown".into());
+    let cpu_model = cpuinfo
+        .lines()
+        .find_map(|l| {
+            l.strip_prefix("model name")
+                .and_then(|r| r.split_once(':'))
+                .map(|(_, v)| v.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown".into());
     let load_average_1m = load_average();
     Machine {
         cpu_model,
-        logical_cpus: std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
+        logical_cpus: std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1),
         kernel: read_trim("/proc/sys/kernel/osrelease"),
         clocksource: read_trim("/sys/devices/system/clocksource/clocksource0/current_clocksource"),
         load_average_1m,
@@ -522,11 +623,22 @@ fn fmu_costs(desc: &SystemDescription, opts: &BenchOptions) -> Result<Vec<FmuCos
     let mut out = Vec::new();
     let calls = opts.fmu_calls.max(1);
     for c in &desc.components {
-        let file = Path::new(&c.source).file_name().map(|f| opts.fmu_dir.join(f)).ok_or_else(|| anyhow!("component '{}': source '{}' has no file name", c.name, c.source))?;
+        let file = Path::new(&c.source)
+            .file_name()
+            .map(|f| opts.fmu_dir.join(f))
+            .ok_or_else(|| {
+                anyhow!(
+                    "component '{}': source '{}' has no file name",
+                    c.name,
+                    c.source
+                )
+            })?;
         let fi = match loaded.iter().position(|(s, _)| s == &c.source) {
             Some(i) => i,
             None => {
-                let fmu = Fmu::load(&file).with_context(|| "the FMUs are built by `marths package --out dist`".to_string())?;
+                let fmu = Fmu::load(&file).with_context(|| {
+                    "the FMUs are built by `marths package --out dist`".to_string()
+                })?;
                 loaded.push((c.source.clone(), fmu));
                 loaded.len() - 1
             }
@@ -535,12 +647,24 @@ fn fmu_costs(desc: &SystemDescription, opts: &BenchOptions) -> Result<Vec<FmuCos
         let mut slave = fmu.instantiate(&c.name)?;
         slave.setup_experiment(0.0, None)?;
         for (name, value) in &c.parameters {
-            let var = fmu.variable(name).ok_or_else(|| anyhow!("{}: {} has no variable '{name}'", c.name, fmu.model_identifier))?;
+            let var = fmu.variable(name).ok_or_else(|| {
+                anyhow!(
+                    "{}: {} has no variable '{name}'",
+                    c.name,
+                    fmu.model_identifier
+                )
+            })?;
             slave.set(var, &coerce(var.ty, value))?;
         }
         slave.enter_initialization_mode()?;
         slave.exit_initialization_mode()?;
-        let real = |causality: Causality| -> Vec<u32> { fmu.variables.iter().filter(|v| v.causality == causality && v.ty == VarType::Real).map(|v| v.vr).collect() };
+        let real = |causality: Causality| -> Vec<u32> {
+            fmu.variables
+                .iter()
+                .filter(|v| v.causality == causality && v.ty == VarType::Real)
+                .map(|v| v.vr)
+                .collect()
+        };
         let out_vrs = real(Causality::Output);
         let in_vrs = real(Causality::Input);
         let mut outs = vec![0.0; out_vrs.len()];
@@ -596,14 +720,24 @@ fn fmu_costs(desc: &SystemDescription, opts: &BenchOptions) -> Result<Vec<FmuCos
             do_step_batched_mean_s: batched,
             get_outputs: Stats::from_ns(&mut t_get),
             get_outputs_again: Stats::from_ns(&mut t_get2),
-            set_inputs: if in_vrs.is_empty() { None } else { Some(Stats::from_ns(&mut t_set)) },
+            set_inputs: if in_vrs.is_empty() {
+                None
+            } else {
+                Some(Stats::from_ns(&mut t_set))
+            },
         });
     }
     Ok(out)
 }
 
 /// (b) Every `System::step` of `runs` full runs; also returns the first run's samples in step order.
-fn step_distribution(desc: &SystemDescription, source: &FmuSource, sys_opts: &SystemOptions, points: usize, opts: &BenchOptions) -> Result<(StepBench, Vec<u64>)> {
+fn step_distribution(
+    desc: &SystemDescription,
+    source: &FmuSource,
+    sys_opts: &SystemOptions,
+    points: usize,
+    opts: &BenchOptions,
+) -> Result<(StepBench, Vec<u64>)> {
     let steps = points.saturating_sub(1);
     if steps == 0 {
         bail!("the record has no steps");
@@ -639,7 +773,17 @@ fn step_distribution(desc: &SystemDescription, source: &FmuSource, sys_opts: &Sy
         run_medians_s.push(Stats::from_ns(&mut ns).median_s);
     }
     let step = Stats::from_ns(&mut pooled);
-    Ok((StepBench { steps_per_run: steps, runs, step, run_medians_s, median_ok: step.median_s <= BUDGET_MEDIAN_S, p999_ok: step.p999_s <= BUDGET_P999_S }, first))
+    Ok((
+        StepBench {
+            steps_per_run: steps,
+            runs,
+            step,
+            run_medians_s,
+            median_ok: step.median_s <= BUDGET_MEDIAN_S,
+            p999_ok: step.p999_s <= BUDGET_P999_S,
+        },
+        first,
+    ))
 }
 
 /// (c) Whole runs, as `marths run` does them (without writing files).
@@ -662,7 +806,12 @@ fn end_to_end(opts: &BenchOptions, spec: &RunSpec, points: usize) -> Result<EndT
         sys.terminate()?;
     }
     let total = Stats::from_secs(&total);
-    Ok(EndToEnd { points, build: Stats::from_secs(&build), total, realtime_factor: (points - 1) as f64 * COMM_STEP_S / total.median_s })
+    Ok(EndToEnd {
+        points,
+        build: Stats::from_secs(&build),
+        total,
+        realtime_factor: (points - 1) as f64 * COMM_STEP_S / total.median_s,
+    })
 }
 
 /// (d) The controller synthesis.
@@ -670,39 +819,86 @@ fn design_bench(opts: &BenchOptions) -> Result<DesignBench> {
     use marths_controller_model::controller::{Controller, ControllerParams};
     let params = ControllerParams::default();
     for _ in 0..2 {
-        std::hint::black_box(Controller::design(&params).map_err(|e| anyhow!("controller design: {e}"))?);
+        std::hint::black_box(
+            Controller::design(&params).map_err(|e| anyhow!("controller design: {e}"))?,
+        );
     }
     let mut ns = Vec::with_capacity(opts.design_runs.max(1));
     for _ in 0..opts.design_runs.max(1) {
         let t = Instant::now();
-        let c = Controller::design(std::hint::black_box(&params)).map_err(|e| anyhow!("controller design: {e}"))?;
+        let c = Controller::design(std::hint::black_box(&params))
+            .map_err(|e| anyhow!("controller design: {e}"))?;
         ns.push(elapsed_ns(t));
         std::hint::black_box(c);
     }
     let design = Stats::from_ns(&mut ns);
-    Ok(DesignBench { design, ok: design.median_s < DESIGN_TARGET_S })
+    Ok(DesignBench {
+        design,
+        ok: design.median_s < DESIGN_TARGET_S,
+    })
 }
 
 /// One campaign trial: uncertain plant `i`, build + run + J1-J10; returns the metrics as JSON.
-fn trial(desc: &SystemDescription, source: &FmuSource, record: &str, i: usize, duration: Option<f64>, points: usize) -> Result<serde_json::Value> {
-    let spec = RunSpec { record: record.into(), uncertain: true, plant_seed: 1 + i as i32, noise_seed: 123 + i as i32, duration, ..RunSpec::default() };
+fn trial(
+    desc: &SystemDescription,
+    source: &FmuSource,
+    record: &str,
+    i: usize,
+    duration: Option<f64>,
+    points: usize,
+) -> Result<serde_json::Value> {
+    let spec = RunSpec {
+        record: record.into(),
+        uncertain: true,
+        plant_seed: 1 + i as i32,
+        noise_seed: 123 + i as i32,
+        duration,
+        ..RunSpec::default()
+    };
     let mut d = desc.clone();
     apply_spec(&mut d, &spec);
-    let rec = run_system(&d, source, &system_options(&spec), points, |_| {}).with_context(|| format!("trial {i} (plant seed {})", spec.plant_seed))?;
+    let rec = run_system(&d, source, &system_options(&spec), points, |_| {})
+        .with_context(|| format!("trial {i} (plant seed {})", spec.plant_seed))?;
     Ok(benchmark_metrics(&rec)?.to_json())
 }
 
-fn campaign(desc: &SystemDescription, source: &FmuSource, opts: &BenchOptions, points: usize, record_points: usize) -> Result<CampaignBench> {
+fn campaign(
+    desc: &SystemDescription,
+    source: &FmuSource,
+    opts: &BenchOptions,
+    points: usize,
+    record_points: usize,
+) -> Result<CampaignBench> {
     let trials = opts.trials.max(1);
-    let threads = if opts.threads > 0 { opts.threads } else { std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1) };
-    let pool = |n: usize| rayon::ThreadPoolBuilder::new().num_threads(n).build().map_err(|e| anyhow!("thread pool: {e}"));
+    let threads = if opts.threads > 0 {
+        opts.threads
+    } else {
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+    };
+    let pool = |n: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build()
+            .map_err(|e| anyhow!("thread pool: {e}"))
+    };
     let (p1, pn) = (pool(1)?, pool(threads)?);
-    let duration = if points < record_points { Some((points - 1) as f64 * COMM_STEP_S) } else { None };
+    let duration = if points < record_points {
+        Some((points - 1) as f64 * COMM_STEP_S)
+    } else {
+        None
+    };
     let run = |p: &rayon::ThreadPool| -> Result<(f64, f64, Vec<serde_json::Value>)> {
         let cpu = process_cpu_s();
         let t = Instant::now();
         // Each System is built inside its worker (fmi instances are !Send).
-        let r: Result<Vec<_>> = p.install(|| (0..trials).into_par_iter().map(|i| trial(desc, source, &opts.record, i, duration, points)).collect());
+        let r: Result<Vec<_>> = p.install(|| {
+            (0..trials)
+                .into_par_iter()
+                .map(|i| trial(desc, source, &opts.record, i, duration, points))
+                .collect()
+        });
         Ok((t.elapsed().as_secs_f64(), process_cpu_s() - cpu, r?))
     };
     let mut serial_s = Vec::new();
@@ -711,7 +907,12 @@ fn campaign(desc: &SystemDescription, source: &FmuSource, opts: &BenchOptions, p
     let mut parallel_cpu_s = Vec::new();
     let mut deterministic = true;
     // Warm-up (page cache, temp folders): one trial per worker.
-    pn.install(|| (0..threads).into_par_iter().map(|i| trial(desc, source, &opts.record, i, duration, points.min(2048))).collect::<Result<Vec<_>>>())?;
+    pn.install(|| {
+        (0..threads)
+            .into_par_iter()
+            .map(|i| trial(desc, source, &opts.record, i, duration, points.min(2048)))
+            .collect::<Result<Vec<_>>>()
+    })?;
     for _ in 0..opts.campaign_repeats.max(1) {
         let (ts, cs, ms) = run(&p1)?;
         let (tp, cp, mp) = run(&pn)?;
@@ -742,7 +943,13 @@ fn campaign(desc: &SystemDescription, source: &FmuSource, opts: &BenchOptions, p
 
 /// (f) Runs the fmpy loop script; `rust_first_run` are the Rust step times of a full run in order,
 /// `pooled` the statistics of all of (b).
-fn fmpy_bench(opts: &BenchOptions, python: &Path, steps: usize, rust_first_run: &[u64], pooled: Option<Stats>) -> std::result::Result<FmpyBench, String> {
+fn fmpy_bench(
+    opts: &BenchOptions,
+    python: &Path,
+    steps: usize,
+    rust_first_run: &[u64],
+    pooled: Option<Stats>,
+) -> std::result::Result<FmpyBench, String> {
     let steps = steps.min(rust_first_run.len());
     let out = std::process::Command::new(python)
         .arg(&opts.fmpy_script)
@@ -754,15 +961,36 @@ fn fmpy_bench(opts: &BenchOptions, python: &Path, steps: usize, rust_first_run: 
         .arg(steps.to_string())
         .stdin(std::process::Stdio::null())
         .output()
-        .map_err(|e| format!("cannot run {} {}: {e}", python.display(), opts.fmpy_script.display()))?;
+        .map_err(|e| {
+            format!(
+                "cannot run {} {}: {e}",
+                python.display(),
+                opts.fmpy_script.display()
+            )
+        })?;
     if !out.status.success() {
         let err = String::from_utf8_lossy(&out.stderr);
         let tail: Vec<&str> = err.lines().rev().take(5).collect();
-        return Err(format!("{} exited with {}: {}", opts.fmpy_script.display(), out.status, tail.into_iter().rev().collect::<Vec<_>>().join(" | ")));
+        return Err(format!(
+            "{} exited with {}: {}",
+            opts.fmpy_script.display(),
+            out.status,
+            tail.into_iter().rev().collect::<Vec<_>>().join(" | ")
+        ));
     }
     let text = String::from_utf8_lossy(&out.stdout);
-    let v: serde_json::Value = serde_json::from_str(text.trim()).map_err(|e| format!("{} printed no JSON ({e}): {}", opts.fmpy_script.display(), text.trim()))?;
-    let num = |k: &str| v.get(k).and_then(|x| x.as_f64()).ok_or_else(|| format!("fmpy JSON lacks '{k}'"));
+    let v: serde_json::Value = serde_json::from_str(text.trim()).map_err(|e| {
+        format!(
+            "{} printed no JSON ({e}): {}",
+            opts.fmpy_script.display(),
+            text.trim()
+        )
+    })?;
+    let num = |k: &str| {
+        v.get(k)
+            .and_then(|x| x.as_f64())
+            .ok_or_else(|| format!("fmpy JSON lacks '{k}'"))
+    };
     let fmpy_step = Stats {
         n: v.get("steps").and_then(|x| x.as_u64()).unwrap_or(0) as usize,
         min_s: num("min_s")?,
@@ -773,7 +1001,10 @@ fn fmpy_bench(opts: &BenchOptions, python: &Path, steps: usize, rust_first_run: 
         max_s: num("max_s")?,
     };
     if fmpy_step.n != steps {
-        return Err(format!("fmpy loop timed {} steps, asked for {steps}", fmpy_step.n));
+        return Err(format!(
+            "fmpy loop timed {} steps, asked for {steps}",
+            fmpy_step.n
+        ));
     }
     // The same steps of the Rust master: all of (b) when the fmpy run covers whole runs, else the
     // first `steps` of its first run.
@@ -792,8 +1023,16 @@ fn fmpy_bench(opts: &BenchOptions, python: &Path, steps: usize, rust_first_run: 
         calls_per_step,
         fmpy_get_call_s,
         steps,
-        python_version: v.get("python").and_then(|x| x.as_str()).unwrap_or("?").to_string(),
-        fmpy_version: v.get("fmpy").and_then(|x| x.as_str()).unwrap_or("?").to_string(),
+        python_version: v
+            .get("python")
+            .and_then(|x| x.as_str())
+            .unwrap_or("?")
+            .to_string(),
+        fmpy_version: v
+            .get("fmpy")
+            .and_then(|x| x.as_str())
+            .unwrap_or("?")
+            .to_string(),
         fmpy_step,
         rust_step,
         ratio,
@@ -805,15 +1044,22 @@ fn fmpy_bench(opts: &BenchOptions, python: &Path, steps: usize, rust_first_run: 
 pub fn run_bench_with(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Result<BenchReport> {
     let started = Instant::now();
     let machine = machine();
-    let spec = RunSpec { record: opts.record.clone(), ..RunSpec::default() };
-    let (mut desc, source) = SystemDescription::load(&opts.system).with_context(|| "loading the benchmark system (build it with `marths package --out dist`)".to_string())?;
+    let spec = RunSpec {
+        record: opts.record.clone(),
+        ..RunSpec::default()
+    };
+    let (mut desc, source) = SystemDescription::load(&opts.system).with_context(|| {
+        "loading the benchmark system (build it with `marths package --out dist`)".to_string()
+    })?;
     apply_spec(&mut desc, &spec);
     let sys_opts = system_options(&spec);
     let points = record_points(&opts.record, COMM_STEP_S)?;
     let limit = |d: Option<f64>| -> Result<usize> {
         match d {
             None => Ok(points),
-            Some(d) if d.is_finite() && d > 0.0 => Ok(points.min((d / COMM_STEP_S).round() as usize + 1).max(3)),
+            Some(d) if d.is_finite() && d > 0.0 => {
+                Ok(points.min((d / COMM_STEP_S).round() as usize + 1).max(3))
+            }
             Some(d) => bail!("duration {d} s must be a positive number"),
         }
     };
@@ -831,7 +1077,13 @@ pub fn run_bench_with(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Re
     let fmpy = match &opts.python {
         Some(py) => {
             progress("(f) fmpy loop");
-            fmpy_bench(opts, py, limit(opts.fmpy_duration_s)? - 1, &first_run, Some(step.step))
+            fmpy_bench(
+                opts,
+                py,
+                limit(opts.fmpy_duration_s)? - 1,
+                &first_run,
+                Some(step.step),
+            )
         }
         None => Err("no Python given".into()),
     };
@@ -847,7 +1099,18 @@ pub fn run_bench_with(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Re
     };
     let mut machine = machine;
     machine.load_average_1m_end = load_average();
-    Ok(BenchReport { machine, record: opts.record.clone(), fmus, step, end_to_end, design, campaign, fmpy, realtime, wall_s: started.elapsed().as_secs_f64() })
+    Ok(BenchReport {
+        machine,
+        record: opts.record.clone(),
+        fmus,
+        step,
+        end_to_end,
+        design,
+        campaign,
+        fmpy,
+        realtime,
+        wall_s: started.elapsed().as_secs_f64(),
+    })
 }
 
 /// Runs every measurement (quietly).

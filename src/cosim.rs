@@ -93,7 +93,12 @@ pub struct SystemOptions {
 
 impl Default for SystemOptions {
     fn default() -> Self {
-        Self { dt: 1.0 / 1024.0, algorithm: Algorithm::GaussSeidel, substeps: HashMap::new(), overrides: Vec::new() }
+        Self {
+            dt: 1.0 / 1024.0,
+            algorithm: Algorithm::GaussSeidel,
+            substeps: HashMap::new(),
+            overrides: Vec::new(),
+        }
     }
 }
 
@@ -101,7 +106,11 @@ impl System {
     /// Loads the FMUs of `desc`, instantiates and parameterises them, resolves the connections
     /// and the evaluation order, and initialises (through exit of initialisation mode and the
     /// first output propagation).
-    pub fn build(desc: &SystemDescription, source: &FmuSource, opts: &SystemOptions) -> Result<Self> {
+    pub fn build(
+        desc: &SystemDescription,
+        source: &FmuSource,
+        opts: &SystemOptions,
+    ) -> Result<Self> {
         if !(opts.dt.is_finite() && opts.dt > 0.0) {
             bail!("communication step {} s must be finite and > 0", opts.dt);
         }
@@ -113,7 +122,9 @@ impl System {
             let fi = match fmu_of_source.get(&c.source) {
                 Some(&i) => i,
                 None => {
-                    let (label, bytes) = source.read(&c.source).with_context(|| format!("component '{}'", c.name))?;
+                    let (label, bytes) = source
+                        .read(&c.source)
+                        .with_context(|| format!("component '{}'", c.name))?;
                     fmus.push(Fmu::from_bytes(&label, bytes)?);
                     fmu_of_source.insert(c.source.clone(), fmus.len() - 1);
                     fmus.len() - 1
@@ -125,7 +136,11 @@ impl System {
             if substeps == 0 {
                 bail!("instance '{}': substeps must be >= 1", c.name);
             }
-            let outs: Vec<_> = fmu.variables.iter().filter(|v| v.causality == Causality::Output && v.ty == VarType::Real).collect();
+            let outs: Vec<_> = fmu
+                .variables
+                .iter()
+                .filter(|v| v.causality == Causality::Output && v.ty == VarType::Real)
+                .collect();
             nodes.push(Node {
                 name: c.name.clone(),
                 fmu: fi,
@@ -149,41 +164,98 @@ impl System {
         let max_substeps = nodes.iter().map(|n| n.substeps).max().unwrap_or(1);
         for n in &mut nodes {
             if max_substeps % n.substeps != 0 {
-                bail!("instance '{}' steps {} times per macro step, which does not divide the fastest rate ({max_substeps})", n.name, n.substeps);
+                bail!(
+                    "instance '{}' steps {} times per macro step, which does not divide the fastest rate ({max_substeps})",
+                    n.name,
+                    n.substeps
+                );
             }
             n.stride = max_substeps / n.substeps;
         }
-        let index: HashMap<String, usize> = nodes.iter().enumerate().map(|(i, n)| (n.name.clone(), i)).collect();
+        let index: HashMap<String, usize> = nodes
+            .iter()
+            .enumerate()
+            .map(|(i, n)| (n.name.clone(), i))
+            .collect();
         // Resolve connections.
         let mut links = Vec::new();
         let mut driven: HashMap<(usize, u32), String> = HashMap::new();
         for c in &desc.connections {
-            let what = format!("connection {}.{} -> {}.{}", c.start_element, c.start_connector, c.end_element, c.end_connector);
+            let what = format!(
+                "connection {}.{} -> {}.{}",
+                c.start_element, c.start_connector, c.end_element, c.end_connector
+            );
             let (si, di) = (index[&c.start_element], index[&c.end_element]);
             let sf = &fmus[nodes[si].fmu];
             let df = &fmus[nodes[di].fmu];
-            let sv = sf.variable(&c.start_connector).ok_or_else(|| anyhow!("{what}: '{}' ({}) has no variable '{}'", c.start_element, sf.model_identifier, c.start_connector))?;
-            let dv = df.variable(&c.end_connector).ok_or_else(|| anyhow!("{what}: '{}' ({}) has no variable '{}'", c.end_element, df.model_identifier, c.end_connector))?;
+            let sv = sf.variable(&c.start_connector).ok_or_else(|| {
+                anyhow!(
+                    "{what}: '{}' ({}) has no variable '{}'",
+                    c.start_element,
+                    sf.model_identifier,
+                    c.start_connector
+                )
+            })?;
+            let dv = df.variable(&c.end_connector).ok_or_else(|| {
+                anyhow!(
+                    "{what}: '{}' ({}) has no variable '{}'",
+                    c.end_element,
+                    df.model_identifier,
+                    c.end_connector
+                )
+            })?;
             if sv.causality != Causality::Output {
-                bail!("{what}: {}.{} is not an output (causality {:?})", c.start_element, c.start_connector, sv.causality);
+                bail!(
+                    "{what}: {}.{} is not an output (causality {:?})",
+                    c.start_element,
+                    c.start_connector,
+                    sv.causality
+                );
             }
             if dv.causality != Causality::Input {
-                bail!("{what}: {}.{} is not an input (causality {:?})", c.end_element, c.end_connector, dv.causality);
+                bail!(
+                    "{what}: {}.{} is not an input (causality {:?})",
+                    c.end_element,
+                    c.end_connector,
+                    dv.causality
+                );
             }
             if sv.ty != dv.ty {
-                bail!("{what}: type mismatch: {} is {} but {} is {}", c.start_connector, sv.ty.as_str(), c.end_connector, dv.ty.as_str());
+                bail!(
+                    "{what}: type mismatch: {} is {} but {} is {}",
+                    c.start_connector,
+                    sv.ty.as_str(),
+                    c.end_connector,
+                    dv.ty.as_str()
+                );
             }
             if sv.ty != VarType::Real {
-                bail!("{what}: only Real connections are supported (this one is {})", sv.ty.as_str());
+                bail!(
+                    "{what}: only Real connections are supported (this one is {})",
+                    sv.ty.as_str()
+                );
             }
             if let Some(prev) = driven.insert((di, dv.vr), what.clone()) {
-                bail!("{what}: input {}.{} is already driven by {prev}", c.end_element, c.end_connector);
+                bail!(
+                    "{what}: input {}.{} is already driven by {prev}",
+                    c.end_element,
+                    c.end_connector
+                );
             }
-            let src_pos = nodes[si].out_vrs.iter().position(|&v| v == sv.vr).expect("Real output in the buffer");
+            let src_pos = nodes[si]
+                .out_vrs
+                .iter()
+                .position(|&v| v == sv.vr)
+                .expect("Real output in the buffer");
             let dst_pos = nodes[di].in_vrs.len();
             nodes[di].in_vrs.push(dv.vr);
             nodes[di].in_vals.push(0.0);
-            links.push(Link { src: si, src_pos, dst: di, dst_pos });
+            links.push(Link {
+                src: si,
+                src_pos,
+                dst: di,
+                dst_pos,
+            });
         }
         let order = evaluation_order(&nodes, &fmus, &links)?;
         let rank: Vec<usize> = {
@@ -207,12 +279,31 @@ impl System {
                 let f = &fmus[nodes[i].fmu];
                 late_links[i].iter().any(|&li: &usize| {
                     let vr = nodes[i].in_vrs[links[li].dst_pos];
-                    let dv = f.variables.iter().position(|v| v.vr == vr && v.causality == Causality::Input).expect("known");
-                    f.variables.iter().any(|o| o.causality == Causality::Output && o.depends_on.contains(&dv))
+                    let dv = f
+                        .variables
+                        .iter()
+                        .position(|v| v.vr == vr && v.causality == Causality::Input)
+                        .expect("known");
+                    f.variables
+                        .iter()
+                        .any(|o| o.causality == Causality::Output && o.depends_on.contains(&dv))
                 })
             })
             .collect();
-        let mut sys = System { nodes, links, order, early_links, late_links, refresh, dt: opts.dt, t0: desc.start_time, algorithm: opts.algorithm, max_substeps, macro_steps: 0, fmus };
+        let mut sys = System {
+            nodes,
+            links,
+            order,
+            early_links,
+            late_links,
+            refresh,
+            dt: opts.dt,
+            t0: desc.start_time,
+            algorithm: opts.algorithm,
+            max_substeps,
+            macro_steps: 0,
+            fmus,
+        };
         sys.initialise(desc, opts)?;
         Ok(sys)
     }
@@ -223,21 +314,48 @@ impl System {
             n.slave.setup_experiment(self.t0, None)?;
             let fmu = &self.fmus[n.fmu];
             for (name, value) in &c.parameters {
-                let var = fmu.variable(name).ok_or_else(|| anyhow!("system parameter {}.{name}: {} has no variable '{name}'", c.name, fmu.model_identifier))?;
-                let value = coerce(var.ty, value).map_err(|m| anyhow!("system parameter {}.{name}: {m}", c.name))?;
+                let var = fmu.variable(name).ok_or_else(|| {
+                    anyhow!(
+                        "system parameter {}.{name}: {} has no variable '{name}'",
+                        c.name,
+                        fmu.model_identifier
+                    )
+                })?;
+                let value = coerce(var.ty, value)
+                    .map_err(|m| anyhow!("system parameter {}.{name}: {m}", c.name))?;
                 n.slave.set(var, &value)?;
             }
         }
         for (inst, name, text) in &opts.overrides {
-            let i = self.nodes.iter().position(|n| &n.name == inst).ok_or_else(|| {
-                anyhow!("--set {inst}.{name}={text}: no instance '{inst}' (instances: {})", self.nodes.iter().map(|n| n.name.as_str()).collect::<Vec<_>>().join(", "))
-            })?;
+            let i = self
+                .nodes
+                .iter()
+                .position(|n| &n.name == inst)
+                .ok_or_else(|| {
+                    anyhow!(
+                        "--set {inst}.{name}={text}: no instance '{inst}' (instances: {})",
+                        self.nodes
+                            .iter()
+                            .map(|n| n.name.as_str())
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    )
+                })?;
             let fmu = &self.fmus[self.nodes[i].fmu];
-            let var = fmu.variable(name).ok_or_else(|| anyhow!("--set {inst}.{name}={text}: {} has no variable '{name}'", fmu.model_identifier))?;
+            let var = fmu.variable(name).ok_or_else(|| {
+                anyhow!(
+                    "--set {inst}.{name}={text}: {} has no variable '{name}'",
+                    fmu.model_identifier
+                )
+            })?;
             if !matches!(var.causality, Causality::Parameter | Causality::Input) {
-                bail!("--set {inst}.{name}={text}: '{name}' is not a parameter (causality {:?})", var.causality);
+                bail!(
+                    "--set {inst}.{name}={text}: '{name}' is not a parameter (causality {:?})",
+                    var.causality
+                );
             }
-            let value = Value::parse(var.ty, text).map_err(|m| anyhow!("--set {inst}.{name}={text}: {m}"))?;
+            let value = Value::parse(var.ty, text)
+                .map_err(|m| anyhow!("--set {inst}.{name}={text}: {m}"))?;
             self.nodes[i].slave.set(var, &value)?;
         }
         for n in &mut self.nodes {
@@ -252,12 +370,18 @@ impl System {
 
     /// Instance names in evaluation order.
     pub fn order(&self) -> Vec<&str> {
-        self.order.iter().map(|&i| self.nodes[i].name.as_str()).collect()
+        self.order
+            .iter()
+            .map(|&i| self.nodes[i].name.as_str())
+            .collect()
     }
 
     /// `instance.variable` names of every Real output, in recording order.
     pub fn output_names(&self) -> Vec<String> {
-        self.nodes.iter().flat_map(|n| n.out_names.iter().map(move |v| format!("{}.{v}", n.name))).collect()
+        self.nodes
+            .iter()
+            .flat_map(|n| n.out_names.iter().map(move |v| format!("{}.{v}", n.name)))
+            .collect()
     }
 
     /// The current values of every Real output (same order as [`output_names`](Self::output_names)).
@@ -305,8 +429,14 @@ impl System {
         let n = &mut self.nodes[i];
         n.slave.get_reals(&n.out_vrs, &mut n.out)?;
         if let Some(j) = n.out.iter().position(|v| !v.is_finite()) {
-            let t = self.t0 + (self.macro_steps as f64 + tick as f64 / self.max_substeps as f64) * self.dt;
-            bail!("{}.{} became {} at t = {t} s: the loop is unstable (stopped there)", n.name, n.out_names[j], n.out[j]);
+            let t = self.t0
+                + (self.macro_steps as f64 + tick as f64 / self.max_substeps as f64) * self.dt;
+            bail!(
+                "{}.{} became {} at t = {t} s: the loop is unstable (stopped there)",
+                n.name,
+                n.out_names[j],
+                n.out[j]
+            );
         }
         Ok(())
     }
@@ -363,7 +493,9 @@ impl System {
                 let n = &mut self.nodes[i];
                 let h = self.dt / n.substeps as f64;
                 let t = self.t0 + n.steps as f64 * h;
-                n.slave.do_step(t, h).with_context(|| format!("stopped at t = {t} s, the last completed point"))?;
+                n.slave
+                    .do_step(t, h)
+                    .with_context(|| format!("stopped at t = {t} s, the last completed point"))?;
                 n.steps += 1;
             }
             if self.algorithm == Algorithm::Jacobi {
@@ -405,7 +537,10 @@ fn evaluation_order(nodes: &[Node], fmus: &[Fmu], links: &[Link]) -> Result<Vec<
     let mut labels: Vec<String> = Vec::new();
     let mut id = |inst: usize, var: usize, labels: &mut Vec<String>| -> usize {
         *ids.entry((inst, var)).or_insert_with(|| {
-            labels.push(format!("{}.{}", nodes[inst].name, fmus[nodes[inst].fmu].variables[var].name));
+            labels.push(format!(
+                "{}.{}",
+                nodes[inst].name, fmus[nodes[inst].fmu].variables[var].name
+            ));
             labels.len() - 1
         })
     };
@@ -414,9 +549,15 @@ fn evaluation_order(nodes: &[Node], fmus: &[Fmu], links: &[Link]) -> Result<Vec<
     for l in links {
         let sf = &fmus[nodes[l.src].fmu];
         let df = &fmus[nodes[l.dst].fmu];
-        let sv = sf.variable_index(&nodes[l.src].out_names[l.src_pos]).expect("known");
+        let sv = sf
+            .variable_index(&nodes[l.src].out_names[l.src_pos])
+            .expect("known");
         let dvr = nodes[l.dst].in_vrs[l.dst_pos];
-        let dv = df.variables.iter().position(|v| v.vr == dvr && v.causality == Causality::Input).expect("known");
+        let dv = df
+            .variables
+            .iter()
+            .position(|v| v.vr == dvr && v.causality == Causality::Input)
+            .expect("known");
         let a = id(l.src, sv, &mut labels);
         let b = id(l.dst, dv, &mut labels);
         edges.push((a, b));
@@ -428,7 +569,9 @@ fn evaluation_order(nodes: &[Node], fmus: &[Fmu], links: &[Link]) -> Result<Vec<
             if o.causality == Causality::Output && o.depends_on.contains(&dv) {
                 let c = id(l.dst, oi, &mut labels);
                 edges.push((b, c));
-                let coupled = links.iter().any(|m| m.src == l.dst && nodes[m.src].out_names[m.src_pos] == o.name);
+                let coupled = links
+                    .iter()
+                    .any(|m| m.src == l.dst && nodes[m.src].out_names[m.src_pos] == o.name);
                 feeds |= coupled;
             }
         }
@@ -469,7 +612,10 @@ fn evaluation_order(nodes: &[Node], fmus: &[Fmu], links: &[Link]) -> Result<Vec<
                         }
                         cycle.push(labels[v].clone());
                         cycle[1..].reverse();
-                        bail!("algebraic loop through direct feedthrough: {}", cycle.join(" -> "));
+                        bail!(
+                            "algebraic loop through direct feedthrough: {}",
+                            cycle.join(" -> ")
+                        );
                     }
                     _ => {}
                 }
@@ -505,8 +651,13 @@ fn evaluation_order(nodes: &[Node], fmus: &[Fmu], links: &[Link]) -> Result<Vec<
         }
     }
     if order.len() != n {
-        let stuck: Vec<&str> = (0..n).filter(|i| !order.contains(i)).map(|i| nodes[i].name.as_str()).collect();
-        bail!("the instances {stuck:?} depend on each other through direct feedthrough in both directions; no evaluation order exists");
+        let stuck: Vec<&str> = (0..n)
+            .filter(|i| !order.contains(i))
+            .map(|i| nodes[i].name.as_str())
+            .collect();
+        bail!(
+            "the instances {stuck:?} depend on each other through direct feedthrough in both directions; no evaluation order exists"
+        );
     }
     Ok(order)
 }

@@ -32,18 +32,32 @@ impl DesignReport {
         let design = RchpDesign::new(plant, spec).context("RCHP design failed")?;
         let t = design.loop_shaping.complementary_sensitivity()?;
         let settling_controlled = diagonal_settling_times(&t, SETTLING_WINDOW_S, SETTLING_STEP_S)?;
-        let settling_open_loop = diagonal_settling_times(plant, SETTLING_WINDOW_S, SETTLING_STEP_S)?;
+        let settling_open_loop =
+            diagonal_settling_times(plant, SETTLING_WINDOW_S, SETTLING_STEP_S)?;
         let dc = plant.dc_gain()?;
         let open_loop_steady_state = (0..plant.ninputs()).map(|i| dc[(i, i)]).collect();
         let gd = c2d(plant, spec.dt, Method::Zoh)?;
         let kd = design.discrete.to_state_space()?;
         let p = plant.noutputs();
-        let sampled_closed_loop = kd.series(&gd)?.feedback(&StateSpace::gain(Mat::identity(p, p)).with_sample_time(spec.dt), -1.0)?;
+        let sampled_closed_loop = kd.series(&gd)?.feedback(
+            &StateSpace::gain(Mat::identity(p, p)).with_sample_time(spec.dt),
+            -1.0,
+        )?;
         if !sampled_closed_loop.is_stable() {
-            anyhow::bail!("the sampled closed loop (digital controller at {} s, ZOH plant) is unstable", spec.dt);
+            anyhow::bail!(
+                "the sampled closed loop (digital controller at {} s, ZOH plant) is unstable",
+                spec.dt
+            );
         }
         let open_loop_delay = design.open_loop_delay();
-        Ok(Self { design, open_loop_delay, settling_controlled, settling_open_loop, open_loop_steady_state, sampled_closed_loop })
+        Ok(Self {
+            design,
+            open_loop_delay,
+            settling_controlled,
+            settling_open_loop,
+            open_loop_steady_state,
+            sampled_closed_loop,
+        })
     }
 
     /// The machine-readable report (schema documented in README, checked by tests/python/test_design.py).
@@ -58,7 +72,10 @@ impl DesignReport {
                 "max": v.iter().map(|s| s.max).collect::<Vec<_>>(),
             })
         };
-        let kd = d.discrete.to_state_space().expect("cascade of compatible blocks");
+        let kd = d
+            .discrete
+            .to_state_space()
+            .expect("cascade of compatible blocks");
         let mut kd_json = ss_json(&kd);
         kd_json["dt"] = json!(spec.dt);
         kd_json["method"] = json!(match spec.method {
@@ -94,20 +111,43 @@ impl DesignReport {
         let d = &self.design;
         let syn = &d.loop_shaping.synthesis;
         let ms = |v: f64| v * 1e3;
-        let opt = |v: Option<f64>| v.map_or_else(|| "not settled".to_string(), |t| format!("{t:.5}"));
+        let opt =
+            |v: Option<f64>| v.map_or_else(|| "not settled".to_string(), |t| format!("{t:.5}"));
         let mut s = String::new();
-        s += "RCHP design for the maRTHS benchmark nominal plant (paper: Xie et al. 2025, sec. 4)\n";
+        s +=
+            "RCHP design for the maRTHS benchmark nominal plant (paper: Xie et al. 2025, sec. 4)\n";
         s += &format!(
             "  plant: {} states (minimal, balanced); shaped plant W2 G W1: {} states\n",
             d.loop_shaping.plant.nstates(),
             d.loop_shaping.shaped.nstates()
         );
-        s += &format!("  W1 = diag{:?}  W2 = diag{:?}\n", d.spec.weights.w1, d.spec.weights.w2);
-        s += &format!("  Riccati relative residuals: X {:.1e}, Z {:.1e}\n\n", syn.residual_x, syn.residual_z);
-        s += &format!("  {:<42} {:>12} {:>12}\n", "quantity", "this design", "paper");
-        let row = |s: &mut String, name: &str, v: String, p: &str| *s += &format!("  {name:<42} {v:>12} {p:>12}\n");
-        row(&mut s, "gamma_min", format!("{:.4}", syn.gamma_min), "2.0445");
-        row(&mut s, &format!("gamma = {} gamma_min", d.spec.gamma_factor), format!("{:.4}", syn.gamma), "2.2489");
+        s += &format!(
+            "  W1 = diag{:?}  W2 = diag{:?}\n",
+            d.spec.weights.w1, d.spec.weights.w2
+        );
+        s += &format!(
+            "  Riccati relative residuals: X {:.1e}, Z {:.1e}\n\n",
+            syn.residual_x, syn.residual_z
+        );
+        s += &format!(
+            "  {:<42} {:>12} {:>12}\n",
+            "quantity", "this design", "paper"
+        );
+        let row = |s: &mut String, name: &str, v: String, p: &str| {
+            *s += &format!("  {name:<42} {v:>12} {p:>12}\n")
+        };
+        row(
+            &mut s,
+            "gamma_min",
+            format!("{:.4}", syn.gamma_min),
+            "2.0445",
+        );
+        row(
+            &mut s,
+            &format!("gamma = {} gamma_min", d.spec.gamma_factor),
+            format!("{:.4}", syn.gamma),
+            "2.2489",
+        );
         let paper_delay = ["4.4", "5.45"];
         let paper_ol = [("17.6", "63.4"), ("10.5", "24.7")];
         let paper_ts = [("0.00878", "0.238"), ("0.0121", "0.135")];
@@ -116,18 +156,64 @@ impl DesignReport {
             let a = i + 1;
             let cl = d.closed_loop_delay[i];
             let ol = self.open_loop_delay[i];
-            row(&mut s, &format!("actuator {a}: closed-loop delay mean (ms)"), format!("{:.3}", ms(cl.mean)), paper_delay[i]);
-            row(&mut s, &format!("actuator {a}: closed-loop delay range (ms)"), format!("{:.2}-{:.2}", ms(cl.min), ms(cl.max)), "constant");
-            row(&mut s, &format!("actuator {a}: open-loop delay range (ms)"), format!("{:.1}-{:.1}", ms(ol.min), ms(ol.max)), &format!("{}-{}", paper_ol[i].0, paper_ol[i].1));
-            row(&mut s, &format!("actuator {a}: 2 % settling, controlled (s)"), opt(self.settling_controlled[i]), paper_ts[i].0);
-            row(&mut s, &format!("actuator {a}: 2 % settling, open loop (s)"), opt(self.settling_open_loop[i]), paper_ts[i].1);
-            row(&mut s, &format!("actuator {a}: open-loop steady state"), format!("{:.4}", self.open_loop_steady_state[i]), paper_ss[i]);
-            row(&mut s, &format!("actuator {a}: extrapolation tau (ms)"), format!("{:.3}", ms(d.tau[i])), paper_delay[i]);
-            row(&mut s, &format!("actuator {a}: eta = tau / dt"), format!("{:.3}", d.eta[i]), ["4.506", "5.581"][i]);
+            row(
+                &mut s,
+                &format!("actuator {a}: closed-loop delay mean (ms)"),
+                format!("{:.3}", ms(cl.mean)),
+                paper_delay[i],
+            );
+            row(
+                &mut s,
+                &format!("actuator {a}: closed-loop delay range (ms)"),
+                format!("{:.2}-{:.2}", ms(cl.min), ms(cl.max)),
+                "constant",
+            );
+            row(
+                &mut s,
+                &format!("actuator {a}: open-loop delay range (ms)"),
+                format!("{:.1}-{:.1}", ms(ol.min), ms(ol.max)),
+                &format!("{}-{}", paper_ol[i].0, paper_ol[i].1),
+            );
+            row(
+                &mut s,
+                &format!("actuator {a}: 2 % settling, controlled (s)"),
+                opt(self.settling_controlled[i]),
+                paper_ts[i].0,
+            );
+            row(
+                &mut s,
+                &format!("actuator {a}: 2 % settling, open loop (s)"),
+                opt(self.settling_open_loop[i]),
+                paper_ts[i].1,
+            );
+            row(
+                &mut s,
+                &format!("actuator {a}: open-loop steady state"),
+                format!("{:.4}", self.open_loop_steady_state[i]),
+                paper_ss[i],
+            );
+            row(
+                &mut s,
+                &format!("actuator {a}: extrapolation tau (ms)"),
+                format!("{:.3}", ms(d.tau[i])),
+                paper_delay[i],
+            );
+            row(
+                &mut s,
+                &format!("actuator {a}: eta = tau / dt"),
+                format!("{:.3}", d.eta[i]),
+                ["4.506", "5.581"][i],
+            );
         }
         s += "\n  The paper's eta are its rounded delays (4.4 ms, 5.45 ms) divided by dt; set pe_delay to use them.\n";
         for (i, c) in d.pe_coefficients.iter().enumerate() {
-            s += &format!("  extrapolation coefficients, actuator {}: {:?}\n", i + 1, c.iter().map(|v| (v * 1e4).round() / 1e4).collect::<Vec<_>>());
+            s += &format!(
+                "  extrapolation coefficients, actuator {}: {:?}\n",
+                i + 1,
+                c.iter()
+                    .map(|v| (v * 1e4).round() / 1e4)
+                    .collect::<Vec<_>>()
+            );
         }
         s
     }
@@ -139,9 +225,19 @@ impl DesignReport {
         let ls = &d.loop_shaping;
         let mut written = Vec::new();
         // Singular values of S, T and GK (paper Fig. 6).
-        let w: Vec<f64> = (0..=400).map(|k| 10f64.powf(-1.0 + 5.0 * k as f64 / 400.0)).collect();
-        let sv = |sys: &StateSpace, idx: usize| -> Vec<(f64, f64)> { w.iter().map(|&wk| (wk, 20.0 * sys.sigma(wk)[idx].log10())).collect() };
-        let (s_sys, t_sys, gk) = (ls.sensitivity()?, ls.complementary_sensitivity()?, ls.loop_gain()?);
+        let w: Vec<f64> = (0..=400)
+            .map(|k| 10f64.powf(-1.0 + 5.0 * k as f64 / 400.0))
+            .collect();
+        let sv = |sys: &StateSpace, idx: usize| -> Vec<(f64, f64)> {
+            w.iter()
+                .map(|&wk| (wk, 20.0 * sys.sigma(wk)[idx].log10()))
+                .collect()
+        };
+        let (s_sys, t_sys, gk) = (
+            ls.sensitivity()?,
+            ls.complementary_sensitivity()?,
+            ls.loop_gain()?,
+        );
         let panel = Panel {
             title: "Singular values of S, T and GK".into(),
             x_label: "frequency (rad/s)".into(),
@@ -172,8 +268,17 @@ impl DesignReport {
                     y_label: "displacement (mm per mm)".into(),
                     log_x: false,
                     series: vec![
-                        Series::new("H-inf loop shaping", t.iter().copied().zip(y_cl[i].iter().copied()).collect(), BLUE),
-                        Series::new("uncontrolled", t.iter().copied().zip(y_ol[i].iter().copied()).collect(), RED).dashed(),
+                        Series::new(
+                            "H-inf loop shaping",
+                            t.iter().copied().zip(y_cl[i].iter().copied()).collect(),
+                            BLUE,
+                        ),
+                        Series::new(
+                            "uncontrolled",
+                            t.iter().copied().zip(y_ol[i].iter().copied()).collect(),
+                            RED,
+                        )
+                        .dashed(),
                     ],
                 });
             }
@@ -185,16 +290,34 @@ impl DesignReport {
         let grid = linear_grid(d.spec.delay_band, d.spec.delay_points);
         let mut panels = Vec::new();
         for i in 0..2 {
-            let ms = |v: Vec<f64>| grid.iter().copied().zip(v.into_iter().map(|x| x * 1e3)).collect::<Vec<_>>();
+            let ms = |v: Vec<f64>| {
+                grid.iter()
+                    .copied()
+                    .zip(v.into_iter().map(|x| x * 1e3))
+                    .collect::<Vec<_>>()
+            };
             panels.push(Panel {
                 title: format!("actuator {}: delay -phase(T_ii)/w", i + 1),
                 x_label: "frequency (rad/s)".into(),
                 y_label: "delay (ms)".into(),
                 log_x: false,
                 series: vec![
-                    Series::new("controlled, continuous", ms(phase_delay(&t_sys, i, i, &grid)), BLUE),
-                    Series::new("controlled, digital at 1024 Hz", ms(phase_delay(&self.sampled_closed_loop, i, i, &grid)), GREEN).dashed(),
-                    Series::new("uncontrolled", ms(phase_delay(&ls.plant, i, i, &grid)), GREY),
+                    Series::new(
+                        "controlled, continuous",
+                        ms(phase_delay(&t_sys, i, i, &grid)),
+                        BLUE,
+                    ),
+                    Series::new(
+                        "controlled, digital at 1024 Hz",
+                        ms(phase_delay(&self.sampled_closed_loop, i, i, &grid)),
+                        GREEN,
+                    )
+                    .dashed(),
+                    Series::new(
+                        "uncontrolled",
+                        ms(phase_delay(&ls.plant, i, i, &grid)),
+                        GREY,
+                    ),
                 ],
             });
         }
@@ -207,6 +330,10 @@ impl DesignReport {
 
 /// A state-space system as `{"a", "b", "c", "d"}` (rows of numbers).
 pub fn ss_json(sys: &StateSpace) -> Value {
-    let m = |m: &Mat| (0..m.nrows()).map(|i| m.row(i).iter().copied().collect::<Vec<_>>()).collect::<Vec<_>>();
+    let m = |m: &Mat| {
+        (0..m.nrows())
+            .map(|i| m.row(i).iter().copied().collect::<Vec<_>>())
+            .collect::<Vec<_>>()
+    };
     json!({"a": m(&sys.a), "b": m(&sys.b), "c": m(&sys.c), "d": m(&sys.d)})
 }

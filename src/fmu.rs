@@ -55,7 +55,10 @@ pub struct Fmu {
 
 impl std::fmt::Debug for Fmu {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Fmu").field("label", &self.label).field("model_identifier", &self.model_identifier).finish()
+        f.debug_struct("Fmu")
+            .field("label", &self.label)
+            .field("model_identifier", &self.model_identifier)
+            .finish()
     }
 }
 
@@ -76,7 +79,11 @@ impl log::Log for Collector {
             if m.len() >= MAX_MESSAGES {
                 m.remove(0);
             }
-            m.push((record.target().to_string(), record.level(), record.args().to_string()));
+            m.push((
+                record.target().to_string(),
+                record.level(),
+                record.args().to_string(),
+            ));
         }
     }
     fn flush(&self) {}
@@ -101,13 +108,18 @@ pub fn take_messages(name: &str) -> Vec<String> {
 
 fn with_messages(name: &str, what: String) -> anyhow::Error {
     let msgs = take_messages(name);
-    if msgs.is_empty() { anyhow!("{what}") } else { anyhow!("{what}: {}", msgs.join("; ")) }
+    if msgs.is_empty() {
+        anyhow!("{what}")
+    } else {
+        anyhow!("{what}: {}", msgs.join("; "))
+    }
 }
 
 impl Fmu {
     /// Loads an FMU from a file.
     pub fn load(path: &std::path::Path) -> Result<Self> {
-        let bytes = std::fs::read(path).with_context(|| format!("cannot read FMU {}", path.display()))?;
+        let bytes =
+            std::fs::read(path).with_context(|| format!("cannot read FMU {}", path.display()))?;
         Self::from_bytes(&path.display().to_string(), bytes)
     }
 
@@ -115,23 +127,37 @@ impl Fmu {
     pub fn from_bytes(label: &str, bytes: Vec<u8>) -> Result<Self> {
         install_collector();
         // Check the archive ourselves first, for messages that say what is wrong.
-        let mut zip = zip::ZipArchive::new(Cursor::new(&bytes)).map_err(|e| anyhow!("{label} is not an FMU: not a readable zip archive ({e})"))?;
+        let mut zip = zip::ZipArchive::new(Cursor::new(&bytes))
+            .map_err(|e| anyhow!("{label} is not an FMU: not a readable zip archive ({e})"))?;
         let mut xml = String::new();
         zip.by_name("modelDescription.xml")
             .map_err(|_| anyhow!("{label} is not an FMU: it has no modelDescription.xml at the top of the archive"))?
             .read_to_string(&mut xml)
             .map_err(|e| anyhow!("{label}: modelDescription.xml cannot be read ({e})"))?;
-        let md: fmi::fmi2::schema::Fmi2ModelDescription =
-            fmi::schema::deserialize(&xml).map_err(|e| anyhow!("{label}: malformed modelDescription.xml: {e}"))?;
-        let cs = md.co_simulation.as_ref().ok_or_else(|| anyhow!("{label}: the FMU does not support Co-Simulation"))?;
+        let md: fmi::fmi2::schema::Fmi2ModelDescription = fmi::schema::deserialize(&xml)
+            .map_err(|e| anyhow!("{label}: malformed modelDescription.xml: {e}"))?;
+        let cs = md
+            .co_simulation
+            .as_ref()
+            .ok_or_else(|| anyhow!("{label}: the FMU does not support Co-Simulation"))?;
         let id = cs.model_identifier.clone();
         let binary = format!("binaries/linux64/{id}.so");
         if zip.by_name(&binary).is_err() {
-            let platforms: Vec<String> = (0..zip.len()).filter_map(|i| zip.name_for_index(i).and_then(|r| r.ok()).map(|n| n.to_string())).filter(|n| n.starts_with("binaries/")).collect();
-            bail!("{label}: no binary for this platform ({binary} is missing; the archive has {platforms:?})");
+            let platforms: Vec<String> = (0..zip.len())
+                .filter_map(|i| {
+                    zip.name_for_index(i)
+                        .and_then(|r| r.ok())
+                        .map(|n| n.to_string())
+                })
+                .filter(|n| n.starts_with("binaries/"))
+                .collect();
+            bail!(
+                "{label}: no binary for this platform ({binary} is missing; the archive has {platforms:?})"
+            );
         }
         drop(zip);
-        let import: Fmi2Import = fmi::import::new(Cursor::new(bytes)).map_err(|e| anyhow!("{label}: cannot import the FMU: {e}"))?;
+        let import: Fmi2Import = fmi::import::new(Cursor::new(bytes))
+            .map_err(|e| anyhow!("{label}: cannot import the FMU: {e}"))?;
         let md = import.model_description();
         let mut variables: Vec<FmuVariable> = md
             .model_variables
@@ -152,16 +178,43 @@ impl Fmu {
             })
             .collect();
         for u in &md.model_structure.outputs.unknowns {
-            let idx = (u.index as usize).checked_sub(1).filter(|i| *i < variables.len()).ok_or_else(|| anyhow!("{label}: ModelStructure/Outputs index {} out of range", u.index))?;
+            let idx = (u.index as usize)
+                .checked_sub(1)
+                .filter(|i| *i < variables.len())
+                .ok_or_else(|| {
+                    anyhow!(
+                        "{label}: ModelStructure/Outputs index {} out of range",
+                        u.index
+                    )
+                })?;
             let mut deps = Vec::new();
             for d in &u.dependencies {
-                let di = (*d as usize).checked_sub(1).filter(|i| *i < variables.len()).ok_or_else(|| anyhow!("{label}: dependency index {d} of output {} out of range", variables[idx].name))?;
+                let di = (*d as usize)
+                    .checked_sub(1)
+                    .filter(|i| *i < variables.len())
+                    .ok_or_else(|| {
+                        anyhow!(
+                            "{label}: dependency index {d} of output {} out of range",
+                            variables[idx].name
+                        )
+                    })?;
                 deps.push(di);
             }
             variables[idx].depends_on = deps;
         }
-        let by_name = variables.iter().enumerate().map(|(i, v)| (v.name.clone(), i)).collect();
-        Ok(Self { label: label.to_string(), model_identifier: id, guid: md.guid.clone(), variables, by_name, import })
+        let by_name = variables
+            .iter()
+            .enumerate()
+            .map(|(i, v)| (v.name.clone(), i))
+            .collect();
+        Ok(Self {
+            label: label.to_string(),
+            model_identifier: id,
+            guid: md.guid.clone(),
+            variables,
+            by_name,
+            import,
+        })
     }
 
     pub fn variable(&self, name: &str) -> Option<&FmuVariable> {
@@ -180,7 +233,10 @@ impl Fmu {
                 format!("instantiating '{name}' from {} failed ({e}; a GUID mismatch between modelDescription.xml and the binary is reported this way)", self.label),
             )
         })?;
-        Ok(Slave { name: name.to_string(), instance })
+        Ok(Slave {
+            name: name.to_string(),
+            instance,
+        })
     }
 }
 
@@ -198,8 +254,14 @@ impl Value {
     pub fn parse(ty: VarType, text: &str) -> Result<Self, String> {
         let t = text.trim();
         match ty {
-            VarType::Real => t.parse().map(Value::Real).map_err(|_| format!("'{t}' is not a Real")),
-            VarType::Integer | VarType::Enumeration => t.parse().map(Value::Integer).map_err(|_| format!("'{t}' is not an Integer")),
+            VarType::Real => t
+                .parse()
+                .map(Value::Real)
+                .map_err(|_| format!("'{t}' is not a Real")),
+            VarType::Integer | VarType::Enumeration => t
+                .parse()
+                .map(Value::Integer)
+                .map_err(|_| format!("'{t}' is not an Integer")),
             VarType::Boolean => match t {
                 "true" | "1" => Ok(Value::Boolean(true)),
                 "false" | "0" => Ok(Value::Boolean(false)),
@@ -273,11 +335,19 @@ impl Slave {
                 self.check(r, &what)?;
             }
             (VarType::String, Value::String(s)) => {
-                let c = std::ffi::CString::new(s.as_str()).map_err(|_| anyhow!("{}: {what}: the string contains a NUL byte", self.name))?;
+                let c = std::ffi::CString::new(s.as_str()).map_err(|_| {
+                    anyhow!("{}: {what}: the string contains a NUL byte", self.name)
+                })?;
                 let r = self.instance.set_string(&vr, &[c]);
                 self.check(r, &what)?;
             }
-            _ => bail!("{}: {} is a {} variable, the value given is a {}", self.name, var.name, var.ty.as_str(), value.type_name()),
+            _ => bail!(
+                "{}: {} is a {} variable, the value given is a {}",
+                self.name,
+                var.name,
+                var.ty.as_str(),
+                value.type_name()
+            ),
         }
         Ok(())
     }
@@ -299,7 +369,13 @@ impl Slave {
     pub fn do_step(&mut self, t: f64, h: f64) -> Result<()> {
         match self.instance.do_step(t, h, true) {
             Ok(_) => Ok(()),
-            Err(e) => Err(with_messages(&self.name, format!("{}: fmi2DoStep(t = {t} s, h = {h} s) returned {e}", self.name))),
+            Err(e) => Err(with_messages(
+                &self.name,
+                format!(
+                    "{}: fmi2DoStep(t = {t} s, h = {h} s) returned {e}",
+                    self.name
+                ),
+            )),
         }
     }
 }

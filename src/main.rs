@@ -235,7 +235,10 @@ fn package(args: PackageArgs) -> Result<()> {
         let path = marths::package::package_fmu(id, &args.lib_dir, &repo, &args.out)?;
         println!("{}", path.display());
     }
-    for (name, sys) in [("benchmark.ssp", marths::ssp::benchmark_system("el-centro")), ("tracking.ssp", marths::ssp::tracking_system("kobe"))] {
+    for (name, sys) in [
+        ("benchmark.ssp", marths::ssp::benchmark_system("el-centro")),
+        ("tracking.ssp", marths::ssp::tracking_system("kobe")),
+    ] {
         let p = args.out.join(name);
         marths::ssp::write_ssp(&sys, &args.out, &p)?;
         println!("{}", p.display());
@@ -277,9 +280,17 @@ fn design(args: DesignArgs) -> Result<()> {
 }
 
 fn parse_set(s: &str) -> Result<(String, String, String)> {
-    let (lhs, value) = s.split_once('=').with_context(|| format!("--set {s}: expected INSTANCE.VARIABLE=VALUE"))?;
-    let (inst, var) = lhs.split_once('.').with_context(|| format!("--set {s}: expected INSTANCE.VARIABLE=VALUE (no '.' in '{lhs}')"))?;
-    Ok((inst.trim().to_string(), var.trim().to_string(), value.to_string()))
+    let (lhs, value) = s
+        .split_once('=')
+        .with_context(|| format!("--set {s}: expected INSTANCE.VARIABLE=VALUE"))?;
+    let (inst, var) = lhs.split_once('.').with_context(|| {
+        format!("--set {s}: expected INSTANCE.VARIABLE=VALUE (no '.' in '{lhs}')")
+    })?;
+    Ok((
+        inst.trim().to_string(),
+        var.trim().to_string(),
+        value.to_string(),
+    ))
 }
 
 fn run(args: RunArgs) -> Result<()> {
@@ -292,18 +303,36 @@ fn run(args: RunArgs) -> Result<()> {
         noise: !args.no_noise,
         noise_seed: args.noise_seed,
         substeps: args.substeps,
-        algorithm: if args.jacobi { Algorithm::Jacobi } else { Algorithm::GaussSeidel },
+        algorithm: if args.jacobi {
+            Algorithm::Jacobi
+        } else {
+            Algorithm::GaussSeidel
+        },
         duration: args.duration,
-        overrides: args.set.iter().map(|s| parse_set(s)).collect::<Result<_>>()?,
+        overrides: args
+            .set
+            .iter()
+            .map(|s| parse_set(s))
+            .collect::<Result<_>>()?,
     };
     // Fail early on an output folder we cannot write, before minutes of simulation.
-    std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create the output folder {}", args.out.display()))?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create the output folder {}", args.out.display()))?;
     let probe = args.out.join(".marths-write-test");
-    std::fs::write(&probe, b"").with_context(|| format!("the output folder {} is not writable", args.out.display()))?;
+    std::fs::write(&probe, b"")
+        .with_context(|| format!("the output folder {} is not writable", args.out.display()))?;
     let _ = std::fs::remove_file(&probe);
-    let system_path = args.system.clone().unwrap_or_else(|| PathBuf::from(if args.tracking { "dist/tracking.ssp" } else { "dist/benchmark.ssp" }));
-    let (mut desc, source) = marths::ssp::SystemDescription::load(&system_path)
-        .with_context(|| "loading the system (build it with `marths package`, or pass --system)".to_string())?;
+    let system_path = args.system.clone().unwrap_or_else(|| {
+        PathBuf::from(if args.tracking {
+            "dist/tracking.ssp"
+        } else {
+            "dist/benchmark.ssp"
+        })
+    });
+    let (mut desc, source) =
+        marths::ssp::SystemDescription::load(&system_path).with_context(|| {
+            "loading the system (build it with `marths package`, or pass --system)".to_string()
+        })?;
     marths::run::apply_spec(&mut desc, &spec);
     let dt = marths_benchmark::DT_S;
     let mut points = marths::run::record_points(&spec.record, dt)?;
@@ -314,14 +343,35 @@ fn run(args: RunArgs) -> Result<()> {
         points = points.min((d / dt).round() as usize + 1);
     }
     if points < 3 {
-        anyhow::bail!("the run would have {points} points; J1-J10 need at least 3 (use a --duration of at least {} s)", 2.0 * dt);
+        anyhow::bail!(
+            "the run would have {points} points; J1-J10 need at least 3 (use a --duration of at least {} s)",
+            2.0 * dt
+        );
     }
     let opts = marths::run::system_options(&spec);
-    let bar = if args.quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(points as u64) };
-    bar.set_style(indicatif::ProgressStyle::with_template("{spinner} {msg} [{bar:40}] {pos}/{len} points ({per_sec}, eta {eta})").expect("valid template").progress_chars("=> "));
-    bar.set_message(format!("{} / {} x {}", spec.controller.label(), spec.record, spec.scale));
+    let bar = if args.quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new(points as u64)
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{spinner} {msg} [{bar:40}] {pos}/{len} points ({per_sec}, eta {eta})",
+        )
+        .expect("valid template")
+        .progress_chars("=> "),
+    );
+    bar.set_message(format!(
+        "{} / {} x {}",
+        spec.controller.label(),
+        spec.record,
+        spec.scale
+    ));
     let started = std::time::Instant::now();
-    let rec = marths::run::run_system(&desc, &source, &opts, points, |k| bar.set_position(k as u64)).with_context(|| format!("system {}", system_path.display()))?;
+    let rec = marths::run::run_system(&desc, &source, &opts, points, |k| {
+        bar.set_position(k as u64)
+    })
+    .with_context(|| format!("system {}", system_path.display()))?;
     bar.finish_and_clear();
     let elapsed = started.elapsed().as_secs_f64();
     let sim_s = (points - 1) as f64 * dt;
@@ -330,8 +380,16 @@ fn run(args: RunArgs) -> Result<()> {
         spec.controller.label(),
         spec.record,
         spec.scale,
-        if spec.uncertain { format!("uncertain (seed {})", spec.plant_seed) } else { "nominal".into() },
-        if spec.noise { format!(", noise seed {}", spec.noise_seed) } else { ", no noise".into() },
+        if spec.uncertain {
+            format!("uncertain (seed {})", spec.plant_seed)
+        } else {
+            "nominal".into()
+        },
+        if spec.noise {
+            format!(", noise seed {}", spec.noise_seed)
+        } else {
+            ", no noise".into()
+        },
         points,
         if points == 1 { "" } else { "s" },
         elapsed,
@@ -340,7 +398,8 @@ fn run(args: RunArgs) -> Result<()> {
     // Metrics first: a run whose evaluation fails leaves no results behind.
     let metrics = if args.tracking {
         let cols = rec.columns();
-        let tracking = marths::metrics::tracking_metrics(&cols, "target", "plant", marths_benchmark::FS_HZ)?;
+        let tracking =
+            marths::metrics::tracking_metrics(&cols, "target", "plant", marths_benchmark::FS_HZ)?;
         println!("{}", tracking.table());
         tracking.to_json()
     } else {
@@ -363,19 +422,39 @@ fn run(args: RunArgs) -> Result<()> {
         "metrics": metrics,
     });
     // Figures, then the results: a run that fails anywhere leaves no results.csv behind.
-    let figures = marths::plot::write_run_figures(&rec, if args.tracking { "target" } else { "ns" }, &args.out, spec.controller.label())?;
+    let figures = marths::plot::write_run_figures(
+        &rec,
+        if args.tracking { "target" } else { "ns" },
+        &args.out,
+        spec.controller.label(),
+    )?;
     let csv = args.out.join("results.csv");
     rec.write_csv(&csv)?;
     let json = args.out.join("metrics.json");
     marths::run::write_atomic(&json, &serde_json::to_string_pretty(&summary)?)?;
-    println!("results: {}  metrics: {}  figures: {}", csv.display(), json.display(), figures.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", "));
+    println!(
+        "results: {}  metrics: {}  figures: {}",
+        csv.display(),
+        json.display(),
+        figures
+            .iter()
+            .map(|p| p.display().to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
     Ok(())
 }
 
 fn metrics(args: MetricsArgs) -> Result<()> {
     let cols = marths::metrics::read_csv_columns(&args.csv)?;
-    let s = marths::metrics::signals_from_columns(&cols, &args.instances[0], &args.instances[1], &args.instances[2], marths_benchmark::FS_HZ)
-        .with_context(|| format!("{}", args.csv.display()))?;
+    let s = marths::metrics::signals_from_columns(
+        &cols,
+        &args.instances[0],
+        &args.instances[1],
+        &args.instances[2],
+        marths_benchmark::FS_HZ,
+    )
+    .with_context(|| format!("{}", args.csv.display()))?;
     let m = marths::metrics::Metrics::compute(&s)?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&m.to_json())?);
@@ -390,14 +469,33 @@ fn tune_lqg(args: TuneArgs) -> Result<()> {
     let target = marths::tune::tracking_target("kobe", 0.4, dt)?;
     let started = std::time::Instant::now();
     let found = marths::tune::search(&target, dt, args.substeps);
-    println!("{} candidates in {:.1} s; paper LQG: J1 {:?} ms, J2 {:?} %, J3 {:?} %", found.len(), started.elapsed().as_secs_f64(), marths::tune::PAPER_LQG[0], marths::tune::PAPER_LQG[1], marths::tune::PAPER_LQG[2]);
-    println!("{:>10} {:>8} {:>5} | {:>8} {:>8} | {:>7} {:>7} | {:>7} {:>7} | {:>6}", "q_int", "r_u", "ff", "J1_1", "J1_2", "J2_1", "J2_2", "J3_1", "J3_2", "dist");
+    println!(
+        "{} candidates in {:.1} s; paper LQG: J1 {:?} ms, J2 {:?} %, J3 {:?} %",
+        found.len(),
+        started.elapsed().as_secs_f64(),
+        marths::tune::PAPER_LQG[0],
+        marths::tune::PAPER_LQG[1],
+        marths::tune::PAPER_LQG[2]
+    );
+    println!(
+        "{:>10} {:>8} {:>5} | {:>8} {:>8} | {:>7} {:>7} | {:>7} {:>7} | {:>6}",
+        "q_int", "r_u", "ff", "J1_1", "J1_2", "J2_1", "J2_2", "J3_1", "J3_2", "dist"
+    );
     for c in found.iter().take(args.top) {
         let w = &c.weights;
         let m = &c.metrics;
         println!(
             "{:>10.0e} {:>8.0e} {:>5.2} | {:>8.4} {:>8.4} | {:>7.3} {:>7.3} | {:>7.3} {:>7.3} | {:>6.3}",
-            w.q_integral, w.r_input, w.feedforward, m[0][0], m[0][1], m[1][0], m[1][1], m[2][0], m[2][1], c.distance
+            w.q_integral,
+            w.r_input,
+            w.feedforward,
+            m[0][0],
+            m[0][1],
+            m[1][0],
+            m[1][1],
+            m[2][0],
+            m[2][1],
+            c.distance
         );
     }
     Ok(())
@@ -413,8 +511,13 @@ fn reproduce(args: ReproduceArgs) -> Result<()> {
             other => anyhow::bail!("unknown configuration '{other}' (lab, paper)"),
         })
         .collect::<Result<Vec<_>>>()?;
-    let threads = args.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-    rayon::ThreadPoolBuilder::new().num_threads(threads).build_global().ok();
+    let threads = args
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build_global()
+        .ok();
     let opts = marths::reproduce::ReproduceOptions {
         out: args.out,
         dist: args.dist,
@@ -426,13 +529,19 @@ fn reproduce(args: ReproduceArgs) -> Result<()> {
         no_sensitivity: args.no_sensitivity,
     };
     let started = std::time::Instant::now();
-    let report = marths::reproduce::reproduce(&opts, |m| eprintln!("[{:>6.1} s] {m}", started.elapsed().as_secs_f64()))?;
+    let report = marths::reproduce::reproduce(&opts, |m| {
+        eprintln!("[{:>6.1} s] {m}", started.elapsed().as_secs_f64())
+    })?;
     println!("report: {}", report.display());
     Ok(())
 }
 
 fn bench(args: BenchArgs) -> Result<()> {
-    let mut opts = if args.quick { marths::bench::BenchOptions::quick() } else { marths::bench::BenchOptions::default() };
+    let mut opts = if args.quick {
+        marths::bench::BenchOptions::quick()
+    } else {
+        marths::bench::BenchOptions::default()
+    };
     if args.no_fmpy {
         opts.python = None;
     }
@@ -443,7 +552,9 @@ fn bench(args: BenchArgs) -> Result<()> {
         opts.trials = k;
     }
     let started = std::time::Instant::now();
-    let report = marths::bench::run_bench_with(&opts, |m| eprintln!("[{:>6.1} s] {m}", started.elapsed().as_secs_f64()))?;
+    let report = marths::bench::run_bench_with(&opts, |m| {
+        eprintln!("[{:>6.1} s] {m}", started.elapsed().as_secs_f64())
+    })?;
     print!("{}", report.table());
     if let Some(p) = args.json {
         marths::run::write_atomic(&p, &serde_json::to_string_pretty(&report.to_json())?)?;
@@ -456,9 +567,11 @@ fn realtime(args: RealtimeArgs) -> Result<()> {
     let (mut desc, source) = marths::ssp::SystemDescription::load(&args.system)?;
     let spec = RunSpec::default();
     marths::run::apply_spec(&mut desc, &spec);
-    let mut sys = marths::cosim::System::build(&desc, &source, &marths::run::system_options(&spec)).with_context(|| format!("system {}", args.system.display()))?;
+    let mut sys = marths::cosim::System::build(&desc, &source, &marths::run::system_options(&spec))
+        .with_context(|| format!("system {}", args.system.display()))?;
     let points = (args.duration * 1024.0).round() as usize;
-    let report = marths::realtime::run_realtime(&mut sys, points, std::time::Duration::from_nanos(976_562))?;
+    let report =
+        marths::realtime::run_realtime(&mut sys, points, std::time::Duration::from_nanos(976_562))?;
     print!("{}", report.table());
     Ok(())
 }

@@ -74,7 +74,10 @@ pub fn normalised_rms_error(a: &[f64], b: &[f64]) -> f64 {
 
 /// `100 max|a - b| / max|b|`.
 pub fn normalised_peak_error(a: &[f64], b: &[f64]) -> f64 {
-    let d = a.iter().zip(b).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+    let d = a
+        .iter()
+        .zip(b)
+        .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
     100.0 * d / max_abs(b)
 }
 
@@ -84,7 +87,9 @@ pub fn xcorr_lag(x: &[f64], y: &[f64], max_lag: usize) -> i64 {
     let n = x.len().min(y.len());
     let max_lag = max_lag.min(n.saturating_sub(1)) as i64;
     let mut best = (f64::NEG_INFINITY, 0i64);
-    let mut lags: Vec<i64> = (0..=max_lag).flat_map(|m| if m == 0 { vec![0] } else { vec![-m, m] }).collect();
+    let mut lags: Vec<i64> = (0..=max_lag)
+        .flat_map(|m| if m == 0 { vec![0] } else { vec![-m, m] })
+        .collect();
     lags.sort_by_key(|m| m.abs());
     for m in lags {
         let c = if m >= 0 {
@@ -169,7 +174,13 @@ impl Metrics {
             j2: f2(&|i| normalised_rms_error(&s.x_meas[i], &s.x_target[i])),
             j3: f2(&|i| normalised_peak_error(&s.x_meas[i], &s.x_target[i])),
             // The estimate is often the measurement itself (no estimator): then J4 is J1.
-            j4_ms: f2(&|i| if s.x_act_est[i] == s.x_meas[i] { j1_ms[i] } else { delay_ms(&s.x_target[i], &s.x_act_est[i], s.fs_hz) }),
+            j4_ms: f2(&|i| {
+                if s.x_act_est[i] == s.x_meas[i] {
+                    j1_ms[i]
+                } else {
+                    delay_ms(&s.x_target[i], &s.x_act_est[i], s.fs_hz)
+                }
+            }),
             j5: f2(&|i| normalised_rms_error(&s.interface_est[i], &s.interface_ns[i])),
             j6: f2(&|i| normalised_peak_error(&s.interface_est[i], &s.interface_ns[i])),
             j7: f2(&|i| normalised_rms_error(&s.interface_est[i], &s.interface_ref[i])),
@@ -181,7 +192,19 @@ impl Metrics {
 
     /// The names of [`named`](Self::named), in the same order (values zero).
     pub fn named_keys() -> Vec<(String, f64)> {
-        Self { j1_ms: [0.0; 2], j2: [0.0; 2], j3: [0.0; 2], j4_ms: [0.0; 2], j5: [0.0; 2], j6: [0.0; 2], j7: [0.0; 2], j9: [0.0; 2], j8: [0.0; 4], j10: [0.0; 4] }.named()
+        Self {
+            j1_ms: [0.0; 2],
+            j2: [0.0; 2],
+            j3: [0.0; 2],
+            j4_ms: [0.0; 2],
+            j5: [0.0; 2],
+            j6: [0.0; 2],
+            j7: [0.0; 2],
+            j9: [0.0; 2],
+            j8: [0.0; 4],
+            j10: [0.0; 4],
+        }
+        .named()
     }
 
     /// Named values, in the benchmark's order (`J1_1`, `J1_2`, ..., `J10_theta3`).
@@ -190,12 +213,22 @@ impl Metrics {
         let act = ["1", "2"];
         let itf = ["x", "theta"];
         let st = ["x2", "theta2", "x3", "theta3"];
-        for (name, vals) in [("J1", &self.j1_ms), ("J2", &self.j2), ("J3", &self.j3), ("J4", &self.j4_ms)] {
+        for (name, vals) in [
+            ("J1", &self.j1_ms),
+            ("J2", &self.j2),
+            ("J3", &self.j3),
+            ("J4", &self.j4_ms),
+        ] {
             for (a, x) in act.iter().zip(vals) {
                 v.push((format!("{name}_{a}"), *x));
             }
         }
-        for (name, vals) in [("J5", &self.j5), ("J6", &self.j6), ("J7", &self.j7), ("J9", &self.j9)] {
+        for (name, vals) in [
+            ("J5", &self.j5),
+            ("J6", &self.j6),
+            ("J7", &self.j7),
+            ("J9", &self.j9),
+        ] {
             for (a, x) in itf.iter().zip(vals) {
                 v.push((format!("{name}_{a}"), *x));
             }
@@ -224,7 +257,13 @@ impl Metrics {
     pub fn table(&self) -> String {
         let mut s = String::new();
         s += &format!("  {:<42} {:>9}\n", "criterion", "value");
-        let unit = |k: &str| if k.starts_with("J1_") || k.starts_with("J4_") { "ms" } else { "%" };
+        let unit = |k: &str| {
+            if k.starts_with("J1_") || k.starts_with("J4_") {
+                "ms"
+            } else {
+                "%"
+            }
+        };
         let label = |k: &str| -> String {
             let (j, what) = k.split_once('_').unwrap();
             let desc = match j {
@@ -240,7 +279,11 @@ impl Metrics {
                 "J10" => "peak NS vs reference",
                 _ => "",
             };
-            let who = if what.chars().all(|c| c.is_ascii_digit()) { format!("actuator {what}") } else { what.to_string() };
+            let who = if what.chars().all(|c| c.is_ascii_digit()) {
+                format!("actuator {what}")
+            } else {
+                what.to_string()
+            };
             format!("{j} {desc} ({who})")
         };
         for (k, v) in self.named() {
@@ -252,10 +295,16 @@ impl Metrics {
 
 /// Reads a results CSV (header `time,instance.variable,...`) into columns by name.
 pub fn read_csv_columns(path: &Path) -> Result<HashMap<String, Vec<f64>>> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     let mut lines = text.lines();
-    let header = lines.next().with_context(|| format!("{}: empty file", path.display()))?;
-    let names: Vec<String> = header.split(',').map(|s| s.trim().trim_matches('"').to_string()).collect();
+    let header = lines
+        .next()
+        .with_context(|| format!("{}: empty file", path.display()))?;
+    let names: Vec<String> = header
+        .split(',')
+        .map(|s| s.trim().trim_matches('"').to_string())
+        .collect();
     let mut cols: Vec<Vec<f64>> = vec![Vec::new(); names.len()];
     for (i, line) in lines.enumerate() {
         if line.trim().is_empty() {
@@ -263,10 +312,24 @@ pub fn read_csv_columns(path: &Path) -> Result<HashMap<String, Vec<f64>>> {
         }
         let fields: Vec<&str> = line.split(',').collect();
         if fields.len() != names.len() {
-            bail!("{}:{}: {} fields, the header has {}", path.display(), i + 2, fields.len(), names.len());
+            bail!(
+                "{}:{}: {} fields, the header has {}",
+                path.display(),
+                i + 2,
+                fields.len(),
+                names.len()
+            );
         }
         for (j, f) in fields.iter().enumerate() {
-            let v: f64 = f.trim().parse().with_context(|| format!("{}:{}: column '{}': '{}' is not a number", path.display(), i + 2, names[j], f.trim()))?;
+            let v: f64 = f.trim().parse().with_context(|| {
+                format!(
+                    "{}:{}: column '{}': '{}' is not a number",
+                    path.display(),
+                    i + 2,
+                    names[j],
+                    f.trim()
+                )
+            })?;
             cols[j].push(v);
         }
     }
@@ -274,10 +337,18 @@ pub fn read_csv_columns(path: &Path) -> Result<HashMap<String, Vec<f64>>> {
 }
 
 /// Builds the signals from result columns named `<plant>.x_meas_1`, `<ns>.x_target_1`, etc.
-pub fn signals_from_columns(cols: &HashMap<String, Vec<f64>>, plant: &str, ns: &str, reference: &str, fs_hz: f64) -> Result<Signals> {
+pub fn signals_from_columns(
+    cols: &HashMap<String, Vec<f64>>,
+    plant: &str,
+    ns: &str,
+    reference: &str,
+    fs_hz: f64,
+) -> Result<Signals> {
     let get = |inst: &str, var: &str| -> Result<Vec<f64>> {
         let key = format!("{inst}.{var}");
-        cols.get(&key).cloned().with_context(|| format!("results have no column '{key}'"))
+        cols.get(&key)
+            .cloned()
+            .with_context(|| format!("results have no column '{key}'"))
     };
     Ok(Signals {
         fs_hz,
@@ -287,8 +358,18 @@ pub fn signals_from_columns(cols: &HashMap<String, Vec<f64>>, plant: &str, ns: &
         interface_est: [get(plant, "x_est")?, get(plant, "theta_est")?],
         interface_ns: [get(ns, "x")?, get(ns, "theta")?],
         interface_ref: [get(reference, "x")?, get(reference, "theta")?],
-        storeys_ns: [get(ns, "x2")?, get(ns, "theta2")?, get(ns, "x3")?, get(ns, "theta3")?],
-        storeys_ref: [get(reference, "x2")?, get(reference, "theta2")?, get(reference, "x3")?, get(reference, "theta3")?],
+        storeys_ns: [
+            get(ns, "x2")?,
+            get(ns, "theta2")?,
+            get(ns, "x3")?,
+            get(ns, "theta3")?,
+        ],
+        storeys_ref: [
+            get(reference, "x2")?,
+            get(reference, "theta2")?,
+            get(reference, "x3")?,
+            get(reference, "theta3")?,
+        ],
     })
 }
 
@@ -309,21 +390,39 @@ mod tests {
         let n = 3001;
         let x: Vec<f64> = (0..n).map(|_| next()).collect();
         for d in [-37i64, 0, 5, 250] {
-            let y: Vec<f64> = (0..n as i64).map(|k| x[(k - d).rem_euclid(n as i64) as usize] + 0.01 * next()).collect();
+            let y: Vec<f64> = (0..n as i64)
+                .map(|k| x[(k - d).rem_euclid(n as i64) as usize] + 0.01 * next())
+                .collect();
             let naive = (-300i64..=300)
                 .map(|m| {
-                    let c: f64 = (0..n as i64).filter(|k| (0..n as i64).contains(&(k + m))).map(|k| y[(k + m) as usize] * x[k as usize]).sum();
+                    let c: f64 = (0..n as i64)
+                        .filter(|k| (0..n as i64).contains(&(k + m)))
+                        .map(|k| y[(k + m) as usize] * x[k as usize])
+                        .sum();
                     (c, m)
                 })
-                .fold((f64::NEG_INFINITY, 0i64), |b, c| if c.0 > b.0 || (c.0 == b.0 && c.1.abs() < b.1.abs()) { c } else { b });
+                .fold((f64::NEG_INFINITY, 0i64), |b, c| {
+                    if c.0 > b.0 || (c.0 == b.0 && c.1.abs() < b.1.abs()) {
+                        c
+                    } else {
+                        b
+                    }
+                });
             assert_eq!(xcorr_lag(&x, &y, 300), naive.1, "delay {d}");
             assert_eq!(naive.1, d);
         }
         for len in [0, 1, 7, 8, 9, 100, 1001] {
             let (a, b) = (&x[..len], &x[1..len + 1]);
-            assert_eq!(dot(a, b).to_bits(), dot_portable(a, b).to_bits(), "length {len}");
+            assert_eq!(
+                dot(a, b).to_bits(),
+                dot_portable(a, b).to_bits(),
+                "length {len}"
+            );
             let plain: f64 = a.iter().zip(b).map(|(p, q)| p * q).sum();
-            assert!((dot(a, b) - plain).abs() <= 1e-12 * (1.0 + plain.abs()), "length {len}");
+            assert!(
+                (dot(a, b) - plain).abs() <= 1e-12 * (1.0 + plain.abs()),
+                "length {len}"
+            );
         }
     }
 
@@ -340,7 +439,15 @@ mod tests {
             })
             .collect();
         for d in [-7i64, 0, 3, 40] {
-            let y: Vec<f64> = (0..4000i64).map(|k| if k - d >= 0 && k - d < 4000 { x[(k - d) as usize] } else { 0.0 }).collect();
+            let y: Vec<f64> = (0..4000i64)
+                .map(|k| {
+                    if k - d >= 0 && k - d < 4000 {
+                        x[(k - d) as usize]
+                    } else {
+                        0.0
+                    }
+                })
+                .collect();
             assert_eq!(xcorr_lag(&x, &y, 100), d);
             assert!((delay_ms(&x, &y, 1024.0) - d as f64 * 1000.0 / 1024.0).abs() < 1e-12);
         }
@@ -366,17 +473,29 @@ pub struct TrackingMetrics {
     pub j3: [f64; 2],
 }
 
-pub fn tracking_metrics(cols: &HashMap<String, Vec<f64>>, target: &str, plant: &str, fs_hz: f64) -> Result<TrackingMetrics> {
+pub fn tracking_metrics(
+    cols: &HashMap<String, Vec<f64>>,
+    target: &str,
+    plant: &str,
+    fs_hz: f64,
+) -> Result<TrackingMetrics> {
     let get = |inst: &str, var: &str| -> Result<&Vec<f64>> {
         let key = format!("{inst}.{var}");
-        cols.get(&key).with_context(|| format!("results have no column '{key}'"))
+        cols.get(&key)
+            .with_context(|| format!("results have no column '{key}'"))
     };
     let xt = [get(target, "x_target_1")?, get(target, "x_target_2")?];
     let xm = [get(plant, "x_meas_1")?, get(plant, "x_meas_2")?];
     Ok(TrackingMetrics {
         j1_ms: [delay_ms(xt[0], xm[0], fs_hz), delay_ms(xt[1], xm[1], fs_hz)],
-        j2: [normalised_rms_error(xm[0], xt[0]), normalised_rms_error(xm[1], xt[1])],
-        j3: [normalised_peak_error(xm[0], xt[0]), normalised_peak_error(xm[1], xt[1])],
+        j2: [
+            normalised_rms_error(xm[0], xt[0]),
+            normalised_rms_error(xm[1], xt[1]),
+        ],
+        j3: [
+            normalised_peak_error(xm[0], xt[0]),
+            normalised_peak_error(xm[1], xt[1]),
+        ],
     })
 }
 

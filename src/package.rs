@@ -14,9 +14,13 @@ pub const FMUS: [&str; 3] = ["marths_controller", "marths_plant", "marths_struct
 /// The generated model description of one of [`FMUS`].
 pub fn model_description(model_identifier: &str) -> Result<String> {
     Ok(match model_identifier {
-        "marths_controller" => marths_fmi2::model_description::<marths_controller_model::fmu::ControllerFmu>()?,
+        "marths_controller" => {
+            marths_fmi2::model_description::<marths_controller_model::fmu::ControllerFmu>()?
+        }
         "marths_plant" => marths_fmi2::model_description::<marths_plant_model::fmu::PlantFmu>()?,
-        "marths_structure" => marths_fmi2::model_description::<marths_structure_model::fmu::StructureFmu>()?,
+        "marths_structure" => {
+            marths_fmi2::model_description::<marths_structure_model::fmu::StructureFmu>()?
+        }
         other => bail!("unknown FMU '{other}' (known: {FMUS:?})"),
     })
 }
@@ -31,7 +35,9 @@ fn variables(model_identifier: &str) -> &'static [Variable] {
 
 fn description(model_identifier: &str) -> &'static str {
     match model_identifier {
-        "marths_controller" => marths_controller_model::fmu::ControllerFmu::model_info().description,
+        "marths_controller" => {
+            marths_controller_model::fmu::ControllerFmu::model_info().description
+        }
         "marths_plant" => marths_plant_model::fmu::PlantFmu::model_info().description,
         _ => marths_structure_model::fmu::StructureFmu::model_info().description,
     }
@@ -39,7 +45,11 @@ fn description(model_identifier: &str) -> &'static str {
 
 /// `documentation/index.html`: the variable table as a page.
 fn documentation(model_identifier: &str) -> String {
-    let esc = |s: &str| s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;");
+    let esc = |s: &str| {
+        s.replace('&', "&amp;")
+            .replace('<', "&lt;")
+            .replace('>', "&gt;")
+    };
     let mut rows = String::new();
     for v in variables(model_identifier) {
         let (ty, start, unit) = match v.ty {
@@ -47,7 +57,11 @@ fn documentation(model_identifier: &str) -> String {
             Type::Integer { start, .. } => ("Integer", start.map(|s| format!("{s}")), None),
             Type::Boolean { start } => ("Boolean", start.map(|s| format!("{s}")), None),
             Type::String { start } => ("String", start.map(|s| format!("\"{s}\"")), None),
-            Type::Enumeration { start, enumeration } => ("Enumeration", start.map(|s| format!("{s} ({})", enumeration.item(s).map_or("", |i| i.name))), None),
+            Type::Enumeration { start, enumeration } => (
+                "Enumeration",
+                start.map(|s| format!("{s} ({})", enumeration.item(s).map_or("", |i| i.name))),
+                None,
+            ),
         };
         let causality = match v.causality {
             Causality::CalculatedParameter => "calculatedParameter",
@@ -79,39 +93,71 @@ fn resources(model_identifier: &str, repo: &Path) -> Result<Vec<(String, Vec<u8>
         for name in marths_benchmark::BUILTIN_RECORDS {
             let file = marths_benchmark::ground_motion::builtin_file_name(name).expect("builtin");
             let path = repo.join("data/ground_motions").join(file);
-            out.push((format!("ground_motions/{file}"), std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?));
+            out.push((
+                format!("ground_motions/{file}"),
+                std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?,
+            ));
         }
         let src = repo.join("data/SOURCES.md");
-        out.push(("SOURCES.md".into(), std::fs::read(&src).with_context(|| format!("reading {}", src.display()))?));
+        out.push((
+            "SOURCES.md".into(),
+            std::fs::read(&src).with_context(|| format!("reading {}", src.display()))?,
+        ));
     }
     Ok(out)
 }
 
 /// Writes `<out>/<id>.fmu` from the shared library `<lib_dir>/lib<id>.so`.
-pub fn package_fmu(model_identifier: &str, lib_dir: &Path, repo: &Path, out: &Path) -> Result<PathBuf> {
+pub fn package_fmu(
+    model_identifier: &str,
+    lib_dir: &Path,
+    repo: &Path,
+    out: &Path,
+) -> Result<PathBuf> {
     let so = lib_dir.join(format!("lib{model_identifier}.so"));
-    let binary = std::fs::read(&so).with_context(|| format!("reading {} (build it first: cargo build --release --workspace)", so.display()))?;
+    let binary = std::fs::read(&so).with_context(|| {
+        format!(
+            "reading {} (build it first: cargo build --release --workspace)",
+            so.display()
+        )
+    })?;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let path = out.join(format!("{model_identifier}.fmu"));
     let tmp = out.join(format!(".{model_identifier}.fmu.partial"));
     {
-        let file = std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+        let file =
+            std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
         let mut zip = zip::ZipWriter::new(file);
-        let opts = SimpleFileOptions::default().compression_method(zip::CompressionMethod::Deflated).unix_permissions(0o644);
+        let opts = SimpleFileOptions::default()
+            .compression_method(zip::CompressionMethod::Deflated)
+            .unix_permissions(0o644);
         let mut add = |name: &str, bytes: &[u8], mode: u32| -> Result<()> {
             zip.start_file(name, opts.unix_permissions(mode))?;
             zip.write_all(bytes)?;
             Ok(())
         };
-        add("modelDescription.xml", model_description(model_identifier)?.as_bytes(), 0o644)?;
-        add(&format!("binaries/linux64/{model_identifier}.so"), &binary, 0o755)?;
-        add("documentation/index.html", documentation(model_identifier).as_bytes(), 0o644)?;
+        add(
+            "modelDescription.xml",
+            model_description(model_identifier)?.as_bytes(),
+            0o644,
+        )?;
+        add(
+            &format!("binaries/linux64/{model_identifier}.so"),
+            &binary,
+            0o755,
+        )?;
+        add(
+            "documentation/index.html",
+            documentation(model_identifier).as_bytes(),
+            0o644,
+        )?;
         for (name, bytes) in resources(model_identifier, repo)? {
             add(&format!("resources/{name}"), &bytes, 0o644)?;
         }
         zip.finish()?;
     }
-    std::fs::rename(&tmp, &path).with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
+    std::fs::rename(&tmp, &path)
+        .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
     Ok(path)
 }
 
@@ -121,7 +167,8 @@ pub fn write_model_descriptions(dir: &Path) -> Result<Vec<PathBuf>> {
     FMUS.iter()
         .map(|id| {
             let p = dir.join(format!("{id}.xml"));
-            std::fs::write(&p, model_description(id)?).with_context(|| format!("writing {}", p.display()))?;
+            std::fs::write(&p, model_description(id)?)
+                .with_context(|| format!("writing {}", p.display()))?;
             Ok(p)
         })
         .collect()

@@ -39,7 +39,12 @@ pub struct Series {
 
 impl Series {
     pub fn new(label: impl Into<String>, points: Vec<(f64, f64)>, color: RGBColor) -> Self {
-        Self { label: label.into(), points, color, dashed: false }
+        Self {
+            label: label.into(),
+            points,
+            color,
+            dashed: false,
+        }
     }
     pub fn dashed(mut self) -> Self {
         self.dashed = true;
@@ -64,8 +69,17 @@ pub const PURPLE: RGBColor = RGBColor(148, 103, 189);
 pub const GREY: RGBColor = RGBColor(110, 110, 110);
 
 fn bounds(panel: &Panel) -> Result<((f64, f64), (f64, f64))> {
-    let pts = panel.series.iter().flat_map(|s| s.points.iter()).filter(|(x, y)| x.is_finite() && y.is_finite() && (!panel.log_x || *x > 0.0));
-    let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+    let pts = panel
+        .series
+        .iter()
+        .flat_map(|s| s.points.iter())
+        .filter(|(x, y)| x.is_finite() && y.is_finite() && (!panel.log_x || *x > 0.0));
+    let (mut x0, mut x1, mut y0, mut y1) = (
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    );
     for &(x, y) in pts {
         x0 = x0.min(x);
         x1 = x1.max(x);
@@ -76,11 +90,21 @@ fn bounds(panel: &Panel) -> Result<((f64, f64), (f64, f64))> {
         bail!("panel '{}' has no finite points", panel.title);
     }
     let pad = ((y1 - y0) * 0.06).max(1e-12 * y1.abs().max(1.0));
-    Ok(((x0, x1.max(x0 * (1.0 + 1e-12) + 1e-300)), (y0 - pad, y1 + pad)))
+    Ok((
+        (x0, x1.max(x0 * (1.0 + 1e-12) + 1e-300)),
+        (y0 - pad, y1 + pad),
+    ))
 }
 
 /// Writes a grid of `rows x cols` panels to a PNG of `width x height` pixels.
-pub fn write_png(path: &Path, width: u32, height: u32, rows: usize, cols: usize, panels: &[Panel]) -> Result<()> {
+pub fn write_png(
+    path: &Path,
+    width: u32,
+    height: u32,
+    rows: usize,
+    cols: usize,
+    panels: &[Panel],
+) -> Result<()> {
     ensure_font()?;
     let root = BitMapBackend::new(path, (width, height)).into_drawing_area();
     root.fill(&WHITE)?;
@@ -88,7 +112,11 @@ pub fn write_png(path: &Path, width: u32, height: u32, rows: usize, cols: usize,
     for (area, panel) in areas.iter().zip(panels) {
         let ((x0, x1), (y0, y1)) = bounds(panel)?;
         let mut builder = ChartBuilder::on(area);
-        builder.caption(&panel.title, ("sans-serif", 18)).margin(8).x_label_area_size(36).y_label_area_size(56);
+        builder
+            .caption(&panel.title, ("sans-serif", 18))
+            .margin(8)
+            .x_label_area_size(36)
+            .y_label_area_size(56);
         macro_rules! draw {
             ($chart:expr) => {{
                 let mut chart = $chart;
@@ -100,7 +128,11 @@ pub fn write_png(path: &Path, width: u32, height: u32, rows: usize, cols: usize,
                     .light_line_style(RGBColor(235, 235, 235))
                     .draw()?;
                 for s in &panel.series {
-                    let pts = s.points.iter().copied().filter(|(x, y)| x.is_finite() && y.is_finite());
+                    let pts = s
+                        .points
+                        .iter()
+                        .copied()
+                        .filter(|(x, y)| x.is_finite() && y.is_finite());
                     // Plotters' bitmap backend draws steep segments of wide lines with spurious
                     // spikes: dense (noisy) series are drawn 1 px wide.
                     let width = if s.points.len() > 400 { 1 } else { 2 };
@@ -111,7 +143,12 @@ pub fn write_png(path: &Path, width: u32, height: u32, rows: usize, cols: usize,
                         chart.draw_series(LineSeries::new(pts, style))?
                     };
                     let c = s.color;
-                    anno.label(s.label.as_str()).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], ShapeStyle::from(&c).stroke_width(2)));
+                    anno.label(s.label.as_str()).legend(move |(x, y)| {
+                        PathElement::new(
+                            vec![(x, y), (x + 18, y)],
+                            ShapeStyle::from(&c).stroke_width(2),
+                        )
+                    });
                 }
                 chart
                     .configure_series_labels()
@@ -128,31 +165,55 @@ pub fn write_png(path: &Path, width: u32, height: u32, rows: usize, cols: usize,
             draw!(builder.build_cartesian_2d(x0..x1, y0..y1)?);
         }
     }
-    root.present().with_context(|| format!("writing {}", path.display()))?;
+    root.present()
+        .with_context(|| format!("writing {}", path.display()))?;
     Ok(())
 }
 
 /// Fig. 11-like actuator time histories (target vs measured) and Fig. 12-like synchronisation
 /// subspace plots (measured vs target) of a benchmark or tracking recording.
-pub fn write_run_figures(rec: &crate::run::Recording, target_instance: &str, dir: &Path, title: &str) -> Result<Vec<std::path::PathBuf>> {
+pub fn write_run_figures(
+    rec: &crate::run::Recording,
+    target_instance: &str,
+    dir: &Path,
+    title: &str,
+) -> Result<Vec<std::path::PathBuf>> {
     let t = &rec.time;
     let mut panels = Vec::new();
     let mut errors = Vec::new();
     let mut sync = Vec::new();
     for a in 1..=2 {
-        let xt = rec.column(&format!("{target_instance}.x_target_{a}")).with_context(|| format!("no column {target_instance}.x_target_{a}"))?;
-        let xm = rec.column(&format!("plant.x_meas_{a}")).context("no column plant.x_meas")?;
-        let pk = xt.iter().enumerate().max_by(|a, b| a.1.abs().total_cmp(&b.1.abs())).map(|(i, _)| i).unwrap_or(0);
+        let xt = rec
+            .column(&format!("{target_instance}.x_target_{a}"))
+            .with_context(|| format!("no column {target_instance}.x_target_{a}"))?;
+        let xm = rec
+            .column(&format!("plant.x_meas_{a}"))
+            .context("no column plant.x_meas")?;
+        let pk = xt
+            .iter()
+            .enumerate()
+            .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()))
+            .map(|(i, _)| i)
+            .unwrap_or(0);
         // A 1.5 s window around the peak shows the tracking error; the whole record would not.
         let lo = pk.saturating_sub(768);
         let hi = (pk + 768).min(t.len());
-        let zip = |v: &[f64]| t[lo..hi].iter().copied().zip(v[lo..hi].iter().copied()).collect::<Vec<_>>();
+        let zip = |v: &[f64]| {
+            t[lo..hi]
+                .iter()
+                .copied()
+                .zip(v[lo..hi].iter().copied())
+                .collect::<Vec<_>>()
+        };
         panels.push(Panel {
             title: format!("{title}: actuator {a} near its peak"),
             x_label: "time (s)".into(),
             y_label: "displacement (mm)".into(),
             log_x: false,
-            series: vec![Series::new("target", zip(&xt), GREY), Series::new("measured", zip(&xm), BLUE).dashed()],
+            series: vec![
+                Series::new("target", zip(&xt), GREY),
+                Series::new("measured", zip(&xm), BLUE).dashed(),
+            ],
         });
         let err: Vec<f64> = xm.iter().zip(&xt).map(|(m, t)| m - t).collect();
         errors.push(Panel {
@@ -168,8 +229,20 @@ pub fn write_run_figures(rec: &crate::run::Recording, target_instance: &str, dir
             y_label: "measured (mm)".into(),
             log_x: false,
             series: vec![
-                Series::new("measured vs target", xt.iter().copied().zip(xm.iter().copied()).collect(), BLUE),
-                Series::new("ideal (45 degrees)", vec![(xt[pk].abs() * -1.0, xt[pk].abs() * -1.0), (xt[pk].abs(), xt[pk].abs())], RED).dashed(),
+                Series::new(
+                    "measured vs target",
+                    xt.iter().copied().zip(xm.iter().copied()).collect(),
+                    BLUE,
+                ),
+                Series::new(
+                    "ideal (45 degrees)",
+                    vec![
+                        (xt[pk].abs() * -1.0, xt[pk].abs() * -1.0),
+                        (xt[pk].abs(), xt[pk].abs()),
+                    ],
+                    RED,
+                )
+                .dashed(),
             ],
         });
     }

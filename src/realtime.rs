@@ -54,12 +54,23 @@ impl Stats {
             ns[rank.clamp(1, n) - 1] as f64 * 1e-9
         };
         let sum: u128 = ns.iter().map(|&v| v as u128).sum();
-        Self { n, min_s: ns[0] as f64 * 1e-9, mean_s: sum as f64 / n as f64 * 1e-9, median_s: at(0.5), p99_s: at(0.99), p999_s: at(0.999), max_s: ns[n - 1] as f64 * 1e-9 }
+        Self {
+            n,
+            min_s: ns[0] as f64 * 1e-9,
+            mean_s: sum as f64 / n as f64 * 1e-9,
+            median_s: at(0.5),
+            p99_s: at(0.99),
+            p999_s: at(0.999),
+            max_s: ns[n - 1] as f64 * 1e-9,
+        }
     }
 
     /// Statistics of durations in seconds (sorts a copy).
     pub fn from_secs(values: &[f64]) -> Self {
-        let mut ns: Vec<u64> = values.iter().map(|&s| (s * 1e9).round().max(0.0) as u64).collect();
+        let mut ns: Vec<u64> = values
+            .iter()
+            .map(|&s| (s * 1e9).round().max(0.0) as u64)
+            .collect();
         Self::from_ns(&mut ns)
     }
 
@@ -101,7 +112,11 @@ pub struct RealtimeReport {
 
 impl RealtimeReport {
     pub fn miss_ratio(&self) -> f64 {
-        if self.points == 0 { 0.0 } else { self.misses as f64 / self.points as f64 }
+        if self.points == 0 {
+            0.0
+        } else {
+            self.misses as f64 / self.points as f64
+        }
     }
 
     pub fn to_json(&self) -> serde_json::Value {
@@ -155,7 +170,13 @@ pub fn run_realtime(sys: &mut System, points: usize, period: Duration) -> Result
 /// [`run_realtime`] with a chosen busy-wait window and a callback run after each step (with the
 /// step index and the system, e.g. to copy outputs into a preallocated buffer). The callback runs
 /// after the completion time is taken: its cost counts only if it delays a later step.
-pub fn run_realtime_with(sys: &mut System, points: usize, period: Duration, spin: Duration, mut after_step: impl FnMut(usize, &System) -> Result<()>) -> Result<RealtimeReport> {
+pub fn run_realtime_with(
+    sys: &mut System,
+    points: usize,
+    period: Duration,
+    spin: Duration,
+    mut after_step: impl FnMut(usize, &System) -> Result<()>,
+) -> Result<RealtimeReport> {
     if period.is_zero() {
         bail!("real-time period must be > 0");
     }
@@ -203,7 +224,11 @@ pub fn run_realtime_with(sys: &mut System, points: usize, period: Duration, spin
         after_step(k, sys)?;
     }
     let end_deadline = t0 + period * points as u32;
-    let final_lag_s = if last_done >= end_deadline { (last_done - end_deadline).as_secs_f64() } else { -(end_deadline - last_done).as_secs_f64() };
+    let final_lag_s = if last_done >= end_deadline {
+        (last_done - end_deadline).as_secs_f64()
+    } else {
+        -(end_deadline - last_done).as_secs_f64()
+    };
     Ok(RealtimeReport {
         points,
         period_s: period_ns as f64 * 1e-9,
@@ -220,8 +245,14 @@ pub fn run_realtime_with(sys: &mut System, points: usize, period: Duration, spin
 /// `marths realtime`: loads `system` (an .ssp or .ssd), applies `spec` (as `marths run` does),
 /// builds it and runs it paced at the benchmark's 1024 Hz, for the whole record or
 /// `spec.duration` seconds.
-pub fn run_system_realtime(system: &Path, spec: &RunSpec, spin: Duration) -> Result<RealtimeReport> {
-    let (mut desc, source) = SystemDescription::load(system).with_context(|| "loading the system (build it with `marths package`, or pass --system)".to_string())?;
+pub fn run_system_realtime(
+    system: &Path,
+    spec: &RunSpec,
+    spin: Duration,
+) -> Result<RealtimeReport> {
+    let (mut desc, source) = SystemDescription::load(system).with_context(|| {
+        "loading the system (build it with `marths package`, or pass --system)".to_string()
+    })?;
     apply_spec(&mut desc, spec);
     let dt = marths_benchmark::DT_S;
     let mut points = record_points(&spec.record, dt)?;
@@ -232,7 +263,13 @@ pub fn run_system_realtime(system: &Path, spec: &RunSpec, spin: Duration) -> Res
         points = points.min((d / dt).round() as usize + 1);
     }
     let mut sys = System::build(&desc, &source, &system_options(spec))?;
-    let report = run_realtime_with(&mut sys, points.saturating_sub(1), Duration::from_secs_f64(dt), spin, |_, _| Ok(()))?;
+    let report = run_realtime_with(
+        &mut sys,
+        points.saturating_sub(1),
+        Duration::from_secs_f64(dt),
+        spin,
+        |_, _| Ok(()),
+    )?;
     sys.terminate()?;
     Ok(report)
 }

@@ -89,18 +89,30 @@ impl Recording {
     pub fn column(&self, name: &str) -> Option<Vec<f64>> {
         let j = self.names.iter().position(|n| n == name)?;
         let w = self.names.len();
-        Some(self.time.iter().enumerate().map(|(k, _)| self.data[k * w + j]).collect())
+        Some(
+            self.time
+                .iter()
+                .enumerate()
+                .map(|(k, _)| self.data[k * w + j])
+                .collect(),
+        )
     }
 
     pub fn columns(&self) -> HashMap<String, Vec<f64>> {
-        self.names.iter().filter_map(|n| self.column(n).map(|c| (n.clone(), c))).collect()
+        self.names
+            .iter()
+            .filter_map(|n| self.column(n).map(|c| (n.clone(), c)))
+            .collect()
     }
 
     /// Writes `time,<names>` CSV atomically (a partial file never carries the final name, and is
     /// removed when writing fails).
     pub fn write_csv(&self, path: &Path) -> Result<()> {
         let tmp = partial_path(path);
-        let r = self.write_csv_to(&tmp).and_then(|_| std::fs::rename(&tmp, path).with_context(|| format!("cannot move {} to {}", tmp.display(), path.display())));
+        let r = self.write_csv_to(&tmp).and_then(|_| {
+            std::fs::rename(&tmp, path)
+                .with_context(|| format!("cannot move {} to {}", tmp.display(), path.display()))
+        });
         if r.is_err() {
             let _ = std::fs::remove_file(&tmp);
         }
@@ -109,7 +121,8 @@ impl Recording {
 
     fn write_csv_to(&self, tmp: &Path) -> Result<()> {
         {
-            let file = std::fs::File::create(tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
+            let file = std::fs::File::create(tmp)
+                .with_context(|| format!("cannot create {}", tmp.display()))?;
             let mut w = std::io::BufWriter::new(file);
             write!(w, "time")?;
             for n in &self.names {
@@ -124,7 +137,8 @@ impl Recording {
                 }
                 writeln!(w)?;
             }
-            w.flush().with_context(|| format!("writing {}", tmp.display()))?;
+            w.flush()
+                .with_context(|| format!("writing {}", tmp.display()))?;
         }
         Ok(())
     }
@@ -141,7 +155,10 @@ pub fn write_atomic(path: &Path, text: &str) -> Result<()> {
     let tmp = partial_path(path);
     let r = std::fs::write(&tmp, text)
         .with_context(|| format!("cannot write {}", tmp.display()))
-        .and_then(|_| std::fs::rename(&tmp, path).with_context(|| format!("cannot move {} to {}", tmp.display(), path.display())));
+        .and_then(|_| {
+            std::fs::rename(&tmp, path)
+                .with_context(|| format!("cannot move {} to {}", tmp.display(), path.display()))
+        });
     if r.is_err() {
         let _ = std::fs::remove_file(&tmp);
     }
@@ -150,7 +167,8 @@ pub fn write_atomic(path: &Path, text: &str) -> Result<()> {
 
 /// Number of macro points of a record run: 0 ..= round(t_end / dt) (the benchmark's count).
 pub fn record_points(record: &str, dt: f64) -> Result<usize> {
-    let r = marths_benchmark::Record::resolve(record).with_context(|| format!("ground motion '{record}'"))?;
+    let r = marths_benchmark::Record::resolve(record)
+        .with_context(|| format!("ground motion '{record}'"))?;
     Ok(r.n_samples(dt))
 }
 
@@ -160,7 +178,11 @@ pub fn record_points(record: &str, dt: f64) -> Result<usize> {
 pub fn apply_spec(sys: &mut SystemDescription, spec: &RunSpec) {
     use crate::fmu::Value;
     for c in &mut sys.components {
-        let set = |c: &mut crate::ssp::Component, name: &str, v: Value| match c.parameters.iter_mut().find(|(n, _)| n == name) {
+        let set = |c: &mut crate::ssp::Component, name: &str, v: Value| match c
+            .parameters
+            .iter_mut()
+            .find(|(n, _)| n == name)
+        {
             Some(p) => p.1 = v,
             None => c.parameters.push((name.to_string(), v)),
         };
@@ -178,7 +200,11 @@ pub fn apply_spec(sys: &mut SystemDescription, spec: &RunSpec) {
             "controller" => {
                 set(c, "mode", Value::Integer(spec.controller.fmi_value()));
                 if spec.substeps > 1 {
-                    set(c, "sample_time", Value::Real(marths_benchmark::DT_S / spec.substeps as f64));
+                    set(
+                        c,
+                        "sample_time",
+                        Value::Real(marths_benchmark::DT_S / spec.substeps as f64),
+                    );
                     set(c, "target_sample_time", Value::Real(marths_benchmark::DT_S));
                 }
             }
@@ -189,14 +215,24 @@ pub fn apply_spec(sys: &mut SystemDescription, spec: &RunSpec) {
 
 /// The shipped benchmark (or tracking) system with a run's settings applied.
 pub fn benchmark_description(spec: &RunSpec, tracking: bool) -> SystemDescription {
-    let mut sys = if tracking { crate::ssp::tracking_system(&spec.record) } else { crate::ssp::benchmark_system(&spec.record) };
+    let mut sys = if tracking {
+        crate::ssp::tracking_system(&spec.record)
+    } else {
+        crate::ssp::benchmark_system(&spec.record)
+    };
     apply_spec(&mut sys, spec);
     sys
 }
 
 /// Runs a system to `points` macro points, recording every output; `progress` is called with the
 /// number of points done.
-pub fn run_system(desc: &SystemDescription, source: &FmuSource, opts: &SystemOptions, points: usize, mut progress: impl FnMut(usize)) -> Result<Recording> {
+pub fn run_system(
+    desc: &SystemDescription,
+    source: &FmuSource,
+    opts: &SystemOptions,
+    points: usize,
+    mut progress: impl FnMut(usize),
+) -> Result<Recording> {
     let mut sys = System::build(desc, source, opts)?;
     let names = sys.output_names();
     let w = names.len();
@@ -210,7 +246,12 @@ pub fn run_system(desc: &SystemDescription, source: &FmuSource, opts: &SystemOpt
         time.push(sys.time());
         sys.outputs_into(&mut row);
         if let Some(j) = row.iter().position(|v| !v.is_finite()) {
-            bail!("{} became {} at t = {} s: the loop is unstable (stopped there)", names[j], row[j], sys.time());
+            bail!(
+                "{} became {} at t = {} s: the loop is unstable (stopped there)",
+                names[j],
+                row[j],
+                sys.time()
+            );
         }
         data.extend_from_slice(&row);
         if k % 1024 == 0 {
@@ -229,10 +270,21 @@ pub fn system_options(spec: &RunSpec) -> SystemOptions {
         substeps.insert("controller".to_string(), spec.substeps);
         substeps.insert("plant".to_string(), spec.substeps);
     }
-    SystemOptions { dt: marths_benchmark::DT_S, algorithm: spec.algorithm, substeps, overrides: spec.overrides.clone() }
+    SystemOptions {
+        dt: marths_benchmark::DT_S,
+        algorithm: spec.algorithm,
+        substeps,
+        overrides: spec.overrides.clone(),
+    }
 }
 
 /// J1-J10 of a benchmark recording.
 pub fn benchmark_metrics(rec: &Recording) -> Result<Metrics> {
-    Metrics::compute(&signals_from_columns(&rec.columns(), "plant", "ns", "ref", marths_benchmark::FS_HZ)?)
+    Metrics::compute(&signals_from_columns(
+        &rec.columns(),
+        "plant",
+        "ns",
+        "ref",
+        marths_benchmark::FS_HZ,
+    )?)
 }

@@ -56,12 +56,16 @@ impl FmuSource {
         match self {
             FmuSource::Folder(dir) => {
                 let p = dir.join(source);
-                let bytes = std::fs::read(&p).with_context(|| format!("component source {} cannot be read", p.display()))?;
+                let bytes = std::fs::read(&p)
+                    .with_context(|| format!("component source {} cannot be read", p.display()))?;
                 Ok((p.display().to_string(), bytes))
             }
             FmuSource::Archive { label, bytes } => {
-                let mut zip = zip::ZipArchive::new(Cursor::new(bytes)).map_err(|e| anyhow!("{label}: not a zip archive ({e})"))?;
-                let mut f = zip.by_name(source).map_err(|_| anyhow!("{label}: has no entry '{source}' (a component's source)"))?;
+                let mut zip = zip::ZipArchive::new(Cursor::new(bytes))
+                    .map_err(|e| anyhow!("{label}: not a zip archive ({e})"))?;
+                let mut f = zip.by_name(source).map_err(|_| {
+                    anyhow!("{label}: has no entry '{source}' (a component's source)")
+                })?;
                 let mut out = Vec::new();
                 f.read_to_end(&mut out)?;
                 Ok((format!("{label}!{source}"), out))
@@ -71,30 +75,51 @@ impl FmuSource {
 }
 
 fn attr(e: &BytesStart, key: &str, label: &str, pos: u64) -> Result<Option<String>> {
-    let bad = |m: String| anyhow!("{label}: byte {pos}: malformed attribute of <{}>: {m}", e.local_name().as_ref());
+    let bad = |m: String| {
+        anyhow!(
+            "{label}: byte {pos}: malformed attribute of <{}>: {m}",
+            e.local_name().as_ref()
+        )
+    };
     for a in e.attributes() {
         let a = a.map_err(|x| bad(x.to_string()))?;
         if a.key.local_name().as_ref() == key {
-            return Ok(Some(a.normalized_value(quick_xml::XmlVersion::Implicit1_0).map_err(|x| bad(x.to_string()))?.into_owned()));
+            return Ok(Some(
+                a.normalized_value(quick_xml::XmlVersion::Implicit1_0)
+                    .map_err(|x| bad(x.to_string()))?
+                    .into_owned(),
+            ));
         }
     }
     Ok(None)
 }
 
 fn required(e: &BytesStart, key: &str, label: &str, pos: u64) -> Result<String> {
-    attr(e, key, label, pos)?.ok_or_else(|| anyhow!("{label}: byte {pos}: <{}> lacks the attribute '{key}'", e.local_name().as_ref()))
+    attr(e, key, label, pos)?.ok_or_else(|| {
+        anyhow!(
+            "{label}: byte {pos}: <{}> lacks the attribute '{key}'",
+            e.local_name().as_ref()
+        )
+    })
 }
 
 impl SystemDescription {
     /// Reads an `.ssd` file or an `.ssp` archive.
     pub fn load(path: &Path) -> Result<(Self, FmuSource)> {
         let label = path.display().to_string();
-        let bytes = std::fs::read(path).with_context(|| format!("cannot read system description {label}"))?;
-        if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("ssp")) {
-            let mut zip = zip::ZipArchive::new(Cursor::new(&bytes)).map_err(|e| anyhow!("{label}: not an SSP archive ({e})"))?;
+        let bytes = std::fs::read(path)
+            .with_context(|| format!("cannot read system description {label}"))?;
+        if path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("ssp"))
+        {
+            let mut zip = zip::ZipArchive::new(Cursor::new(&bytes))
+                .map_err(|e| anyhow!("{label}: not an SSP archive ({e})"))?;
             let mut xml = String::new();
             zip.by_name("SystemStructure.ssd")
-                .map_err(|_| anyhow!("{label}: an SSP archive must contain SystemStructure.ssd at its top"))?
+                .map_err(|_| {
+                    anyhow!("{label}: an SSP archive must contain SystemStructure.ssd at its top")
+                })?
                 .read_to_string(&mut xml)?;
             drop(zip);
             let sys = Self::parse(&xml, &format!("{label}!SystemStructure.ssd"))?;
@@ -111,7 +136,13 @@ impl SystemDescription {
     pub fn parse(xml: &str, label: &str) -> Result<Self> {
         let mut reader = Reader::from_str(xml);
         reader.config_mut().trim_text(true);
-        let mut sys = SystemDescription { name: String::new(), components: Vec::new(), connections: Vec::new(), start_time: 0.0, stop_time: None };
+        let mut sys = SystemDescription {
+            name: String::new(),
+            components: Vec::new(),
+            connections: Vec::new(),
+            start_time: 0.0,
+            stop_time: None,
+        };
         let mut saw_root = false;
         let mut current: Option<Component> = None;
         let mut param_name: Option<String> = None;
@@ -119,7 +150,9 @@ impl SystemDescription {
         let mut depth = 0usize;
         loop {
             let pos = reader.buffer_position();
-            let ev = reader.read_event().map_err(|e| anyhow!("{label}: malformed XML at byte {pos}: {e}"))?;
+            let ev = reader
+                .read_event()
+                .map_err(|e| anyhow!("{label}: malformed XML at byte {pos}: {e}"))?;
             match ev {
                 Event::Start(ref e) | Event::Empty(ref e) => {
                     let is_empty = matches!(ev, Event::Empty(_));
@@ -149,10 +182,16 @@ impl SystemDescription {
                         }
                         "Connector" => {
                             if let Some(c) = current.as_mut() {
-                                c.connectors.push((required(e, "name", label, pos)?, attr(e, "kind", label, pos)?.unwrap_or_default(), String::new()));
+                                c.connectors.push((
+                                    required(e, "name", label, pos)?,
+                                    attr(e, "kind", label, pos)?.unwrap_or_default(),
+                                    String::new(),
+                                ));
                             }
                         }
-                        "Real" | "Integer" | "Boolean" | "String" | "Enumeration" if param_name.is_some() => {
+                        "Real" | "Integer" | "Boolean" | "String" | "Enumeration"
+                            if param_name.is_some() =>
+                        {
                             let name = param_name.clone().expect("checked");
                             let v = required(e, "value", label, pos)?;
                             let ty = match e.local_name().as_ref() {
@@ -161,8 +200,14 @@ impl SystemDescription {
                                 "Boolean" => crate::fmu::VarType::Boolean,
                                 _ => crate::fmu::VarType::String,
                             };
-                            let value = Value::parse(ty, &v).map_err(|m| anyhow!("{label}: byte {pos}: parameter '{name}': {m}"))?;
-                            let c = current.as_mut().ok_or_else(|| anyhow!("{label}: byte {pos}: parameter '{name}' outside a <Component>"))?;
+                            let value = Value::parse(ty, &v).map_err(|m| {
+                                anyhow!("{label}: byte {pos}: parameter '{name}': {m}")
+                            })?;
+                            let c = current.as_mut().ok_or_else(|| {
+                                anyhow!(
+                                    "{label}: byte {pos}: parameter '{name}' outside a <Component>"
+                                )
+                            })?;
                             c.parameters.push((name, value));
                         }
                         "Real" | "Integer" | "Boolean" | "String" | "Enumeration" => {
@@ -193,14 +238,20 @@ impl SystemDescription {
                 Event::End(ref e) => {
                     depth = depth.saturating_sub(1);
                     match e.local_name().as_ref() {
-                        "Component" => sys.components.push(current.take().ok_or_else(|| anyhow!("{label}: unbalanced </Component>"))?),
+                        "Component" => sys.components.push(
+                            current
+                                .take()
+                                .ok_or_else(|| anyhow!("{label}: unbalanced </Component>"))?,
+                        ),
                         "Parameter" => param_name = None,
                         _ => {}
                     }
                 }
                 Event::Eof => {
                     if depth > 0 {
-                        bail!("{label}: the document is truncated ({depth} element(s) still open at its end)");
+                        bail!(
+                            "{label}: the document is truncated ({depth} element(s) still open at its end)"
+                        );
                     }
                     break;
                 }
@@ -208,7 +259,9 @@ impl SystemDescription {
             }
         }
         if !saw_root {
-            bail!("{label}: not an SSP system structure description (no <ssd:SystemStructureDescription> root)");
+            bail!(
+                "{label}: not an SSP system structure description (no <ssd:SystemStructureDescription> root)"
+            );
         }
         if sys.components.is_empty() {
             bail!("{label}: the system has no components");
@@ -221,7 +274,13 @@ impl SystemDescription {
         for c in &sys.connections {
             for el in [&c.start_element, &c.end_element] {
                 if !sys.components.iter().any(|k| &k.name == el) {
-                    bail!("{label}: connection {}.{} -> {}.{} names the unknown component '{el}'", c.start_element, c.start_connector, c.end_element, c.end_connector);
+                    bail!(
+                        "{label}: connection {}.{} -> {}.{} names the unknown component '{el}'",
+                        c.start_element,
+                        c.start_connector,
+                        c.end_element,
+                        c.end_connector
+                    );
                 }
             }
         }
@@ -233,9 +292,18 @@ impl SystemDescription {
         let mut w = Writer::new_with_indent(Vec::new(), b' ', 2);
         w.write_event(Event::Decl(BytesDecl::new("1.0", Some("UTF-8"), None)))?;
         let mut root = BytesStart::new("ssd:SystemStructureDescription");
-        root.push_attribute(("xmlns:ssd", "http://ssp-standard.org/SSP1/SystemStructureDescription"));
-        root.push_attribute(("xmlns:ssc", "http://ssp-standard.org/SSP1/SystemStructureCommon"));
-        root.push_attribute(("xmlns:ssv", "http://ssp-standard.org/SSP1/SystemStructureParameterValues"));
+        root.push_attribute((
+            "xmlns:ssd",
+            "http://ssp-standard.org/SSP1/SystemStructureDescription",
+        ));
+        root.push_attribute((
+            "xmlns:ssc",
+            "http://ssp-standard.org/SSP1/SystemStructureCommon",
+        ));
+        root.push_attribute((
+            "xmlns:ssv",
+            "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+        ));
         root.push_attribute(("version", "1.0"));
         root.push_attribute(("name", self.name.as_str()));
         w.write_event(Event::Start(root))?;
@@ -262,7 +330,11 @@ impl SystemDescription {
                 w.write_event(Event::End(BytesEnd::new("ssd:Connectors")))?;
             }
             if !c.parameters.is_empty() {
-                for tag in ["ssd:ParameterBindings", "ssd:ParameterBinding", "ssd:ParameterValues"] {
+                for tag in [
+                    "ssd:ParameterBindings",
+                    "ssd:ParameterBinding",
+                    "ssd:ParameterValues",
+                ] {
                     w.write_event(Event::Start(BytesStart::new(tag)))?;
                 }
                 let mut set = BytesStart::new("ssv:ParameterSet");
@@ -287,7 +359,11 @@ impl SystemDescription {
                 }
                 w.write_event(Event::End(BytesEnd::new("ssv:Parameters")))?;
                 w.write_event(Event::End(BytesEnd::new("ssv:ParameterSet")))?;
-                for tag in ["ssd:ParameterValues", "ssd:ParameterBinding", "ssd:ParameterBindings"] {
+                for tag in [
+                    "ssd:ParameterValues",
+                    "ssd:ParameterBinding",
+                    "ssd:ParameterBindings",
+                ] {
                     w.write_event(Event::End(BytesEnd::new(tag)))?;
                 }
             }
@@ -317,7 +393,12 @@ impl SystemDescription {
 }
 
 fn conn(a: &str, o: &str, b: &str, i: &str) -> Connection {
-    Connection { start_element: a.into(), start_connector: o.into(), end_element: b.into(), end_connector: i.into() }
+    Connection {
+        start_element: a.into(),
+        start_connector: o.into(),
+        end_element: b.into(),
+        end_connector: i.into(),
+    }
 }
 
 /// A structure instance driven by `record` at the benchmark's 40 % intensity.
@@ -326,17 +407,31 @@ fn structure(name: &str, reference: bool, record: &str) -> Component {
         name: name.into(),
         source: "resources/marths_structure.fmu".into(),
         connectors: Vec::new(),
-        parameters: vec![("reference_model".into(), Value::Boolean(reference)), ("ground_motion".into(), Value::String(record.into())), ("ground_motion_scale".into(), Value::Real(0.4))],
+        parameters: vec![
+            ("reference_model".into(), Value::Boolean(reference)),
+            ("ground_motion".into(), Value::String(record.into())),
+            ("ground_motion_scale".into(), Value::Real(0.4)),
+        ],
     }
 }
 
 fn plant() -> Component {
-    Component { name: "plant".into(), source: "resources/marths_plant.fmu".into(), connectors: Vec::new(), parameters: Vec::new() }
+    Component {
+        name: "plant".into(),
+        source: "resources/marths_plant.fmu".into(),
+        connectors: Vec::new(),
+        parameters: Vec::new(),
+    }
 }
 
 /// The controller in RCHP mode.
 fn controller() -> Component {
-    Component { name: "controller".into(), source: "resources/marths_controller.fmu".into(), connectors: Vec::new(), parameters: vec![("mode".into(), Value::Integer(2))] }
+    Component {
+        name: "controller".into(),
+        source: "resources/marths_controller.fmu".into(),
+        connectors: Vec::new(),
+        parameters: vec![("mode".into(), Value::Integer(2))],
+    }
 }
 
 /// The loop shared by both systems: `target` provides x_target_1/2; measurement and command
@@ -352,8 +447,18 @@ fn control_loop(target: &str) -> Vec<Connection> {
     ]
 }
 
-fn system(name: &str, components: Vec<Component>, connections: Vec<Connection>) -> SystemDescription {
-    let mut sys = SystemDescription { name: name.into(), components, connections, start_time: 0.0, stop_time: None };
+fn system(
+    name: &str,
+    components: Vec<Component>,
+    connections: Vec<Connection>,
+) -> SystemDescription {
+    let mut sys = SystemDescription {
+        name: name.into(),
+        components,
+        connections,
+        start_time: 0.0,
+        stop_time: None,
+    };
     add_connectors(&mut sys);
     sys
 }
@@ -361,24 +466,49 @@ fn system(name: &str, components: Vec<Component>, connections: Vec<Connection>) 
 /// The benchmark system (paper section 5): structure "ns", plant, controller, and structure "ref"
 /// as ground truth, coupled as in the benchmark's Simulink model.
 pub fn benchmark_system(record: &str) -> SystemDescription {
-    let mut connections = vec![conn("plant", "f_x", "ns", "f_x"), conn("plant", "m_j7", "ns", "m_j7"), conn("plant", "m_j6", "ns", "m_j6")];
+    let mut connections = vec![
+        conn("plant", "f_x", "ns", "f_x"),
+        conn("plant", "m_j7", "ns", "m_j7"),
+        conn("plant", "m_j6", "ns", "m_j6"),
+    ];
     connections.extend(control_loop("ns"));
-    system("marths-benchmark", vec![structure("ns", false, record), plant(), controller(), structure("ref", true, record)], connections)
+    system(
+        "marths-benchmark",
+        vec![
+            structure("ns", false, record),
+            plant(),
+            controller(),
+            structure("ref", true, record),
+        ],
+        connections,
+    )
 }
 
 /// The tracking system of the paper's Table 1: the reference structure driven by a record provides
 /// the prescribed target; controller and plant track it (no force feedback).
 pub fn tracking_system(record: &str) -> SystemDescription {
-    system("marths-tracking", vec![structure("target", true, record), plant(), controller()], control_loop("target"))
+    system(
+        "marths-tracking",
+        vec![structure("target", true, record), plant(), controller()],
+        control_loop("target"),
+    )
 }
 
 /// Declares on each component the connectors its connections use (SSP tools expect them).
 fn add_connectors(sys: &mut SystemDescription) {
     for c in &sys.connections {
-        for (el, name, kind) in [(&c.start_element, &c.start_connector, "output"), (&c.end_element, &c.end_connector, "input")] {
-            let comp = sys.components.iter_mut().find(|k| &k.name == el).expect("known component");
+        for (el, name, kind) in [
+            (&c.start_element, &c.start_connector, "output"),
+            (&c.end_element, &c.end_connector, "input"),
+        ] {
+            let comp = sys
+                .components
+                .iter_mut()
+                .find(|k| &k.name == el)
+                .expect("known component");
             if !comp.connectors.iter().any(|(n, _, _)| n == name) {
-                comp.connectors.push((name.clone(), kind.into(), "Real".into()));
+                comp.connectors
+                    .push((name.clone(), kind.into(), "Real".into()));
             }
         }
     }
@@ -390,16 +520,20 @@ pub fn write_ssp(sys: &SystemDescription, fmu_dir: &Path, out: &Path) -> Result<
     use std::io::Write;
     let tmp = out.with_extension("ssp.partial");
     {
-        let file = std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+        let file =
+            std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
         let mut zip = zip::ZipWriter::new(file);
-        let opts = zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Stored);
+        let opts = zip::write::SimpleFileOptions::default()
+            .compression_method(zip::CompressionMethod::Stored);
         zip.start_file("SystemStructure.ssd", opts)?;
         zip.write_all(sys.to_xml()?.as_bytes())?;
         let mut sources: Vec<&str> = sys.components.iter().map(|c| c.source.as_str()).collect();
         sources.sort();
         sources.dedup();
         for s in sources {
-            let file = Path::new(s).file_name().ok_or_else(|| anyhow!("component source '{s}' has no file name"))?;
+            let file = Path::new(s)
+                .file_name()
+                .ok_or_else(|| anyhow!("component source '{s}' has no file name"))?;
             let p = fmu_dir.join(file);
             let bytes = std::fs::read(&p).with_context(|| format!("reading {}", p.display()))?;
             zip.start_file(s, opts)?;
@@ -427,11 +561,23 @@ mod tests {
     fn errors_name_the_problem() {
         let xml = benchmark_system("kobe").to_xml().unwrap();
         let bad = xml.replace("endElement=\"plant\"", "endElement=\"plnat\"");
-        let e = SystemDescription::parse(&bad, "sys.ssd").unwrap_err().to_string();
+        let e = SystemDescription::parse(&bad, "sys.ssd")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("plnat") && e.contains("sys.ssd"), "{e}");
-        let e = SystemDescription::parse("<a><b></a>", "x.ssd").unwrap_err().to_string();
+        let e = SystemDescription::parse("<a><b></a>", "x.ssd")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("x.ssd") && e.contains("malformed"), "{e}");
-        let e = SystemDescription::parse(&xml.replace("<ssv:Real value=\"0.4\"/>", "<ssv:Real value=\"zero\"/>"), "y.ssd").unwrap_err().to_string();
-        assert!(e.contains("ground_motion_scale") && e.contains("zero"), "{e}");
+        let e = SystemDescription::parse(
+            &xml.replace("<ssv:Real value=\"0.4\"/>", "<ssv:Real value=\"zero\"/>"),
+            "y.ssd",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("ground_motion_scale") && e.contains("zero"),
+            "{e}"
+        );
     }
 }

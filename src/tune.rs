@@ -23,7 +23,10 @@ pub fn tracking_target(record: &str, scale: f64, dt: f64) -> Result<[Vec<f64>; 2
     let mut s = Structure::new(FrameKind::Reference, dt);
     let mut out = [Vec::with_capacity(n), Vec::with_capacity(n)];
     for k in 0..n {
-        let o = s.step(rec.sample(k, dt, scale), marths_benchmark::InterfaceForce::ZERO);
+        let o = s.step(
+            rec.sample(k, dt, scale),
+            marths_benchmark::InterfaceForce::ZERO,
+        );
         out[0].push(o.x_target_mm[0]);
         out[1].push(o.x_target_mm[1]);
     }
@@ -31,7 +34,13 @@ pub fn tracking_target(record: &str, scale: f64, dt: f64) -> Result<[Vec<f64>; 2
 }
 
 /// J1-J3 of one tracking simulation: `substeps` controller and plant steps per target sample.
-pub fn simulate_tracking(params: &ControllerParams, lab: &LabParams, target: &[Vec<f64>; 2], dt: f64, substeps: u32) -> Result<[[f64; 2]; 3]> {
+pub fn simulate_tracking(
+    params: &ControllerParams,
+    lab: &LabParams,
+    target: &[Vec<f64>; 2],
+    dt: f64,
+    substeps: u32,
+) -> Result<[[f64; 2]; 3]> {
     let mut p = params.clone();
     p.sample_time_s = dt / substeps as f64;
     p.target_sample_time_s = dt;
@@ -47,20 +56,34 @@ pub fn simulate_tracking(params: &ControllerParams, lab: &LabParams, target: &[V
                 meas[0].push(y[0]);
                 meas[1].push(y[1]);
             }
-            let inputs = ControllerInputs { x_target: [target[0][k], target[1][k]], x_meas: y };
+            let inputs = ControllerInputs {
+                x_target: [target[0][k], target[1][k]],
+                x_meas: y,
+            };
             let u = ctrl.evaluate(&inputs).u;
             if !(u[0].is_finite() && u[1].is_finite()) {
                 anyhow::bail!("unstable");
             }
             ctrl.step(&inputs);
-            plant.step(&LabInputs { u }, h).map_err(anyhow::Error::msg)?;
+            plant
+                .step(&LabInputs { u }, h)
+                .map_err(anyhow::Error::msg)?;
         }
     }
     let fs = 1.0 / dt;
     Ok([
-        [delay_ms(&target[0], &meas[0], fs), delay_ms(&target[1], &meas[1], fs)],
-        [normalised_rms_error(&meas[0], &target[0]), normalised_rms_error(&meas[1], &target[1])],
-        [normalised_peak_error(&meas[0], &target[0]), normalised_peak_error(&meas[1], &target[1])],
+        [
+            delay_ms(&target[0], &meas[0], fs),
+            delay_ms(&target[1], &meas[1], fs),
+        ],
+        [
+            normalised_rms_error(&meas[0], &target[0]),
+            normalised_rms_error(&meas[1], &target[1]),
+        ],
+        [
+            normalised_peak_error(&meas[0], &target[0]),
+            normalised_peak_error(&meas[1], &target[1]),
+        ],
     ])
 }
 
@@ -91,7 +114,12 @@ pub fn search(target: &[Vec<f64>; 2], dt: f64, substeps: u32) -> Vec<Candidate> 
     for &q_integral in &[1e3, 1e4, 1e5, 1e6, 1e7] {
         for &r_input in &[0.01, 0.1, 1.0, 10.0] {
             for &feedforward in &[0.0, 0.5, 0.8, 0.9, 1.0] {
-                grid.push(LqgWeights { q_integral, r_input, feedforward, ..LqgWeights::default() });
+                grid.push(LqgWeights {
+                    q_integral,
+                    r_input,
+                    feedforward,
+                    ..LqgWeights::default()
+                });
             }
         }
     }
@@ -99,9 +127,17 @@ pub fn search(target: &[Vec<f64>; 2], dt: f64, substeps: u32) -> Vec<Candidate> 
     let mut out: Vec<Candidate> = grid
         .par_iter()
         .filter_map(|w| {
-            let params = ControllerParams { mode: Mode::Lqg, lqg: *w, ..ControllerParams::default() };
+            let params = ControllerParams {
+                mode: Mode::Lqg,
+                lqg: *w,
+                ..ControllerParams::default()
+            };
             let metrics = simulate_tracking(&params, &lab, target, dt, substeps).ok()?;
-            Some(Candidate { weights: *w, distance: distance(&metrics, dt), metrics })
+            Some(Candidate {
+                weights: *w,
+                distance: distance(&metrics, dt),
+                metrics,
+            })
         })
         .collect();
     out.sort_by(|a, b| a.distance.total_cmp(&b.distance));

@@ -189,7 +189,11 @@ fn count<T>(f: impl FnOnce() -> T) -> (u64, u64, T) {
     COUNTING.with(|c| c.set(true));
     let out = f();
     COUNTING.with(|c| c.set(false));
-    (RUST_ALLOCS.with(|n| n.get()) - r0, C_ALLOCS.with(|n| n.get()) - c0, out)
+    (
+        RUST_ALLOCS.with(|n| n.get()) - r0,
+        C_ALLOCS.with(|n| n.get()) - c0,
+        out,
+    )
 }
 
 fn in_use_bytes() -> usize {
@@ -209,9 +213,21 @@ fn allocation_sites() -> String {
             .windows(2)
             .find_map(|w| {
                 let at = w[1].trim().strip_prefix("at ./")?;
-                (!at.starts_with("tests/")).then(|| format!("{} at ./{at}", w[0].trim().split_once(": ").map_or(w[0].trim(), |(_, f)| f)))
+                (!at.starts_with("tests/")).then(|| {
+                    format!(
+                        "{} at ./{at}",
+                        w[0].trim().split_once(": ").map_or(w[0].trim(), |(_, f)| f)
+                    )
+                })
             })
-            .unwrap_or_else(|| lines.iter().take(12).copied().collect::<Vec<_>>().join("\n"));
+            .unwrap_or_else(|| {
+                lines
+                    .iter()
+                    .take(12)
+                    .copied()
+                    .collect::<Vec<_>>()
+                    .join("\n")
+            });
         match sites.iter_mut().find(|(s, _)| *s == site) {
             Some((_, n)) => *n += 1,
             None => sites.push((site, 1)),
@@ -228,7 +244,9 @@ fn allocation_sites() -> String {
 }
 
 fn dist() -> PathBuf {
-    let d = std::env::var_os("MARTHS_DIST").map(PathBuf::from).unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("dist"));
+    let d = std::env::var_os("MARTHS_DIST")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("dist"));
     assert!(
         d.join("benchmark.ssp").exists() && d.join("marths_structure.fmu").exists(),
         "{} has no FMUs: run `cargo build --release --workspace && target/release/marths package` first",
@@ -252,16 +270,25 @@ fn build(spec: &RunSpec) -> System {
 fn assert_counters_work() {
     let (r, c, v) = count(|| std::hint::black_box(Vec::<u64>::with_capacity(7)));
     drop(v);
-    assert!(r >= 1 && c >= 1, "the counting allocator / malloc interposition saw nothing (rust {r}, c {c})");
+    assert!(
+        r >= 1 && c >= 1,
+        "the counting allocator / malloc interposition saw nothing (rust {r}, c {c})"
+    );
 
     let fmu = Fmu::load(&dist().join("marths_structure.fmu")).unwrap();
     let mut s = fmu.instantiate("probe").unwrap();
-    let var = fmu.variable("ground_motion").expect("the structure FMU has ground_motion").clone();
+    let var = fmu
+        .variable("ground_motion")
+        .expect("the structure FMU has ground_motion")
+        .clone();
     // The FMU copies the string into its own heap (a Rust String in the cdylib): an allocation the
     // global allocator cannot see and malloc interposition must.
     let (r, c, res) = count(|| s.set(&var, &Value::String("kobe".into())));
     res.unwrap();
-    assert!(c > r, "malloc interposition does not see allocations inside the FMU (fmi2SetString: rust {r}, c {c}); the check below would pass vacuously");
+    assert!(
+        c > r,
+        "malloc interposition does not see allocations inside the FMU (fmi2SetString: rust {r}, c {c}); the check below would pass vacuously"
+    );
 }
 
 #[test]
@@ -294,7 +321,12 @@ fn communication_points_do_not_allocate() {
         fmu_side as f64 / MEASURED_STEPS as f64,
         allocation_sites()
     );
-    assert_eq!(after, before, "heap in use grew by {} bytes over {MEASURED_STEPS} steps (mallinfo2)", after as i64 - before as i64);
+    assert_eq!(
+        after,
+        before,
+        "heap in use grew by {} bytes over {MEASURED_STEPS} steps (mallinfo2)",
+        after as i64 - before as i64
+    );
     sys.terminate().unwrap();
 }
 
@@ -305,13 +337,52 @@ fn other_configurations_do_not_allocate() {
     use marths::run::ControllerMode;
     let base = RunSpec::default();
     let cases = [
-        ("LQG", RunSpec { controller: ControllerMode::Lqg, ..base.clone() }),
-        ("H-infinity", RunSpec { controller: ControllerMode::Hinf, ..base.clone() }),
-        ("open loop", RunSpec { controller: ControllerMode::OpenLoop, ..base.clone() }),
-        ("uncertain plant, no noise", RunSpec { uncertain: true, plant_seed: 7, noise: false, ..base.clone() }),
-        ("16 substeps (paper)", RunSpec { substeps: 16, ..base.clone() }),
+        (
+            "LQG",
+            RunSpec {
+                controller: ControllerMode::Lqg,
+                ..base.clone()
+            },
+        ),
+        (
+            "H-infinity",
+            RunSpec {
+                controller: ControllerMode::Hinf,
+                ..base.clone()
+            },
+        ),
+        (
+            "open loop",
+            RunSpec {
+                controller: ControllerMode::OpenLoop,
+                ..base.clone()
+            },
+        ),
+        (
+            "uncertain plant, no noise",
+            RunSpec {
+                uncertain: true,
+                plant_seed: 7,
+                noise: false,
+                ..base.clone()
+            },
+        ),
+        (
+            "16 substeps (paper)",
+            RunSpec {
+                substeps: 16,
+                ..base.clone()
+            },
+        ),
         // (RCHP under Jacobi coupling is unstable: one more step of delay in the loop.)
-        ("Jacobi, open loop", RunSpec { algorithm: Algorithm::Jacobi, controller: ControllerMode::OpenLoop, ..base.clone() }),
+        (
+            "Jacobi, open loop",
+            RunSpec {
+                algorithm: Algorithm::Jacobi,
+                controller: ControllerMode::OpenLoop,
+                ..base.clone()
+            },
+        ),
     ];
     let mut failures = Vec::new();
     for (label, spec) in &cases {
@@ -328,11 +399,17 @@ fn other_configurations_do_not_allocate() {
         });
         res.unwrap();
         if c != 0 {
-            failures.push(format!("{label}: {c} allocations in {steps} steps ({rust} in the master)"));
+            failures.push(format!(
+                "{label}: {c} allocations in {steps} steps ({rust} in the master)"
+            ));
         }
         sys.terminate().unwrap();
     }
-    assert!(failures.is_empty(), "per-step allocations:\n{}", failures.join("\n"));
+    assert!(
+        failures.is_empty(),
+        "per-step allocations:\n{}",
+        failures.join("\n")
+    );
 }
 
 #[test]
@@ -358,6 +435,9 @@ fn realtime_loop_does_not_allocate_per_step() {
     let (r1, r2) = (r1.unwrap(), r2.unwrap());
     assert_eq!((r1.points, r2.points, r2.latency.n), (n1, n2, n2));
     let own = c2 as i64 - c1 as i64 - steps_c as i64;
-    assert_eq!(own, 0, "run_realtime allocates per step: {c1} allocations for {n1} steps, {c2} for {n2}, of which {steps_c} are the System::step calls'");
+    assert_eq!(
+        own, 0,
+        "run_realtime allocates per step: {c1} allocations for {n1} steps, {c2} for {n2}, of which {steps_c} are the System::step calls'"
+    );
     sys.terminate().unwrap();
 }

@@ -9,7 +9,9 @@ use std::io::{Read, Write};
 use std::path::PathBuf;
 
 fn dist() -> PathBuf {
-    let d = std::env::var_os("MARTHS_DIST").map(PathBuf::from).unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("dist"));
+    let d = std::env::var_os("MARTHS_DIST")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("dist"));
     assert!(
         d.join("marths_plant.fmu").exists(),
         "{} has no FMUs: run `cargo build --release --workspace && target/release/marths package` first",
@@ -34,9 +36,14 @@ fn rewrite_zip(bytes: &[u8], entry: &str, replace: impl Fn(Vec<u8>) -> Option<Ve
         let name = f.name().unwrap().to_string();
         let mut data = Vec::new();
         f.read_to_end(&mut data).unwrap();
-        let data = if name == entry { replace(data) } else { Some(data) };
+        let data = if name == entry {
+            replace(data)
+        } else {
+            Some(data)
+        };
         if let Some(d) = data {
-            out.start_file(name, zip::write::SimpleFileOptions::default()).unwrap();
+            out.start_file(name, zip::write::SimpleFileOptions::default())
+                .unwrap();
             out.write_all(&d).unwrap();
         }
     }
@@ -47,10 +54,19 @@ fn rewrite_zip(bytes: &[u8], entry: &str, replace: impl Fn(Vec<u8>) -> Option<Ve
 fn algebraic_loop_is_reported_with_its_cycle() {
     // controller.u_1 -> plant.u_1 -> (feedthrough) plant.v_1 -> controller.x_meas_1 -> (feedthrough) controller.u_1
     let mut sys = benchmark_system("el-centro");
-    sys.connections.retain(|c| !(c.end_element == "controller" && c.end_connector == "x_meas_1"));
-    sys.connections.push(Connection { start_element: "plant".into(), start_connector: "v_1".into(), end_element: "controller".into(), end_connector: "x_meas_1".into() });
+    sys.connections
+        .retain(|c| !(c.end_element == "controller" && c.end_connector == "x_meas_1"));
+    sys.connections.push(Connection {
+        start_element: "plant".into(),
+        start_connector: "v_1".into(),
+        end_element: "controller".into(),
+        end_connector: "x_meas_1".into(),
+    });
     let e = err_of(&sys, &source());
-    assert!(e.contains("algebraic loop") && e.contains("plant.v_1") && e.contains("controller.u_1"), "{e}");
+    assert!(
+        e.contains("algebraic loop") && e.contains("plant.v_1") && e.contains("controller.u_1"),
+        "{e}"
+    );
 }
 
 /// The shipped systems name their FMUs `resources/<id>.fmu`: serve them from `dist/` through a
@@ -76,13 +92,26 @@ fn unknown_variable_names_instance_and_variable() {
 #[test]
 fn type_mismatch_names_the_parameter() {
     let mut sys = benchmark_system("el-centro");
-    let ctrl = sys.components.iter_mut().find(|c| c.name == "controller").unwrap();
-    ctrl.parameters.push(("gamma_factor".into(), Value::String("large".into())));
+    let ctrl = sys
+        .components
+        .iter_mut()
+        .find(|c| c.name == "controller")
+        .unwrap();
+    ctrl.parameters
+        .push(("gamma_factor".into(), Value::String("large".into())));
     let e = err_of(&sys, &source());
-    assert!(e.contains("gamma_factor") && e.contains("Real") && e.contains("String"), "{e}");
+    assert!(
+        e.contains("gamma_factor") && e.contains("Real") && e.contains("String"),
+        "{e}"
+    );
     // An output connected to a parameter is not a connection.
     let mut sys = benchmark_system("el-centro");
-    sys.connections.push(Connection { start_element: "plant".into(), start_connector: "x_meas_1".into(), end_element: "controller".into(), end_connector: "gamma_factor".into() });
+    sys.connections.push(Connection {
+        start_element: "plant".into(),
+        start_connector: "x_meas_1".into(),
+        end_element: "controller".into(),
+        end_connector: "gamma_factor".into(),
+    });
     let e = err_of(&sys, &source());
     assert!(e.contains("controller.gamma_factor is not an input"), "{e}");
 }
@@ -94,7 +123,13 @@ fn missing_corrupt_and_foreign_fmus_are_named() {
     std::fs::create_dir_all(&res).unwrap();
     let good = std::fs::read(dist().join("marths_plant.fmu")).unwrap();
     let mut sys = benchmark_system("el-centro");
-    let plant = |sys: &mut SystemDescription, src: &str| sys.components.iter_mut().find(|c| c.name == "plant").unwrap().source = src.into();
+    let plant = |sys: &mut SystemDescription, src: &str| {
+        sys.components
+            .iter_mut()
+            .find(|c| c.name == "plant")
+            .unwrap()
+            .source = src.into()
+    };
     for f in ["marths_structure.fmu", "marths_controller.fmu"] {
         std::fs::copy(dist().join(f), res.join(f)).unwrap();
     }
@@ -107,22 +142,48 @@ fn missing_corrupt_and_foreign_fmus_are_named() {
     std::fs::write(res.join("truncated.fmu"), &good[..good.len() / 2]).unwrap();
     plant(&mut sys, "resources/truncated.fmu");
     let e = err_of(&sys, &src);
-    assert!(e.contains("truncated.fmu") && e.contains("not an FMU"), "{e}");
+    assert!(
+        e.contains("truncated.fmu") && e.contains("not an FMU"),
+        "{e}"
+    );
     // A zip that is not an FMU.
-    std::fs::write(res.join("foreign.fmu"), rewrite_zip(&good, "modelDescription.xml", |_| None)).unwrap();
+    std::fs::write(
+        res.join("foreign.fmu"),
+        rewrite_zip(&good, "modelDescription.xml", |_| None),
+    )
+    .unwrap();
     plant(&mut sys, "resources/foreign.fmu");
     let e = err_of(&sys, &src);
-    assert!(e.contains("foreign.fmu") && e.contains("modelDescription.xml"), "{e}");
+    assert!(
+        e.contains("foreign.fmu") && e.contains("modelDescription.xml"),
+        "{e}"
+    );
     // No binary for this platform.
-    std::fs::write(res.join("nobinary.fmu"), rewrite_zip(&good, "binaries/linux64/marths_plant.so", |_| None)).unwrap();
+    std::fs::write(
+        res.join("nobinary.fmu"),
+        rewrite_zip(&good, "binaries/linux64/marths_plant.so", |_| None),
+    )
+    .unwrap();
     plant(&mut sys, "resources/nobinary.fmu");
     let e = err_of(&sys, &src);
-    assert!(e.contains("nobinary.fmu") && e.contains("binaries/linux64/marths_plant.so"), "{e}");
+    assert!(
+        e.contains("nobinary.fmu") && e.contains("binaries/linux64/marths_plant.so"),
+        "{e}"
+    );
     // Malformed model description.
-    std::fs::write(res.join("badxml.fmu"), rewrite_zip(&good, "modelDescription.xml", |x| Some(x[..x.len() / 3].to_vec()))).unwrap();
+    std::fs::write(
+        res.join("badxml.fmu"),
+        rewrite_zip(&good, "modelDescription.xml", |x| {
+            Some(x[..x.len() / 3].to_vec())
+        }),
+    )
+    .unwrap();
     plant(&mut sys, "resources/badxml.fmu");
     let e = err_of(&sys, &src);
-    assert!(e.contains("badxml.fmu") && e.contains("malformed modelDescription.xml"), "{e}");
+    assert!(
+        e.contains("badxml.fmu") && e.contains("malformed modelDescription.xml"),
+        "{e}"
+    );
     // GUID mismatch between the model description and the binary.
     let guid_changed = rewrite_zip(&good, "modelDescription.xml", |x| {
         let s = String::from_utf8(x).unwrap();
@@ -134,7 +195,10 @@ fn missing_corrupt_and_foreign_fmus_are_named() {
     std::fs::write(res.join("guid.fmu"), guid_changed).unwrap();
     plant(&mut sys, "resources/guid.fmu");
     let e = err_of(&sys, &src);
-    assert!(e.contains("'plant'") && e.contains("guid.fmu") && e.to_lowercase().contains("guid"), "{e}");
+    assert!(
+        e.contains("'plant'") && e.contains("guid.fmu") && e.to_lowercase().contains("guid"),
+        "{e}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -142,7 +206,10 @@ fn missing_corrupt_and_foreign_fmus_are_named() {
 fn loaded_fmu_declares_the_contracts_feedthrough() {
     let plant = Fmu::load(&dist().join("marths_plant.fmu")).unwrap();
     let x_meas = plant.variable("x_meas_1").unwrap();
-    assert!(x_meas.depends_on.is_empty(), "the plant has no feedthrough from u to x_meas");
+    assert!(
+        x_meas.depends_on.is_empty(),
+        "the plant has no feedthrough from u to x_meas"
+    );
     let ctrl = Fmu::load(&dist().join("marths_controller.fmu")).unwrap();
     let u = ctrl.variable("u_1").unwrap();
     assert_eq!(u.depends_on.len(), 4);
@@ -154,26 +221,66 @@ fn el_centro_rchp_beats_open_loop_and_removes_the_delay() {
     // below the open-loop run's J2 (both actuators).
     let one_sample_ms = 1000.0 / 1024.0;
     let run = |mode| {
-        let spec = RunSpec { controller: mode, ..RunSpec::default() };
+        let spec = RunSpec {
+            controller: mode,
+            ..RunSpec::default()
+        };
         let desc = marths::run::benchmark_description(&spec, false);
         let points = marths::run::record_points(&spec.record, marths_benchmark::DT_S).unwrap();
-        let rec = marths::run::run_system(&desc, &source(), &marths::run::system_options(&spec), points, |_| {}).unwrap();
+        let rec = marths::run::run_system(
+            &desc,
+            &source(),
+            &marths::run::system_options(&spec),
+            points,
+            |_| {},
+        )
+        .unwrap();
         marths::run::benchmark_metrics(&rec).unwrap()
     };
     let rchp = run(ControllerMode::Rchp);
     let open = run(ControllerMode::OpenLoop);
     for i in 0..2 {
-        assert!(rchp.j1_ms[i].abs() <= one_sample_ms + 1e-9, "J1_{} = {} ms", i + 1, rchp.j1_ms[i]);
-        assert!(rchp.j2[i] * 10.0 < open.j2[i], "J2_{}: RCHP {} vs open loop {}", i + 1, rchp.j2[i], open.j2[i]);
+        assert!(
+            rchp.j1_ms[i].abs() <= one_sample_ms + 1e-9,
+            "J1_{} = {} ms",
+            i + 1,
+            rchp.j1_ms[i]
+        );
+        assert!(
+            rchp.j2[i] * 10.0 < open.j2[i],
+            "J2_{}: RCHP {} vs open loop {}",
+            i + 1,
+            rchp.j2[i],
+            open.j2[i]
+        );
     }
 }
 
 #[test]
 fn same_seeds_same_numbers_bit_for_bit() {
-    let spec = RunSpec { uncertain: true, plant_seed: 3, duration: Some(1.0), ..RunSpec::default() };
+    let spec = RunSpec {
+        uncertain: true,
+        plant_seed: 3,
+        duration: Some(1.0),
+        ..RunSpec::default()
+    };
     let desc = marths::run::benchmark_description(&spec, false);
-    let run = || marths::run::run_system(&desc, &source(), &marths::run::system_options(&spec), 1025, |_| {}).unwrap();
+    let run = || {
+        marths::run::run_system(
+            &desc,
+            &source(),
+            &marths::run::system_options(&spec),
+            1025,
+            |_| {},
+        )
+        .unwrap()
+    };
     let (a, b) = (run(), run());
     assert_eq!(a.data.len(), b.data.len());
-    assert!(a.data.iter().zip(&b.data).all(|(x, y)| x.to_bits() == y.to_bits()));
+    assert!(
+        a.data
+            .iter()
+            .zip(&b.data)
+            .all(|(x, y)| x.to_bits() == y.to_bits())
+    );
 }

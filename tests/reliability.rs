@@ -68,7 +68,8 @@ fn read_zip(bytes: &[u8]) -> Vec<(String, Vec<u8>)> {
 fn write_zip(entries: &[(String, Vec<u8>)]) -> Vec<u8> {
     let mut out = zip::ZipWriter::new(std::io::Cursor::new(Vec::new()));
     for (name, data) in entries {
-        out.start_file(name.as_str(), zip::write::SimpleFileOptions::default()).unwrap();
+        out.start_file(name.as_str(), zip::write::SimpleFileOptions::default())
+            .unwrap();
         out.write_all(data).unwrap();
     }
     out.finish().unwrap().into_inner()
@@ -78,7 +79,13 @@ fn write_zip(entries: &[(String, Vec<u8>)]) -> Vec<u8> {
 fn rewrite_zip(bytes: &[u8], entry: &str, replace: impl Fn(Vec<u8>) -> Option<Vec<u8>>) -> Vec<u8> {
     let entries: Vec<(String, Vec<u8>)> = read_zip(bytes)
         .into_iter()
-        .filter_map(|(n, d)| if n == entry { replace(d).map(|d| (n, d)) } else { Some((n, d)) })
+        .filter_map(|(n, d)| {
+            if n == entry {
+                replace(d).map(|d| (n, d))
+            } else {
+                Some((n, d))
+            }
+        })
         .collect();
     write_zip(&entries)
 }
@@ -89,7 +96,14 @@ fn benchmark_ssp() -> Vec<u8> {
 
 fn ssd_of(ssp: &[u8]) -> String {
     let entries = read_zip(ssp);
-    String::from_utf8(entries.into_iter().find(|(n, _)| n == "SystemStructure.ssd").unwrap().1).unwrap()
+    String::from_utf8(
+        entries
+            .into_iter()
+            .find(|(n, _)| n == "SystemStructure.ssd")
+            .unwrap()
+            .1,
+    )
+    .unwrap()
 }
 
 /// The error of loading and building the system in `path`, with its causes.
@@ -106,7 +120,10 @@ fn system_error(path: &Path) -> String {
 
 fn assert_mentions(message: &str, words: &[&str]) {
     for w in words {
-        assert!(message.contains(w), "the message does not mention {w:?}:\n{message}");
+        assert!(
+            message.contains(w),
+            "the message does not mention {w:?}:\n{message}"
+        );
     }
     assert!(!message.contains("panicked"), "{message}");
 }
@@ -155,42 +172,75 @@ fn marths_run(out: &Path, args: &[&str], timeout: Duration) -> Run {
         std::thread::sleep(Duration::from_millis(20));
     };
     let text = std::fs::read_to_string(&log).unwrap_or_default();
-    Run { code, text: format!("`marths {}`:\n{text}", all.join(" ")), timed_out }
+    Run {
+        code,
+        text: format!("`marths {}`:\n{text}", all.join(" ")),
+        timed_out,
+    }
 }
 
 const CLI_TIMEOUT: Duration = Duration::from_secs(120);
 
 /// The run failed with a message that names every one of `words`, and left no results behind.
 fn assert_fails(run: &Run, out: &Path, words: &[&str]) {
-    assert!(!run.timed_out, "did not finish within {CLI_TIMEOUT:?}: {}", run.text);
-    assert!(run.code.is_some_and(|c| c != 0), "exit {:?}: {}", run.code, run.text);
+    assert!(
+        !run.timed_out,
+        "did not finish within {CLI_TIMEOUT:?}: {}",
+        run.text
+    );
+    assert!(
+        run.code.is_some_and(|c| c != 0),
+        "exit {:?}: {}",
+        run.code,
+        run.text
+    );
     assert_mentions(&run.text, words);
     assert_no_results(out, &run.text);
 }
 
 fn assert_no_results(out: &Path, context: &str) {
     let left: Vec<String> = std::fs::read_dir(out)
-        .map(|d| d.filter_map(|e| e.ok()).map(|e| e.file_name().to_string_lossy().into_owned()).collect())
+        .map(|d| {
+            d.filter_map(|e| e.ok())
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .collect()
+        })
         .unwrap_or_default();
     let bad: Vec<&String> = left
         .iter()
         .filter(|n| n.starts_with("results") || n.starts_with("metrics") || n.ends_with(".partial"))
         .collect();
-    assert!(bad.is_empty(), "a failed run left {bad:?} in {}\n{context}", out.display());
+    assert!(
+        bad.is_empty(),
+        "a failed run left {bad:?} in {}\n{context}",
+        out.display()
+    );
 }
 
 // ---------------------------------------------------------------------------------------------
 // 1. Concurrency: instances stepped on different threads give the numbers of a sequential run.
 
 fn spec(seed: i32) -> RunSpec {
-    RunSpec { uncertain: true, plant_seed: seed, noise_seed: 100 + seed, duration: Some(0.5), ..RunSpec::default() }
+    RunSpec {
+        uncertain: true,
+        plant_seed: seed,
+        noise_seed: 100 + seed,
+        duration: Some(0.5),
+        ..RunSpec::default()
+    }
 }
 
 fn run_benchmark(seed: i32, points: usize) -> Vec<u64> {
     let spec = spec(seed);
     let desc = marths::run::benchmark_description(&spec, false);
-    let rec = marths::run::run_system(&desc, &source(), &marths::run::system_options(&spec), points, |_| {})
-        .expect("the run");
+    let rec = marths::run::run_system(
+        &desc,
+        &source(),
+        &marths::run::system_options(&spec),
+        points,
+        |_| {},
+    )
+    .expect("the run");
     rec.data.iter().map(|x| x.to_bits()).collect()
 }
 
@@ -201,13 +251,24 @@ fn systems_on_different_threads_match_sequential_runs_bit_for_bit() {
     let sequential: Vec<Vec<u64>> = seeds.iter().map(|&s| run_benchmark(s, points)).collect();
     // each thread builds its own System (imports, instances), and all run at once
     let concurrent: Vec<Vec<u64>> = std::thread::scope(|scope| {
-        let handles: Vec<_> = seeds.iter().map(|&s| scope.spawn(move || run_benchmark(s, points))).collect();
-        handles.into_iter().map(|h| h.join().expect("thread")).collect()
+        let handles: Vec<_> = seeds
+            .iter()
+            .map(|&s| scope.spawn(move || run_benchmark(s, points)))
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().expect("thread"))
+            .collect()
     });
     for (i, (a, b)) in sequential.iter().zip(&concurrent).enumerate() {
         assert_eq!(a.len(), b.len());
         let first = a.iter().zip(b).position(|(x, y)| x != y);
-        assert!(first.is_none(), "seed {}: value {} differs between the sequential and the threaded run", seeds[i], first.unwrap());
+        assert!(
+            first.is_none(),
+            "seed {}: value {} differs between the sequential and the threaded run",
+            seeds[i],
+            first.unwrap()
+        );
     }
     // and the seeds did make different runs
     assert_ne!(sequential[0], sequential[1]);
@@ -219,20 +280,49 @@ fn systems_on_different_threads_match_sequential_runs_bit_for_bit() {
 fn instances_of_one_loaded_library_on_different_threads_match_sequential_runs() {
     let plant = Fmu::load(&dist().join("marths_plant.fmu")).unwrap();
     let controller = Fmu::load(&dist().join("marths_controller.fmu")).unwrap();
-    let v = |fmu: &Fmu, name: &str| fmu.variable(name).unwrap_or_else(|| panic!("{name}")).clone();
-    let p_vars = ["uncertain", "plant_seed", "noise_seed", "u_1", "u_2", "x_meas_1", "x_meas_2", "f_x"].map(|n| v(&plant, n));
-    let c_vars = ["mode", "x_target_1", "x_target_2", "x_meas_1", "x_meas_2", "u_1", "u_2"].map(|n| v(&controller, n));
+    let v = |fmu: &Fmu, name: &str| {
+        fmu.variable(name)
+            .unwrap_or_else(|| panic!("{name}"))
+            .clone()
+    };
+    let p_vars = [
+        "uncertain",
+        "plant_seed",
+        "noise_seed",
+        "u_1",
+        "u_2",
+        "x_meas_1",
+        "x_meas_2",
+        "f_x",
+    ]
+    .map(|n| v(&plant, n));
+    let c_vars = [
+        "mode",
+        "x_target_1",
+        "x_target_2",
+        "x_meas_1",
+        "x_meas_2",
+        "u_1",
+        "u_2",
+    ]
+    .map(|n| v(&controller, n));
     let dt = 1.0 / 1024.0;
     // plant and controller in a loop: controller(target, x_meas) -> u -> plant -> x_meas
     let run = |seed: i32| -> Vec<u64> {
         let mut p = plant.instantiate(&format!("plant-{seed}")).unwrap();
-        let mut c = controller.instantiate(&format!("controller-{seed}")).unwrap();
+        let mut c = controller
+            .instantiate(&format!("controller-{seed}"))
+            .unwrap();
         p.setup_experiment(0.0, None).unwrap();
         c.setup_experiment(0.0, None).unwrap();
         p.set(&p_vars[0], &Value::Boolean(true)).unwrap();
         p.set(&p_vars[1], &Value::Integer(seed)).unwrap();
         p.set(&p_vars[2], &Value::Integer(7 + seed)).unwrap();
-        c.set(&c_vars[0], &Value::Integer(if seed % 2 == 0 { 2 } else { 3 })).unwrap();
+        c.set(
+            &c_vars[0],
+            &Value::Integer(if seed % 2 == 0 { 2 } else { 3 }),
+        )
+        .unwrap();
         for s in [&mut p, &mut c] {
             s.enter_initialization_mode().unwrap();
             s.exit_initialization_mode().unwrap();
@@ -241,9 +331,14 @@ fn instances_of_one_loaded_library_on_different_threads_match_sequential_runs() 
         let (mut y, mut u) = ([0.0; 3], [0.0; 2]);
         for k in 0..600 {
             let t = k as f64 * dt;
-            p.get_reals(&[p_vars[5].vr, p_vars[6].vr, p_vars[7].vr], &mut y).unwrap();
+            p.get_reals(&[p_vars[5].vr, p_vars[6].vr, p_vars[7].vr], &mut y)
+                .unwrap();
             let target = [3.0 * (7.0 * t).sin(), 2.0 * (5.0 * t).sin()];
-            c.set_reals(&[c_vars[1].vr, c_vars[2].vr, c_vars[3].vr, c_vars[4].vr], &[target[0], target[1], y[0], y[1]]).unwrap();
+            c.set_reals(
+                &[c_vars[1].vr, c_vars[2].vr, c_vars[3].vr, c_vars[4].vr],
+                &[target[0], target[1], y[0], y[1]],
+            )
+            .unwrap();
             c.get_reals(&[c_vars[5].vr, c_vars[6].vr], &mut u).unwrap();
             p.set_reals(&[p_vars[3].vr, p_vars[4].vr], &u).unwrap();
             out.extend(y.iter().chain(&u).map(|x| x.to_bits()));
@@ -259,10 +354,17 @@ fn instances_of_one_loaded_library_on_different_threads_match_sequential_runs() 
     let run = &run;
     let concurrent: Vec<Vec<u64>> = std::thread::scope(|scope| {
         let handles: Vec<_> = seeds.iter().map(|&s| scope.spawn(move || run(s))).collect();
-        handles.into_iter().map(|h| h.join().expect("thread")).collect()
+        handles
+            .into_iter()
+            .map(|h| h.join().expect("thread"))
+            .collect()
     });
     for (i, (a, b)) in sequential.iter().zip(&concurrent).enumerate() {
-        assert!(a == b, "seed {}: the threaded run differs from the sequential one", seeds[i]);
+        assert!(
+            a == b,
+            "seed {}: the threaded run differs from the sequential one",
+            seeds[i]
+        );
     }
     assert_ne!(sequential[0], sequential[1]);
 }
@@ -275,11 +377,22 @@ fn malformed_ssd_xml_inside_an_ssp_is_named() {
     let dir = scratch("badxml");
     let ssp = dir.join("badxml.ssp");
     for (what, edit) in [
-        ("mismatched end tag", ("</ssd:Connectors>", "</ssd:Connector>")),
-        ("unclosed comment", ("<ssd:Elements>", "<ssd:Elements><!-- ")),
+        (
+            "mismatched end tag",
+            ("</ssd:Connectors>", "</ssd:Connector>"),
+        ),
+        (
+            "unclosed comment",
+            ("<ssd:Elements>", "<ssd:Elements><!-- "),
+        ),
     ] {
         let bytes = rewrite_zip(&benchmark_ssp(), "SystemStructure.ssd", |x| {
-            Some(String::from_utf8(x).unwrap().replacen(edit.0, edit.1, 1).into_bytes())
+            Some(
+                String::from_utf8(x)
+                    .unwrap()
+                    .replacen(edit.0, edit.1, 1)
+                    .into_bytes(),
+            )
         });
         std::fs::write(&ssp, bytes).unwrap();
         let e = system_error(&ssp);
@@ -296,7 +409,12 @@ fn attribute_errors_in_the_ssd_name_the_file() {
     let dir = scratch("badattr");
     let ssp = dir.join("badattr.ssp");
     let bytes = rewrite_zip(&benchmark_ssp(), "SystemStructure.ssd", |x| {
-        Some(String::from_utf8(x).unwrap().replacen("name=\"plant\" type", "name=plant type", 1).into_bytes())
+        Some(
+            String::from_utf8(x)
+                .unwrap()
+                .replacen("name=\"plant\" type", "name=plant type", 1)
+                .into_bytes(),
+        )
     });
     std::fs::write(&ssp, bytes).unwrap();
     assert_mentions(&system_error(&ssp), &["badattr.ssp!SystemStructure.ssd"]);
@@ -310,7 +428,9 @@ fn a_truncated_ssd_is_an_error() {
     let dir = scratch("truncated-ssd");
     let ssp = dir.join("cut.ssp");
     for fraction in [2, 3] {
-        let bytes = rewrite_zip(&benchmark_ssp(), "SystemStructure.ssd", |x| Some(x[..x.len() * (fraction - 1) / fraction].to_vec()));
+        let bytes = rewrite_zip(&benchmark_ssp(), "SystemStructure.ssd", |x| {
+            Some(x[..x.len() * (fraction - 1) / fraction].to_vec())
+        });
         std::fs::write(&ssp, bytes).unwrap();
         assert_mentions(&system_error(&ssp), &["cut.ssp!SystemStructure.ssd"]);
     }
@@ -332,7 +452,11 @@ fn ssd_connection_to_an_unknown_component_and_duplicate_names_are_named() {
             ssd.replacen("name=\"controller\" type=", "name=\"plant\" type=", 1),
             vec!["two components are named 'plant'"],
         ),
-        ("no-root", ssd.replace("ssd:SystemStructureDescription", "ssd:Something"), vec!["not an SSP system structure description"]),
+        (
+            "no-root",
+            ssd.replace("ssd:SystemStructureDescription", "ssd:Something"),
+            vec!["not an SSP system structure description"],
+        ),
         (
             "no-source",
             ssd.replacen(" source=\"resources/marths_plant.fmu\"", "", 1),
@@ -340,19 +464,33 @@ fn ssd_connection_to_an_unknown_component_and_duplicate_names_are_named() {
         ),
         (
             "bad-parameter",
-            ssd.replacen("<ssv:Real value=\"0.4\"/>", "<ssv:Real value=\"forty\"/>", 1),
+            ssd.replacen(
+                "<ssv:Real value=\"0.4\"/>",
+                "<ssv:Real value=\"forty\"/>",
+                1,
+            ),
             vec!["parameter 'ground_motion_scale'", "'forty' is not a Real"],
         ),
         (
             "bad-boolean",
-            ssd.replacen("<ssv:Boolean value=\"false\"/>", "<ssv:Boolean value=\"maybe\"/>", 1),
+            ssd.replacen(
+                "<ssv:Boolean value=\"false\"/>",
+                "<ssv:Boolean value=\"maybe\"/>",
+                1,
+            ),
             vec!["parameter 'reference_model'", "'maybe'"],
         ),
     ];
     for (name, text, words) in cases {
         assert_ne!(text, ssd, "{name}: the mutation did not apply");
         let ssp = dir.join(format!("{name}.ssp"));
-        std::fs::write(&ssp, rewrite_zip(&benchmark_ssp(), "SystemStructure.ssd", |_| Some(text.clone().into_bytes()))).unwrap();
+        std::fs::write(
+            &ssp,
+            rewrite_zip(&benchmark_ssp(), "SystemStructure.ssd", |_| {
+                Some(text.clone().into_bytes())
+            }),
+        )
+        .unwrap();
         let e = system_error(&ssp);
         let mut words = words;
         let label = format!("{name}.ssp");
@@ -369,8 +507,17 @@ fn a_connection_to_a_missing_variable_names_the_connection() {
     let dir = scratch("missing-connector");
     let text = ssd_of(&benchmark_ssp()).replacen("endConnector=\"u_1\"", "endConnector=\"u_9\"", 1);
     let ssp = dir.join("connector.ssp");
-    std::fs::write(&ssp, rewrite_zip(&benchmark_ssp(), "SystemStructure.ssd", |_| Some(text.clone().into_bytes()))).unwrap();
-    assert_mentions(&system_error(&ssp), &["controller.u_1 -> plant.u_9", "'plant'", "'u_9'"]);
+    std::fs::write(
+        &ssp,
+        rewrite_zip(&benchmark_ssp(), "SystemStructure.ssd", |_| {
+            Some(text.clone().into_bytes())
+        }),
+    )
+    .unwrap();
+    assert_mentions(
+        &system_error(&ssp),
+        &["controller.u_1 -> plant.u_9", "'plant'", "'u_9'"],
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -378,17 +525,44 @@ fn a_connection_to_a_missing_variable_names_the_connection() {
 fn a_component_source_missing_from_the_ssp_is_named() {
     let dir = scratch("missing-source");
     let ssp = dir.join("nofmu.ssp");
-    std::fs::write(&ssp, rewrite_zip(&benchmark_ssp(), "resources/marths_plant.fmu", |_| None)).unwrap();
-    assert_mentions(&system_error(&ssp), &["nofmu.ssp", "resources/marths_plant.fmu", "'plant'"]);
+    std::fs::write(
+        &ssp,
+        rewrite_zip(&benchmark_ssp(), "resources/marths_plant.fmu", |_| None),
+    )
+    .unwrap();
+    assert_mentions(
+        &system_error(&ssp),
+        &["nofmu.ssp", "resources/marths_plant.fmu", "'plant'"],
+    );
     // the same for a source that points elsewhere
-    let ssd = ssd_of(&benchmark_ssp()).replacen("resources/marths_controller.fmu", "resources/../../etc/passwd", 1);
+    let ssd = ssd_of(&benchmark_ssp()).replacen(
+        "resources/marths_controller.fmu",
+        "resources/../../etc/passwd",
+        1,
+    );
     let ssp2 = dir.join("elsewhere.ssp");
-    std::fs::write(&ssp2, rewrite_zip(&benchmark_ssp(), "SystemStructure.ssd", |_| Some(ssd.clone().into_bytes()))).unwrap();
-    assert_mentions(&system_error(&ssp2), &["elsewhere.ssp", "resources/../../etc/passwd", "'controller'"]);
+    std::fs::write(
+        &ssp2,
+        rewrite_zip(&benchmark_ssp(), "SystemStructure.ssd", |_| {
+            Some(ssd.clone().into_bytes())
+        }),
+    )
+    .unwrap();
+    assert_mentions(
+        &system_error(&ssp2),
+        &[
+            "elsewhere.ssp",
+            "resources/../../etc/passwd",
+            "'controller'",
+        ],
+    );
     // and for a standalone .ssd whose FMU is not beside it
     let ssd_path = dir.join("alone.ssd");
     std::fs::write(&ssd_path, ssd_of(&benchmark_ssp())).unwrap();
-    assert_mentions(&system_error(&ssd_path), &["resources/marths_structure.fmu", "cannot be read", "'ns'"]);
+    assert_mentions(
+        &system_error(&ssd_path),
+        &["resources/marths_structure.fmu", "cannot be read", "'ns'"],
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -402,11 +576,17 @@ fn a_foreign_zip_or_an_fmu_given_as_the_system_is_named() {
     // an FMU renamed to .ssp
     let fmu_as_ssp = dir.join("plant.ssp");
     std::fs::copy(dist().join("marths_plant.fmu"), &fmu_as_ssp).unwrap();
-    assert_mentions(&system_error(&fmu_as_ssp), &["plant.ssp", "SystemStructure.ssd"]);
+    assert_mentions(
+        &system_error(&fmu_as_ssp),
+        &["plant.ssp", "SystemStructure.ssd"],
+    );
     // an FMU given as an .ssd (binary, not XML)
     let e = system_error(&dist().join("marths_plant.fmu"));
     assert_mentions(&e, &["marths_plant.fmu"]);
-    assert!(e.contains("UTF-8") || e.contains("malformed") || e.contains("not an SSP"), "{e}");
+    assert!(
+        e.contains("UTF-8") || e.contains("malformed") || e.contains("not an SSP"),
+        "{e}"
+    );
     // an empty file
     let empty = dir.join("empty.ssp");
     std::fs::write(&empty, b"").unwrap();
@@ -422,19 +602,38 @@ fn broken_fmus_inside_an_ssp_are_named_with_the_archive_and_the_entry() {
         (
             "nobinary",
             rewrite_zip(&plant, "binaries/linux64/marths_plant.so", |_| None),
-            vec!["no binary for this platform", "binaries/linux64/marths_plant.so"],
+            vec![
+                "no binary for this platform",
+                "binaries/linux64/marths_plant.so",
+            ],
         ),
         (
             "badmd",
-            rewrite_zip(&plant, "modelDescription.xml", |x| Some(x[..x.len() / 3].to_vec())),
+            rewrite_zip(&plant, "modelDescription.xml", |x| {
+                Some(x[..x.len() / 3].to_vec())
+            }),
             vec!["malformed modelDescription.xml"],
         ),
-        ("truncated", plant[..plant.len() / 2].to_vec(), vec!["not an FMU"]),
-        ("notzip", b"this is not a zip archive".to_vec(), vec!["not an FMU"]),
+        (
+            "truncated",
+            plant[..plant.len() / 2].to_vec(),
+            vec!["not an FMU"],
+        ),
+        (
+            "notzip",
+            b"this is not a zip archive".to_vec(),
+            vec!["not an FMU"],
+        ),
     ];
     for (name, fmu, words) in cases {
         let ssp = dir.join(format!("{name}.ssp"));
-        std::fs::write(&ssp, rewrite_zip(&benchmark_ssp(), "resources/marths_plant.fmu", |_| Some(fmu.clone()))).unwrap();
+        std::fs::write(
+            &ssp,
+            rewrite_zip(&benchmark_ssp(), "resources/marths_plant.fmu", |_| {
+                Some(fmu.clone())
+            }),
+        )
+        .unwrap();
         let e = system_error(&ssp);
         let label = format!("{name}.ssp!resources/marths_plant.fmu");
         let mut words = words;
@@ -450,12 +649,26 @@ fn cli_bad_system_files_fail_before_writing_anything() {
     let ssd = ssd_of(&benchmark_ssp());
     let ssp = dir.join("dup.ssp");
     let text = ssd.replacen("name=\"controller\" type=", "name=\"plant\" type=", 1);
-    std::fs::write(&ssp, rewrite_zip(&benchmark_ssp(), "SystemStructure.ssd", |_| Some(text.clone().into_bytes()))).unwrap();
+    std::fs::write(
+        &ssp,
+        rewrite_zip(&benchmark_ssp(), "SystemStructure.ssd", |_| {
+            Some(text.clone().into_bytes())
+        }),
+    )
+    .unwrap();
     let out = dir.join("out");
-    let run = marths_run(&out, &["--system", ssp.to_str().unwrap(), "--duration", "0.1"], CLI_TIMEOUT);
+    let run = marths_run(
+        &out,
+        &["--system", ssp.to_str().unwrap(), "--duration", "0.1"],
+        CLI_TIMEOUT,
+    );
     assert_fails(&run, &out, &["dup.ssp", "two components are named 'plant'"]);
     let missing = dir.join("absent.ssp");
-    let run = marths_run(&out, &["--system", missing.to_str().unwrap(), "--duration", "0.1"], CLI_TIMEOUT);
+    let run = marths_run(
+        &out,
+        &["--system", missing.to_str().unwrap(), "--duration", "0.1"],
+        CLI_TIMEOUT,
+    );
     assert_fails(&run, &out, &["absent.ssp"]);
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -467,12 +680,36 @@ fn cli_bad_system_files_fail_before_writing_anything() {
 fn bad_record_csv_files_name_the_file_the_line_and_the_problem() {
     let dir = scratch("records");
     let cases: &[(&str, &str, &[&str])] = &[
-        ("text", "time_s,accel_m_per_s2\n0.0,0.0\n0.01,abc\n0.02,0.1\n", &[":3", "abc"]),
-        ("nan", "time_s,accel_m_per_s2\n0.0,0.0\n0.01,NaN\n", &[":3", "NaN"]),
-        ("inf-time", "time_s,accel_m_per_s2\n0.0,0.0\ninf,0.1\n", &[":3", "inf"]),
-        ("columns", "time_s,accel_m_per_s2\n0.0,0.0,1.0\n", &[":2", "3"]),
-        ("negative", "time_s,accel_m_per_s2\n-0.5,0.0\n0.0,0.1\n", &[":2", "-0.5"]),
-        ("duplicate-time", "time_s,accel_m_per_s2\n0.0,0.0\n0.01,0.1\n0.01,0.2\n", &[":4"]),
+        (
+            "text",
+            "time_s,accel_m_per_s2\n0.0,0.0\n0.01,abc\n0.02,0.1\n",
+            &[":3", "abc"],
+        ),
+        (
+            "nan",
+            "time_s,accel_m_per_s2\n0.0,0.0\n0.01,NaN\n",
+            &[":3", "NaN"],
+        ),
+        (
+            "inf-time",
+            "time_s,accel_m_per_s2\n0.0,0.0\ninf,0.1\n",
+            &[":3", "inf"],
+        ),
+        (
+            "columns",
+            "time_s,accel_m_per_s2\n0.0,0.0,1.0\n",
+            &[":2", "3"],
+        ),
+        (
+            "negative",
+            "time_s,accel_m_per_s2\n-0.5,0.0\n0.0,0.1\n",
+            &[":2", "-0.5"],
+        ),
+        (
+            "duplicate-time",
+            "time_s,accel_m_per_s2\n0.0,0.0\n0.01,0.1\n0.01,0.2\n",
+            &[":4"],
+        ),
         ("empty", "", &[]),
         ("header-only", "time_s,accel_m_per_s2\n", &[]),
         ("one-row", "time_s,accel_m_per_s2\n0.0,0.1\n", &[]),
@@ -482,7 +719,11 @@ fn bad_record_csv_files_name_the_file_the_line_and_the_problem() {
         let rec = dir.join(format!("{name}.csv"));
         std::fs::write(&rec, text).unwrap();
         let out = dir.join(format!("out-{name}"));
-        let run = marths_run(&out, &["--record", rec.to_str().unwrap(), "--duration", "0.1"], CLI_TIMEOUT);
+        let run = marths_run(
+            &out,
+            &["--record", rec.to_str().unwrap(), "--duration", "0.1"],
+            CLI_TIMEOUT,
+        );
         let path = rec.display().to_string();
         let mut all: Vec<&str> = vec![&path];
         all.extend_from_slice(words);
@@ -492,7 +733,11 @@ fn bad_record_csv_files_name_the_file_the_line_and_the_problem() {
     let rec = dir.join("latin1.csv");
     std::fs::write(&rec, b"time_s,accel\n0.0,0.0\n0.01,\xe9\n").unwrap();
     let out = dir.join("out-latin1");
-    let run = marths_run(&out, &["--record", rec.to_str().unwrap(), "--duration", "0.1"], CLI_TIMEOUT);
+    let run = marths_run(
+        &out,
+        &["--record", rec.to_str().unwrap(), "--duration", "0.1"],
+        CLI_TIMEOUT,
+    );
     assert_fails(&run, &out, &["latin1.csv"]);
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -505,11 +750,20 @@ fn bad_overrides_name_the_instance_the_variable_and_the_problem() {
     let dir = scratch("overrides");
     let cases: &[(&str, &[&str])] = &[
         ("nosuch.gamma_factor=1.2", &["nosuch"]),
-        ("controller.gamma_factor", &["controller.gamma_factor", "INSTANCE.VARIABLE=VALUE"]),
-        ("gamma_factor=1.2", &["gamma_factor=1.2", "INSTANCE.VARIABLE=VALUE"]),
+        (
+            "controller.gamma_factor",
+            &["controller.gamma_factor", "INSTANCE.VARIABLE=VALUE"],
+        ),
+        (
+            "gamma_factor=1.2",
+            &["gamma_factor=1.2", "INSTANCE.VARIABLE=VALUE"],
+        ),
         ("plant.x_meas_1=1.0", &["x_meas_1"]),
         ("controller.gamma=2.0", &["gamma"]),
-        ("controller.gamma_factor=0.5", &["gamma_factor", "must be > 1"]),
+        (
+            "controller.gamma_factor=0.5",
+            &["gamma_factor", "must be > 1"],
+        ),
         ("controller.pe_order=9", &["pe_order", "0..8"]),
         ("controller.mode=7", &["mode", "7"]),
         ("plant.noise=maybe", &["noise", "maybe"]),
@@ -532,10 +786,22 @@ fn bad_overrides_name_the_instance_the_variable_and_the_problem() {
 #[test]
 fn huge_parameter_values_fail_instead_of_hanging() {
     let dir = scratch("huge");
-    for set in ["plant.plant_h11_gain=1e308", "controller.plant_h1_zero_1=1e308", "controller.gamma_factor=1e308"] {
+    for set in [
+        "plant.plant_h11_gain=1e308",
+        "controller.plant_h1_zero_1=1e308",
+        "controller.gamma_factor=1e308",
+    ] {
         let out = dir.join("out");
-        let run = marths_run(&out, &["--set", set, "--duration", "0.1"], Duration::from_secs(20));
-        assert_fails(&run, &out, &[set.split('=').next().unwrap().split('.').nth(1).unwrap()]);
+        let run = marths_run(
+            &out,
+            &["--set", set, "--duration", "0.1"],
+            Duration::from_secs(20),
+        );
+        assert_fails(
+            &run,
+            &out,
+            &[set.split('=').next().unwrap().split('.').nth(1).unwrap()],
+        );
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -554,7 +820,12 @@ fn results_csv_blocked_by_a_folder_fails_and_leaves_no_partial_file() {
     assert!(run.code.is_some_and(|c| c != 0), "{}", run.text);
     assert_mentions(&run.text, &["results.csv"]);
     let partial = out.join("results.csv.partial");
-    assert!(!partial.exists(), "a failed run left {} behind\n{}", partial.display(), run.text);
+    assert!(
+        !partial.exists(),
+        "a failed run left {} behind\n{}",
+        partial.display(),
+        run.text
+    );
     assert!(!out.join("metrics.json").exists(), "{}", run.text);
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -594,9 +865,17 @@ fn a_failed_run_keeps_the_results_of_the_previous_run_intact() {
     let ok = marths_run(&out, &["--duration", "0.05"], CLI_TIMEOUT);
     assert_eq!(ok.code, Some(0), "{}", ok.text);
     let before = std::fs::read(out.join("results.csv")).unwrap();
-    let bad = marths_run(&out, &["--duration", "0.05", "--set", "controller.gamma_factor=0.5"], CLI_TIMEOUT);
+    let bad = marths_run(
+        &out,
+        &["--duration", "0.05", "--set", "controller.gamma_factor=0.5"],
+        CLI_TIMEOUT,
+    );
     assert!(bad.code.is_some_and(|c| c != 0), "{}", bad.text);
-    assert_eq!(std::fs::read(out.join("results.csv")).unwrap(), before, "the previous results.csv was changed");
+    assert_eq!(
+        std::fs::read(out.join("results.csv")).unwrap(),
+        before,
+        "the previous results.csv was changed"
+    );
     assert!(!out.join("results.csv.partial").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }

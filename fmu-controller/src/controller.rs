@@ -78,7 +78,11 @@ impl Default for ControllerParams {
 
 impl ControllerParams {
     pub fn target_sample_time(&self) -> f64 {
-        if self.target_sample_time_s > 0.0 { self.target_sample_time_s } else { self.sample_time_s }
+        if self.target_sample_time_s > 0.0 {
+            self.target_sample_time_s
+        } else {
+            self.sample_time_s
+        }
     }
 }
 
@@ -140,26 +144,44 @@ impl Controller {
     /// Validates the parameters and runs the design.
     pub fn design(params: &ControllerParams) -> Result<Self, String> {
         let p = params;
-        for (name, v) in [("gamma_factor", p.gamma_factor), ("delay_band", p.delay_band_rad_s), ("sample_time", p.sample_time_s)] {
+        for (name, v) in [
+            ("gamma_factor", p.gamma_factor),
+            ("delay_band", p.delay_band_rad_s),
+            ("sample_time", p.sample_time_s),
+        ] {
             if !v.is_finite() {
                 return Err(format!("{name} = {v} must be finite"));
             }
         }
         if !(1e-6..=1.0).contains(&p.sample_time_s) {
-            return Err(format!("sample_time = {} s must be within [1e-6, 1] s", p.sample_time_s));
+            return Err(format!(
+                "sample_time = {} s must be within [1e-6, 1] s",
+                p.sample_time_s
+            ));
         }
         if !(p.gamma_factor > 1.0 && p.gamma_factor <= 100.0) {
-            return Err(format!("gamma_factor = {}: must be in (1, 100]", p.gamma_factor));
+            return Err(format!(
+                "gamma_factor = {}: must be in (1, 100]",
+                p.gamma_factor
+            ));
         }
         if !(p.delay_band_rad_s > 0.0 && p.delay_band_rad_s <= 1e5) {
-            return Err(format!("delay_band = {} rad/s: must be in (0, 1e5]", p.delay_band_rad_s));
+            return Err(format!(
+                "delay_band = {} rad/s: must be in (0, 1e5]",
+                p.delay_band_rad_s
+            ));
         }
         if !(p.target_sample_time_s.is_finite() && p.target_sample_time_s >= 0.0) {
-            return Err(format!("target_sample_time = {} s must be >= 0 (0: equal to sample_time)", p.target_sample_time_s));
+            return Err(format!(
+                "target_sample_time = {} s must be >= 0 (0: equal to sample_time)",
+                p.target_sample_time_s
+            ));
         }
         let target_dt = p.target_sample_time();
         if target_dt > 1.0 {
-            return Err(format!("target_sample_time = {target_dt} s must be at most 1 s"));
+            return Err(format!(
+                "target_sample_time = {target_dt} s must be at most 1 s"
+            ));
         }
         if target_dt < p.sample_time_s * (1.0 - 1e-9) {
             return Err(format!(
@@ -169,7 +191,10 @@ impl Controller {
         }
         for (i, d) in p.pe_delay_s.iter().enumerate() {
             if !(d.is_finite() && (0.0..=1.0).contains(d)) {
-                return Err(format!("pe_delay_{} = {d} s must be within [0, 1] s (0: the designed loop's delay)", i + 1));
+                return Err(format!(
+                    "pe_delay_{} = {d} s must be within [0, 1] s (0: the designed loop's delay)",
+                    i + 1
+                ));
             }
         }
         p.plant.validate()?;
@@ -188,9 +213,14 @@ impl Controller {
                     method: Method::Tustin,
                     pe_order: if p.mode == Mode::Rchp { p.pe_order } else { 0 },
                     target_dt,
-                    pe_delay: p.pe_delay_s.iter().map(|&d| if d > 0.0 { Some(d) } else { None }).collect(),
+                    pe_delay: p
+                        .pe_delay_s
+                        .iter()
+                        .map(|&d| if d > 0.0 { Some(d) } else { None })
+                        .collect(),
                 };
-                let design = RchpDesign::new(&plant, &spec).map_err(|e| format!("loop-shaping design: {e}"))?;
+                let design = RchpDesign::new(&plant, &spec)
+                    .map_err(|e| format!("loop-shaping design: {e}"))?;
                 let syn = &design.loop_shaping.synthesis;
                 summary = DesignSummary {
                     gamma_min: syn.gamma_min,
@@ -201,7 +231,10 @@ impl Controller {
                 if p.mode == Mode::Rchp {
                     pe_coefficients = design.pe_coefficients.clone();
                 }
-                Law::LoopShaping(CascadeRuntime::new(&design.discrete.blocks, design.discrete.output_sign).map_err(|e| e.to_string())?)
+                Law::LoopShaping(
+                    CascadeRuntime::new(&design.discrete.blocks, design.discrete.output_sign)
+                        .map_err(|e| e.to_string())?,
+                )
             }
             Mode::Lqg => {
                 let gd = c2d(&plant, p.sample_time_s, Method::Zoh).map_err(|e| e.to_string())?;
@@ -209,11 +242,26 @@ impl Controller {
                 Law::Lqg(DiscreteBlock::new(&k).map_err(|e| e.to_string())?)
             }
         };
-        if pe_coefficients.iter().flatten().any(|c| !c.is_finite()) || ![summary.gamma, summary.tau_s[0], summary.tau_s[1], summary.eta[0], summary.eta[1]].iter().all(|v| v.is_finite()) {
-            return Err("the design produced non-finite numbers: a parameter is out of any usable range".into());
+        if pe_coefficients.iter().flatten().any(|c| !c.is_finite())
+            || ![
+                summary.gamma,
+                summary.tau_s[0],
+                summary.tau_s[1],
+                summary.eta[0],
+                summary.eta[1],
+            ]
+            .iter()
+            .all(|v| v.is_finite())
+        {
+            return Err(
+                "the design produced non-finite numbers: a parameter is out of any usable range"
+                    .into(),
+            );
         }
         let order = pe_coefficients[0].len() - 1;
-        let extrapolators = std::array::from_fn(|i| Extrapolator::new(order, if order == 0 { 0.0 } else { summary.eta[i] }));
+        let extrapolators = std::array::from_fn(|i| {
+            Extrapolator::new(order, if order == 0 { 0.0 } else { summary.eta[i] })
+        });
         Ok(Self {
             params: p.clone(),
             summary,
@@ -239,7 +287,10 @@ impl Controller {
 
     /// Extrapolation coefficients per channel (`[1]` when extrapolation is off).
     pub fn extrapolation_coefficients(&self) -> [&[f64]; 2] {
-        [self.extrapolators[0].coefficients(), self.extrapolators[1].coefficients()]
+        [
+            self.extrapolators[0].coefficients(),
+            self.extrapolators[1].coefficients(),
+        ]
     }
 
     /// Index of the target sample that the current controller sample belongs to.
@@ -255,28 +306,50 @@ impl Controller {
     /// Outputs at the current sample for `inputs` (state unchanged).
     pub fn evaluate(&mut self, inputs: &ControllerInputs) -> ControllerOutputs {
         // Repeated evaluations of one sample (a host reading outputs, then stepping) are free.
-        let key = (self.steps, [inputs.x_target[0], inputs.x_target[1], inputs.x_meas[0], inputs.x_meas[1]].map(f64::to_bits));
+        let key = (
+            self.steps,
+            [
+                inputs.x_target[0],
+                inputs.x_target[1],
+                inputs.x_meas[0],
+                inputs.x_meas[1],
+            ]
+            .map(f64::to_bits),
+        );
         if self.evaluated == Some(key) {
             return self.outputs;
         }
         self.inputs = *inputs;
         let new_sample = self.is_new_target_sample();
         let r: [f64; 2] = std::array::from_fn(|i| {
-            if new_sample { self.extrapolators[i].predict(inputs.x_target[i]) } else { self.reference[i] }
+            if new_sample {
+                self.extrapolators[i].predict(inputs.x_target[i])
+            } else {
+                self.reference[i]
+            }
         });
         self.reference = r;
         let y = inputs.x_meas;
         self.outputs = match &mut self.law {
-            Law::OpenLoop => ControllerOutputs { u: inputs.x_target, x_hat: y },
+            Law::OpenLoop => ControllerOutputs {
+                u: inputs.x_target,
+                x_hat: y,
+            },
             Law::LoopShaping(k) => {
                 let e = [r[0] - y[0], r[1] - y[1]];
                 let u = k.output(&e);
-                ControllerOutputs { u: [u[0], u[1]], x_hat: y }
+                ControllerOutputs {
+                    u: [u[0], u[1]],
+                    x_hat: y,
+                }
             }
             Law::Lqg(k) => {
                 self.lqg_in = [r[0], r[1], y[0], y[1]];
                 let out = k.output(&self.lqg_in);
-                ControllerOutputs { u: [out[0], out[1]], x_hat: [out[2], out[3]] }
+                ControllerOutputs {
+                    u: [out[0], out[1]],
+                    x_hat: [out[2], out[3]],
+                }
             }
         };
         self.evaluated = Some(key);
@@ -313,7 +386,10 @@ impl Controller {
     /// The run-time state as numbers (for FMU-state serialisation), restorable with
     /// [`restore_state`](Self::restore_state) on a controller designed from the same parameters.
     pub fn save_state(&self) -> Vec<f64> {
-        let mut v = vec![self.steps as f64, self.last_target_index.map_or(-1.0, |i| i as f64)];
+        let mut v = vec![
+            self.steps as f64,
+            self.last_target_index.map_or(-1.0, |i| i as f64),
+        ];
         v.extend_from_slice(&self.reference);
         for ex in &self.extrapolators {
             let (h, primed) = ex.history();
@@ -342,7 +418,11 @@ impl Controller {
         let mut it = v.iter().copied();
         let mut take = |n: usize| -> Result<Vec<f64>, String> {
             let out: Vec<f64> = it.by_ref().take(n).collect();
-            if out.len() == n { Ok(out) } else { Err("controller state: buffer too short".into()) }
+            if out.len() == n {
+                Ok(out)
+            } else {
+                Err("controller state: buffer too short".into())
+            }
         };
         let head = take(4)?;
         let mut ex_states = Vec::new();
@@ -364,7 +444,11 @@ impl Controller {
         }
         let tail = take(8)?;
         self.steps = head[0] as u64;
-        self.last_target_index = if head[1] < 0.0 { None } else { Some(head[1] as u64) };
+        self.last_target_index = if head[1] < 0.0 {
+            None
+        } else {
+            Some(head[1] as u64)
+        };
         self.reference = [head[2], head[3]];
         for (ex, s) in self.extrapolators.iter_mut().zip(&ex_states) {
             ex.set_history(&s[1..], s[0] != 0.0);
@@ -377,8 +461,14 @@ impl Controller {
         for (b, (x, u)) in blocks.iter_mut().zip(&block_states) {
             b.set_state(x, u).map_err(|e| e.to_string())?;
         }
-        self.inputs = ControllerInputs { x_target: [tail[0], tail[1]], x_meas: [tail[2], tail[3]] };
-        self.outputs = ControllerOutputs { u: [tail[4], tail[5]], x_hat: [tail[6], tail[7]] };
+        self.inputs = ControllerInputs {
+            x_target: [tail[0], tail[1]],
+            x_meas: [tail[2], tail[3]],
+        };
+        self.outputs = ControllerOutputs {
+            u: [tail[4], tail[5]],
+            x_hat: [tail[6], tail[7]],
+        };
         Ok(())
     }
 
@@ -408,26 +498,48 @@ mod tests {
         let c = Controller::design(&ControllerParams::default()).unwrap();
         let s = c.summary();
         assert!((s.gamma - 2.2489).abs() < 5e-4, "{s:?}");
-        assert!((s.tau_s[0] - 4.4e-3).abs() < 0.03 * 4.4e-3 && (s.tau_s[1] - 5.45e-3).abs() < 0.03 * 5.45e-3, "{s:?}");
+        assert!(
+            (s.tau_s[0] - 4.4e-3).abs() < 0.03 * 4.4e-3
+                && (s.tau_s[1] - 5.45e-3).abs() < 0.03 * 5.45e-3,
+            "{s:?}"
+        );
     }
 
     #[test]
     fn open_loop_passes_the_target_through() {
-        let mut c = Controller::design(&ControllerParams { mode: Mode::OpenLoop, ..Default::default() }).unwrap();
-        let out = c.evaluate(&ControllerInputs { x_target: [1.5, -2.0], x_meas: [0.3, 0.1] });
+        let mut c = Controller::design(&ControllerParams {
+            mode: Mode::OpenLoop,
+            ..Default::default()
+        })
+        .unwrap();
+        let out = c.evaluate(&ControllerInputs {
+            x_target: [1.5, -2.0],
+            x_meas: [0.3, 0.1],
+        });
         assert_eq!(out.u, [1.5, -2.0]);
     }
 
     #[test]
     fn save_and_restore_continue_bit_for_bit() {
         for mode in [Mode::Rchp, Mode::Lqg, Mode::HInfinity] {
-            let mut c = Controller::design(&ControllerParams { mode, ..Default::default() }).unwrap();
-            let input = |k: usize| ControllerInputs { x_target: [(k as f64 * 0.01).sin(), (k as f64 * 0.02).cos()], x_meas: [0.1 * k as f64, 0.0] };
+            let mut c = Controller::design(&ControllerParams {
+                mode,
+                ..Default::default()
+            })
+            .unwrap();
+            let input = |k: usize| ControllerInputs {
+                x_target: [(k as f64 * 0.01).sin(), (k as f64 * 0.02).cos()],
+                x_meas: [0.1 * k as f64, 0.0],
+            };
             for k in 0..50 {
                 c.step(&input(k));
             }
             let saved = c.save_state();
-            let mut twin = Controller::design(&ControllerParams { mode, ..Default::default() }).unwrap();
+            let mut twin = Controller::design(&ControllerParams {
+                mode,
+                ..Default::default()
+            })
+            .unwrap();
             twin.restore_state(&saved).unwrap();
             for k in 50..80 {
                 assert_eq!(c.evaluate(&input(k)), twin.evaluate(&input(k)));
@@ -440,7 +552,11 @@ mod tests {
     #[test]
     fn multirate_holds_the_reference_within_a_target_period() {
         // Controller at dt/4 with targets every dt: the extrapolation sees one sample per 4 steps.
-        let params = ControllerParams { sample_time_s: 1.0 / 4096.0, target_sample_time_s: 1.0 / 1024.0, ..Default::default() };
+        let params = ControllerParams {
+            sample_time_s: 1.0 / 4096.0,
+            target_sample_time_s: 1.0 / 1024.0,
+            ..Default::default()
+        };
         let mut c = Controller::design(&params).unwrap();
         let mut pushed = 0;
         for k in 0..16u64 {
@@ -449,7 +565,10 @@ mod tests {
                 pushed += 1;
             }
             assert_eq!(new, k % 4 == 0, "step {k}");
-            c.step(&ControllerInputs { x_target: [(k / 4) as f64, 0.0], x_meas: [0.0; 2] });
+            c.step(&ControllerInputs {
+                x_target: [(k / 4) as f64, 0.0],
+                x_meas: [0.0; 2],
+            });
         }
         assert_eq!(pushed, 4);
         // eta is measured in target samples.

@@ -10,5 +10,6 @@ pub fn plant_ss(p: &PlantNominal) -> Result<StateSpace> {
 
 /// The benchmark's nominal plant, command (mm) -> measured displacement (mm).
 pub fn benchmark_plant_ss() -> StateSpace {
-    plant_ss(&PlantNominal::benchmark()).expect("the benchmark's nominal plant is stable and realisable")
+    plant_ss(&PlantNominal::benchmark())
+        .expect("the benchmark's nominal plant is stable and realisable")
 }

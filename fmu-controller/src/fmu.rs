@@ -6,7 +6,10 @@
 
 use crate::controller::{Controller, ControllerInputs, ControllerOutputs, ControllerParams, Mode};
 use marths_benchmark::plant_parameters::{PLANT_PARAMETER_NAMES, PlantParameters};
-use marths_fmi2::{Context, DefaultExperiment, EnumItem, Enumeration, Model, ModelInfo, StateReader, StateWriter, StepError, Type, Variable};
+use marths_fmi2::{
+    Context, DefaultExperiment, EnumItem, Enumeration, Model, ModelInfo, StateReader, StateWriter,
+    StepError, Type, Variable,
+};
 use std::sync::LazyLock;
 
 /// Value references.
@@ -47,10 +50,26 @@ static MODE: Enumeration = Enumeration {
     name: "ControllerMode",
     description: "control law",
     items: &[
-        EnumItem { name: "open_loop", value: 0, description: "u = x_target" },
-        EnumItem { name: "hinf", value: 1, description: "Glover-McFarlane H-infinity loop shaping alone" },
-        EnumItem { name: "rchp", value: 2, description: "loop shaping + polynomial extrapolation (RCHP)" },
-        EnumItem { name: "lqg", value: 3, description: "LQG tracker (reconstruction of the benchmark's baseline)" },
+        EnumItem {
+            name: "open_loop",
+            value: 0,
+            description: "u = x_target",
+        },
+        EnumItem {
+            name: "hinf",
+            value: 1,
+            description: "Glover-McFarlane H-infinity loop shaping alone",
+        },
+        EnumItem {
+            name: "rchp",
+            value: 2,
+            description: "loop shaping + polynomial extrapolation (RCHP)",
+        },
+        EnumItem {
+            name: "lqg",
+            value: 3,
+            description: "LQG tracker (reconstruction of the benchmark's baseline)",
+        },
     ],
 };
 
@@ -72,38 +91,105 @@ const W2_NAMES: [(&str, &str); 4] = [
     ("w2_2_d1", "W2_2: d1"),
 ];
 const LQG_NAMES: [(&str, &str, Option<&str>); 6] = [
-    ("lqg_q_integral", "LQG weight on the integrated tracking error (per mm2 s2)", None),
-    ("lqg_q_output", "LQG weight on the measured displacement (per mm2)", None),
+    (
+        "lqg_q_integral",
+        "LQG weight on the integrated tracking error (per mm2 s2)",
+        None,
+    ),
+    (
+        "lqg_q_output",
+        "LQG weight on the measured displacement (per mm2)",
+        None,
+    ),
     ("lqg_r_input", "LQG weight on the command (per mm2)", None),
-    ("lqg_w_process", "LQG Kalman filter: process-noise variance on the command per sample", Some("mm2")),
-    ("lqg_v_measurement", "LQG Kalman filter: measurement-noise variance", Some("mm2")),
-    ("lqg_feedforward", "LQG: fraction (0..1) of the static reference feedforward", None),
+    (
+        "lqg_w_process",
+        "LQG Kalman filter: process-noise variance on the command per sample",
+        Some("mm2"),
+    ),
+    (
+        "lqg_v_measurement",
+        "LQG Kalman filter: measurement-noise variance",
+        Some("mm2"),
+    ),
+    (
+        "lqg_feedforward",
+        "LQG: fraction (0..1) of the static reference feedforward",
+        None,
+    ),
 ];
 
 static VARIABLES: LazyLock<Vec<Variable>> = LazyLock::new(|| {
     let d = ControllerParams::default();
-    let mut v = vec![Variable::parameter(vr::MODE, "mode", Type::enumeration(&MODE, 2)).description("0 open loop, 1 H-infinity alone, 2 RCHP, 3 LQG")];
+    let mut v = vec![
+        Variable::parameter(vr::MODE, "mode", Type::enumeration(&MODE, 2))
+            .description("0 open loop, 1 H-infinity alone, 2 RCHP, 3 LQG"),
+    ];
     let w1: Vec<f64> = d.weights.w1.iter().flatten().copied().collect();
     for (i, (name, desc)) in W1_NAMES.iter().enumerate() {
         v.push(Variable::parameter(vr::W1 + i as u32, name, Type::real(w1[i])).description(desc));
     }
     let w2: Vec<f64> = d.weights.w2.iter().flatten().copied().collect();
     for (i, (name, desc)) in W2_NAMES.iter().enumerate() {
-        v.push(Variable::parameter(vr::W2 + i as u32, name, Type::real(w2[i]).unit("s").min(0.0)).description(desc));
+        v.push(
+            Variable::parameter(
+                vr::W2 + i as u32,
+                name,
+                Type::real(w2[i]).unit("s").min(0.0),
+            )
+            .description(desc),
+        );
     }
     v.extend([
-        Variable::parameter(vr::GAMMA_FACTOR, "gamma_factor", Type::real(d.gamma_factor)).description("gamma = gamma_factor * gamma_min (> 1)"),
-        Variable::parameter(vr::PE_ORDER, "pe_order", Type::integer(d.pe_order as i32)).description("order of the polynomial extrapolation (0: off)"),
-        Variable::parameter(vr::PE_DELAY_1, "pe_delay_1", Type::real(0.0).unit("s").min(0.0)).description("extrapolation horizon of actuator 1 (0: the designed loop's delay tau_1)"),
-        Variable::parameter(vr::PE_DELAY_2, "pe_delay_2", Type::real(0.0).unit("s").min(0.0)).description("extrapolation horizon of actuator 2 (0: tau_2)"),
-        Variable::parameter(vr::DELAY_BAND, "delay_band", Type::real(d.delay_band_rad_s).unit("rad/s").min(0.0)).description("band over which tau_i = mean of -phase(T_ii)/w is taken"),
-        Variable::parameter(vr::SAMPLE_TIME, "sample_time", Type::real(d.sample_time_s).unit("s").min(0.0)).description("the controller's sample time (every doStep is one sample)"),
-        Variable::parameter(vr::TARGET_SAMPLE_TIME, "target_sample_time", Type::real(0.0).unit("s").min(0.0)).description("period of the target samples the extrapolation works on (0: sample_time)"),
+        Variable::parameter(vr::GAMMA_FACTOR, "gamma_factor", Type::real(d.gamma_factor))
+            .description("gamma = gamma_factor * gamma_min (> 1)"),
+        Variable::parameter(vr::PE_ORDER, "pe_order", Type::integer(d.pe_order as i32))
+            .description("order of the polynomial extrapolation (0: off)"),
+        Variable::parameter(
+            vr::PE_DELAY_1,
+            "pe_delay_1",
+            Type::real(0.0).unit("s").min(0.0),
+        )
+        .description("extrapolation horizon of actuator 1 (0: the designed loop's delay tau_1)"),
+        Variable::parameter(
+            vr::PE_DELAY_2,
+            "pe_delay_2",
+            Type::real(0.0).unit("s").min(0.0),
+        )
+        .description("extrapolation horizon of actuator 2 (0: tau_2)"),
+        Variable::parameter(
+            vr::DELAY_BAND,
+            "delay_band",
+            Type::real(d.delay_band_rad_s).unit("rad/s").min(0.0),
+        )
+        .description("band over which tau_i = mean of -phase(T_ii)/w is taken"),
+        Variable::parameter(
+            vr::SAMPLE_TIME,
+            "sample_time",
+            Type::real(d.sample_time_s).unit("s").min(0.0),
+        )
+        .description("the controller's sample time (every doStep is one sample)"),
+        Variable::parameter(
+            vr::TARGET_SAMPLE_TIME,
+            "target_sample_time",
+            Type::real(0.0).unit("s").min(0.0),
+        )
+        .description("period of the target samples the extrapolation works on (0: sample_time)"),
     ]);
-    let lqg = [d.lqg.q_integral, d.lqg.q_output, d.lqg.r_input, d.lqg.w_process, d.lqg.v_measurement, d.lqg.feedforward];
+    let lqg = [
+        d.lqg.q_integral,
+        d.lqg.q_output,
+        d.lqg.r_input,
+        d.lqg.w_process,
+        d.lqg.v_measurement,
+        d.lqg.feedforward,
+    ];
     for (i, (name, desc, unit)) in LQG_NAMES.iter().enumerate() {
         let ty = Type::real(lqg[i]).min(0.0);
-        v.push(Variable::parameter(vr::LQG + i as u32, name, unit.map_or(ty, |u| ty.unit(u))).description(desc));
+        v.push(
+            Variable::parameter(vr::LQG + i as u32, name, unit.map_or(ty, |u| ty.unit(u)))
+                .description(desc),
+        );
     }
     for (i, (name, desc)) in PLANT_PARAMETER_NAMES.iter().enumerate() {
         let unit = if i < 4 { None } else { Some("rad/s") };
@@ -115,20 +201,40 @@ static VARIABLES: LazyLock<Vec<Variable>> = LazyLock::new(|| {
         v.push(Variable::parameter(vr::PLANT + i as u32, name, ty).description(desc));
     }
     v.extend([
-        Variable::input(vr::X_TARGET_1, "x_target_1", Type::real(0.0).unit("mm")).description("actuator 1 target displacement"),
-        Variable::input(vr::X_TARGET_2, "x_target_2", Type::real(0.0).unit("mm")).description("actuator 2 target displacement"),
-        Variable::input(vr::X_MEAS_1, "x_meas_1", Type::real(0.0).unit("mm")).description("actuator 1 measured displacement"),
-        Variable::input(vr::X_MEAS_2, "x_meas_2", Type::real(0.0).unit("mm")).description("actuator 2 measured displacement"),
-        Variable::output(vr::U_1, "u_1", Type::REAL.unit("mm")).depends_on(ALL_INPUTS).description("actuator 1 command"),
-        Variable::output(vr::U_2, "u_2", Type::REAL.unit("mm")).depends_on(ALL_INPUTS).description("actuator 2 command"),
-        Variable::output(vr::X_HAT_1, "x_hat_1", Type::REAL.unit("mm")).depends_on(MEAS_INPUTS).description("controller's estimate of actuator 1 (Kalman for LQG, the measurement otherwise)"),
-        Variable::output(vr::X_HAT_2, "x_hat_2", Type::REAL.unit("mm")).depends_on(MEAS_INPUTS).description("controller's estimate of actuator 2"),
-        Variable::calculated_parameter(vr::GAMMA_MIN, "gamma_min", Type::REAL).description("sqrt(1 + rho(XZ)) of the shaped plant (0 for modes 0 and 3)"),
-        Variable::calculated_parameter(vr::GAMMA, "gamma", Type::REAL).description("gamma of the central controller"),
-        Variable::calculated_parameter(vr::TAU_1, "tau_1", Type::REAL.unit("s")).description("extrapolation horizon of actuator 1"),
-        Variable::calculated_parameter(vr::TAU_2, "tau_2", Type::REAL.unit("s")).description("extrapolation horizon of actuator 2"),
-        Variable::calculated_parameter(vr::ETA_1, "eta_1", Type::REAL).description("tau_1 / target_sample_time"),
-        Variable::calculated_parameter(vr::ETA_2, "eta_2", Type::REAL).description("tau_2 / target_sample_time"),
+        Variable::input(vr::X_TARGET_1, "x_target_1", Type::real(0.0).unit("mm"))
+            .description("actuator 1 target displacement"),
+        Variable::input(vr::X_TARGET_2, "x_target_2", Type::real(0.0).unit("mm"))
+            .description("actuator 2 target displacement"),
+        Variable::input(vr::X_MEAS_1, "x_meas_1", Type::real(0.0).unit("mm"))
+            .description("actuator 1 measured displacement"),
+        Variable::input(vr::X_MEAS_2, "x_meas_2", Type::real(0.0).unit("mm"))
+            .description("actuator 2 measured displacement"),
+        Variable::output(vr::U_1, "u_1", Type::REAL.unit("mm"))
+            .depends_on(ALL_INPUTS)
+            .description("actuator 1 command"),
+        Variable::output(vr::U_2, "u_2", Type::REAL.unit("mm"))
+            .depends_on(ALL_INPUTS)
+            .description("actuator 2 command"),
+        Variable::output(vr::X_HAT_1, "x_hat_1", Type::REAL.unit("mm"))
+            .depends_on(MEAS_INPUTS)
+            .description(
+                "controller's estimate of actuator 1 (Kalman for LQG, the measurement otherwise)",
+            ),
+        Variable::output(vr::X_HAT_2, "x_hat_2", Type::REAL.unit("mm"))
+            .depends_on(MEAS_INPUTS)
+            .description("controller's estimate of actuator 2"),
+        Variable::calculated_parameter(vr::GAMMA_MIN, "gamma_min", Type::REAL)
+            .description("sqrt(1 + rho(XZ)) of the shaped plant (0 for modes 0 and 3)"),
+        Variable::calculated_parameter(vr::GAMMA, "gamma", Type::REAL)
+            .description("gamma of the central controller"),
+        Variable::calculated_parameter(vr::TAU_1, "tau_1", Type::REAL.unit("s"))
+            .description("extrapolation horizon of actuator 1"),
+        Variable::calculated_parameter(vr::TAU_2, "tau_2", Type::REAL.unit("s"))
+            .description("extrapolation horizon of actuator 2"),
+        Variable::calculated_parameter(vr::ETA_1, "eta_1", Type::REAL)
+            .description("tau_1 / target_sample_time"),
+        Variable::calculated_parameter(vr::ETA_2, "eta_2", Type::REAL)
+            .description("tau_2 / target_sample_time"),
     ]);
     v
 });
@@ -180,13 +286,33 @@ impl ControllerFmu {
         w.write_f64(p.sample_time_s);
         w.write_f64(p.target_sample_time_s);
         let l = &p.lqg;
-        w.write_f64s(&[l.q_integral, l.q_output, l.r_input, l.w_process, l.v_measurement, l.feedforward]);
-        w.write_f64s(&(0..PLANT_PARAMETER_NAMES.len()).map(|i| p.plant.get(i).expect("index")).collect::<Vec<_>>());
+        w.write_f64s(&[
+            l.q_integral,
+            l.q_output,
+            l.r_input,
+            l.w_process,
+            l.v_measurement,
+            l.feedforward,
+        ]);
+        w.write_f64s(
+            &(0..PLANT_PARAMETER_NAMES.len())
+                .map(|i| p.plant.get(i).expect("index"))
+                .collect::<Vec<_>>(),
+        );
     }
 
     fn read_params(r: &mut StateReader<'_>) -> Result<ControllerParams, String> {
         let mode = Mode::from_i32(r.read_i32()?).ok_or("controller state: unknown mode")?;
-        let fixed = |v: Vec<f64>, n: usize, what: &str| if v.len() == n { Ok(v) } else { Err(format!("controller state: {what} has {} numbers, expected {n}", v.len())) };
+        let fixed = |v: Vec<f64>, n: usize, what: &str| {
+            if v.len() == n {
+                Ok(v)
+            } else {
+                Err(format!(
+                    "controller state: {what} has {} numbers, expected {n}",
+                    v.len()
+                ))
+            }
+        };
         let w1 = fixed(r.read_f64s()?, 6, "W1")?;
         let w2 = fixed(r.read_f64s()?, 4, "W2")?;
         let gamma_factor = r.read_f64()?;
@@ -203,14 +329,24 @@ impl ControllerFmu {
         }
         Ok(ControllerParams {
             mode,
-            weights: marths_control::rchp::Weights { w1: vec![[w1[0], w1[1], w1[2]], [w1[3], w1[4], w1[5]]], w2: vec![[w2[0], w2[1]], [w2[2], w2[3]]] },
+            weights: marths_control::rchp::Weights {
+                w1: vec![[w1[0], w1[1], w1[2]], [w1[3], w1[4], w1[5]]],
+                w2: vec![[w2[0], w2[1]], [w2[2], w2[3]]],
+            },
             gamma_factor,
             pe_order,
             pe_delay_s: [pe[0], pe[1]],
             delay_band_rad_s,
             sample_time_s,
             target_sample_time_s,
-            lqg: marths_control::lqg::LqgWeights { q_integral: l[0], q_output: l[1], r_input: l[2], w_process: l[3], v_measurement: l[4], feedforward: l[5] },
+            lqg: marths_control::lqg::LqgWeights {
+                q_integral: l[0],
+                q_output: l[1],
+                r_input: l[2],
+                w_process: l[3],
+                v_measurement: l[4],
+                feedforward: l[5],
+            },
             plant,
         })
     }
@@ -224,7 +360,12 @@ impl Model for ControllerFmu {
             model_name: "marths_controller",
             description: "RCHP actuator controller (Xie et al. 2025): Glover-McFarlane H-infinity loop shaping + polynomial extrapolation, with open-loop, H-infinity-only and LQG modes",
             version: env!("CARGO_PKG_VERSION"),
-            default_experiment: DefaultExperiment { start_time: 0.0, stop_time: Some(10.0), tolerance: None, step_size: Some(0.0009765625) },
+            default_experiment: DefaultExperiment {
+                start_time: 0.0,
+                stop_time: Some(10.0),
+                tolerance: None,
+                step_size: Some(0.0009765625),
+            },
             can_handle_variable_communication_step_size: true,
             extra_units: &[],
         }
@@ -235,7 +376,11 @@ impl Model for ControllerFmu {
     }
 
     fn instantiate(_ctx: &Context) -> Result<Self, String> {
-        Ok(Self { params: ControllerParams::default(), inputs: ControllerInputs::default(), controller: None })
+        Ok(Self {
+            params: ControllerParams::default(),
+            inputs: ControllerInputs::default(),
+            controller: None,
+        })
     }
 
     fn get_real(&mut self, r: u32) -> Result<f64, String> {
@@ -245,7 +390,14 @@ impl Model for ControllerFmu {
         }
         if (vr::GAMMA_MIN..=vr::ETA_2).contains(&r) {
             let s = *self.designed()?.summary();
-            return Ok([s.gamma_min, s.gamma, s.tau_s[0], s.tau_s[1], s.eta[0], s.eta[1]][(r - vr::GAMMA_MIN) as usize]);
+            return Ok([
+                s.gamma_min,
+                s.gamma,
+                s.tau_s[0],
+                s.tau_s[1],
+                s.eta[0],
+                s.eta[1],
+            ][(r - vr::GAMMA_MIN) as usize]);
         }
         let p = &self.params;
         Ok(match r {
@@ -288,7 +440,9 @@ impl Model for ControllerFmu {
             7..=10 => p.weights.w2[(r as usize - 7) / 2][(r as usize - 7) % 2] = value,
             vr::GAMMA_FACTOR => {
                 if value <= 1.0 {
-                    return Err(format!("gamma_factor = {value}: must be > 1 (at gamma = gamma_min the central controller does not exist)"));
+                    return Err(format!(
+                        "gamma_factor = {value}: must be > 1 (at gamma = gamma_min the central controller does not exist)"
+                    ));
                 }
                 p.gamma_factor = value
             }
@@ -320,7 +474,11 @@ impl Model for ControllerFmu {
             vr::X_TARGET_2 => self.inputs.x_target[1] = value,
             vr::X_MEAS_1 => self.inputs.x_meas[0] = value,
             vr::X_MEAS_2 => self.inputs.x_meas[1] = value,
-            _ => return Err(format!("no settable Real variable with value reference {r}")),
+            _ => {
+                return Err(format!(
+                    "no settable Real variable with value reference {r}"
+                ));
+            }
         }
         Ok(())
     }
@@ -336,10 +494,18 @@ impl Model for ControllerFmu {
     fn set_integer(&mut self, r: u32, value: i32) -> Result<(), String> {
         self.controller = None;
         match r {
-            vr::MODE => self.params.mode = Mode::from_i32(value).ok_or_else(|| format!("mode = {value}: must be 0 (open loop), 1 (H-infinity), 2 (RCHP) or 3 (LQG)"))?,
+            vr::MODE => {
+                self.params.mode = Mode::from_i32(value).ok_or_else(|| {
+                    format!(
+                        "mode = {value}: must be 0 (open loop), 1 (H-infinity), 2 (RCHP) or 3 (LQG)"
+                    )
+                })?
+            }
             vr::PE_ORDER => {
                 if !(0..=8).contains(&value) {
-                    return Err(format!("pe_order = {value}: must be 0..8 (higher orders amplify noise without bound)"));
+                    return Err(format!(
+                        "pe_order = {value}: must be 0..8 (higher orders amplify noise without bound)"
+                    ));
                 }
                 self.params.pe_order = value as usize
             }
@@ -360,14 +526,22 @@ impl Model for ControllerFmu {
                 self.params.sample_time_s
             )));
         }
-        let c = self.controller.as_mut().ok_or_else(|| StepError::Error("not initialised".into()))?;
+        let c = self
+            .controller
+            .as_mut()
+            .ok_or_else(|| StepError::Error("not initialised".into()))?;
         c.step(&self.inputs);
         Ok(())
     }
 
     fn serialize(&self, w: &mut StateWriter) {
         self.write_params(w);
-        w.write_f64s(&[self.inputs.x_target[0], self.inputs.x_target[1], self.inputs.x_meas[0], self.inputs.x_meas[1]]);
+        w.write_f64s(&[
+            self.inputs.x_target[0],
+            self.inputs.x_target[1],
+            self.inputs.x_meas[0],
+            self.inputs.x_meas[1],
+        ]);
         w.write_bool(self.controller.is_some());
         if let Some(c) = &self.controller {
             w.write_f64s(&c.save_state());
@@ -394,7 +568,10 @@ impl Model for ControllerFmu {
             None
         };
         self.params = params;
-        self.inputs = ControllerInputs { x_target: [inp[0], inp[1]], x_meas: [inp[2], inp[3]] };
+        self.inputs = ControllerInputs {
+            x_target: [inp[0], inp[1]],
+            x_meas: [inp[2], inp[3]],
+        };
         Ok(())
     }
 }

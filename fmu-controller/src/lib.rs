@@ -2,6 +2,6 @@
 //! loop-shaping controller alone, an LQG tracker, and open loop. Physics and design only; the
 //! FMI 2.0 export lives in the thin `cdylib` crate beside this one.
 
-pub mod design;
 pub mod controller;
+pub mod design;
 pub mod fmu;

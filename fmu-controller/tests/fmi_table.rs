@@ -3,5 +3,8 @@
 
 #[test]
 fn code_agrees_with_the_variable_table() {
-    marths_fmi2::self_test::<marths_controller_model::fmu::ControllerFmu>(marths_fmi2::Context::new("self-test", None)).unwrap();
+    marths_fmi2::self_test::<marths_controller_model::fmu::ControllerFmu>(
+        marths_fmi2::Context::new("self-test", None),
+    )
+    .unwrap();
 }

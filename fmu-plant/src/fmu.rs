@@ -6,7 +6,10 @@
 
 use crate::laboratory::{Estimator, LabInputs, LabOutputs, LabParams, Laboratory};
 use marths_benchmark::plant_parameters::PLANT_PARAMETER_NAMES;
-use marths_fmi2::{Context, DefaultExperiment, EnumItem, Enumeration, Experiment, Model, ModelInfo, StateReader, StateWriter, StepError, Type, Variable};
+use marths_fmi2::{
+    Context, DefaultExperiment, EnumItem, Enumeration, Experiment, Model, ModelInfo, StateReader,
+    StateWriter, StepError, Type, Variable,
+};
 use std::sync::LazyLock;
 
 /// Value references.
@@ -45,16 +48,36 @@ static ESTIMATOR: Enumeration = Enumeration {
     name: "Estimator",
     description: "how the actuator displacements used for the interface are estimated",
     items: &[
-        EnumItem { name: "raw", value: 0, description: "the measurement itself" },
-        EnumItem { name: "kalman", value: 1, description: "steady-state Kalman estimator on the nominal plant" },
+        EnumItem {
+            name: "raw",
+            value: 0,
+            description: "the measurement itself",
+        },
+        EnumItem {
+            name: "kalman",
+            value: 1,
+            description: "steady-state Kalman estimator on the nominal plant",
+        },
     ],
 };
 
 const UNC_NAMES: [(&str, &str); 4] = [
-    ("unc_h1_zeros", "relative standard deviation of the H11/H21 zeros"),
-    ("unc_h1_poles", "relative standard deviation of the H11/H21 real poles"),
-    ("unc_h2", "relative standard deviation of the H12 and H22 zeros and the H12/H22 real poles"),
-    ("unc_frame", "relative standard deviation of the frame pole pair"),
+    (
+        "unc_h1_zeros",
+        "relative standard deviation of the H11/H21 zeros",
+    ),
+    (
+        "unc_h1_poles",
+        "relative standard deviation of the H11/H21 real poles",
+    ),
+    (
+        "unc_h2",
+        "relative standard deviation of the H12 and H22 zeros and the H12/H22 real poles",
+    ),
+    (
+        "unc_frame",
+        "relative standard deviation of the frame pole pair",
+    ),
 ];
 
 /// Names of the calculated parameters that report the simulated plant ("actual_" + the
@@ -79,43 +102,126 @@ const ACTUAL_NAMES: [&str; 14] = [
 static VARIABLES: LazyLock<Vec<Variable>> = LazyLock::new(|| {
     let d = LabParams::default();
     let mut v = vec![
-        Variable::parameter(vr::UNCERTAIN, "uncertain", Type::boolean(false)).description("sample a perturbed plant (benchmark uncertainty model) instead of the nominal one"),
-        Variable::parameter(vr::PLANT_SEED, "plant_seed", Type::integer(1)).description("seed of that sample (>= 0)"),
-        Variable::parameter(vr::NOISE, "noise", Type::boolean(true)).description("add sensor noise to x_meas"),
-        Variable::parameter(vr::NOISE_SEED, "noise_seed", Type::integer(123)).description("seed of the sensor noise (>= 0)"),
-        Variable::parameter(vr::NOISE_STD, "noise_std", Type::real(d.noise_std_mm).unit("mm").min(0.0)).description("noise standard deviation per sample"),
-        Variable::parameter(vr::NOISE_SAMPLE_TIME, "noise_sample_time", Type::real(d.noise_sample_time_s).unit("s").min(0.0)).description("period of the noise samples (held in between)"),
-        Variable::parameter(vr::ESTIMATOR, "estimator", Type::enumeration(&ESTIMATOR, 0)).description("0: x_est from the raw measurement; 1: from a steady-state Kalman estimator"),
-        Variable::parameter(vr::ESTIMATOR_Q, "estimator_q", Type::real(d.estimator_q).unit("mm2").min(0.0)).description("the Kalman estimator's process-noise variance on the command"),
-        Variable::parameter(vr::FORCE_SAMPLE_TIME, "force_sample_time", Type::real(d.force_sample_time_s).unit("s").min(0.0))
-            .description("period of the specimen's backward differences (the force is held in between)"),
+        Variable::parameter(vr::UNCERTAIN, "uncertain", Type::boolean(false)).description(
+            "sample a perturbed plant (benchmark uncertainty model) instead of the nominal one",
+        ),
+        Variable::parameter(vr::PLANT_SEED, "plant_seed", Type::integer(1))
+            .description("seed of that sample (>= 0)"),
+        Variable::parameter(vr::NOISE, "noise", Type::boolean(true))
+            .description("add sensor noise to x_meas"),
+        Variable::parameter(vr::NOISE_SEED, "noise_seed", Type::integer(123))
+            .description("seed of the sensor noise (>= 0)"),
+        Variable::parameter(
+            vr::NOISE_STD,
+            "noise_std",
+            Type::real(d.noise_std_mm).unit("mm").min(0.0),
+        )
+        .description("noise standard deviation per sample"),
+        Variable::parameter(
+            vr::NOISE_SAMPLE_TIME,
+            "noise_sample_time",
+            Type::real(d.noise_sample_time_s).unit("s").min(0.0),
+        )
+        .description("period of the noise samples (held in between)"),
+        Variable::parameter(vr::ESTIMATOR, "estimator", Type::enumeration(&ESTIMATOR, 0))
+            .description(
+                "0: x_est from the raw measurement; 1: from a steady-state Kalman estimator",
+            ),
+        Variable::parameter(
+            vr::ESTIMATOR_Q,
+            "estimator_q",
+            Type::real(d.estimator_q).unit("mm2").min(0.0),
+        )
+        .description("the Kalman estimator's process-noise variance on the command"),
+        Variable::parameter(
+            vr::FORCE_SAMPLE_TIME,
+            "force_sample_time",
+            Type::real(d.force_sample_time_s).unit("s").min(0.0),
+        )
+        .description(
+            "period of the specimen's backward differences (the force is held in between)",
+        ),
     ];
-    let unc = [d.uncertainty.h1_zeros, d.uncertainty.h1_poles, d.uncertainty.h2, d.uncertainty.frame];
+    let unc = [
+        d.uncertainty.h1_zeros,
+        d.uncertainty.h1_poles,
+        d.uncertainty.h2,
+        d.uncertainty.frame,
+    ];
     for (i, (name, desc)) in UNC_NAMES.iter().enumerate() {
-        v.push(Variable::parameter(vr::UNCERTAINTY + i as u32, name, Type::real(unc[i]).min(0.0)).description(desc));
+        v.push(
+            Variable::parameter(
+                vr::UNCERTAINTY + i as u32,
+                name,
+                Type::real(unc[i]).min(0.0),
+            )
+            .description(desc),
+        );
     }
     for (i, (name, desc)) in PLANT_PARAMETER_NAMES.iter().enumerate() {
         let ty = Type::real(d.nominal.get(i).expect("index"));
-        v.push(Variable::parameter(vr::PLANT + i as u32, name, if i < 4 { ty } else { ty.unit("rad/s") }).description(desc));
+        v.push(
+            Variable::parameter(
+                vr::PLANT + i as u32,
+                name,
+                if i < 4 { ty } else { ty.unit("rad/s") },
+            )
+            .description(desc),
+        );
     }
-    for (i, (name, desc)) in ACTUAL_NAMES.iter().zip(PLANT_PARAMETER_NAMES.iter().map(|(_, d)| d)).enumerate() {
+    for (i, (name, desc)) in ACTUAL_NAMES
+        .iter()
+        .zip(PLANT_PARAMETER_NAMES.iter().map(|(_, d)| d))
+        .enumerate()
+    {
         let ty = Type::REAL;
-        v.push(Variable::calculated_parameter(vr::ACTUAL + i as u32, name, if i < 4 { ty } else { ty.unit("rad/s") }).description(desc));
+        v.push(
+            Variable::calculated_parameter(
+                vr::ACTUAL + i as u32,
+                name,
+                if i < 4 { ty } else { ty.unit("rad/s") },
+            )
+            .description(desc),
+        );
     }
     v.extend([
-        Variable::input(vr::U_1, "u_1", Type::real(0.0).unit("mm")).description("actuator 1 command"),
-        Variable::input(vr::U_2, "u_2", Type::real(0.0).unit("mm")).description("actuator 2 command"),
-        Variable::output(vr::X_MEAS_1, "x_meas_1", Type::REAL.unit("mm")).depends_on(&[]).description("measured actuator 1 displacement"),
-        Variable::output(vr::X_MEAS_2, "x_meas_2", Type::REAL.unit("mm")).depends_on(&[]).description("measured actuator 2 displacement"),
-        Variable::output(vr::X_ACT_EST_1, "x_act_est_1", Type::REAL.unit("mm")).depends_on(&[]).description("estimated actuator 1 displacement"),
-        Variable::output(vr::X_ACT_EST_2, "x_act_est_2", Type::REAL.unit("mm")).depends_on(&[]).description("estimated actuator 2 displacement"),
-        Variable::output(vr::X_EST, "x_est", Type::REAL.unit("mm")).depends_on(&[]).description("interface displacement reconstructed from the estimate"),
-        Variable::output(vr::THETA_EST, "theta_est", Type::REAL.unit("rad")).depends_on(&[]).description("interface rotation reconstructed from the estimate"),
-        Variable::output(vr::F_X, "f_x", Type::REAL.unit("N")).depends_on(&[]).description("specimen restoring force on equation 27 (NS sign convention)"),
-        Variable::output(vr::M_J7, "m_j7", Type::REAL.unit("N.m")).depends_on(&[]).description("specimen moment on equation 21"),
-        Variable::output(vr::M_J6, "m_j6", Type::REAL.unit("N.m")).depends_on(&[]).description("specimen moment on equation 29"),
-        Variable::output(vr::V_1, "v_1", Type::REAL.unit("V")).depends_on(&[vr::U_1]).description("command voltage of actuator 1 (limit +-3.8 V)"),
-        Variable::output(vr::V_2, "v_2", Type::REAL.unit("V")).depends_on(&[vr::U_2]).description("command voltage of actuator 2 (limit +-3.8 V)"),
+        Variable::input(vr::U_1, "u_1", Type::real(0.0).unit("mm"))
+            .description("actuator 1 command"),
+        Variable::input(vr::U_2, "u_2", Type::real(0.0).unit("mm"))
+            .description("actuator 2 command"),
+        Variable::output(vr::X_MEAS_1, "x_meas_1", Type::REAL.unit("mm"))
+            .depends_on(&[])
+            .description("measured actuator 1 displacement"),
+        Variable::output(vr::X_MEAS_2, "x_meas_2", Type::REAL.unit("mm"))
+            .depends_on(&[])
+            .description("measured actuator 2 displacement"),
+        Variable::output(vr::X_ACT_EST_1, "x_act_est_1", Type::REAL.unit("mm"))
+            .depends_on(&[])
+            .description("estimated actuator 1 displacement"),
+        Variable::output(vr::X_ACT_EST_2, "x_act_est_2", Type::REAL.unit("mm"))
+            .depends_on(&[])
+            .description("estimated actuator 2 displacement"),
+        Variable::output(vr::X_EST, "x_est", Type::REAL.unit("mm"))
+            .depends_on(&[])
+            .description("interface displacement reconstructed from the estimate"),
+        Variable::output(vr::THETA_EST, "theta_est", Type::REAL.unit("rad"))
+            .depends_on(&[])
+            .description("interface rotation reconstructed from the estimate"),
+        Variable::output(vr::F_X, "f_x", Type::REAL.unit("N"))
+            .depends_on(&[])
+            .description("specimen restoring force on equation 27 (NS sign convention)"),
+        Variable::output(vr::M_J7, "m_j7", Type::REAL.unit("N.m"))
+            .depends_on(&[])
+            .description("specimen moment on equation 21"),
+        Variable::output(vr::M_J6, "m_j6", Type::REAL.unit("N.m"))
+            .depends_on(&[])
+            .description("specimen moment on equation 29"),
+        Variable::output(vr::V_1, "v_1", Type::REAL.unit("V"))
+            .depends_on(&[vr::U_1])
+            .description("command voltage of actuator 1 (limit +-3.8 V)"),
+        Variable::output(vr::V_2, "v_2", Type::REAL.unit("V"))
+            .depends_on(&[vr::U_2])
+            .description("command voltage of actuator 2 (limit +-3.8 V)"),
     ]);
     v
 });
@@ -178,7 +284,12 @@ impl Model for PlantFmu {
             model_name: "marths_plant",
             description: "Virtual laboratory of the maRTHS benchmark: two servo-hydraulic actuators, coupler and specimen (nominal or uncertain plant), sensor noise, interface reconstruction, specimen restoring force",
             version: env!("CARGO_PKG_VERSION"),
-            default_experiment: DefaultExperiment { start_time: 0.0, stop_time: Some(10.0), tolerance: None, step_size: Some(0.0009765625) },
+            default_experiment: DefaultExperiment {
+                start_time: 0.0,
+                stop_time: Some(10.0),
+                tolerance: None,
+                step_size: Some(0.0009765625),
+            },
             can_handle_variable_communication_step_size: true,
             extra_units: &[],
         }
@@ -189,7 +300,12 @@ impl Model for PlantFmu {
     }
 
     fn instantiate(_ctx: &Context) -> Result<Self, String> {
-        Ok(Self { params: LabParams::default(), inputs: LabInputs::default(), t0: 0.0, lab: None })
+        Ok(Self {
+            params: LabParams::default(),
+            inputs: LabInputs::default(),
+            t0: 0.0,
+            lab: None,
+        })
     }
 
     fn get_real(&mut self, r: u32) -> Result<f64, String> {
@@ -202,13 +318,22 @@ impl Model for PlantFmu {
             11 => self.params.uncertainty.h1_poles,
             12 => self.params.uncertainty.h2,
             13 => self.params.uncertainty.frame,
-            30..=43 => self.params.nominal.get((r - vr::PLANT) as usize).expect("index"),
-            50..=63 => self.built()?.plant_parameters().get((r - vr::ACTUAL) as usize).expect("index"),
+            30..=43 => self
+                .params
+                .nominal
+                .get((r - vr::PLANT) as usize)
+                .expect("index"),
+            50..=63 => self
+                .built()?
+                .plant_parameters()
+                .get((r - vr::ACTUAL) as usize)
+                .expect("index"),
             vr::U_1 => self.inputs.u[0],
             vr::U_2 => self.inputs.u[1],
             _ => {
                 let o = self.outputs()?;
-                Self::output_value(&o, r).ok_or_else(|| format!("no Real variable with value reference {r}"))?
+                Self::output_value(&o, r)
+                    .ok_or_else(|| format!("no Real variable with value reference {r}"))?
             }
         })
     }
@@ -223,7 +348,13 @@ impl Model for PlantFmu {
             self.lab = None;
         }
         let p = &mut self.params;
-        let positive = |name: &str| if value > 0.0 { Ok(value) } else { Err(format!("{name} = {value} s must be > 0")) };
+        let positive = |name: &str| {
+            if value > 0.0 {
+                Ok(value)
+            } else {
+                Err(format!("{name} = {value} s must be > 0"))
+            }
+        };
         match r {
             vr::NOISE_STD => p.noise_std_mm = value,
             vr::NOISE_SAMPLE_TIME => p.noise_sample_time_s = positive("noise_sample_time")?,
@@ -231,7 +362,10 @@ impl Model for PlantFmu {
             vr::FORCE_SAMPLE_TIME => p.force_sample_time_s = positive("force_sample_time")?,
             10..=13 => {
                 if value >= 0.5 {
-                    return Err(format!("{} = {value}: a relative standard deviation must be < 0.5", UNC_NAMES[(r - 10) as usize].0));
+                    return Err(format!(
+                        "{} = {value}: a relative standard deviation must be < 0.5",
+                        UNC_NAMES[(r - 10) as usize].0
+                    ));
                 }
                 match r {
                     10 => p.uncertainty.h1_zeros = value,
@@ -245,7 +379,11 @@ impl Model for PlantFmu {
             }
             vr::U_1 => self.inputs.u[0] = value,
             vr::U_2 => self.inputs.u[1] = value,
-            _ => return Err(format!("no settable Real variable with value reference {r}")),
+            _ => {
+                return Err(format!(
+                    "no settable Real variable with value reference {r}"
+                ));
+            }
         }
         Ok(())
     }
@@ -268,7 +406,11 @@ impl Model for PlantFmu {
                 self.params.estimator = match value {
                     0 => Estimator::Raw,
                     1 => Estimator::Kalman,
-                    _ => return Err(format!("estimator = {value}: must be 0 (raw) or 1 (Kalman)")),
+                    _ => {
+                        return Err(format!(
+                            "estimator = {value}: must be 0 (raw) or 1 (Kalman)"
+                        ));
+                    }
                 }
             }
             _ => return Err(format!("no Integer variable with value reference {r}")),
@@ -294,7 +436,11 @@ impl Model for PlantFmu {
         Ok(())
     }
 
-    fn enter_initialization_mode(&mut self, experiment: &Experiment, _ctx: &Context) -> Result<(), String> {
+    fn enter_initialization_mode(
+        &mut self,
+        experiment: &Experiment,
+        _ctx: &Context,
+    ) -> Result<(), String> {
         self.t0 = experiment.start_time;
         self.lab = None;
         Ok(())
@@ -306,7 +452,10 @@ impl Model for PlantFmu {
     }
 
     fn do_step(&mut self, t: f64, h: f64, _ctx: &Context) -> Result<(), StepError> {
-        let lab = self.lab.as_mut().ok_or_else(|| StepError::Error("not initialised".into()))?;
+        let lab = self
+            .lab
+            .as_mut()
+            .ok_or_else(|| StepError::Error("not initialised".into()))?;
         lab.set_time(t);
         lab.step(&self.inputs, h).map_err(StepError::Error)?;
         lab.set_time(t + h);
@@ -319,10 +468,24 @@ impl Model for PlantFmu {
         w.write_u64(p.plant_seed);
         w.write_bool(p.noise);
         w.write_u64(p.noise_seed);
-        w.write_f64s(&[p.noise_std_mm, p.noise_sample_time_s, p.estimator_q, p.force_sample_time_s]);
+        w.write_f64s(&[
+            p.noise_std_mm,
+            p.noise_sample_time_s,
+            p.estimator_q,
+            p.force_sample_time_s,
+        ]);
         w.write_i32(p.estimator as i32);
-        w.write_f64s(&[p.uncertainty.h1_zeros, p.uncertainty.h1_poles, p.uncertainty.h2, p.uncertainty.frame]);
-        w.write_f64s(&(0..PLANT_PARAMETER_NAMES.len()).map(|i| p.nominal.get(i).expect("index")).collect::<Vec<_>>());
+        w.write_f64s(&[
+            p.uncertainty.h1_zeros,
+            p.uncertainty.h1_poles,
+            p.uncertainty.h2,
+            p.uncertainty.frame,
+        ]);
+        w.write_f64s(
+            &(0..PLANT_PARAMETER_NAMES.len())
+                .map(|i| p.nominal.get(i).expect("index"))
+                .collect::<Vec<_>>(),
+        );
         w.write_f64s(&self.inputs.u);
         w.write_f64(self.t0);
         w.write_bool(self.lab.is_some());
@@ -332,20 +495,34 @@ impl Model for PlantFmu {
     }
 
     fn deserialize(&mut self, r: &mut StateReader<'_>) -> Result<(), String> {
-        let mut p = LabParams { uncertain: r.read_bool()?, plant_seed: r.read_u64()?, noise: r.read_bool()?, noise_seed: r.read_u64()?, ..LabParams::default() };
+        let mut p = LabParams {
+            uncertain: r.read_bool()?,
+            plant_seed: r.read_u64()?,
+            noise: r.read_bool()?,
+            noise_seed: r.read_u64()?,
+            ..LabParams::default()
+        };
         let f = r.read_f64s()?;
         let e = r.read_i32()?;
         let unc = r.read_f64s()?;
         let nominal = r.read_f64s()?;
         let u = r.read_f64s()?;
-        if f.len() != 4 || unc.len() != 4 || nominal.len() != PLANT_PARAMETER_NAMES.len() || u.len() != 2 {
+        if f.len() != 4
+            || unc.len() != 4
+            || nominal.len() != PLANT_PARAMETER_NAMES.len()
+            || u.len() != 2
+        {
             return Err("plant state: a parameter block has the wrong length".into());
         }
         p.noise_std_mm = f[0];
         p.noise_sample_time_s = f[1];
         p.estimator_q = f[2];
         p.force_sample_time_s = f[3];
-        p.estimator = if e == 1 { Estimator::Kalman } else { Estimator::Raw };
+        p.estimator = if e == 1 {
+            Estimator::Kalman
+        } else {
+            Estimator::Raw
+        };
         p.uncertainty.h1_zeros = unc[0];
         p.uncertainty.h1_poles = unc[1];
         p.uncertainty.h2 = unc[2];

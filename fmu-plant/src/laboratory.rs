@@ -132,7 +132,14 @@ impl KalmanEstimator {
 
     fn redesign(&mut self, h: f64) -> Result<(), String> {
         let d = c2d(&self.nominal, h, Method::Zoh).map_err(|e| e.to_string())?;
-        let (m, _) = kalman(&d.a, &d.b, &d.c, &(Mat::identity(2, 2) * self.q), &(Mat::identity(2, 2) * self.r)).map_err(|e| format!("Kalman estimator: {e}"))?;
+        let (m, _) = kalman(
+            &d.a,
+            &d.b,
+            &d.c,
+            &(Mat::identity(2, 2) * self.q),
+            &(Mat::identity(2, 2) * self.r),
+        )
+        .map_err(|e| format!("Kalman estimator: {e}"))?;
         self.h = h;
         self.ad = d.a;
         self.bd = d.b;
@@ -172,21 +179,38 @@ pub struct Laboratory {
 impl Laboratory {
     pub fn new(params: &LabParams) -> Result<Self, String> {
         let p = params;
-        for (name, v, max) in [("noise_std", p.noise_std_mm, 100.0), ("estimator_q", p.estimator_q, 1e6)] {
+        for (name, v, max) in [
+            ("noise_std", p.noise_std_mm, 100.0),
+            ("estimator_q", p.estimator_q, 1e6),
+        ] {
             if !(v.is_finite() && (0.0..=max).contains(&v)) {
                 return Err(format!("{name} = {v} must be within [0, {max}]"));
             }
         }
-        for (name, v) in [("noise_sample_time", p.noise_sample_time_s), ("force_sample_time", p.force_sample_time_s)] {
+        for (name, v) in [
+            ("noise_sample_time", p.noise_sample_time_s),
+            ("force_sample_time", p.force_sample_time_s),
+        ] {
             if !(1e-6..=1.0).contains(&v) {
                 return Err(format!("{name} = {v} s must be within [1e-6, 1] s"));
             }
         }
         p.nominal.validate()?;
         p.uncertainty.validate()?;
-        let plant_params = if p.uncertain { sample_plant(&p.nominal, &p.uncertainty, p.plant_seed) } else { p.nominal };
-        let plant = plant_params.to_nominal().state_space().map_err(|e| format!("plant realisation: {e}"))?;
-        if !plant.is_stable() || !plant.dc_gain().is_ok_and(|g| g.iter().all(|v| v.is_finite() && v.abs() < 1e6)) {
+        let plant_params = if p.uncertain {
+            sample_plant(&p.nominal, &p.uncertainty, p.plant_seed)
+        } else {
+            p.nominal
+        };
+        let plant = plant_params
+            .to_nominal()
+            .state_space()
+            .map_err(|e| format!("plant realisation: {e}"))?;
+        if !plant.is_stable()
+            || !plant
+                .dc_gain()
+                .is_ok_and(|g| g.iter().all(|v| v.is_finite() && v.abs() < 1e6))
+        {
             return Err("the plant parameters give an unusable plant (unstable, or static gains beyond 1e6): check the plant_* values".into());
         }
         let h0 = p.noise_sample_time_s;
@@ -197,8 +221,16 @@ impl Laboratory {
                 if p.estimator_q <= 0.0 {
                     return Err("estimator_q must be > 0 for the Kalman estimator".into());
                 }
-                let r = if p.noise && p.noise_std_mm > 0.0 { p.noise_std_mm.powi(2) } else { 1e-12 };
-                let nominal = p.nominal.to_nominal().state_space().map_err(|e| e.to_string())?;
+                let r = if p.noise && p.noise_std_mm > 0.0 {
+                    p.noise_std_mm.powi(2)
+                } else {
+                    1e-12
+                };
+                let nominal = p
+                    .nominal
+                    .to_nominal()
+                    .state_space()
+                    .map_err(|e| e.to_string())?;
                 Some(KalmanEstimator::new(nominal, p.estimator_q, r, h0)?)
             }
         };
@@ -206,7 +238,11 @@ impl Laboratory {
         let mut lab = Self {
             params: p.clone(),
             plant_params,
-            disc: Discrete { h: h0, ad: d.a, bd: d.b },
+            disc: Discrete {
+                h: h0,
+                ad: d.a,
+                bd: d.b,
+            },
             plant,
             x: DVector::zeros(n),
             x_next: DVector::zeros(n),
@@ -255,7 +291,11 @@ impl Laboratory {
     /// Outputs at the current time for `inputs` (no state change).
     pub fn evaluate(&mut self, inputs: &LabInputs) -> LabOutputs {
         // Repeated evaluations of the same point (a host reading outputs, then stepping) are free.
-        let key = [self.time_s.to_bits(), inputs.u[0].to_bits(), inputs.u[1].to_bits()];
+        let key = [
+            self.time_s.to_bits(),
+            inputs.u[0].to_bits(),
+            inputs.u[1].to_bits(),
+        ];
         if self.evaluated == Some(key) {
             return self.outputs;
         }
@@ -264,8 +304,14 @@ impl Laboratory {
         let y = &self.y;
         let noise = if self.params.noise && self.params.noise_std_mm > 0.0 {
             // A pure function of (seed, sample index); the source draws each sample once.
-            let n = self.noise_source.sample(Self::sample_index(self.time_s, self.params.noise_sample_time_s));
-            [n[0] * self.params.noise_std_mm, n[1] * self.params.noise_std_mm]
+            let n = self.noise_source.sample(Self::sample_index(
+                self.time_s,
+                self.params.noise_sample_time_s,
+            ));
+            [
+                n[0] * self.params.noise_std_mm,
+                n[1] * self.params.noise_std_mm,
+            ]
         } else {
             [0.0; 2]
         };
@@ -285,8 +331,20 @@ impl Laboratory {
         };
         let (x_m, theta) = self.coupler.interface_from_actuators(x_act_est);
         let fi = Self::sample_index(self.time_s, self.params.force_sample_time_s);
-        let force = if self.force_index != Some(fi) { self.specimen.force(x_m, theta, self.params.force_sample_time_s) } else { self.held_force };
-        self.outputs = LabOutputs { x_meas, x_act_est, x_est_mm: 1000.0 * x_m, theta_est_rad: theta, force, v: COMMAND_VOLTAGE.volts(inputs.u) };
+        let force = if self.force_index != Some(fi) {
+            self.specimen
+                .force(x_m, theta, self.params.force_sample_time_s)
+        } else {
+            self.held_force
+        };
+        self.outputs = LabOutputs {
+            x_meas,
+            x_act_est,
+            x_est_mm: 1000.0 * x_m,
+            theta_est_rad: theta,
+            force,
+            v: COMMAND_VOLTAGE.volts(inputs.u),
+        };
         self.evaluated = Some(key);
         self.outputs
     }
@@ -304,15 +362,25 @@ impl Laboratory {
         self.evaluated = None; // the state changes from here
         let fi = Self::sample_index(self.time_s, self.params.force_sample_time_s);
         if self.force_index != Some(fi) {
-            self.held_force = self.specimen.step(out.x_est_mm / 1000.0, out.theta_est_rad, self.params.force_sample_time_s);
+            self.held_force = self.specimen.step(
+                out.x_est_mm / 1000.0,
+                out.theta_est_rad,
+                self.params.force_sample_time_s,
+            );
             self.force_index = Some(fi);
         }
         if (self.disc.h - h).abs() > 1e-12 * h {
             if h > 1.0 {
-                return Err(format!("step size {h} s: the plant steps at most 1 s at a time"));
+                return Err(format!(
+                    "step size {h} s: the plant steps at most 1 s at a time"
+                ));
             }
             let d = c2d(&self.plant, h, Method::Zoh).map_err(|e| e.to_string())?;
-            self.disc = Discrete { h, ad: d.a, bd: d.b };
+            self.disc = Discrete {
+                h,
+                ad: d.a,
+                bd: d.b,
+            };
         }
         self.x_next.gemv(1.0, &self.disc.ad, &self.x, 0.0);
         self.x_next.gemv(1.0, &self.disc.bd, &self.u, 1.0);
@@ -365,7 +433,11 @@ impl Laboratory {
         self.force_index = if v[1] < 0.0 { None } else { Some(v[1] as u64) };
         self.x.copy_from_slice(&v[2..2 + n]);
         self.u.copy_from_slice(&v[2 + n..4 + n]);
-        self.held_force = InterfaceForce { f_x: v[4 + n], m_j7: v[5 + n], m_j6: v[6 + n] };
+        self.held_force = InterfaceForce {
+            f_x: v[4 + n],
+            m_j7: v[5 + n],
+            m_j6: v[6 + n],
+        };
         let mut spec = marths_benchmark::SpecimenState::default();
         spec.u5.copy_from_slice(&v[7 + n..12 + n]);
         spec.du5.copy_from_slice(&v[12 + n..17 + n]);
@@ -387,7 +459,10 @@ mod tests {
     use super::*;
 
     fn quiet() -> LabParams {
-        LabParams { noise: false, ..Default::default() }
+        LabParams {
+            noise: false,
+            ..Default::default()
+        }
     }
 
     #[test]
@@ -438,9 +513,16 @@ mod tests {
     #[test]
     fn save_restore_continues_bit_for_bit() {
         for estimator in [Estimator::Raw, Estimator::Kalman] {
-            let params = LabParams { uncertain: true, plant_seed: 5, estimator, ..Default::default() };
+            let params = LabParams {
+                uncertain: true,
+                plant_seed: 5,
+                estimator,
+                ..Default::default()
+            };
             let mut a = Laboratory::new(&params).unwrap();
-            let u = |k: usize| LabInputs { u: [(k as f64 * 0.05).sin(), 0.3] };
+            let u = |k: usize| LabInputs {
+                u: [(k as f64 * 0.05).sin(), 0.3],
+            };
             for k in 0..100 {
                 a.step(&u(k), 1.0 / 1024.0).unwrap();
             }
@@ -457,11 +539,16 @@ mod tests {
 
     #[test]
     fn kalman_estimate_is_closer_to_the_truth_than_the_measurement() {
-        let params = LabParams { estimator: Estimator::Kalman, ..Default::default() };
+        let params = LabParams {
+            estimator: Estimator::Kalman,
+            ..Default::default()
+        };
         let mut lab = Laboratory::new(&params).unwrap();
         let (mut e_meas, mut e_est) = (0.0, 0.0);
         for k in 0..8192 {
-            let inp = LabInputs { u: [2.0 * (k as f64 * 0.01).sin(), -(k as f64 * 0.013).sin()] };
+            let inp = LabInputs {
+                u: [2.0 * (k as f64 * 0.01).sin(), -(k as f64 * 0.013).sin()],
+            };
             let out = lab.evaluate(&inp);
             let truth = &lab.plant.c * &lab.x;
             if k > 1024 {
@@ -472,6 +559,9 @@ mod tests {
             }
             lab.step(&inp, 1.0 / 1024.0).unwrap();
         }
-        assert!(e_est < 0.8 * e_meas, "estimate error {e_est}, measurement error {e_meas}");
+        assert!(
+            e_est < 0.8 * e_meas,
+            "estimate error {e_est}, measurement error {e_meas}"
+        );
     }
 }

@@ -26,13 +26,25 @@ pub struct UncertaintyCoefficients {
 impl UncertaintyCoefficients {
     pub fn benchmark() -> Self {
         let u = marths_benchmark::PLANT_UNCERTAINTY;
-        Self { h1_zeros: u.h1_zeros, h1_poles: u.h1_poles, h2: u.h2_zeros_poles, frame: u.frame_pole }
+        Self {
+            h1_zeros: u.h1_zeros,
+            h1_poles: u.h1_poles,
+            h2: u.h2_zeros_poles,
+            frame: u.frame_pole,
+        }
     }
 
     pub fn validate(&self) -> Result<(), String> {
-        for (name, v) in [("unc_h1_zeros", self.h1_zeros), ("unc_h1_poles", self.h1_poles), ("unc_h2", self.h2), ("unc_frame", self.frame)] {
+        for (name, v) in [
+            ("unc_h1_zeros", self.h1_zeros),
+            ("unc_h1_poles", self.h1_poles),
+            ("unc_h2", self.h2),
+            ("unc_frame", self.frame),
+        ] {
             if !(v.is_finite() && (0.0..0.5).contains(&v)) {
-                return Err(format!("{name} = {v}: relative standard deviation must be in [0, 0.5)"));
+                return Err(format!(
+                    "{name} = {v}: relative standard deviation must be in [0, 0.5)"
+                ));
             }
         }
         Ok(())
@@ -89,7 +101,12 @@ impl PartialEq for NoiseSource {
 
 impl NoiseSource {
     pub fn new(seed: u64) -> Self {
-        Self { seed, rng: ChaCha20Rng::seed_from_u64(seed), next: None, last: None }
+        Self {
+            seed,
+            rng: ChaCha20Rng::seed_from_u64(seed),
+            next: None,
+            last: None,
+        }
     }
 
     /// Sample `index` (repeated requests for the same index cost nothing).
@@ -101,7 +118,8 @@ impl NoiseSource {
         }
         if self.next != Some(index) || index % SAMPLES_PER_STREAM == 0 {
             self.rng.set_stream(index / SAMPLES_PER_STREAM);
-            self.rng.set_word_pos(WORDS_PER_SAMPLE * u128::from(index % SAMPLES_PER_STREAM));
+            self.rng
+                .set_word_pos(WORDS_PER_SAMPLE * u128::from(index % SAMPLES_PER_STREAM));
         }
         let n = normal_pair(&mut self.rng);
         self.next = Some(index + 1);
@@ -112,7 +130,11 @@ impl NoiseSource {
 
 /// Draws one uncertain plant. The normals are drawn in this order: H1 zeros (2), H1 poles (2),
 /// H12 zero, H22 zero, H2 poles (2), frame pole.
-pub fn sample_plant(nominal: &PlantParameters, c: &UncertaintyCoefficients, seed: u64) -> PlantParameters {
+pub fn sample_plant(
+    nominal: &PlantParameters,
+    c: &UncertaintyCoefficients,
+    seed: u64,
+) -> PlantParameters {
     let mut rng = ChaCha20Rng::seed_from_u64(seed);
     let mut normals = Vec::with_capacity(10);
     while normals.len() < 9 {
@@ -120,21 +142,40 @@ pub fn sample_plant(nominal: &PlantParameters, c: &UncertaintyCoefficients, seed
     }
     let n = |i: usize| normals[i];
     let mut p = *nominal;
-    p.h1_zeros = [nominal.h1_zeros[0] * (1.0 + c.h1_zeros * n(0)), nominal.h1_zeros[1] * (1.0 + c.h1_zeros * n(1))];
-    p.h1_poles = [nominal.h1_poles[0] * (1.0 + c.h1_poles * n(2)), nominal.h1_poles[1] * (1.0 + c.h1_poles * n(3))];
+    p.h1_zeros = [
+        nominal.h1_zeros[0] * (1.0 + c.h1_zeros * n(0)),
+        nominal.h1_zeros[1] * (1.0 + c.h1_zeros * n(1)),
+    ];
+    p.h1_poles = [
+        nominal.h1_poles[0] * (1.0 + c.h1_poles * n(2)),
+        nominal.h1_poles[1] * (1.0 + c.h1_poles * n(3)),
+    ];
     p.h12_zero = nominal.h12_zero * (1.0 + c.h2 * n(4));
     p.h22_zero = nominal.h22_zero * (1.0 + c.h2 * n(5));
-    p.h2_poles = [nominal.h2_poles[0] * (1.0 + c.h2 * n(6)), nominal.h2_poles[1] * (1.0 + c.h2 * n(7))];
+    p.h2_poles = [
+        nominal.h2_poles[0] * (1.0 + c.h2 * n(6)),
+        nominal.h2_poles[1] * (1.0 + c.h2 * n(7)),
+    ];
     let s = 1.0 + c.frame * n(8);
     p.frame_pole = [nominal.frame_pole[0] * s, nominal.frame_pole[1] * s];
     // Keep the static gains: gain * prod(-z)/prod(-p) is fixed, so the gain scales with
     // prod(-p)/prod(-z) of the perturbed over the nominal roots.
     let frame_sq = |f: [f64; 2]| f[0] * f[0] + f[1] * f[1];
-    let ratio = |z: &[f64], pr: &[f64], f: [f64; 2]| pr.iter().map(|v| -v).product::<f64>() * frame_sq(f) / z.iter().map(|v| -v).product::<f64>();
-    let h1 = ratio(&p.h1_zeros, &p.h1_poles, p.frame_pole) / ratio(&nominal.h1_zeros, &nominal.h1_poles, nominal.frame_pole);
-    let h12 = ratio(&[p.h12_zero], &p.h2_poles, p.frame_pole) / ratio(&[nominal.h12_zero], &nominal.h2_poles, nominal.frame_pole);
-    let h22 = ratio(&[p.h22_zero], &p.h2_poles, p.frame_pole) / ratio(&[nominal.h22_zero], &nominal.h2_poles, nominal.frame_pole);
-    p.gains = [nominal.gains[0] * h1, nominal.gains[1] * h1, nominal.gains[2] * h12, nominal.gains[3] * h22];
+    let ratio = |z: &[f64], pr: &[f64], f: [f64; 2]| {
+        pr.iter().map(|v| -v).product::<f64>() * frame_sq(f) / z.iter().map(|v| -v).product::<f64>()
+    };
+    let h1 = ratio(&p.h1_zeros, &p.h1_poles, p.frame_pole)
+        / ratio(&nominal.h1_zeros, &nominal.h1_poles, nominal.frame_pole);
+    let h12 = ratio(&[p.h12_zero], &p.h2_poles, p.frame_pole)
+        / ratio(&[nominal.h12_zero], &nominal.h2_poles, nominal.frame_pole);
+    let h22 = ratio(&[p.h22_zero], &p.h2_poles, p.frame_pole)
+        / ratio(&[nominal.h22_zero], &nominal.h2_poles, nominal.frame_pole);
+    p.gains = [
+        nominal.gains[0] * h1,
+        nominal.gains[1] * h1,
+        nominal.gains[2] * h12,
+        nominal.gains[3] * h22,
+    ];
     p
 }
 
@@ -170,7 +211,11 @@ mod tests {
         let jumps = [5, 5, 4, 16, 15, 17, 1000, 0, 33, 32, 31, u64::MAX / 2];
         for &j in forward.iter().chain(&jumps) {
             let (a, b) = (src.sample(j), noise_sample(123, j));
-            assert_eq!([a[0].to_bits(), a[1].to_bits()], [b[0].to_bits(), b[1].to_bits()], "index {j}");
+            assert_eq!(
+                [a[0].to_bits(), a[1].to_bits()],
+                [b[0].to_bits(), b[1].to_bits()],
+                "index {j}"
+            );
         }
         // Neighbouring samples and the two actuators differ.
         assert_ne!(noise_sample(123, 15), noise_sample(123, 16));
@@ -187,7 +232,10 @@ mod tests {
             let dc = p.to_nominal().dc_gain;
             for i in 0..2 {
                 for j in 0..2 {
-                    assert!((dc[i][j] - dc_nom[i][j]).abs() < 1e-12 * dc_nom[i][j].abs(), "seed {seed}");
+                    assert!(
+                        (dc[i][j] - dc_nom[i][j]).abs() < 1e-12 * dc_nom[i][j].abs(),
+                        "seed {seed}"
+                    );
                 }
             }
             assert_eq!(p, sample_plant(&nominal, &c, seed), "same seed, same plant");

@@ -2,7 +2,10 @@
 
 use crate::{FrameKind, Outputs, Structure};
 use marths_benchmark::{InterfaceForce, Record};
-use marths_fmi2::{Context, DefaultExperiment, Model, ModelInfo, StateReader, StateWriter, StepError, Type, Variable};
+use marths_fmi2::{
+    Context, DefaultExperiment, Model, ModelInfo, StateReader, StateWriter, StepError, Type,
+    Variable,
+};
 
 /// Value references.
 pub mod vr {
@@ -114,7 +117,10 @@ impl StructureFmu {
         match &run.record {
             Some(rec) => {
                 let mut hint = run.record_hint.get();
-                let a = rec.accel_at_hinted(run.t0 + run.structure.state().steps as f64 * self.dt_s, &mut hint);
+                let a = rec.accel_at_hinted(
+                    run.t0 + run.structure.state().steps as f64 * self.dt_s,
+                    &mut hint,
+                );
                 run.record_hint.set(hint);
                 self.scale * a
             }
@@ -127,14 +133,30 @@ impl StructureFmu {
     fn ensure_run(&mut self) -> Result<(), String> {
         if self.run.is_none() {
             if !(1e-6..=1.0).contains(&self.dt_s) {
-                return Err(format!("integration_step = {} s must be within [1e-6, 1] s", self.dt_s));
+                return Err(format!(
+                    "integration_step = {} s must be within [1e-6, 1] s",
+                    self.dt_s
+                ));
             }
             if !(0.0..=100.0).contains(&self.scale) {
-                return Err(format!("ground_motion_scale = {} must be within [0, 100]", self.scale));
+                return Err(format!(
+                    "ground_motion_scale = {} must be within [0, 100]",
+                    self.scale
+                ));
             }
             let record = self.load_record()?;
-            let kind = if self.reference_model { FrameKind::Reference } else { FrameKind::Substructure };
-            self.run = Some(Run { structure: Structure::new(kind, self.dt_s), record, t0: self.pending_t0, outputs: None, record_hint: Default::default() });
+            let kind = if self.reference_model {
+                FrameKind::Reference
+            } else {
+                FrameKind::Substructure
+            };
+            self.run = Some(Run {
+                structure: Structure::new(kind, self.dt_s),
+                record,
+                t0: self.pending_t0,
+                outputs: None,
+                record_hint: Default::default(),
+            });
         }
         Ok(())
     }
@@ -171,10 +193,14 @@ impl StructureFmu {
         {
             let path = dir.join("ground_motions").join(file);
             if path.exists() {
-                return Record::from_csv_file(&path).map(Some).map_err(|e| e.to_string());
+                return Record::from_csv_file(&path)
+                    .map(Some)
+                    .map_err(|e| e.to_string());
             }
         }
-        Record::resolve(spec).map(Some).map_err(|e| format!("ground_motion = \"{spec}\": {e}"))
+        Record::resolve(spec)
+            .map(Some)
+            .map_err(|e| format!("ground_motion = \"{spec}\": {e}"))
     }
 }
 
@@ -186,7 +212,12 @@ impl Model for StructureFmu {
             model_name: "marths_structure",
             description: "3-storey 3-bay steel frame of the maRTHS benchmark: numerical substructure or whole reference structure, Newmark average acceleration",
             version: env!("CARGO_PKG_VERSION"),
-            default_experiment: DefaultExperiment { start_time: 0.0, stop_time: Some(10.0), tolerance: None, step_size: Some(0.0009765625) },
+            default_experiment: DefaultExperiment {
+                start_time: 0.0,
+                stop_time: Some(10.0),
+                tolerance: None,
+                step_size: Some(0.0009765625),
+            },
             can_handle_variable_communication_step_size: true,
             extra_units: &[],
         }
@@ -215,7 +246,8 @@ impl Model for StructureFmu {
             return Ok(x);
         }
         let o = self.outputs()?;
-        Self::output_value(&o, r).ok_or_else(|| format!("no Real variable with value reference {r}"))
+        Self::output_value(&o, r)
+            .ok_or_else(|| format!("no Real variable with value reference {r}"))
     }
 
     fn get_reals(&mut self, vrs: &[u32], values: &mut [f64]) -> Result<(), (usize, String)> {
@@ -239,7 +271,11 @@ impl Model for StructureFmu {
             vr::F_X => self.force.f_x = value,
             vr::M_J7 => self.force.m_j7 = value,
             vr::M_J6 => self.force.m_j6 = value,
-            _ => return Err(format!("no settable Real variable with value reference {r}")),
+            _ => {
+                return Err(format!(
+                    "no settable Real variable with value reference {r}"
+                ));
+            }
         }
         self.invalidate();
         Ok(())
@@ -281,7 +317,11 @@ impl Model for StructureFmu {
         }
     }
 
-    fn enter_initialization_mode(&mut self, experiment: &marths_fmi2::Experiment, _ctx: &Context) -> Result<(), String> {
+    fn enter_initialization_mode(
+        &mut self,
+        experiment: &marths_fmi2::Experiment,
+        _ctx: &Context,
+    ) -> Result<(), String> {
         // Remember t0 now; the run itself is built when the parameters are final.
         self.run = None;
         self.pending_t0 = experiment.start_time;
@@ -300,7 +340,9 @@ impl Model for StructureFmu {
             )));
         }
         let force = self.force;
-        let Some(ag) = self.run.as_ref().map(|run| self.ag_now(run)) else { return Err(StepError::Error("not initialised".into())) };
+        let Some(ag) = self.run.as_ref().map(|run| self.ag_now(run)) else {
+            return Err(StepError::Error("not initialised".into()));
+        };
         let run = self.run.as_mut().expect("checked");
         run.structure.commit(ag, force);
         run.outputs = None;
@@ -337,7 +379,11 @@ impl Model for StructureFmu {
         if f.len() != 3 {
             return Err("structure state: force vector of wrong length".into());
         }
-        self.force = InterfaceForce { f_x: f[0], m_j7: f[1], m_j6: f[2] };
+        self.force = InterfaceForce {
+            f_x: f[0],
+            m_j7: f[1],
+            m_j6: f[2],
+        };
         self.pending_t0 = r.read_f64()?;
         self.run = None;
         if r.read_bool()? {
@@ -346,11 +392,27 @@ impl Model for StructureFmu {
             let ag = r.read_f64()?;
             let (u, v, a) = (r.read_f64s()?, r.read_f64s()?, r.read_f64s()?);
             let record = self.load_record()?;
-            let kind = if self.reference_model { FrameKind::Reference } else { FrameKind::Substructure };
+            let kind = if self.reference_model {
+                FrameKind::Reference
+            } else {
+                FrameKind::Substructure
+            };
             let mut structure = Structure::new(kind, self.dt_s);
-            let state = crate::State { u: u.into(), v: v.into(), a: a.into(), steps, ag_mps2: ag };
+            let state = crate::State {
+                u: u.into(),
+                v: v.into(),
+                a: a.into(),
+                steps,
+                ag_mps2: ag,
+            };
             structure.set_state(&state).map_err(|e| e.to_string())?;
-            self.run = Some(Run { structure, record, t0, outputs: None, record_hint: Default::default() });
+            self.run = Some(Run {
+                structure,
+                record,
+                t0,
+                outputs: None,
+                record_hint: Default::default(),
+            });
         }
         Ok(())
     }

@@ -165,7 +165,10 @@ impl Newmark {
             push(kbar.solve(b).as_slice());
         }
         let cols = 2 * n + a_cols.len() + loads.len();
-        let op = op.chunks(8).map(|c| Line(std::array::from_fn(|i| c[i]))).collect();
+        let op = op
+            .chunks(8)
+            .map(|c| Line(std::array::from_fn(|i| c[i])))
+            .collect();
         Self {
             constants,
             kbar,

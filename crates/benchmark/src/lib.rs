@@ -19,7 +19,8 @@ pub use coupler::Coupler;
 pub use frame::{IdealPs, Rayleigh, dof};
 pub use ground_motion::{BUILTIN_RECORDS, LineProblem, Record, RecordError};
 pub use plant::{
-    COMMAND_VOLTAGE, CommandVoltage, PLANT_UNCERTAINTY, PlantNominal, PlantUncertainty, SensorNoise, Zpk,
+    COMMAND_VOLTAGE, CommandVoltage, PLANT_UNCERTAINTY, PlantNominal, PlantUncertainty,
+    SensorNoise, Zpk,
 };
 pub use specimen::{InterfaceForce, Specimen, SpecimenMatrices, SpecimenState};
 

@@ -26,10 +26,22 @@ pub struct PlantParameters {
 
 /// Parameter names (FMI variable names), in the order of [`PlantParameters::get`].
 pub const PLANT_PARAMETER_NAMES: [(&str, &str); 14] = [
-    ("plant_h11_gain", "numerator gain of H11 (actuator 1 command -> actuator 1 displacement)"),
-    ("plant_h21_gain", "numerator gain of H21 (actuator 1 command -> actuator 2 displacement)"),
-    ("plant_h12_gain", "numerator gain of H12 (actuator 2 command -> actuator 1 displacement)"),
-    ("plant_h22_gain", "numerator gain of H22 (actuator 2 command -> actuator 2 displacement)"),
+    (
+        "plant_h11_gain",
+        "numerator gain of H11 (actuator 1 command -> actuator 1 displacement)",
+    ),
+    (
+        "plant_h21_gain",
+        "numerator gain of H21 (actuator 1 command -> actuator 2 displacement)",
+    ),
+    (
+        "plant_h12_gain",
+        "numerator gain of H12 (actuator 2 command -> actuator 1 displacement)",
+    ),
+    (
+        "plant_h22_gain",
+        "numerator gain of H22 (actuator 2 command -> actuator 2 displacement)",
+    ),
     ("plant_h1_zero_1", "first zero of H11 and H21, rad/s"),
     ("plant_h1_zero_2", "second zero of H11 and H21, rad/s"),
     ("plant_h1_pole_1", "first real pole of H11 and H21, rad/s"),
@@ -38,8 +50,14 @@ pub const PLANT_PARAMETER_NAMES: [(&str, &str); 14] = [
     ("plant_h22_zero", "zero of H22, rad/s"),
     ("plant_h2_pole_1", "first real pole of H12 and H22, rad/s"),
     ("plant_h2_pole_2", "second real pole of H12 and H22, rad/s"),
-    ("plant_frame_pole_re", "real part of the frame pole pair shared by all entries, rad/s"),
-    ("plant_frame_pole_im", "imaginary part (> 0) of the frame pole pair, rad/s"),
+    (
+        "plant_frame_pole_re",
+        "real part of the frame pole pair shared by all entries, rad/s",
+    ),
+    (
+        "plant_frame_pole_im",
+        "imaginary part (> 0) of the frame pole pair, rad/s",
+    ),
 ];
 
 impl PlantParameters {
@@ -95,13 +113,31 @@ impl PlantParameters {
                 return Err(format!("{name} = {v} must be finite"));
             }
         }
-        let roots = [self.h1_poles[0], self.h1_poles[1], self.h2_poles[0], self.h2_poles[1], self.frame_pole[0]];
+        let roots = [
+            self.h1_poles[0],
+            self.h1_poles[1],
+            self.h2_poles[0],
+            self.h2_poles[1],
+            self.frame_pole[0],
+        ];
         if let Some(i) = roots.iter().position(|p| *p >= 0.0) {
-            let names = ["plant_h1_pole_1", "plant_h1_pole_2", "plant_h2_pole_1", "plant_h2_pole_2", "plant_frame_pole_re"];
-            return Err(format!("{} = {} must be negative (a stable plant)", names[i], roots[i]));
+            let names = [
+                "plant_h1_pole_1",
+                "plant_h1_pole_2",
+                "plant_h2_pole_1",
+                "plant_h2_pole_2",
+                "plant_frame_pole_re",
+            ];
+            return Err(format!(
+                "{} = {} must be negative (a stable plant)",
+                names[i], roots[i]
+            ));
         }
         if self.frame_pole[1] <= 0.0 {
-            return Err(format!("plant_frame_pole_im = {} must be positive", self.frame_pole[1]));
+            return Err(format!(
+                "plant_frame_pole_im = {} must be positive",
+                self.frame_pole[1]
+            ));
         }
         if self.gains.iter().any(|g| *g == 0.0) {
             return Err("plant gains must be non-zero".into());
@@ -112,15 +148,44 @@ impl PlantParameters {
     /// The four transfer functions.
     pub fn to_nominal(&self) -> PlantNominal {
         let c = |v: f64| Complex::new(v, 0.0);
-        let fp = [Complex::new(self.frame_pole[0], -self.frame_pole[1]), Complex::new(self.frame_pole[0], self.frame_pole[1])];
+        let fp = [
+            Complex::new(self.frame_pole[0], -self.frame_pole[1]),
+            Complex::new(self.frame_pole[0], self.frame_pole[1]),
+        ];
         let with_frame = |p: [f64; 2]| vec![c(p[0]), c(p[1]), fp[0], fp[1]];
         let zpk = |gain, zeros: Vec<Complex<f64>>, poles| Zpk { gain, zeros, poles };
-        let h11 = zpk(self.gains[0], self.h1_zeros.map(c).to_vec(), with_frame(self.h1_poles));
-        let h21 = zpk(self.gains[1], self.h1_zeros.map(c).to_vec(), with_frame(self.h1_poles));
-        let h12 = zpk(self.gains[2], vec![c(self.h12_zero)], with_frame(self.h2_poles));
-        let h22 = zpk(self.gains[3], vec![c(self.h22_zero)], with_frame(self.h2_poles));
-        let dc_gain = [[h11.dc_gain(), h12.dc_gain()], [h21.dc_gain(), h22.dc_gain()]];
-        PlantNominal { h11, h21, h12, h22, frame_poles: fp, dc_gain }
+        let h11 = zpk(
+            self.gains[0],
+            self.h1_zeros.map(c).to_vec(),
+            with_frame(self.h1_poles),
+        );
+        let h21 = zpk(
+            self.gains[1],
+            self.h1_zeros.map(c).to_vec(),
+            with_frame(self.h1_poles),
+        );
+        let h12 = zpk(
+            self.gains[2],
+            vec![c(self.h12_zero)],
+            with_frame(self.h2_poles),
+        );
+        let h22 = zpk(
+            self.gains[3],
+            vec![c(self.h22_zero)],
+            with_frame(self.h2_poles),
+        );
+        let dc_gain = [
+            [h11.dc_gain(), h12.dc_gain()],
+            [h21.dc_gain(), h22.dc_gain()],
+        ];
+        PlantNominal {
+            h11,
+            h21,
+            h12,
+            h22,
+            frame_poles: fp,
+            dc_gain,
+        }
     }
 }
 
@@ -133,7 +198,12 @@ mod tests {
         let p = PlantParameters::benchmark();
         let n = p.to_nominal();
         let b = PlantNominal::benchmark();
-        for (x, y) in [(&n.h11, &b.h11), (&n.h21, &b.h21), (&n.h12, &b.h12), (&n.h22, &b.h22)] {
+        for (x, y) in [
+            (&n.h11, &b.h11),
+            (&n.h21, &b.h21),
+            (&n.h12, &b.h12),
+            (&n.h22, &b.h22),
+        ] {
             assert_eq!(x.gain, y.gain);
             assert_eq!(x.zeros, y.zeros);
             let mut xp: Vec<_> = x.poles.iter().map(|c| (c.re, c.im)).collect();
@@ -168,6 +238,9 @@ impl PlantNominal {
     /// command (mm) -> measured displacement (mm).
     pub fn state_space(&self) -> marths_control::Result<marths_control::StateSpace> {
         let z = |h: &Zpk| marths_control::Zpk::new(h.zeros.clone(), h.poles.clone(), h.gain);
-        marths_control::zpk::tf_matrix_to_ss(&[vec![z(&self.h11), z(&self.h12)], vec![z(&self.h21), z(&self.h22)]])
+        marths_control::zpk::tf_matrix_to_ss(&[
+            vec![z(&self.h11), z(&self.h12)],
+            vec![z(&self.h21), z(&self.h22)],
+        ])
     }
 }

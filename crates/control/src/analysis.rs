@@ -7,14 +7,26 @@ use crate::{C64, ControlError, Result, StateSpace};
 /// Step response of a continuous system to a unit step on input `input`, sampled every `h`
 /// seconds up to `t_end` (exact: zero-order-hold discretisation of a step is exact).
 /// Returns `(t, y)` with `y[i][k]` the output i at `t[k]`.
-pub fn step_response(sys: &StateSpace, input: usize, t_end: f64, h: f64) -> Result<(Vec<f64>, Vec<Vec<f64>>)> {
+pub fn step_response(
+    sys: &StateSpace,
+    input: usize,
+    t_end: f64,
+    h: f64,
+) -> Result<(Vec<f64>, Vec<Vec<f64>>)> {
     if input >= sys.ninputs() {
-        return Err(ControlError::Dimension(format!("step input {input} of {}", sys.ninputs())));
+        return Err(ControlError::Dimension(format!(
+            "step input {input} of {}",
+            sys.ninputs()
+        )));
     }
     let d = match sys.dt {
         None => c2d(sys, h, Method::Zoh)?,
         Some(dt) if (dt - h).abs() <= 1e-12 * dt => sys.clone(),
-        Some(_) => return Err(ControlError::InvalidParameter("discrete step response at another sample time".into())),
+        Some(_) => {
+            return Err(ControlError::InvalidParameter(
+                "discrete step response at another sample time".into(),
+            ));
+        }
     };
     let steps = (t_end / h).round() as usize + 1;
     let (n, p) = (d.nstates(), d.noutputs());
@@ -46,7 +58,11 @@ pub fn settling_time(t: &[f64], y: &[f64], y_final: f64, band: f64) -> Option<f6
         Some(k) => {
             // |y - y_f| crosses tol between k and k+1
             let (e0, e1) = ((y[k] - y_final).abs(), (y[k + 1] - y_final).abs());
-            let frac = if e0 != e1 { ((e0 - tol) / (e0 - e1)).clamp(0.0, 1.0) } else { 0.0 };
+            let frac = if e0 != e1 {
+                ((e0 - tol) / (e0 - e1)).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
             Some(t[k] + frac * (t[k + 1] - t[k]))
         }
     }

@@ -16,10 +16,14 @@ pub enum Method {
 /// Discretises a continuous system at sample time `h` seconds.
 pub fn c2d(sys: &StateSpace, h: f64, method: Method) -> Result<StateSpace> {
     if sys.dt.is_some() {
-        return Err(ControlError::InvalidParameter("c2d: system is already discrete".into()));
+        return Err(ControlError::InvalidParameter(
+            "c2d: system is already discrete".into(),
+        ));
     }
     if !(h.is_finite() && h > 0.0) {
-        return Err(ControlError::InvalidParameter(format!("c2d: sample time {h} must be finite and > 0")));
+        return Err(ControlError::InvalidParameter(format!(
+            "c2d: sample time {h} must be finite and > 0"
+        )));
     }
     let (n, m) = (sys.nstates(), sys.ninputs());
     match method {
@@ -42,7 +46,11 @@ pub fn c2d(sys: &StateSpace, h: f64, method: Method) -> Result<StateSpace> {
             // Cd = C (I - A h/2)^-1, Dd = D + C Bd / 2.
             let id = Mat::identity(n, n);
             let ima = &id - &sys.a * (h / 2.0);
-            let ad = solve(&ima, &(&id + &sys.a * (h / 2.0)), "tustin (pole at s = 2/h)")?;
+            let ad = solve(
+                &ima,
+                &(&id + &sys.a * (h / 2.0)),
+                "tustin (pole at s = 2/h)",
+            )?;
             let bd = solve(&ima, &(&sys.b * h), "tustin")?;
             let cd = solve(&ima.transpose(), &sys.c.transpose(), "tustin")?.transpose();
             let dd = &sys.d + &sys.c * &bd * 0.5;
@@ -60,7 +68,13 @@ mod tests {
     fn zoh_of_first_order_is_exact() {
         // 1/(s + a): Ad = e^{-a h}, Bd = (1 - e^{-a h}) / a.
         let (a, h) = (3.0, 0.01);
-        let sys = StateSpace::new(Mat::from_element(1, 1, -a), Mat::from_element(1, 1, 1.0), Mat::from_element(1, 1, 1.0), Mat::zeros(1, 1)).unwrap();
+        let sys = StateSpace::new(
+            Mat::from_element(1, 1, -a),
+            Mat::from_element(1, 1, 1.0),
+            Mat::from_element(1, 1, 1.0),
+            Mat::zeros(1, 1),
+        )
+        .unwrap();
         let d = c2d(&sys, h, Method::Zoh).unwrap();
         assert!((d.a[(0, 0)] - (-a * h).exp()).abs() < 1e-15);
         assert!((d.b[(0, 0)] - (1.0 - (-a * h).exp()) / a).abs() < 1e-15);
@@ -69,7 +83,9 @@ mod tests {
     #[test]
     fn tustin_maps_frequency_response() {
         // Tustin: H_d(e^{jwh}) = H_c(j (2/h) tan(w h / 2)) exactly.
-        let sys = crate::Zpk::real(&[-5.0], &[-1.0, -40.0], 7.0).to_ss().unwrap();
+        let sys = crate::Zpk::real(&[-5.0], &[-1.0, -40.0], 7.0)
+            .to_ss()
+            .unwrap();
         let h = 1.0 / 1024.0;
         let d = c2d(&sys, h, Method::Tustin).unwrap();
         for w in [0.5, 10.0, 300.0, 3000.0] {

@@ -28,7 +28,11 @@ pub struct Extrapolator {
 
 impl Extrapolator {
     pub fn new(order: usize, eta: f64) -> Self {
-        Self { coeffs: lagrange_coefficients(order, eta), history: vec![0.0; order + 1], primed: false }
+        Self {
+            coeffs: lagrange_coefficients(order, eta),
+            history: vec![0.0; order + 1],
+            primed: false,
+        }
     }
 
     pub fn coefficients(&self) -> &[f64] {
@@ -92,9 +96,15 @@ mod tests {
                 -(eta / 3.0 + 0.5 * e2 + e3 / 6.0),
             ];
             for (a, b) in c.iter().zip(expected) {
-                assert!((a - b).abs() < 1e-12 * b.abs().max(1.0), "eta {eta}: {a} vs {b}");
+                assert!(
+                    (a - b).abs() < 1e-12 * b.abs().max(1.0),
+                    "eta {eta}: {a} vs {b}"
+                );
             }
-            assert!((c.iter().sum::<f64>() - 1.0).abs() < 1e-12, "coefficients sum to one");
+            assert!(
+                (c.iter().sum::<f64>() - 1.0).abs() < 1e-12,
+                "coefficients sum to one"
+            );
         }
     }
 
@@ -104,12 +114,21 @@ mod tests {
         for order in 1..=5 {
             let eta = 4.506;
             let mut ex = Extrapolator::new(order, eta);
-            let q = |t: f64| if order >= 3 { p(t) } else { 0.3 - 1.2 * t + if order == 2 { 0.7 * t * t } else { 0.0 } };
+            let q = |t: f64| {
+                if order >= 3 {
+                    p(t)
+                } else {
+                    0.3 - 1.2 * t + if order == 2 { 0.7 * t * t } else { 0.0 }
+                }
+            };
             for i in 0..10 {
                 let t = i as f64;
                 if i >= order {
                     let pred = ex.predict(q(t));
-                    assert!((pred - q(t + eta)).abs() < 1e-9 * q(t + eta).abs().max(1.0), "order {order}");
+                    assert!(
+                        (pred - q(t + eta)).abs() < 1e-9 * q(t + eta).abs().max(1.0),
+                        "order {order}"
+                    );
                 }
                 ex.push(q(t));
             }

@@ -40,8 +40,14 @@ pub enum ControlError {
     Dimension(String),
     #[error("singular matrix in {0}")]
     Singular(&'static str),
-    #[error("{what} did not converge in {iterations} iterations (last relative change {change:.3e})")]
-    NoConvergence { what: &'static str, iterations: usize, change: f64 },
+    #[error(
+        "{what} did not converge in {iterations} iterations (last relative change {change:.3e})"
+    )]
+    NoConvergence {
+        what: &'static str,
+        iterations: usize,
+        change: f64,
+    },
     #[error(
         "{what}: no stabilising solution (relative residual {residual:.3e}); the problem is ill-posed, \
          e.g. an uncontrollable/unobservable mode on the imaginary axis"

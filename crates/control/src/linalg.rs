@@ -4,7 +4,10 @@ use crate::{C64, ControlError, Mat, Result};
 
 /// Inverse via LU, with an error naming the caller when the matrix is singular.
 pub fn inv(a: &Mat, what: &'static str) -> Result<Mat> {
-    a.clone().lu().try_inverse().ok_or(ControlError::Singular(what))
+    a.clone()
+        .lu()
+        .try_inverse()
+        .ok_or(ControlError::Singular(what))
 }
 
 /// Solves `a x = b` via LU.
@@ -14,7 +17,9 @@ pub fn solve(a: &Mat, b: &Mat, what: &'static str) -> Result<Mat> {
 
 /// Induced 1-norm (maximum absolute column sum).
 pub fn norm1(a: &Mat) -> f64 {
-    a.column_iter().map(|c| c.iter().map(|v| v.abs()).sum::<f64>()).fold(0.0, f64::max)
+    a.column_iter()
+        .map(|c| c.iter().map(|v| v.abs()).sum::<f64>())
+        .fold(0.0, f64::max)
 }
 
 /// Iteration limit of the Schur and SVD decompositions (nalgebra's default is unbounded, which
@@ -44,7 +49,9 @@ pub fn check_finite(m: &Mat, what: &str) -> Result<()> {
     if m.iter().all(|v| v.is_finite()) {
         Ok(())
     } else {
-        Err(ControlError::InvalidParameter(format!("{what} has non-finite entries (a parameter is out of any usable range)")))
+        Err(ControlError::InvalidParameter(format!(
+            "{what} has non-finite entries (a parameter is out of any usable range)"
+        )))
     }
 }
 
@@ -75,19 +82,34 @@ pub fn expm(a: &Mat) -> Mat {
     ];
     const THETA13: f64 = 5.371920351148152;
     let norm = norm1(a);
-    let s = if norm > THETA13 { (norm / THETA13).log2().ceil() as i32 } else { 0 };
+    let s = if norm > THETA13 {
+        (norm / THETA13).log2().ceil() as i32
+    } else {
+        0
+    };
     let a = a / 2f64.powi(s);
     let id = Mat::identity(n, n);
     let a2 = &a * &a;
     let a4 = &a2 * &a2;
     let a6 = &a4 * &a2;
-    let u_inner = &a6 * (&a6 * B[13] + &a4 * B[11] + &a2 * B[9]) + &a6 * B[7] + &a4 * B[5] + &a2 * B[3] + &id * B[1];
+    let u_inner = &a6 * (&a6 * B[13] + &a4 * B[11] + &a2 * B[9])
+        + &a6 * B[7]
+        + &a4 * B[5]
+        + &a2 * B[3]
+        + &id * B[1];
     let u = &a * u_inner;
-    let v = &a6 * (&a6 * B[12] + &a4 * B[10] + &a2 * B[8]) + &a6 * B[6] + &a4 * B[4] + &a2 * B[2] + &id * B[0];
+    let v = &a6 * (&a6 * B[12] + &a4 * B[10] + &a2 * B[8])
+        + &a6 * B[6]
+        + &a4 * B[4]
+        + &a2 * B[2]
+        + &id * B[0];
     let p = &v + &u;
     let q = &v - &u;
     // q is well conditioned for ||a|| <= theta13 (Higham 2005).
-    let mut r = q.lu().solve(&p).expect("Pade denominator of expm is nonsingular after scaling");
+    let mut r = q
+        .lu()
+        .solve(&p)
+        .expect("Pade denominator of expm is nonsingular after scaling");
     for _ in 0..s {
         r = &r * &r;
     }
@@ -107,7 +129,14 @@ pub fn sign(a: &Mat, what: &'static str) -> Result<Mat> {
         let zi = lu.try_inverse().ok_or(ControlError::Singular(what))?;
         // Determinant scaling while far from convergence; plain Newton near the end.
         let c = if change > 1e-2 {
-            let log_det: f64 = z.clone().lu().u().diagonal().iter().map(|d| d.abs().ln()).sum();
+            let log_det: f64 = z
+                .clone()
+                .lu()
+                .u()
+                .diagonal()
+                .iter()
+                .map(|d| d.abs().ln())
+                .sum();
             (-log_det / n as f64).exp()
         } else {
             1.0
@@ -116,13 +145,23 @@ pub fn sign(a: &Mat, what: &'static str) -> Result<Mat> {
         change = norm1(&(&next - &z)) / norm1(&next).max(f64::MIN_POSITIVE);
         z = next;
         if !z.iter().all(|v| v.is_finite()) {
-            return Err(ControlError::NoConvergence { what, iterations: k + 1, change });
+            return Err(ControlError::NoConvergence {
+                what,
+                iterations: k + 1,
+                change,
+            });
         }
-        if change < 1e-13 || (k > 5 && change < 1e-10 && (&z * &z - Mat::identity(n, n)).norm() < 1e-8 * n as f64) {
+        if change < 1e-13
+            || (k > 5 && change < 1e-10 && (&z * &z - Mat::identity(n, n)).norm() < 1e-8 * n as f64)
+        {
             return Ok(z);
         }
     }
-    Err(ControlError::NoConvergence { what, iterations: 100, change })
+    Err(ControlError::NoConvergence {
+        what,
+        iterations: 100,
+        change,
+    })
 }
 
 /// Solves the continuous Lyapunov equation `A X + X A^T + Q = 0` for Hurwitz `A`
@@ -131,7 +170,9 @@ pub fn sign(a: &Mat, what: &'static str) -> Result<Mat> {
 pub fn lyap(a: &Mat, q: &Mat) -> Result<Mat> {
     let n = a.nrows();
     if a.ncols() != n || q.nrows() != n || q.ncols() != n {
-        return Err(ControlError::Dimension("lyap: A and Q must be square and of equal size".into()));
+        return Err(ControlError::Dimension(
+            "lyap: A and Q must be square and of equal size".into(),
+        ));
     }
     if n == 0 {
         return Ok(Mat::zeros(0, 0));
@@ -142,7 +183,14 @@ pub fn lyap(a: &Mat, q: &Mat) -> Result<Mat> {
     for k in 0..100 {
         let ai = inv(&ak, "lyap (A has an eigenvalue at 0)")?;
         let c = if change > 1e-2 {
-            let log_det: f64 = ak.clone().lu().u().diagonal().iter().map(|d| d.abs().ln()).sum();
+            let log_det: f64 = ak
+                .clone()
+                .lu()
+                .u()
+                .diagonal()
+                .iter()
+                .map(|d| d.abs().ln())
+                .sum();
             (-log_det / n as f64).exp()
         } else {
             1.0
@@ -165,14 +213,20 @@ pub fn lyap(a: &Mat, q: &Mat) -> Result<Mat> {
         }
         let _ = k;
     }
-    Err(ControlError::NoConvergence { what: "lyap sign iteration", iterations: 100, change })
+    Err(ControlError::NoConvergence {
+        what: "lyap sign iteration",
+        iterations: 100,
+        change,
+    })
 }
 
 /// Solves the discrete Lyapunov (Stein) equation `A X A^T - X + Q = 0` for Schur-stable `A`
 /// by Smith's doubling: `X <- X + A_k X A_k^T`, `A_k <- A_k^2`.
 pub fn dlyap(a: &Mat, q: &Mat) -> Result<Mat> {
     if spectral_radius(a) >= 1.0 {
-        return Err(ControlError::Unstable("dlyap: A (spectral radius >= 1)".into()));
+        return Err(ControlError::Unstable(
+            "dlyap: A (spectral radius >= 1)".into(),
+        ));
     }
     let mut ak = a.clone();
     let mut x = q.clone();
@@ -185,7 +239,11 @@ pub fn dlyap(a: &Mat, q: &Mat) -> Result<Mat> {
         }
         let _ = k;
     }
-    Err(ControlError::NoConvergence { what: "dlyap doubling", iterations: 64, change: f64::NAN })
+    Err(ControlError::NoConvergence {
+        what: "dlyap doubling",
+        iterations: 64,
+        change: f64::NAN,
+    })
 }
 
 /// Symmetric eigen-decomposition based factor `L` with `P = L L^T` for a positive semidefinite `P`
@@ -246,7 +304,11 @@ mod tests {
     #[test]
     fn lyap_scalar_and_residual() {
         // a x + x a + q = 0 -> x = -q / (2a).
-        let x = lyap(&Mat::from_element(1, 1, -4.0), &Mat::from_element(1, 1, 2.0)).unwrap();
+        let x = lyap(
+            &Mat::from_element(1, 1, -4.0),
+            &Mat::from_element(1, 1, 2.0),
+        )
+        .unwrap();
         assert!((x[(0, 0)] - 0.25).abs() < 1e-15);
         let a = Mat::from_row_slice(3, 3, &[-1.0, 2.0, 0.0, -3.0, -1.0, 1.0, 0.0, 0.0, -20.0]);
         let q = Mat::from_row_slice(3, 3, &[2.0, 1.0, 0.0, 1.0, 3.0, 0.5, 0.0, 0.5, 1.0]);

@@ -33,7 +33,9 @@ pub struct NcfSynthesis {
 /// `F = -S^-1 (D'C + B'X)`: `Ks = [A + BF + gamma^2 L'^-1 Z C'(C + DF), gamma^2 L'^-1 Z C'; B'X, -D']`.
 pub fn ncf_synthesis(gs: &StateSpace, gamma_factor: f64) -> Result<NcfSynthesis> {
     if gs.dt.is_some() {
-        return Err(ControlError::InvalidParameter("loop shaping needs a continuous shaped plant".into()));
+        return Err(ControlError::InvalidParameter(
+            "loop shaping needs a continuous shaped plant".into(),
+        ));
     }
     if !(gamma_factor.is_finite() && gamma_factor > 1.0) {
         return Err(ControlError::InvalidParameter(format!(
@@ -61,7 +63,8 @@ pub fn ncf_synthesis(gs: &StateSpace, gamma_factor: f64) -> Result<NcfSynthesis>
     let g2 = gamma * gamma;
     let l = Mat::identity(n, n) * (1.0 - g2) + &xz;
     let f = -(&si * (d.transpose() * c + b.transpose() * &x));
-    let lt_inv_zc = inv(&l.transpose(), "loop shaping: L = (1 - gamma^2) I + XZ")? * &z * c.transpose();
+    let lt_inv_zc =
+        inv(&l.transpose(), "loop shaping: L = (1 - gamma^2) I + XZ")? * &z * c.transpose();
     let ak = a + b * &f + &lt_inv_zc * (c + d * &f) * g2;
     let bk = &lt_inv_zc * g2;
     let ck = b.transpose() * &x;
@@ -73,9 +76,19 @@ pub fn ncf_synthesis(gs: &StateSpace, gamma_factor: f64) -> Result<NcfSynthesis>
     // The positive-feedback loop of Gs and Ks must be internally stable.
     let cl = gs.feedback(&ks, 1.0)?;
     if eigenvalues(&cl.a).iter().any(|l| l.re >= 0.0) {
-        return Err(ControlError::Unstable("loop-shaping closed loop (Gs, Ks)".into()));
+        return Err(ControlError::Unstable(
+            "loop-shaping closed loop (Gs, Ks)".into(),
+        ));
     }
-    Ok(NcfSynthesis { gamma_min, gamma, x, z, residual_x, residual_z, ks })
+    Ok(NcfSynthesis {
+        gamma_min,
+        gamma,
+        x,
+        z,
+        residual_x,
+        residual_z,
+        ks,
+    })
 }
 
 fn sym(m: &Mat) -> Mat {
@@ -98,12 +111,28 @@ pub struct LoopShapingDesign {
 impl LoopShapingDesign {
     /// Shapes `plant` with `w1` (pre-compensator) and `w2` (post-compensator) and synthesises the
     /// central controller at `gamma_factor * gamma_min`.
-    pub fn new(plant: &StateSpace, w1: &StateSpace, w2: &StateSpace, gamma_factor: f64) -> Result<Self> {
+    pub fn new(
+        plant: &StateSpace,
+        w1: &StateSpace,
+        w2: &StateSpace,
+        gamma_factor: f64,
+    ) -> Result<Self> {
         let shaped = w1.series(plant)?.series(w2)?;
-        let shaped = if shaped.is_stable() { shaped.balreal(1e-12)?.0 } else { shaped };
+        let shaped = if shaped.is_stable() {
+            shaped.balreal(1e-12)?.0
+        } else {
+            shaped
+        };
         let synthesis = ncf_synthesis(&shaped, gamma_factor)?;
         let controller = w2.series(&synthesis.ks)?.series(w1)?.scale_output(-1.0);
-        Ok(Self { plant: plant.clone(), w1: w1.clone(), w2: w2.clone(), shaped, synthesis, controller })
+        Ok(Self {
+            plant: plant.clone(),
+            w1: w1.clone(),
+            w2: w2.clone(),
+            shaped,
+            synthesis,
+            controller,
+        })
     }
 
     /// Loop transfer `G K` (break at the plant output).
@@ -114,7 +143,8 @@ impl LoopShapingDesign {
     /// Complementary sensitivity `T = (I + GK)^-1 GK` (from r to y).
     pub fn complementary_sensitivity(&self) -> Result<StateSpace> {
         let p = self.plant.noutputs();
-        self.loop_gain()?.feedback(&StateSpace::gain(Mat::identity(p, p)), -1.0)
+        self.loop_gain()?
+            .feedback(&StateSpace::gain(Mat::identity(p, p)), -1.0)
     }
 
     /// Sensitivity `S = (I + GK)^-1` (from r to e = r - y).
@@ -128,7 +158,11 @@ impl LoopShapingDesign {
     /// discretised on its own so W1's near-integrators keep their accuracy.
     pub fn discretise(&self, h: f64, method: Method) -> Result<DiscreteCascade> {
         Ok(DiscreteCascade {
-            blocks: vec![c2d(&self.w2, h, method)?, c2d(&self.synthesis.ks, h, method)?, c2d(&self.w1, h, method)?],
+            blocks: vec![
+                c2d(&self.w2, h, method)?,
+                c2d(&self.synthesis.ks, h, method)?,
+                c2d(&self.w1, h, method)?,
+            ],
             output_sign: -1.0,
         })
     }
@@ -145,7 +179,10 @@ impl DiscreteCascade {
     /// The cascade as one state-space system.
     pub fn to_state_space(&self) -> Result<StateSpace> {
         let mut it = self.blocks.iter();
-        let mut sys = it.next().ok_or_else(|| ControlError::Dimension("empty cascade".into()))?.clone();
+        let mut sys = it
+            .next()
+            .ok_or_else(|| ControlError::Dimension("empty cascade".into()))?
+            .clone();
         for b in it {
             sys = sys.series(b)?;
         }
@@ -175,18 +212,27 @@ mod tests {
     /// (integral action). They report gamma_min = 2.34 (published to 3 digits: tolerance 0.005).
     #[test]
     fn skogestad_postlethwaite_example_9_3() {
-        let g = Zpk::real(&[], &[-0.1, -20.0, -20.0], 200.0 / (10.0 * 0.05 * 0.05)).to_ss().unwrap();
+        let g = Zpk::real(&[], &[-0.1, -20.0, -20.0], 200.0 / (10.0 * 0.05 * 0.05))
+            .to_ss()
+            .unwrap();
         let w1 = Zpk::real(&[-2.0], &[0.0], 1.0).to_ss().unwrap();
         let gs = w1.series(&g).unwrap();
         let syn = ncf_synthesis(&gs, 1.1).unwrap();
-        assert!((syn.gamma_min - 2.34).abs() < 0.005, "gamma_min = {}", syn.gamma_min);
+        assert!(
+            (syn.gamma_min - 2.34).abs() < 0.005,
+            "gamma_min = {}",
+            syn.gamma_min
+        );
         assert!(syn.residual_x < 1e-10 && syn.residual_z < 1e-10);
     }
 
     #[test]
     fn gamma_factor_at_or_below_one_is_rejected() {
         let g = Zpk::real(&[], &[-1.0], 1.0).to_ss().unwrap();
-        assert!(matches!(ncf_synthesis(&g, 1.0), Err(ControlError::InvalidParameter(_))));
+        assert!(matches!(
+            ncf_synthesis(&g, 1.0),
+            Err(ControlError::InvalidParameter(_))
+        ));
         assert!(ncf_synthesis(&g, f64::NAN).is_err());
     }
 

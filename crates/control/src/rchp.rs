@@ -1,7 +1,9 @@
 //! RCHP (Xie et al., 2025): H-infinity loop shaping for a square plant plus one polynomial
 //! extrapolator per channel whose horizon is the designed closed loop's own delay.
 
-use crate::analysis::{diagonal_phase_delays, linear_grid, mean_min_max, settling_time, step_response};
+use crate::analysis::{
+    diagonal_phase_delays, linear_grid, mean_min_max, settling_time, step_response,
+};
 use crate::discretize::Method;
 use crate::extrapolation::lagrange_coefficients;
 use crate::loopshaping::{DiscreteCascade, LoopShapingDesign, diagonal_first_order};
@@ -20,7 +22,10 @@ pub struct Weights {
 impl Weights {
     /// The paper's weights (section 4.1.1).
     pub fn paper() -> Self {
-        Self { w1: vec![[22.5, 520.0, 0.01], [2.8, 400.0, 0.01]], w2: vec![[0.057, 0.04], [0.0425, 0.028]] }
+        Self {
+            w1: vec![[22.5, 520.0, 0.01], [2.8, 400.0, 0.01]],
+            w2: vec![[0.057, 0.04], [0.0425, 0.028]],
+        }
     }
 
     /// Checks the weights: W1 must be stable (a0 > 0) and minimum phase with positive gain, W2 stable
@@ -29,7 +34,9 @@ impl Weights {
         for (i, &[b1, b0, a0]) in self.w1.iter().enumerate() {
             let ch = i + 1;
             if ![b1, b0, a0].iter().all(|v| v.is_finite()) {
-                return Err(ControlError::InvalidParameter(format!("W1_{ch}: coefficients must be finite")));
+                return Err(ControlError::InvalidParameter(format!(
+                    "W1_{ch}: coefficients must be finite"
+                )));
             }
             if a0 <= 0.0 {
                 return Err(ControlError::InvalidParameter(format!(
@@ -55,11 +62,23 @@ impl Weights {
     }
 
     pub fn w1_ss(&self) -> Result<StateSpace> {
-        diagonal_first_order(&self.w1.iter().map(|&[b1, b0, a0]| [b1, b0, 1.0, a0]).collect::<Vec<_>>())
+        diagonal_first_order(
+            &self
+                .w1
+                .iter()
+                .map(|&[b1, b0, a0]| [b1, b0, 1.0, a0])
+                .collect::<Vec<_>>(),
+        )
     }
 
     pub fn w2_ss(&self) -> Result<StateSpace> {
-        diagonal_first_order(&self.w2.iter().map(|&[c1, d1]| [c1, 1.0, d1, 1.0]).collect::<Vec<_>>())
+        diagonal_first_order(
+            &self
+                .w2
+                .iter()
+                .map(|&[c1, d1]| [c1, 1.0, d1, 1.0])
+                .collect::<Vec<_>>(),
+        )
     }
 }
 
@@ -130,7 +149,11 @@ impl RchpDesign {
     pub fn new(plant: &StateSpace, spec: &RchpSpec) -> Result<Self> {
         spec.weights.validate()?;
         let ch = plant.ninputs();
-        if plant.noutputs() != ch || spec.weights.w1.len() != ch || spec.weights.w2.len() != ch || spec.pe_delay.len() != ch {
+        if plant.noutputs() != ch
+            || spec.weights.w1.len() != ch
+            || spec.weights.w2.len() != ch
+            || spec.pe_delay.len() != ch
+        {
             return Err(ControlError::Dimension(format!(
                 "plant {}x{}, {} W1, {} W2 and {} extrapolation horizons must agree",
                 plant.noutputs(),
@@ -143,13 +166,21 @@ impl RchpDesign {
         if !plant.is_stable() {
             return Err(ControlError::Unstable("design plant".into()));
         }
-        for (name, v) in [("dt", spec.dt), ("target_dt", spec.target_dt), ("delay_band", spec.delay_band)] {
+        for (name, v) in [
+            ("dt", spec.dt),
+            ("target_dt", spec.target_dt),
+            ("delay_band", spec.delay_band),
+        ] {
             if !(v.is_finite() && v > 0.0) {
-                return Err(ControlError::InvalidParameter(format!("{name} = {v} must be finite and > 0")));
+                return Err(ControlError::InvalidParameter(format!(
+                    "{name} = {v} must be finite and > 0"
+                )));
             }
         }
         if spec.delay_points == 0 {
-            return Err(ControlError::InvalidParameter("delay_points must be > 0".into()));
+            return Err(ControlError::InvalidParameter(
+                "delay_points must be > 0".into(),
+            ));
         }
         if spec.pe_order > 8 {
             return Err(ControlError::InvalidParameter(format!(
@@ -157,7 +188,12 @@ impl RchpDesign {
                 spec.pe_order
             )));
         }
-        let loop_shaping = LoopShapingDesign::new(plant, &spec.weights.w1_ss()?, &spec.weights.w2_ss()?, spec.gamma_factor)?;
+        let loop_shaping = LoopShapingDesign::new(
+            plant,
+            &spec.weights.w1_ss()?,
+            &spec.weights.w2_ss()?,
+            spec.gamma_factor,
+        )?;
         let discrete = loop_shaping.discretise(spec.dt, spec.method)?;
         let t = loop_shaping.complementary_sensitivity()?;
         let grid = linear_grid(spec.delay_band, spec.delay_points);
@@ -172,13 +208,27 @@ impl RchpDesign {
         for (i, pe) in spec.pe_delay.iter().enumerate() {
             let v = pe.unwrap_or(closed_loop_delay[i].mean);
             if !(v.is_finite() && v >= 0.0) {
-                return Err(ControlError::InvalidParameter(format!("extrapolation horizon of channel {} = {v} s", i + 1)));
+                return Err(ControlError::InvalidParameter(format!(
+                    "extrapolation horizon of channel {} = {v} s",
+                    i + 1
+                )));
             }
             tau.push(v);
         }
         let eta: Vec<f64> = tau.iter().map(|t| t / spec.target_dt).collect();
-        let pe_coefficients = eta.iter().map(|&e| lagrange_coefficients(spec.pe_order, e)).collect();
-        Ok(Self { spec: spec.clone(), loop_shaping, discrete, closed_loop_delay, tau, eta, pe_coefficients })
+        let pe_coefficients = eta
+            .iter()
+            .map(|&e| lagrange_coefficients(spec.pe_order, e))
+            .collect();
+        Ok(Self {
+            spec: spec.clone(),
+            loop_shaping,
+            discrete,
+            closed_loop_delay,
+            tau,
+            eta,
+            pe_coefficients,
+        })
     }
 
     /// Open-loop delay statistics of the plant's diagonal over the same band.
@@ -214,7 +264,10 @@ mod tests {
 
     /// The benchmark's nominal plant (Condori Uribe et al. 2023; see the benchmark notes).
     pub(crate) fn benchmark_plant() -> StateSpace {
-        let fp = [C64::new(-314.1592653589793, 395.84067435231395), C64::new(-314.1592653589793, -395.84067435231395)];
+        let fp = [
+            C64::new(-314.1592653589793, 395.84067435231395),
+            C64::new(-314.1592653589793, -395.84067435231395),
+        ];
         let re = |v: &[f64]| v.iter().map(|&x| C64::new(x, 0.0)).collect::<Vec<_>>();
         let mut p1 = re(&[-16.6504410640259, -251.32741228718345]);
         p1.extend_from_slice(&fp);
@@ -235,13 +288,25 @@ mod tests {
         let d = RchpDesign::new(&plant, &RchpSpec::paper()).unwrap();
         let syn = &d.loop_shaping.synthesis;
         // Paper sec. 4.1.1: gamma = 2.2489; gamma_min = gamma / 1.1 = 2.0445 (tolerance 5e-4).
-        assert!((syn.gamma_min - 2.0445).abs() < 5e-4, "gamma_min = {}", syn.gamma_min);
+        assert!(
+            (syn.gamma_min - 2.0445).abs() < 5e-4,
+            "gamma_min = {}",
+            syn.gamma_min
+        );
         assert!((syn.gamma - 2.2489).abs() < 5e-4, "gamma = {}", syn.gamma);
-        assert!(syn.residual_x < 1e-10 && syn.residual_z < 1e-10, "{} {}", syn.residual_x, syn.residual_z);
+        assert!(
+            syn.residual_x < 1e-10 && syn.residual_z < 1e-10,
+            "{} {}",
+            syn.residual_x,
+            syn.residual_z
+        );
         assert_eq!(d.loop_shaping.shaped.nstates(), 12);
         // Paper sec. 4.2: closed-loop delays about 4.4 ms and 5.45 ms within 100 rad/s (3 %).
         for (got, paper) in d.closed_loop_delay.iter().zip([4.4e-3, 5.45e-3]) {
-            assert!((got.mean - paper).abs() < 0.03 * paper, "delay {got:?} vs {paper}");
+            assert!(
+                (got.mean - paper).abs() < 0.03 * paper,
+                "delay {got:?} vs {paper}"
+            );
         }
     }
 
@@ -254,16 +319,28 @@ mod tests {
         let t = d.loop_shaping.complementary_sensitivity().unwrap();
         let ts_cl = diagonal_settling_times(&t, 0.5, 1e-5).unwrap();
         let ts_ol = diagonal_settling_times(&plant, 1.5, 1e-5).unwrap();
-        for (got, paper) in ts_cl.iter().chain(&ts_ol).zip([0.00878, 0.0121, 0.238, 0.135]) {
+        for (got, paper) in ts_cl
+            .iter()
+            .chain(&ts_ol)
+            .zip([0.00878, 0.0121, 0.238, 0.135])
+        {
             let got = got.expect("settles");
-            assert!((got - paper).abs() < 0.03 * paper, "settling {got} vs {paper}");
+            assert!(
+                (got - paper).abs() < 0.03 * paper,
+                "settling {got} vs {paper}"
+            );
         }
         let dc = plant.dc_gain().unwrap();
-        assert!((dc[(0, 0)] - 0.864).abs() < 0.03 * 0.864 && (dc[(1, 1)] - 0.926).abs() < 0.03 * 0.926);
+        assert!(
+            (dc[(0, 0)] - 0.864).abs() < 0.03 * 0.864 && (dc[(1, 1)] - 0.926).abs() < 0.03 * 0.926
+        );
         // Open-loop delays span 17.6-63.4 ms and 10.5-24.7 ms within 100 rad/s (3 %).
         let ol = d.open_loop_delay();
         for (s, (lo, hi)) in ol.iter().zip([(17.6e-3, 63.4e-3), (10.5e-3, 24.7e-3)]) {
-            assert!((s.min - lo).abs() < 0.03 * lo && (s.max - hi).abs() < 0.03 * hi, "{s:?}");
+            assert!(
+                (s.min - lo).abs() < 0.03 * lo && (s.max - hi).abs() < 0.03 * hi,
+                "{s:?}"
+            );
         }
         // Closed-loop delays nearly constant: spread below 2 % of the mean.
         for s in &d.closed_loop_delay {
@@ -277,7 +354,11 @@ mod tests {
         let mut spec = RchpSpec::paper();
         spec.pe_delay = vec![Some(4.4e-3), Some(5.45e-3)];
         let d = RchpDesign::new(&benchmark_plant(), &spec).unwrap();
-        assert!((d.eta[0] - 4.506).abs() < 5e-4 && (d.eta[1] - 5.581).abs() < 5e-4, "{:?}", d.eta);
+        assert!(
+            (d.eta[0] - 4.506).abs() < 5e-4 && (d.eta[1] - 5.581).abs() < 5e-4,
+            "{:?}",
+            d.eta
+        );
         // The benchmark notes quote coefficients of about 45, -110, 93, -27 for actuator 1.
         for (c, e) in d.pe_coefficients[0].iter().zip([45.0, -110.0, 93.0, -27.0]) {
             assert!((c - e).abs() < 0.03 * e.abs(), "{c} vs {e}");
@@ -311,14 +392,19 @@ mod tests {
         .unwrap();
         let gs = g.parallel(&osc).unwrap();
         let err = crate::loopshaping::ncf_synthesis(&gs, 1.1).unwrap_err();
-        assert!(matches!(err, ControlError::NoStabilisingSolution { .. }), "{err}");
+        assert!(
+            matches!(err, ControlError::NoStabilisingSolution { .. }),
+            "{err}"
+        );
     }
 
     #[test]
     fn unstable_weight_is_rejected_with_its_name() {
         let mut spec = RchpSpec::paper();
         spec.weights.w1[1][2] = -0.01;
-        let err = RchpDesign::new(&benchmark_plant(), &spec).unwrap_err().to_string();
+        let err = RchpDesign::new(&benchmark_plant(), &spec)
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("W1_2") && err.contains("not stable"), "{err}");
     }
 
@@ -333,9 +419,11 @@ mod tests {
         let mut a = Mat::zeros(n + nk, n + nk);
         let ku_y = k.d.view((0, 2), (2, 2)).into_owned();
         let cu = k.c.rows(0, 2).into_owned();
-        a.view_mut((0, 0), (n, n)).copy_from(&(&gd.a + &gd.b * &ku_y * &gd.c));
+        a.view_mut((0, 0), (n, n))
+            .copy_from(&(&gd.a + &gd.b * &ku_y * &gd.c));
         a.view_mut((0, n), (n, nk)).copy_from(&(&gd.b * &cu));
-        a.view_mut((n, 0), (nk, n)).copy_from(&(k.b.columns(2, 2) * &gd.c));
+        a.view_mut((n, 0), (nk, n))
+            .copy_from(&(k.b.columns(2, 2) * &gd.c));
         a.view_mut((n, n), (nk, nk)).copy_from(&k.a);
         assert!(crate::linalg::spectral_radius(&a) < 1.0);
     }

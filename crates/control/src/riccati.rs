@@ -27,7 +27,9 @@ pub fn care_residual(a: &Mat, g: &Mat, q: &Mat, x: &Mat) -> f64 {
 pub fn care_g(a: &Mat, g: &Mat, q: &Mat) -> Result<(Mat, f64)> {
     let n = a.nrows();
     if a.ncols() != n || g.shape() != (n, n) || q.shape() != (n, n) {
-        return Err(ControlError::Dimension("care: A, G, Q must be n x n".into()));
+        return Err(ControlError::Dimension(
+            "care: A, G, Q must be n x n".into(),
+        ));
     }
     if n == 0 {
         return Ok((Mat::zeros(0, 0), 0.0));
@@ -38,19 +40,28 @@ pub fn care_g(a: &Mat, g: &Mat, q: &Mat) -> Result<(Mat, f64)> {
     h.view_mut((0, n), (n, n)).copy_from(&(-g));
     h.view_mut((n, 0), (n, n)).copy_from(&(-q));
     h.view_mut((n, n), (n, n)).copy_from(&(-a.transpose()));
-    let ill_posed = |residual| ControlError::NoStabilisingSolution { what: "continuous Riccati equation", residual };
+    let ill_posed = |residual| ControlError::NoStabilisingSolution {
+        what: "continuous Riccati equation",
+        residual,
+    };
     let w = sign(&h, "care: Hamiltonian sign function").map_err(|_| ill_posed(f64::NAN))?;
     // (W + I) [I; X] = 0  =>  [W12; W22 + I] X = -[W11 + I; W21], solved in the least-squares sense.
     let mut lhs = Mat::zeros(2 * n, n);
-    lhs.view_mut((0, 0), (n, n)).copy_from(&w.view((0, n), (n, n)));
-    lhs.view_mut((n, 0), (n, n)).copy_from(&(w.view((n, n), (n, n)) + Mat::identity(n, n)));
+    lhs.view_mut((0, 0), (n, n))
+        .copy_from(&w.view((0, n), (n, n)));
+    lhs.view_mut((n, 0), (n, n))
+        .copy_from(&(w.view((n, n), (n, n)) + Mat::identity(n, n)));
     let mut rhs = Mat::zeros(2 * n, n);
-    rhs.view_mut((0, 0), (n, n)).copy_from(&(-(w.view((0, 0), (n, n)) + Mat::identity(n, n))));
-    rhs.view_mut((n, 0), (n, n)).copy_from(&(-w.view((n, 0), (n, n))));
+    rhs.view_mut((0, 0), (n, n))
+        .copy_from(&(-(w.view((0, 0), (n, n)) + Mat::identity(n, n))));
+    rhs.view_mut((n, 0), (n, n))
+        .copy_from(&(-w.view((n, 0), (n, n))));
     let qr = lhs.qr();
     let qt_rhs = qr.q().transpose() * rhs;
     let r = qr.r();
-    let mut x = r.solve_upper_triangular(&qt_rhs).ok_or_else(|| ill_posed(f64::NAN))?;
+    let mut x = r
+        .solve_upper_triangular(&qt_rhs)
+        .ok_or_else(|| ill_posed(f64::NAN))?;
     x = (&x + x.transpose()) * 0.5;
     if !x.iter().all(|v| v.is_finite()) {
         return Err(ill_posed(f64::NAN));
@@ -63,7 +74,9 @@ pub fn care_g(a: &Mat, g: &Mat, q: &Mat) -> Result<(Mat, f64)> {
         }
         let ac = a - g * &x;
         let res = a.transpose() * &x + &x * a - &x * g * &x + q;
-        let Ok(dx) = lyap(&ac.transpose(), &res) else { break };
+        let Ok(dx) = lyap(&ac.transpose(), &res) else {
+            break;
+        };
         let cand = &x + dx;
         let cand = (&cand + cand.transpose()) * 0.5;
         let r_new = care_residual(a, g, q, &cand);
@@ -79,7 +92,10 @@ pub fn care_g(a: &Mat, g: &Mat, q: &Mat) -> Result<(Mat, f64)> {
     }
     // The solution must be stabilising: A - G X Hurwitz.
     let closed = a - g * &x;
-    if crate::linalg::eigenvalues(&closed).iter().any(|l| l.re >= 0.0) {
+    if crate::linalg::eigenvalues(&closed)
+        .iter()
+        .any(|l| l.re >= 0.0)
+    {
         return Err(ill_posed(residual));
     }
     Ok((x, residual))
@@ -93,12 +109,21 @@ pub fn care(a: &Mat, b: &Mat, q: &Mat, r: &Mat, s: Option<&Mat>) -> Result<(Mat,
         None => (a.clone(), q.clone()),
     };
     let g = b * &ri * b.transpose();
-    care_g(&a_t, &((&g + g.transpose()) * 0.5), &((&q_t + q_t.transpose()) * 0.5))
+    care_g(
+        &a_t,
+        &((&g + g.transpose()) * 0.5),
+        &((&q_t + q_t.transpose()) * 0.5),
+    )
 }
 
 /// Relative residual of the discrete Riccati equation (no cross term).
 pub fn dare_residual(a: &Mat, b: &Mat, q: &Mat, r: &Mat, x: &Mat) -> f64 {
-    let k = solve(&(r + b.transpose() * x * b), &(b.transpose() * x * a), "dare residual").unwrap_or_else(|_| Mat::from_element(b.ncols(), a.ncols(), f64::NAN));
+    let k = solve(
+        &(r + b.transpose() * x * b),
+        &(b.transpose() * x * a),
+        "dare residual",
+    )
+    .unwrap_or_else(|_| Mat::from_element(b.ncols(), a.ncols(), f64::NAN));
     let res = a.transpose() * x * a - x - a.transpose() * x * b * k + q;
     res.norm() / (q.norm() + x.norm() + a.norm().powi(2) * x.norm()).max(f64::MIN_POSITIVE)
 }
@@ -112,7 +137,10 @@ pub fn dare(a: &Mat, b: &Mat, q: &Mat, r: &Mat, s: Option<&Mat>) -> Result<(Mat,
         Some(s) => (a - b * &ri * s.transpose(), q - s * &ri * s.transpose()),
         None => (a.clone(), q.clone()),
     };
-    let ill_posed = |residual| ControlError::NoStabilisingSolution { what: "discrete Riccati equation", residual };
+    let ill_posed = |residual| ControlError::NoStabilisingSolution {
+        what: "discrete Riccati equation",
+        residual,
+    };
     // SDA: A_{k+1} = A_k (I + G_k H_k)^-1 A_k, G_{k+1} = G_k + A_k (I + G_k H_k)^-1 G_k A_k',
     //      H_{k+1} = H_k + A_k' H_k (I + G_k H_k)^-1 A_k;  H_k -> X.
     let id = Mat::identity(n, n);
@@ -140,7 +168,11 @@ pub fn dare(a: &Mat, b: &Mat, q: &Mat, r: &Mat, s: Option<&Mat>) -> Result<(Mat,
     let x = hk;
     let residual = match s {
         Some(s) => {
-            let k = solve(&(r + b.transpose() * &x * b), &(b.transpose() * &x * a + s.transpose()), "dare")?;
+            let k = solve(
+                &(r + b.transpose() * &x * b),
+                &(b.transpose() * &x * a + s.transpose()),
+                "dare",
+            )?;
             let res = a.transpose() * &x * a - &x - (a.transpose() * &x * b + s) * k + q;
             res.norm() / (q.norm() + x.norm() + a.norm().powi(2) * x.norm()).max(f64::MIN_POSITIVE)
         }
@@ -150,7 +182,11 @@ pub fn dare(a: &Mat, b: &Mat, q: &Mat, r: &Mat, s: Option<&Mat>) -> Result<(Mat,
         return Err(ill_posed(residual));
     }
     // The solution must be stabilising: A - B K Schur-stable.
-    let k = solve(&(r + b.transpose() * &x * b), &(b.transpose() * &x * a + s.map_or_else(|| Mat::zeros(b.ncols(), n), |s| s.transpose())), "dare")?;
+    let k = solve(
+        &(r + b.transpose() * &x * b),
+        &(b.transpose() * &x * a + s.map_or_else(|| Mat::zeros(b.ncols(), n), |s| s.transpose())),
+        "dare",
+    )?;
     if crate::linalg::spectral_radius(&(a - b * k)) >= 1.0 {
         return Err(ill_posed(residual));
     }
@@ -165,7 +201,12 @@ mod tests {
     fn care_scalar_closed_form() {
         // 2 a x - g x^2 + q = 0 -> x = (a + sqrt(a^2 + g q)) / g
         let (a, g, q) = (1.5, 2.0, 3.0);
-        let (x, res) = care_g(&Mat::from_element(1, 1, a), &Mat::from_element(1, 1, g), &Mat::from_element(1, 1, q)).unwrap();
+        let (x, res) = care_g(
+            &Mat::from_element(1, 1, a),
+            &Mat::from_element(1, 1, g),
+            &Mat::from_element(1, 1, q),
+        )
+        .unwrap();
         assert!((x[(0, 0)] - (a + (a * a + g * q).sqrt()) / g).abs() < 1e-14);
         assert!(res < 1e-15);
     }
@@ -187,14 +228,24 @@ mod tests {
         // the imaginary axis; no stabilising solution exists.
         let a = Mat::from_row_slice(2, 2, &[0.0, 1.0, -1.0, 0.0]);
         let err = care_g(&a, &Mat::zeros(2, 2), &Mat::zeros(2, 2)).unwrap_err();
-        assert!(matches!(err, ControlError::NoStabilisingSolution { .. }), "{err}");
+        assert!(
+            matches!(err, ControlError::NoStabilisingSolution { .. }),
+            "{err}"
+        );
     }
 
     #[test]
     fn dare_scalar_closed_form() {
         // x = a^2 x - a^2 x^2 b^2/(r + b^2 x) + q with a = 2, b = 1, q = 1, r = 1:
         // x^2 - 4x - 1 = 0 -> x = 2 + sqrt 5
-        let (x, res) = dare(&Mat::from_element(1, 1, 2.0), &Mat::from_element(1, 1, 1.0), &Mat::from_element(1, 1, 1.0), &Mat::from_element(1, 1, 1.0), None).unwrap();
+        let (x, res) = dare(
+            &Mat::from_element(1, 1, 2.0),
+            &Mat::from_element(1, 1, 1.0),
+            &Mat::from_element(1, 1, 1.0),
+            &Mat::from_element(1, 1, 1.0),
+            None,
+        )
+        .unwrap();
         assert!((x[(0, 0)] - (2.0 + 5f64.sqrt())).abs() < 1e-13);
         assert!(res < 1e-14);
     }

@@ -23,7 +23,9 @@ pub struct DiscreteBlock {
 impl DiscreteBlock {
     pub fn new(sys: &StateSpace) -> Result<Self> {
         if sys.dt.is_none() {
-            return Err(ControlError::InvalidParameter("DiscreteBlock needs a discrete system".into()));
+            return Err(ControlError::InvalidParameter(
+                "DiscreteBlock needs a discrete system".into(),
+            ));
         }
         let (n, m, p) = (sys.nstates(), sys.ninputs(), sys.noutputs());
         Ok(Self {
@@ -69,7 +71,9 @@ impl DiscreteBlock {
     /// Restores a state (and the remembered input) saved with [`state`](Self::state) / `input`.
     pub fn set_state(&mut self, x: &[f64], u: &[f64]) -> Result<()> {
         if x.len() != self.x.len() || u.len() != self.u.len() {
-            return Err(ControlError::Dimension("DiscreteBlock::set_state: wrong length".into()));
+            return Err(ControlError::Dimension(
+                "DiscreteBlock::set_state: wrong length".into(),
+            ));
         }
         self.x.copy_from_slice(x);
         self.u.copy_from_slice(u);
@@ -97,9 +101,20 @@ pub struct CascadeRuntime {
 
 impl CascadeRuntime {
     pub fn new(blocks: &[StateSpace], sign: f64) -> Result<Self> {
-        let blocks: Vec<DiscreteBlock> = blocks.iter().map(DiscreteBlock::new).collect::<Result<_>>()?;
-        let p = blocks.last().ok_or_else(|| ControlError::Dimension("empty cascade".into()))?.y.len();
-        Ok(Self { blocks, sign, out: vec![0.0; p] })
+        let blocks: Vec<DiscreteBlock> = blocks
+            .iter()
+            .map(DiscreteBlock::new)
+            .collect::<Result<_>>()?;
+        let p = blocks
+            .last()
+            .ok_or_else(|| ControlError::Dimension("empty cascade".into()))?
+            .y
+            .len();
+        Ok(Self {
+            blocks,
+            sign,
+            out: vec![0.0; p],
+        })
     }
 
     /// Output of the chain for input `u` (no state change).
@@ -143,8 +158,20 @@ mod tests {
 
     #[test]
     fn cascade_runtime_equals_series_simulation() {
-        let g1 = c2d(&crate::Zpk::real(&[-3.0], &[-1.0, -8.0], 4.0).to_ss().unwrap(), 0.01, Method::Tustin).unwrap();
-        let g2 = c2d(&crate::Zpk::real(&[-20.0], &[-5.0], 2.0).to_ss().unwrap(), 0.01, Method::Tustin).unwrap();
+        let g1 = c2d(
+            &crate::Zpk::real(&[-3.0], &[-1.0, -8.0], 4.0)
+                .to_ss()
+                .unwrap(),
+            0.01,
+            Method::Tustin,
+        )
+        .unwrap();
+        let g2 = c2d(
+            &crate::Zpk::real(&[-20.0], &[-5.0], 2.0).to_ss().unwrap(),
+            0.01,
+            Method::Tustin,
+        )
+        .unwrap();
         let series = g1.series(&g2).unwrap();
         let u: Vec<Vec<f64>> = (0..200).map(|k| vec![(k as f64 * 0.07).sin()]).collect();
         let expected = series.simulate(&u).unwrap();

@@ -25,7 +25,12 @@ impl StateSpace {
     /// System with an optional sample time; checks the dimensions.
     pub fn with_dt(a: Mat, b: Mat, c: Mat, d: Mat, dt: Option<f64>) -> Result<Self> {
         let n = a.nrows();
-        if a.ncols() != n || b.nrows() != n || c.ncols() != n || d.nrows() != c.nrows() || d.ncols() != b.ncols() {
+        if a.ncols() != n
+            || b.nrows() != n
+            || c.ncols() != n
+            || d.nrows() != c.nrows()
+            || d.ncols() != b.ncols()
+        {
             return Err(ControlError::Dimension(format!(
                 "A {}x{}, B {}x{}, C {}x{}, D {}x{}",
                 a.nrows(),
@@ -41,7 +46,9 @@ impl StateSpace {
         if let Some(h) = dt
             && !(h.is_finite() && h > 0.0)
         {
-            return Err(ControlError::InvalidParameter(format!("sample time {h} must be finite and > 0")));
+            return Err(ControlError::InvalidParameter(format!(
+                "sample time {h} must be finite and > 0"
+            )));
         }
         Ok(Self { a, b, c, d, dt })
     }
@@ -49,7 +56,13 @@ impl StateSpace {
     /// A static gain `y = D u`.
     pub fn gain(d: Mat) -> Self {
         let (p, m) = d.shape();
-        Self { a: Mat::zeros(0, 0), b: Mat::zeros(0, m), c: Mat::zeros(p, 0), d, dt: None }
+        Self {
+            a: Mat::zeros(0, 0),
+            b: Mat::zeros(0, m),
+            c: Mat::zeros(p, 0),
+            d,
+            dt: None,
+        }
     }
 
     /// The same matrices tagged with the sample time `dt` (e.g. a static gain in a discrete loop).
@@ -85,7 +98,9 @@ impl StateSpace {
         match (self.dt, other.dt) {
             (None, None) => Ok(()),
             (Some(a), Some(b)) if (a - b).abs() <= 1e-12 * a.abs() => Ok(()),
-            _ => Err(ControlError::Dimension(format!("{what}: systems with different sample times"))),
+            _ => Err(ControlError::Dimension(format!(
+                "{what}: systems with different sample times"
+            ))),
         }
     }
 
@@ -102,33 +117,53 @@ impl StateSpace {
         let (n1, n2) = (self.nstates(), other.nstates());
         let mut a = Mat::zeros(n1 + n2, n1 + n2);
         a.view_mut((0, 0), (n1, n1)).copy_from(&self.a);
-        a.view_mut((n1, 0), (n2, n1)).copy_from(&(&other.b * &self.c));
+        a.view_mut((n1, 0), (n2, n1))
+            .copy_from(&(&other.b * &self.c));
         a.view_mut((n1, n1), (n2, n2)).copy_from(&other.a);
         let mut b = Mat::zeros(n1 + n2, self.ninputs());
         b.view_mut((0, 0), (n1, self.ninputs())).copy_from(&self.b);
-        b.view_mut((n1, 0), (n2, self.ninputs())).copy_from(&(&other.b * &self.d));
+        b.view_mut((n1, 0), (n2, self.ninputs()))
+            .copy_from(&(&other.b * &self.d));
         let mut c = Mat::zeros(other.noutputs(), n1 + n2);
-        c.view_mut((0, 0), (other.noutputs(), n1)).copy_from(&(&other.d * &self.c));
-        c.view_mut((0, n1), (other.noutputs(), n2)).copy_from(&other.c);
+        c.view_mut((0, 0), (other.noutputs(), n1))
+            .copy_from(&(&other.d * &self.c));
+        c.view_mut((0, n1), (other.noutputs(), n2))
+            .copy_from(&other.c);
         let d = &other.d * &self.d;
-        Ok(Self { a, b, c, d, dt: self.dt })
+        Ok(Self {
+            a,
+            b,
+            c,
+            d,
+            dt: self.dt,
+        })
     }
 
     /// `self + other` (same inputs, outputs added).
     pub fn parallel(&self, other: &Self) -> Result<Self> {
         self.check_same_domain(other, "parallel")?;
         if self.ninputs() != other.ninputs() || self.noutputs() != other.noutputs() {
-            return Err(ControlError::Dimension("parallel: input/output counts differ".into()));
+            return Err(ControlError::Dimension(
+                "parallel: input/output counts differ".into(),
+            ));
         }
         let (n1, n2) = (self.nstates(), other.nstates());
         let a = block_diag(&self.a, &other.a);
         let mut b = Mat::zeros(n1 + n2, self.ninputs());
         b.view_mut((0, 0), (n1, self.ninputs())).copy_from(&self.b);
-        b.view_mut((n1, 0), (n2, self.ninputs())).copy_from(&other.b);
+        b.view_mut((n1, 0), (n2, self.ninputs()))
+            .copy_from(&other.b);
         let mut c = Mat::zeros(self.noutputs(), n1 + n2);
         c.view_mut((0, 0), (self.noutputs(), n1)).copy_from(&self.c);
-        c.view_mut((0, n1), (self.noutputs(), n2)).copy_from(&other.c);
-        Ok(Self { a, b, c, d: &self.d + &other.d, dt: self.dt })
+        c.view_mut((0, n1), (self.noutputs(), n2))
+            .copy_from(&other.c);
+        Ok(Self {
+            a,
+            b,
+            c,
+            d: &self.d + &other.d,
+            dt: self.dt,
+        })
     }
 
     /// Block-diagonal append: inputs and outputs stacked.
@@ -145,7 +180,11 @@ impl StateSpace {
 
     /// Scales the output: `k * self`.
     pub fn scale_output(&self, k: f64) -> Self {
-        Self { c: &self.c * k, d: &self.d * k, ..self.clone() }
+        Self {
+            c: &self.c * k,
+            d: &self.d * k,
+            ..self.clone()
+        }
     }
 
     /// Closed loop of `self` (forward path) with `feedback` in the return path, with sign `sign`
@@ -154,11 +193,16 @@ impl StateSpace {
         self.check_same_domain(feedback, "feedback")?;
         let (p, m) = (self.noutputs(), self.ninputs());
         if feedback.ninputs() != p || feedback.noutputs() != m {
-            return Err(ControlError::Dimension("feedback: return path must map outputs to inputs".into()));
+            return Err(ControlError::Dimension(
+                "feedback: return path must map outputs to inputs".into(),
+            ));
         }
         let (n1, n2) = (self.nstates(), feedback.nstates());
         // u = r + s (C2 x2 + D2 y), y = C1 x1 + D1 u  =>  (I - s D1 D2) y = C1 x1 + D1 r + s D1 C2 x2
-        let e = inv(&(Mat::identity(p, p) - &self.d * &feedback.d * sign), "feedback (algebraic loop)")?;
+        let e = inv(
+            &(Mat::identity(p, p) - &self.d * &feedback.d * sign),
+            "feedback (algebraic loop)",
+        )?;
         let y_x1 = &e * &self.c;
         let y_x2 = &e * &self.d * &feedback.c * sign;
         let y_r = &e * &self.d;
@@ -167,17 +211,27 @@ impl StateSpace {
         let u_x2 = &feedback.c * sign + &feedback.d * &y_x2 * sign;
         let u_r = Mat::identity(m, m) + &feedback.d * &y_r * sign;
         let mut a = Mat::zeros(n1 + n2, n1 + n2);
-        a.view_mut((0, 0), (n1, n1)).copy_from(&(&self.a + &self.b * &u_x1));
+        a.view_mut((0, 0), (n1, n1))
+            .copy_from(&(&self.a + &self.b * &u_x1));
         a.view_mut((0, n1), (n1, n2)).copy_from(&(&self.b * &u_x2));
-        a.view_mut((n1, 0), (n2, n1)).copy_from(&(&feedback.b * &y_x1));
-        a.view_mut((n1, n1), (n2, n2)).copy_from(&(&feedback.a + &feedback.b * &y_x2));
+        a.view_mut((n1, 0), (n2, n1))
+            .copy_from(&(&feedback.b * &y_x1));
+        a.view_mut((n1, n1), (n2, n2))
+            .copy_from(&(&feedback.a + &feedback.b * &y_x2));
         let mut b = Mat::zeros(n1 + n2, m);
         b.view_mut((0, 0), (n1, m)).copy_from(&(&self.b * &u_r));
-        b.view_mut((n1, 0), (n2, m)).copy_from(&(&feedback.b * &y_r));
+        b.view_mut((n1, 0), (n2, m))
+            .copy_from(&(&feedback.b * &y_r));
         let mut c = Mat::zeros(p, n1 + n2);
         c.view_mut((0, 0), (p, n1)).copy_from(&y_x1);
         c.view_mut((0, n1), (p, n2)).copy_from(&y_x2);
-        Ok(Self { a, b, c, d: y_r, dt: self.dt })
+        Ok(Self {
+            a,
+            b,
+            c,
+            d: y_r,
+            dt: self.dt,
+        })
     }
 
     /// Selects output `i` and input `j` as a SISO system.
@@ -203,7 +257,9 @@ impl StateSpace {
             m[(i, i)] += s;
         }
         let b = self.b.map(|v| C64::new(v, 0.0));
-        let x = m.lu().solve(&b).unwrap_or_else(|| DMatrix::from_element(n, self.ninputs(), C64::new(f64::NAN, f64::NAN)));
+        let x = m.lu().solve(&b).unwrap_or_else(|| {
+            DMatrix::from_element(n, self.ninputs(), C64::new(f64::NAN, f64::NAN))
+        });
         self.c.map(|v| C64::new(v, 0.0)) * x + d
     }
 
@@ -222,7 +278,13 @@ impl StateSpace {
         if !h.iter().all(|v| v.re.is_finite() && v.im.is_finite()) {
             return vec![f64::NAN; h.nrows().min(h.ncols())];
         }
-        let Some(svd) = nalgebra::SVD::try_new(h.clone(), false, false, f64::EPSILON, crate::linalg::MAX_QR_ITERATIONS) else {
+        let Some(svd) = nalgebra::SVD::try_new(
+            h.clone(),
+            false,
+            false,
+            f64::EPSILON,
+            crate::linalg::MAX_QR_ITERATIONS,
+        ) else {
             return vec![f64::NAN; h.nrows().min(h.ncols())];
         };
         let mut s: Vec<f64> = svd.singular_values.iter().copied().collect();
@@ -237,17 +299,25 @@ impl StateSpace {
             return Ok(self.d.clone());
         }
         match self.dt {
-            None => Ok(&self.d - &self.c * crate::linalg::solve(&self.a, &self.b, "dc_gain (pole at s = 0)")?),
+            None => Ok(&self.d
+                - &self.c * crate::linalg::solve(&self.a, &self.b, "dc_gain (pole at s = 0)")?),
             Some(_) => {
                 let m = Mat::identity(n, n) - &self.a;
-                Ok(&self.d + &self.c * crate::linalg::solve(&m, &self.b, "dc_gain (pole at z = 1)")?)
+                Ok(&self.d
+                    + &self.c * crate::linalg::solve(&m, &self.b, "dc_gain (pole at z = 1)")?)
             }
         }
     }
 
     /// State transformation `x = T xn`: returns `(T^-1 A T, T^-1 B, C T, D)`.
     pub fn transform(&self, t: &Mat, t_inv: &Mat) -> Self {
-        Self { a: t_inv * &self.a * t, b: t_inv * &self.b, c: &self.c * t, d: self.d.clone(), dt: self.dt }
+        Self {
+            a: t_inv * &self.a * t,
+            b: t_inv * &self.b,
+            c: &self.c * t,
+            d: self.d.clone(),
+            dt: self.dt,
+        }
     }
 
     /// Balanced realisation by the square-root method (Laub et al. 1987) of a stable continuous system,
@@ -255,7 +325,9 @@ impl StateSpace {
     /// realisation. Returns the system and its Hankel singular values (all, largest first).
     pub fn balreal(&self, tol: f64) -> Result<(Self, Vec<f64>)> {
         if self.dt.is_some() {
-            return Err(ControlError::InvalidParameter("balreal is implemented for continuous systems".into()));
+            return Err(ControlError::InvalidParameter(
+                "balreal is implemented for continuous systems".into(),
+            ));
         }
         if !self.is_stable() {
             return Err(ControlError::Unstable("balreal: system".into()));
@@ -264,7 +336,12 @@ impl StateSpace {
         if n == 0 {
             return Ok((self.clone(), Vec::new()));
         }
-        for (m, name) in [(&self.a, "A"), (&self.b, "B"), (&self.c, "C"), (&self.d, "D")] {
+        for (m, name) in [
+            (&self.a, "A"),
+            (&self.b, "B"),
+            (&self.c, "C"),
+            (&self.d, "D"),
+        ] {
             crate::linalg::check_finite(m, &format!("balreal: {name}"))?;
         }
         let p = lyap(&self.a, &(&self.b * self.b.transpose()))?;
@@ -273,14 +350,28 @@ impl StateSpace {
         let lq = psd_factor(&q);
         let prod = lq.transpose() * &lp;
         crate::linalg::check_finite(&prod, "balreal: Gramian factors")?;
-        let svd = nalgebra::SVD::try_new(prod, true, true, f64::EPSILON, crate::linalg::MAX_QR_ITERATIONS)
-            .ok_or(ControlError::NoConvergence { what: "balreal SVD", iterations: crate::linalg::MAX_QR_ITERATIONS, change: f64::NAN })?;
+        let svd = nalgebra::SVD::try_new(
+            prod,
+            true,
+            true,
+            f64::EPSILON,
+            crate::linalg::MAX_QR_ITERATIONS,
+        )
+        .ok_or(ControlError::NoConvergence {
+            what: "balreal SVD",
+            iterations: crate::linalg::MAX_QR_ITERATIONS,
+            change: f64::NAN,
+        })?;
         let u = svd.u.unwrap();
         let v_t = svd.v_t.unwrap();
         let mut idx: Vec<usize> = (0..svd.singular_values.len()).collect();
         idx.sort_by(|&i, &j| svd.singular_values[j].total_cmp(&svd.singular_values[i]));
         let hsv: Vec<f64> = idx.iter().map(|&i| svd.singular_values[i]).collect();
-        let keep: Vec<usize> = idx.iter().copied().filter(|&i| svd.singular_values[i] > tol * hsv[0]).collect();
+        let keep: Vec<usize> = idx
+            .iter()
+            .copied()
+            .filter(|&i| svd.singular_values[i] > tol * hsv[0])
+            .collect();
         let r = keep.len();
         let mut t = Mat::zeros(n, r);
         let mut t_inv = Mat::zeros(r, n);
@@ -296,7 +387,9 @@ impl StateSpace {
     /// Simulates a discrete system from zero state with the input sequence `u[k]` (one row each).
     pub fn simulate(&self, u: &[Vec<f64>]) -> Result<Vec<Vec<f64>>> {
         if self.dt.is_none() {
-            return Err(ControlError::InvalidParameter("simulate needs a discrete system".into()));
+            return Err(ControlError::InvalidParameter(
+                "simulate needs a discrete system".into(),
+            ));
         }
         let mut x = nalgebra::DVector::zeros(self.nstates());
         let mut out = Vec::with_capacity(u.len());
@@ -325,10 +418,22 @@ impl FrequencyEvaluator {
     pub fn new(sys: &StateSpace) -> Self {
         let c = |m: &Mat| m.map(|v| C64::new(v, 0.0));
         if sys.nstates() == 0 {
-            return Self { h: DMatrix::zeros(0, 0), qb: DMatrix::zeros(0, sys.ninputs()), cq: DMatrix::zeros(sys.noutputs(), 0), d: c(&sys.d), dt: sys.dt };
+            return Self {
+                h: DMatrix::zeros(0, 0),
+                qb: DMatrix::zeros(0, sys.ninputs()),
+                cq: DMatrix::zeros(sys.noutputs(), 0),
+                d: c(&sys.d),
+                dt: sys.dt,
+            };
         }
         let (q, h) = sys.a.clone().hessenberg().unpack();
-        Self { h: c(&h), qb: c(&(q.transpose() * &sys.b)), cq: c(&(&sys.c * &q)), d: c(&sys.d), dt: sys.dt }
+        Self {
+            h: c(&h),
+            qb: c(&(q.transpose() * &sys.b)),
+            cq: c(&(&sys.c * &q)),
+            d: c(&sys.d),
+            dt: sys.dt,
+        }
     }
 
     /// `G(s)` at the complex point `s` (continuous) or `z` (discrete).
@@ -427,7 +532,12 @@ mod tests {
         assert!((cl - h1 / (1.0 + h1 * h2)).norm() < 1e-14);
         // Feedback with feedthrough on both sides (algebraic loop resolved exactly).
         let k1 = StateSpace::gain(Mat::from_element(1, 1, 0.5));
-        let cl = g1.parallel(&k1).unwrap().feedback(&k1, -1.0).unwrap().eval(s)[(0, 0)];
+        let cl = g1
+            .parallel(&k1)
+            .unwrap()
+            .feedback(&k1, -1.0)
+            .unwrap()
+            .eval(s)[(0, 0)];
         let f = h1 + 0.5;
         assert!((cl - f / (1.0 + 0.5 * f)).norm() < 1e-14);
     }
@@ -449,8 +559,20 @@ mod tests {
 
     #[test]
     fn hessenberg_evaluator_equals_direct_solve() {
-        let g = crate::Zpk::real(&[-3.0, -40.0], &[-1.0, -8.0, -20.0, -200.0], 50.0).to_ss().unwrap();
-        let k = crate::Zpk::new(vec![C64::new(-5.0, 30.0), C64::new(-5.0, -30.0)], vec![C64::new(-2.0, 0.0), C64::new(-7.0, 0.0), C64::new(-60.0, 0.0)], 3.0).to_ss().unwrap();
+        let g = crate::Zpk::real(&[-3.0, -40.0], &[-1.0, -8.0, -20.0, -200.0], 50.0)
+            .to_ss()
+            .unwrap();
+        let k = crate::Zpk::new(
+            vec![C64::new(-5.0, 30.0), C64::new(-5.0, -30.0)],
+            vec![
+                C64::new(-2.0, 0.0),
+                C64::new(-7.0, 0.0),
+                C64::new(-60.0, 0.0),
+            ],
+            3.0,
+        )
+        .to_ss()
+        .unwrap();
         let sys = g.append(&k).unwrap();
         let fe = FrequencyEvaluator::new(&sys);
         for w in [0.0, 0.3, 7.0, 99.0, 2500.0] {

@@ -39,9 +39,15 @@ impl Zpk {
         let num = strip_leading_zeros(num);
         let den = strip_leading_zeros(den);
         if den.is_empty() || num.is_empty() {
-            return Err(ControlError::InvalidParameter("transfer function with a zero polynomial".into()));
+            return Err(ControlError::InvalidParameter(
+                "transfer function with a zero polynomial".into(),
+            ));
         }
-        Ok(Self { zeros: roots(num), poles: roots(den), gain: num[0] / den[0] })
+        Ok(Self {
+            zeros: roots(num),
+            poles: roots(den),
+            gain: num[0] / den[0],
+        })
     }
 
     /// Value at the complex point `s`.
@@ -53,8 +59,16 @@ impl Zpk {
 
     /// Realisation as a cascade of first- and second-order sections.
     pub fn to_ss(&self) -> Result<StateSpace> {
-        if !self.gain.is_finite() || self.zeros.iter().chain(&self.poles).any(|r| !(r.re.is_finite() && r.im.is_finite())) {
-            return Err(ControlError::InvalidParameter("zero-pole-gain data must be finite".into()));
+        if !self.gain.is_finite()
+            || self
+                .zeros
+                .iter()
+                .chain(&self.poles)
+                .any(|r| !(r.re.is_finite() && r.im.is_finite()))
+        {
+            return Err(ControlError::InvalidParameter(
+                "zero-pole-gain data must be finite".into(),
+            ));
         }
         if self.zeros.len() > self.poles.len() {
             return Err(ControlError::InvalidParameter(format!(
@@ -86,12 +100,20 @@ impl Zpk {
         // Complex zero pairs left over need a second-order section made of two real poles.
         while let Some(z) = zero_pairs.pop() {
             let (Some(p1), Some(p2)) = (reals.pop(), reals.pop()) else {
-                return Err(ControlError::InvalidParameter("complex zeros cannot be paired with poles".into()));
+                return Err(ControlError::InvalidParameter(
+                    "complex zeros cannot be paired with poles".into(),
+                ));
             };
-            sections.push(Section { den: vec![1.0, -(p1 + p2), p1 * p2], num: vec![1.0, -2.0 * z.re, z.norm_sqr()] });
+            sections.push(Section {
+                den: vec![1.0, -(p1 + p2), p1 * p2],
+                num: vec![1.0, -2.0 * z.re, z.norm_sqr()],
+            });
         }
         for p in reals {
-            sections.push(Section { den: vec![1.0, -p], num: vec![1.0] });
+            sections.push(Section {
+                den: vec![1.0, -p],
+                num: vec![1.0],
+            });
         }
         // Remaining real zeros go to sections with spare relative degree.
         for sec in sections.iter_mut() {
@@ -108,10 +130,19 @@ impl Zpk {
         let mut total = self.gain;
         let mut blocks = Vec::with_capacity(sections.len());
         for sec in &sections {
-            let w_ref = sec.den.last().map(|c| c.abs().powf(1.0 / (sec.den.len() - 1) as f64)).unwrap_or(1.0).max(1e-3);
+            let w_ref = sec
+                .den
+                .last()
+                .map(|c| c.abs().powf(1.0 / (sec.den.len() - 1) as f64))
+                .unwrap_or(1.0)
+                .max(1e-3);
             let s = C64::new(0.0, w_ref);
             let mag = (poly_eval(&sec.num, s) / poly_eval(&sec.den, s)).norm();
-            let norm = if mag.is_finite() && mag > 0.0 { 1.0 / mag } else { 1.0 };
+            let norm = if mag.is_finite() && mag > 0.0 {
+                1.0 / mag
+            } else {
+                1.0
+            };
             total /= norm;
             let num: Vec<f64> = sec.num.iter().map(|c| c * norm).collect();
             blocks.push(section_ss(&num, &sec.den));
@@ -120,7 +151,11 @@ impl Zpk {
         let share = total.abs().powf(1.0 / n_sec);
         let mut sys: Option<StateSpace> = None;
         for (i, mut blk) in blocks.into_iter().enumerate() {
-            let k = if i == 0 { share * total.signum() } else { share };
+            let k = if i == 0 {
+                share * total.signum()
+            } else {
+                share
+            };
             blk = blk.scale_output(k);
             sys = Some(match sys {
                 None => blk,
@@ -143,7 +178,9 @@ pub fn tf_matrix_to_ss(entries: &[Vec<Zpk>]) -> Result<StateSpace> {
     let p = entries.len();
     let m = entries.first().map(|r| r.len()).unwrap_or(0);
     if p == 0 || m == 0 || entries.iter().any(|r| r.len() != m) {
-        return Err(ControlError::Dimension("transfer matrix rows must have equal length".into()));
+        return Err(ControlError::Dimension(
+            "transfer matrix rows must have equal length".into(),
+        ));
     }
     let mut columns: Vec<StateSpace> = Vec::with_capacity(m);
     for j in 0..m {
@@ -244,16 +281,24 @@ fn split_roots(roots: &[C64]) -> Result<(Vec<C64>, Vec<f64>)> {
         }
     }
     for p in &pairs {
-        let pos = negative.iter().position(|q| (q.conj() - p).norm() <= 1e-8 * p.norm());
+        let pos = negative
+            .iter()
+            .position(|q| (q.conj() - p).norm() <= 1e-8 * p.norm());
         match pos {
             Some(i) => {
                 negative.swap_remove(i);
             }
-            None => return Err(ControlError::InvalidParameter(format!("complex root {p} has no conjugate"))),
+            None => {
+                return Err(ControlError::InvalidParameter(format!(
+                    "complex root {p} has no conjugate"
+                )));
+            }
         }
     }
     if !negative.is_empty() {
-        return Err(ControlError::InvalidParameter("complex roots without conjugates".into()));
+        return Err(ControlError::InvalidParameter(
+            "complex roots without conjugates".into(),
+        ));
     }
     Ok((pairs, reals))
 }
@@ -307,7 +352,10 @@ mod tests {
             let s = C64::new(0.0, w);
             let a = sys.eval(s)[(0, 0)];
             let b = h.eval(s);
-            assert!((a - b).norm() <= tol * b.norm().max(1e-300), "w = {w}: {a} vs {b}");
+            assert!(
+                (a - b).norm() <= tol * b.norm().max(1e-300),
+                "w = {w}: {a} vs {b}"
+            );
         }
     }
 
@@ -316,13 +364,23 @@ mod tests {
         let fp = [C64::new(-314.159, 395.841), C64::new(-314.159, -395.841)];
         let h11 = Zpk::new(
             vec![C64::new(-753.982, 0.0), C64::new(-565.487, 0.0)],
-            vec![C64::new(-16.6504, 0.0), C64::new(-251.327, 0.0), fp[0], fp[1]],
+            vec![
+                C64::new(-16.6504, 0.0),
+                C64::new(-251.327, 0.0),
+                fp[0],
+                fp[1],
+            ],
             2165.2,
         );
         check_fr(&h11, 1e-12);
         let h12 = Zpk::new(
             vec![C64::new(-18.8496, 0.0)],
-            vec![C64::new(-21.9911, 0.0), C64::new(-116.239, 0.0), fp[0], fp[1]],
+            vec![
+                C64::new(-21.9911, 0.0),
+                C64::new(-116.239, 0.0),
+                fp[0],
+                fp[1],
+            ],
             4.5394e6,
         );
         check_fr(&h12, 1e-12);
@@ -333,7 +391,11 @@ mod tests {
         // S&P example 9.3 plant 200/((10s+1)(0.05s+1)^2) and a notch-like complex zero pair on real poles.
         let g = Zpk::real(&[], &[-0.1, -20.0, -20.0], 200.0 / (10.0 * 0.05 * 0.05));
         check_fr(&g, 1e-12);
-        let n = Zpk::new(vec![C64::new(-1.0, 5.0), C64::new(-1.0, -5.0)], vec![C64::new(-2.0, 0.0), C64::new(-30.0, 0.0)], 3.0);
+        let n = Zpk::new(
+            vec![C64::new(-1.0, 5.0), C64::new(-1.0, -5.0)],
+            vec![C64::new(-2.0, 0.0), C64::new(-30.0, 0.0)],
+            3.0,
+        );
         check_fr(&n, 1e-12);
     }
 
@@ -353,13 +415,20 @@ mod tests {
         let mk = |k| {
             Zpk::new(
                 vec![C64::new(-753.982, 0.0), C64::new(-565.487, 0.0)],
-                vec![C64::new(-16.6504, 0.0), C64::new(-251.327, 0.0), fp[0], fp[1]],
+                vec![
+                    C64::new(-16.6504, 0.0),
+                    C64::new(-251.327, 0.0),
+                    fp[0],
+                    fp[1],
+                ],
                 k,
             )
         };
         let sys = tf_matrix_to_ss(&[vec![mk(2165.2)], vec![mk(349.95)]]).unwrap();
         assert_eq!(sys.nstates(), 4);
         let s = C64::new(0.0, 40.0);
-        assert!((sys.eval(s)[(1, 0)] - mk(349.95).eval(s)).norm() < 1e-10 * mk(349.95).eval(s).norm());
+        assert!(
+            (sys.eval(s)[(1, 0)] - mk(349.95).eval(s)).norm() < 1e-10 * mk(349.95).eval(s).norm()
+        );
     }
 }

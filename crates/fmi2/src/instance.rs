@@ -104,7 +104,12 @@ struct Table {
 
 impl Table {
     fn new(variables: &'static [Variable]) -> Table {
-        let max_dense = variables.iter().map(|v| v.value_reference as usize).filter(|&vr| vr < DENSE_VR_LIMIT).max().map_or(0, |m| m + 1);
+        let max_dense = variables
+            .iter()
+            .map(|v| v.value_reference as usize)
+            .filter(|&vr| vr < DENSE_VR_LIMIT)
+            .max()
+            .map_or(0, |m| m + 1);
         let mut dense = vec![u32::MAX; max_dense];
         let mut sparse = HashMap::new();
         for (i, v) in variables.iter().enumerate() {
@@ -115,7 +120,11 @@ impl Table {
                 sparse.insert(v.value_reference, i);
             }
         }
-        Table { variables, dense, sparse }
+        Table {
+            variables,
+            dense,
+            sparse,
+        }
     }
 
     fn index_of(&self, vr: ValueReference) -> Option<usize> {

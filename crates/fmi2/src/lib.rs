@@ -133,7 +133,9 @@ pub mod units;
 mod uri;
 mod variables;
 
-pub use model::{Context, DefaultExperiment, Experiment, Model, ModelInfo, StepError, get_reals_evaluating_once};
+pub use model::{
+    Context, DefaultExperiment, Experiment, Model, ModelInfo, StepError, get_reals_evaluating_once,
+};
 pub use model_description::{guid, model_description};
 pub use self_test::self_test;
 pub use serialization::{StateReader, StateWriter};

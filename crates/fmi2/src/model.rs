@@ -161,7 +161,11 @@ pub trait Model: Clone + Send + 'static {
     /// checked them), `values` as long. The default asks [`Model::get_real`] for each; a model whose
     /// outputs share work overrides it to do that work once per call. `Err((i, message))` names the
     /// position of the variable that failed.
-    fn get_reals(&mut self, vrs: &[ValueReference], values: &mut [f64]) -> Result<(), (usize, String)> {
+    fn get_reals(
+        &mut self,
+        vrs: &[ValueReference],
+        values: &mut [f64],
+    ) -> Result<(), (usize, String)> {
         for (i, (&vr, value)) in vrs.iter().zip(values).enumerate() {
             *value = self.get_real(vr).map_err(|e| (i, e))?;
         }
