@@ -5,6 +5,9 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 export CARGO_TERM_COLOR=never
+# Gates: the tree is in rustfmt's default style and clippy-clean (warnings are errors).
+cargo fmt --all --check
+cargo clippy --release --workspace --all-targets --locked -- -D warnings
 cargo build --release --workspace --locked
 ./target/release/marths package --out dist
 # Tests run in release mode: they reuse the release build above instead of compiling every

@@ -399,7 +399,7 @@ impl System {
 
     fn due(&self, i: usize, tick: u32) -> bool {
         let stride = self.nodes[i].stride;
-        stride == 1 || tick % stride == 0
+        stride == 1 || tick.is_multiple_of(stride)
     }
 
     fn set_inputs(&mut self, i: usize, links: &[usize]) -> Result<()> {

@@ -236,10 +236,7 @@ pub fn write_run_figures(
                 ),
                 Series::new(
                     "ideal (45 degrees)",
-                    vec![
-                        (xt[pk].abs() * -1.0, xt[pk].abs() * -1.0),
-                        (xt[pk].abs(), xt[pk].abs()),
-                    ],
+                    vec![(-xt[pk].abs(), -xt[pk].abs()), (xt[pk].abs(), xt[pk].abs())],
                     RED,
                 )
                 .dashed(),

@@ -52,10 +52,10 @@ pub const PAPER_TABLE1: [(&str, [[f64; 2]; 3]); 3] = [
 ];
 
 /// The paper's Table 2 nominal values: J7 [x, theta], J8 [x2, theta2, x3, theta3], J9, J10.
-pub fn paper_table2(
-    record: &str,
-    controller: &str,
-) -> Option<([f64; 2], [f64; 4], [f64; 2], [f64; 4])> {
+/// One row of the paper's Table 2: J7 (x, theta), J8 (x2, theta2, x3, theta3), J9 (x, theta), J10 (same as J8).
+pub type PaperTable2Row = ([f64; 2], [f64; 4], [f64; 2], [f64; 4]);
+
+pub fn paper_table2(record: &str, controller: &str) -> Option<PaperTable2Row> {
     Some(match (record, controller) {
         ("el-centro", "LQG") => (
             [10.33, 16.69],
@@ -841,7 +841,7 @@ fn campaign(
             writeln!(f, "{}", t.to_line())?;
             f.flush()?;
             let k = finished.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-            if k % 50 == 0 || k == total {
+            if k.is_multiple_of(50) || k == total {
                 eprintln!(
                     "  {} trials of {total} ({:.0} s)",
                     k,

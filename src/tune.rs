@@ -49,7 +49,7 @@ pub fn simulate_tracking(
     let h = dt / substeps as f64;
     let n = target[0].len();
     let mut meas = [Vec::with_capacity(n), Vec::with_capacity(n)];
-    for k in 0..n {
+    for (&target_1, &target_2) in target[0].iter().zip(&target[1]) {
         for j in 0..substeps {
             let y = plant.evaluate(&LabInputs::default()).x_meas;
             if j == 0 {
@@ -57,7 +57,7 @@ pub fn simulate_tracking(
                 meas[1].push(y[1]);
             }
             let inputs = ControllerInputs {
-                x_target: [target[0][k], target[1][k]],
+                x_target: [target_1, target_2],
                 x_meas: y,
             };
             let u = ctrl.evaluate(&inputs).u;

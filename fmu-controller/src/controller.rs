@@ -95,6 +95,9 @@ pub struct DesignSummary {
     pub eta: [f64; 2],
 }
 
+// One law per controller, built once at initialisation and never moved on the hot path: boxing
+// the large variant would only add an indirection to every sample.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, PartialEq)]
 enum Law {
     OpenLoop,

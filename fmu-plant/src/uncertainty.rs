@@ -116,7 +116,7 @@ impl NoiseSource {
         {
             return n;
         }
-        if self.next != Some(index) || index % SAMPLES_PER_STREAM == 0 {
+        if self.next != Some(index) || index.is_multiple_of(SAMPLES_PER_STREAM) {
             self.rng.set_stream(index / SAMPLES_PER_STREAM);
             self.rng
                 .set_word_pos(WORDS_PER_SAMPLE * u128::from(index % SAMPLES_PER_STREAM));

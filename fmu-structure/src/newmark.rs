@@ -225,7 +225,7 @@ impl Newmark {
         unsafe { std::slice::from_raw_parts(self.op.as_ptr().cast::<f64>(), 8 * self.op.len()) }
     }
 
-    /// Solves U_k (into `u_new`) from the state (U, V, A) at t_k-1 and a general load P_k, by the
+    /// Solves U_k from the state (U, V, A) at t_k-1 and a general load P_k, by the
     /// factorised solve Kbar U_k = P_k + M (a0 U + a2 V + a3 A) + C (a1 U + a4 V + a5 A) (allocates: the
     /// textbook step, the reference [`Newmark::step_into`] is tested against).
     pub fn solve(
@@ -236,12 +236,11 @@ impl Newmark {
         v: &DVector<f64>,
         a: &DVector<f64>,
         load: &DVector<f64>,
-        u_new: &mut DVector<f64>,
-    ) {
+    ) -> DVector<f64> {
         let k = &self.constants;
         let rhs =
             load + m * (u * k.a0 + v * k.a2 + a * k.a3) + c * (u * k.a1 + v * k.a4 + a * k.a5);
-        u_new.copy_from(&self.kbar.solve(&rhs));
+        self.kbar.solve(&rhs)
     }
 }
 
@@ -375,7 +374,6 @@ mod tests {
                 NewmarkConstants::average_acceleration(1.0 / 1024.0),
                 &unit,
             );
-            let mut reference = DVector::zeros(n);
             let (mut u, mut v, mut a) = (DVector::zeros(n), DVector::zeros(n), DVector::zeros(n));
             let mut u_new = DVector::zeros(n);
             let mut worst: f64 = 0.0;
@@ -386,7 +384,7 @@ mod tests {
                         * if f.m[(i, i)] > 0.0 { 1.0 } else { 0.1 }
                 });
                 nm.step_into(&u, &v, &a, load.as_slice(), &mut u_new);
-                nm.solve(&f.m, &f.c, &u, &v, &a, &load, &mut reference);
+                let reference = nm.solve(&f.m, &f.c, &u, &v, &a, &load);
                 let scale = reference.amax().max(1e-300);
                 worst = worst.max((&u_new - &reference).amax() / scale);
                 nm.constants().advance(&mut u, &mut v, &mut a, &reference);

@@ -139,7 +139,7 @@ impl PlantParameters {
                 self.frame_pole[1]
             ));
         }
-        if self.gains.iter().any(|g| *g == 0.0) {
+        if self.gains.contains(&0.0) {
             return Err("plant gains must be non-zero".into());
         }
         Ok(())
@@ -189,6 +189,18 @@ impl PlantParameters {
     }
 }
 
+impl PlantNominal {
+    /// Minimal balanced realisation (8 states for the benchmark) of the 2x2 plant,
+    /// command (mm) -> measured displacement (mm).
+    pub fn state_space(&self) -> marths_control::Result<marths_control::StateSpace> {
+        let z = |h: &Zpk| marths_control::Zpk::new(h.zeros.clone(), h.poles.clone(), h.gain);
+        marths_control::zpk::tf_matrix_to_ss(&[
+            vec![z(&self.h11), z(&self.h12)],
+            vec![z(&self.h21), z(&self.h22)],
+        ])
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -230,17 +242,5 @@ mod tests {
         let mut bad = p;
         assert!(bad.set(10, 5.0));
         assert!(bad.validate().unwrap_err().contains("plant_h2_pole_1"));
-    }
-}
-
-impl PlantNominal {
-    /// Minimal balanced realisation (8 states for the benchmark) of the 2x2 plant,
-    /// command (mm) -> measured displacement (mm).
-    pub fn state_space(&self) -> marths_control::Result<marths_control::StateSpace> {
-        let z = |h: &Zpk| marths_control::Zpk::new(h.zeros.clone(), h.poles.clone(), h.gain);
-        marths_control::zpk::tf_matrix_to_ss(&[
-            vec![z(&self.h11), z(&self.h12)],
-            vec![z(&self.h21), z(&self.h22)],
-        ])
     }
 }

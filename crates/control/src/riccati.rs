@@ -87,7 +87,7 @@ pub fn care_g(a: &Mat, g: &Mat, q: &Mat) -> Result<(Mat, f64)> {
             break;
         }
     }
-    if !(residual < RESIDUAL_TOL) {
+    if residual.is_nan() || residual >= RESIDUAL_TOL {
         return Err(ill_posed(residual));
     }
     // The solution must be stabilising: A - G X Hurwitz.
@@ -178,7 +178,7 @@ pub fn dare(a: &Mat, b: &Mat, q: &Mat, r: &Mat, s: Option<&Mat>) -> Result<(Mat,
         }
         None => dare_residual(a, b, q, r, &x),
     };
-    if !converged || !(residual < RESIDUAL_TOL) {
+    if !converged || residual.is_nan() || residual >= RESIDUAL_TOL {
         return Err(ill_posed(residual));
     }
     // The solution must be stabilising: A - B K Schur-stable.
