@@ -2,9 +2,9 @@
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
-use marths::cosim::Algorithm;
-use marths::design::DesignReport;
-use marths::run::{ControllerMode, RunSpec};
+use marths::commands::design::DesignReport;
+use marths::engine::cosim::Algorithm;
+use marths::engine::run::{ControllerMode, RunSpec};
 use marths_control::discretize::Method;
 use marths_control::rchp::RchpSpec;
 use std::path::PathBuf;
@@ -231,20 +231,23 @@ fn main() -> Result<()> {
 
 fn package(args: PackageArgs) -> Result<()> {
     let repo = std::env::current_dir()?;
-    for id in marths::package::FMUS {
-        let path = marths::package::package_fmu(id, &args.lib_dir, &repo, &args.out)?;
+    for id in marths::commands::package::FMUS {
+        let path = marths::commands::package::package_fmu(id, &args.lib_dir, &repo, &args.out)?;
         println!("{}", path.display());
     }
     for (name, sys) in [
-        ("benchmark.ssp", marths::ssp::benchmark_system("el-centro")),
-        ("tracking.ssp", marths::ssp::tracking_system("kobe")),
+        (
+            "benchmark.ssp",
+            marths::engine::ssp::benchmark_system("el-centro"),
+        ),
+        ("tracking.ssp", marths::engine::ssp::tracking_system("kobe")),
     ] {
         let p = args.out.join(name);
-        marths::ssp::write_ssp(&sys, &args.out, &p)?;
+        marths::engine::ssp::write_ssp(&sys, &args.out, &p)?;
         println!("{}", p.display());
     }
     if let Some(dir) = args.model_descriptions {
-        for p in marths::package::write_model_descriptions(&dir)? {
+        for p in marths::commands::package::write_model_descriptions(&dir)? {
             println!("{}", p.display());
         }
     }
@@ -329,13 +332,13 @@ fn run(args: RunArgs) -> Result<()> {
             "dist/benchmark.ssp"
         })
     });
-    let (mut desc, source) =
-        marths::ssp::SystemDescription::load(&system_path).with_context(|| {
+    let (mut desc, source) = marths::engine::ssp::SystemDescription::load(&system_path)
+        .with_context(|| {
             "loading the system (build it with `marths package`, or pass --system)".to_string()
         })?;
-    marths::run::apply_spec(&mut desc, &spec);
+    marths::engine::run::apply_spec(&mut desc, &spec);
     let dt = marths_benchmark::DT_S;
-    let mut points = marths::run::record_points(&spec.record, dt)?;
+    let mut points = marths::engine::run::record_points(&spec.record, dt)?;
     if let Some(d) = spec.duration {
         if !(d.is_finite() && d > 0.0) {
             anyhow::bail!("--duration {d}: must be a positive number of seconds");
@@ -348,7 +351,7 @@ fn run(args: RunArgs) -> Result<()> {
             2.0 * dt
         );
     }
-    let opts = marths::run::system_options(&spec);
+    let opts = marths::engine::run::system_options(&spec);
     let bar = if args.quiet {
         indicatif::ProgressBar::hidden()
     } else {
@@ -368,7 +371,7 @@ fn run(args: RunArgs) -> Result<()> {
         spec.scale
     ));
     let started = std::time::Instant::now();
-    let rec = marths::run::run_system(&desc, &source, &opts, points, |k| {
+    let rec = marths::engine::run::run_system(&desc, &source, &opts, points, |k| {
         bar.set_position(k as u64)
     })
     .with_context(|| format!("system {}", system_path.display()))?;
@@ -398,12 +401,16 @@ fn run(args: RunArgs) -> Result<()> {
     // Metrics first: a run whose evaluation fails leaves no results behind.
     let metrics = if args.tracking {
         let cols = rec.columns();
-        let tracking =
-            marths::metrics::tracking_metrics(&cols, "target", "plant", marths_benchmark::FS_HZ)?;
+        let tracking = marths::engine::metrics::tracking_metrics(
+            &cols,
+            "target",
+            "plant",
+            marths_benchmark::FS_HZ,
+        )?;
         println!("{}", tracking.table());
         tracking.to_json()
     } else {
-        let m = marths::run::benchmark_metrics(&rec)?;
+        let m = marths::engine::run::benchmark_metrics(&rec)?;
         println!("{}", m.table());
         m.to_json()
     };
@@ -422,7 +429,7 @@ fn run(args: RunArgs) -> Result<()> {
         "metrics": metrics,
     });
     // Figures, then the results: a run that fails anywhere leaves no results.csv behind.
-    let figures = marths::plot::write_run_figures(
+    let figures = marths::report::plot::write_run_figures(
         &rec,
         if args.tracking { "target" } else { "ns" },
         &args.out,
@@ -431,7 +438,7 @@ fn run(args: RunArgs) -> Result<()> {
     let csv = args.out.join("results.csv");
     rec.write_csv(&csv)?;
     let json = args.out.join("metrics.json");
-    marths::run::write_atomic(&json, &serde_json::to_string_pretty(&summary)?)?;
+    marths::engine::run::write_atomic(&json, &serde_json::to_string_pretty(&summary)?)?;
     println!(
         "results: {}  metrics: {}  figures: {}",
         csv.display(),
@@ -446,8 +453,8 @@ fn run(args: RunArgs) -> Result<()> {
 }
 
 fn metrics(args: MetricsArgs) -> Result<()> {
-    let cols = marths::metrics::read_csv_columns(&args.csv)?;
-    let s = marths::metrics::signals_from_columns(
+    let cols = marths::engine::metrics::read_csv_columns(&args.csv)?;
+    let s = marths::engine::metrics::signals_from_columns(
         &cols,
         &args.instances[0],
         &args.instances[1],
@@ -455,7 +462,7 @@ fn metrics(args: MetricsArgs) -> Result<()> {
         marths_benchmark::FS_HZ,
     )
     .with_context(|| format!("{}", args.csv.display()))?;
-    let m = marths::metrics::Metrics::compute(&s)?;
+    let m = marths::engine::metrics::Metrics::compute(&s)?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&m.to_json())?);
     } else {
@@ -466,16 +473,16 @@ fn metrics(args: MetricsArgs) -> Result<()> {
 
 fn tune_lqg(args: TuneArgs) -> Result<()> {
     let dt = marths_benchmark::DT_S;
-    let target = marths::tune::tracking_target("kobe", 0.4, dt)?;
+    let target = marths::commands::tune::tracking_target("kobe", 0.4, dt)?;
     let started = std::time::Instant::now();
-    let found = marths::tune::search(&target, dt, args.substeps);
+    let found = marths::commands::tune::search(&target, dt, args.substeps);
     println!(
         "{} candidates in {:.1} s; paper LQG: J1 {:?} ms, J2 {:?} %, J3 {:?} %",
         found.len(),
         started.elapsed().as_secs_f64(),
-        marths::tune::PAPER_LQG[0],
-        marths::tune::PAPER_LQG[1],
-        marths::tune::PAPER_LQG[2]
+        marths::commands::tune::PAPER_LQG[0],
+        marths::commands::tune::PAPER_LQG[1],
+        marths::commands::tune::PAPER_LQG[2]
     );
     println!(
         "{:>10} {:>8} {:>5} | {:>8} {:>8} | {:>7} {:>7} | {:>7} {:>7} | {:>6}",
@@ -506,8 +513,8 @@ fn reproduce(args: ReproduceArgs) -> Result<()> {
         .configs
         .iter()
         .map(|c| match c.as_str() {
-            "lab" => Ok(marths::reproduce::LAB),
-            "paper" => Ok(marths::reproduce::PAPER),
+            "lab" => Ok(marths::commands::reproduce::LAB),
+            "paper" => Ok(marths::commands::reproduce::PAPER),
             other => anyhow::bail!("unknown configuration '{other}' (lab, paper)"),
         })
         .collect::<Result<Vec<_>>>()?;
@@ -518,7 +525,7 @@ fn reproduce(args: ReproduceArgs) -> Result<()> {
         .num_threads(threads)
         .build_global()
         .ok();
-    let opts = marths::reproduce::ReproduceOptions {
+    let opts = marths::commands::reproduce::ReproduceOptions {
         out: args.out,
         dist: args.dist,
         trials: args.trials,
@@ -529,7 +536,7 @@ fn reproduce(args: ReproduceArgs) -> Result<()> {
         no_sensitivity: args.no_sensitivity,
     };
     let started = std::time::Instant::now();
-    let report = marths::reproduce::reproduce(&opts, |m| {
+    let report = marths::commands::reproduce::reproduce(&opts, |m| {
         eprintln!("[{:>6.1} s] {m}", started.elapsed().as_secs_f64())
     })?;
     println!("report: {}", report.display());
@@ -538,9 +545,9 @@ fn reproduce(args: ReproduceArgs) -> Result<()> {
 
 fn bench(args: BenchArgs) -> Result<()> {
     let mut opts = if args.quick {
-        marths::bench::BenchOptions::quick()
+        marths::commands::bench::BenchOptions::quick()
     } else {
-        marths::bench::BenchOptions::default()
+        marths::commands::bench::BenchOptions::default()
     };
     if args.no_fmpy {
         opts.python = None;
@@ -552,26 +559,33 @@ fn bench(args: BenchArgs) -> Result<()> {
         opts.trials = k;
     }
     let started = std::time::Instant::now();
-    let report = marths::bench::run_bench_with(&opts, |m| {
+    let report = marths::commands::bench::run_bench_with(&opts, |m| {
         eprintln!("[{:>6.1} s] {m}", started.elapsed().as_secs_f64())
     })?;
     print!("{}", report.table());
     if let Some(p) = args.json {
-        marths::run::write_atomic(&p, &serde_json::to_string_pretty(&report.to_json())?)?;
+        marths::engine::run::write_atomic(&p, &serde_json::to_string_pretty(&report.to_json())?)?;
         println!("report: {}", p.display());
     }
     Ok(())
 }
 
 fn realtime(args: RealtimeArgs) -> Result<()> {
-    let (mut desc, source) = marths::ssp::SystemDescription::load(&args.system)?;
+    let (mut desc, source) = marths::engine::ssp::SystemDescription::load(&args.system)?;
     let spec = RunSpec::default();
-    marths::run::apply_spec(&mut desc, &spec);
-    let mut sys = marths::cosim::System::build(&desc, &source, &marths::run::system_options(&spec))
-        .with_context(|| format!("system {}", args.system.display()))?;
+    marths::engine::run::apply_spec(&mut desc, &spec);
+    let mut sys = marths::engine::cosim::System::build(
+        &desc,
+        &source,
+        &marths::engine::run::system_options(&spec),
+    )
+    .with_context(|| format!("system {}", args.system.display()))?;
     let points = (args.duration * 1024.0).round() as usize;
-    let report =
-        marths::realtime::run_realtime(&mut sys, points, std::time::Duration::from_nanos(976_562))?;
+    let report = marths::commands::realtime::run_realtime(
+        &mut sys,
+        points,
+        std::time::Duration::from_nanos(976_562),
+    )?;
     print!("{}", report.table());
     Ok(())
 }

@@ -28,17 +28,17 @@
 #![cfg(all(target_os = "linux", target_env = "gnu"))]
 #![allow(clippy::missing_safety_doc)]
 
-use marths::cosim::System;
-use marths::fmu::{Fmu, Value};
-use marths::run::{RunSpec, apply_spec, system_options};
-use marths::ssp::SystemDescription;
+use marths::engine::cosim::System;
+use marths::engine::fmu::{Fmu, Value};
+use marths::engine::run::{RunSpec, apply_spec, system_options};
+use marths::engine::ssp::SystemDescription;
 use std::alloc::{GlobalAlloc, Layout};
 use std::cell::Cell;
 use std::ffi::c_void;
 use std::path::PathBuf;
 use std::sync::Mutex;
 
-use marths::realtime;
+use marths::commands::realtime;
 
 const WARMUP_STEPS: usize = 300;
 const MEASURED_STEPS: usize = 2000;
@@ -333,8 +333,8 @@ fn communication_points_do_not_allocate() {
 #[test]
 fn other_configurations_do_not_allocate() {
     let _serial = serial();
-    use marths::cosim::Algorithm;
-    use marths::run::ControllerMode;
+    use marths::engine::cosim::Algorithm;
+    use marths::engine::run::ControllerMode;
     let base = RunSpec::default();
     let cases = [
         (

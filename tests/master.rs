@@ -1,10 +1,10 @@
 //! End-to-end tests of the master on the packaged FMUs (`dist/`, built by
 //! `cargo build --release --workspace && target/release/marths package`; `MARTHS_DIST` overrides).
 
-use marths::cosim::{System, SystemOptions};
-use marths::fmu::{Fmu, Value};
-use marths::run::{ControllerMode, RunSpec};
-use marths::ssp::{Connection, FmuSource, SystemDescription, benchmark_system};
+use marths::engine::cosim::{System, SystemOptions};
+use marths::engine::fmu::{Fmu, Value};
+use marths::engine::run::{ControllerMode, RunSpec};
+use marths::engine::ssp::{Connection, FmuSource, SystemDescription, benchmark_system};
 use std::io::{Read, Write};
 use std::path::PathBuf;
 
@@ -225,17 +225,18 @@ fn el_centro_rchp_beats_open_loop_and_removes_the_delay() {
             controller: mode,
             ..RunSpec::default()
         };
-        let desc = marths::run::benchmark_description(&spec, false);
-        let points = marths::run::record_points(&spec.record, marths_benchmark::DT_S).unwrap();
-        let rec = marths::run::run_system(
+        let desc = marths::engine::run::benchmark_description(&spec, false);
+        let points =
+            marths::engine::run::record_points(&spec.record, marths_benchmark::DT_S).unwrap();
+        let rec = marths::engine::run::run_system(
             &desc,
             &source(),
-            &marths::run::system_options(&spec),
+            &marths::engine::run::system_options(&spec),
             points,
             |_| {},
         )
         .unwrap();
-        marths::run::benchmark_metrics(&rec).unwrap()
+        marths::engine::run::benchmark_metrics(&rec).unwrap()
     };
     let rchp = run(ControllerMode::Rchp);
     let open = run(ControllerMode::OpenLoop);
@@ -264,12 +265,12 @@ fn same_seeds_same_numbers_bit_for_bit() {
         duration: Some(1.0),
         ..RunSpec::default()
     };
-    let desc = marths::run::benchmark_description(&spec, false);
+    let desc = marths::engine::run::benchmark_description(&spec, false);
     let run = || {
-        marths::run::run_system(
+        marths::engine::run::run_system(
             &desc,
             &source(),
-            &marths::run::system_options(&spec),
+            &marths::engine::run::system_options(&spec),
             1025,
             |_| {},
         )

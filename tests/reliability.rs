@@ -12,10 +12,10 @@
 //! Needs the packaged FMUs in dist/ (`cargo build --release --workspace && target/release/marths
 //! package`; `MARTHS_DIST` overrides).
 
-use marths::cosim::{System, SystemOptions};
-use marths::fmu::{Fmu, Value};
-use marths::run::RunSpec;
-use marths::ssp::{FmuSource, SystemDescription};
+use marths::engine::cosim::{System, SystemOptions};
+use marths::engine::fmu::{Fmu, Value};
+use marths::engine::run::RunSpec;
+use marths::engine::ssp::{FmuSource, SystemDescription};
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -232,11 +232,11 @@ fn spec(seed: i32) -> RunSpec {
 
 fn run_benchmark(seed: i32, points: usize) -> Vec<u64> {
     let spec = spec(seed);
-    let desc = marths::run::benchmark_description(&spec, false);
-    let rec = marths::run::run_system(
+    let desc = marths::engine::run::benchmark_description(&spec, false);
+    let rec = marths::engine::run::run_system(
         &desc,
         &source(),
-        &marths::run::system_options(&spec),
+        &marths::engine::run::system_options(&spec),
         points,
         |_| {},
     )

@@ -3,13 +3,13 @@
 //! and plant at 1024 Hz) and "paper" (controller and plant at 16 x 1024 Hz, approximating the
 //! paper's continuous-time Simulink loop; the target stays at 1024 Hz).
 
-use crate::design::DesignReport;
-use crate::metrics::{Metrics, TrackingMetrics, tracking_metrics};
-use crate::plot::{BLUE, GREEN, GREY, ORANGE, Panel, RED, Series, write_png};
-use crate::run::{
+use crate::commands::design::DesignReport;
+use crate::engine::metrics::{Metrics, TrackingMetrics, tracking_metrics};
+use crate::engine::run::{
     ControllerMode, Recording, RunSpec, apply_spec, record_points, run_system, system_options,
 };
-use crate::ssp::{FmuSource, SystemDescription};
+use crate::engine::ssp::{FmuSource, SystemDescription};
+use crate::report::plot::{BLUE, GREEN, GREY, ORANGE, Panel, RED, Series, write_png};
 use anyhow::{Context, Result};
 use marths_benchmark::plant_parameters::{PLANT_PARAMETER_NAMES, PlantParameters};
 use marths_plant_model::uncertainty::UncertaintyCoefficients;
@@ -246,7 +246,7 @@ pub fn reproduce(opts: &ReproduceOptions, mut log: impl FnMut(&str)) -> Result<P
             f.file_name().unwrap().to_string_lossy()
         )?;
     }
-    crate::run::write_atomic(
+    crate::engine::run::write_atomic(
         &opts.out.join("design/design.json"),
         &serde_json::to_string_pretty(&design.to_json())?,
     )?;
@@ -393,7 +393,7 @@ pub fn reproduce(opts: &ReproduceOptions, mut log: impl FnMut(&str)) -> Result<P
         write_png(&opts.out.join(&f), 1200, 460, 1, 2, &panels)?;
         writeln!(md, "![Fig. 10 {}]({f})\n", cfg.name)?;
     }
-    crate::run::write_atomic(&opts.out.join("table1.csv"), &table1_csv)?;
+    crate::engine::run::write_atomic(&opts.out.join("table1.csv"), &table1_csv)?;
     // The noise-free RCHP numbers converge to the paper's as the loop approaches continuous time.
     log("table 1, convergence of the noise-free RCHP loop");
     writeln!(
@@ -476,7 +476,7 @@ pub fn reproduce(opts: &ReproduceOptions, mut log: impl FnMut(&str)) -> Result<P
                     ..RunSpec::default()
                 };
                 let rec = run_one(&bench_desc, &bench_src, &spec)?;
-                let m = crate::run::benchmark_metrics(&rec)?;
+                let m = crate::engine::run::benchmark_metrics(&rec)?;
                 Ok((record.to_string(), label.to_string(), m, rec))
             })
             .collect();
@@ -556,7 +556,7 @@ pub fn reproduce(opts: &ReproduceOptions, mut log: impl FnMut(&str)) -> Result<P
             let dir = opts
                 .out
                 .join(format!("fig11_{}_{}", cfg.name, label.to_lowercase()));
-            let figs = crate::plot::write_run_figures(
+            let figs = crate::report::plot::write_run_figures(
                 rec,
                 "ns",
                 &dir,
@@ -636,7 +636,7 @@ pub fn reproduce(opts: &ReproduceOptions, mut log: impl FnMut(&str)) -> Result<P
         write_png(&opts.out.join(&f), 1200, 1100, 3, 1, &panels)?;
         writeln!(md, "![Fig. 13 {}]({f})\n", cfg.name)?;
     }
-    crate::run::write_atomic(&opts.out.join("nominal.csv"), &nominal_csv)?;
+    crate::engine::run::write_atomic(&opts.out.join("nominal.csv"), &nominal_csv)?;
 
     // The rotation's J7/J9: investigation.
     writeln!(md, "## 4. Why J7 and J9 for theta differ from the paper\n")?;
@@ -676,7 +676,10 @@ pub fn reproduce(opts: &ReproduceOptions, mut log: impl FnMut(&str)) -> Result<P
             .par_iter()
             .map(|(label, spec)| {
                 let rec = run_one(&bench_desc, &bench_src, spec)?;
-                Ok((label.to_string(), crate::run::benchmark_metrics(&rec)?))
+                Ok((
+                    label.to_string(),
+                    crate::engine::run::benchmark_metrics(&rec)?,
+                ))
             })
             .collect();
         for r in rows {
@@ -739,7 +742,7 @@ pub fn reproduce(opts: &ReproduceOptions, mut log: impl FnMut(&str)) -> Result<P
         opts.threads
     )?;
     let report = opts.out.join("report.md");
-    crate::run::write_atomic(&report, &md)?;
+    crate::engine::run::write_atomic(&report, &md)?;
     Ok(report)
 }
 
@@ -828,7 +831,7 @@ fn campaign(
                 ..RunSpec::default()
             };
             let rec = run_one(desc, src, &spec)?;
-            let m = crate::run::benchmark_metrics(&rec)?;
+            let m = crate::engine::run::benchmark_metrics(&rec)?;
             let t = Trial {
                 key: key.clone(),
                 config: cfg.name.into(),
@@ -1041,7 +1044,7 @@ fn campaign(
     let f = format!("fig14_cdf_{}.png", cfg.name);
     write_png(&opts.out.join(&f), 1100, 800, 2, 2, &panels)?;
     writeln!(md, "![Fig. 14 {}]({f})\n", cfg.name)?;
-    crate::run::write_atomic(&dir.join("table2.csv"), &csv)?;
+    crate::engine::run::write_atomic(&dir.join("table2.csv"), &csv)?;
     Ok(done)
 }
 
@@ -1269,7 +1272,7 @@ fn sensitivity(
                 overrides: case.overrides.clone(),
                 ..RunSpec::default()
             };
-            let m = crate::run::benchmark_metrics(&run_one(desc, src, &spec)?)?.named();
+            let m = crate::engine::run::benchmark_metrics(&run_one(desc, src, &spec)?)?.named();
             Ok(SENSITIVITY_KEYS
                 .iter()
                 .map(|k| m.iter().find(|(n, _)| n == k).map_or(f64::NAN, |(_, v)| *v))
@@ -1427,7 +1430,7 @@ fn sensitivity(
             d,
         );
     }
-    crate::run::write_atomic(&opts.out.join("sensitivity.csv"), &csv)?;
+    crate::engine::run::write_atomic(&opts.out.join("sensitivity.csv"), &csv)?;
 
     // What the numbers say, for J8_x2.
     let j = SENSITIVITY_KEYS

@@ -1,9 +1,9 @@
 //! One virtual RTHS run of a system: build, step to the end of the record, record every output,
 //! write the results (CSV, metrics JSON) atomically.
 
-use crate::cosim::{Algorithm, System, SystemOptions};
-use crate::metrics::{Metrics, signals_from_columns};
-use crate::ssp::{FmuSource, SystemDescription};
+use crate::engine::cosim::{Algorithm, System, SystemOptions};
+use crate::engine::metrics::{Metrics, signals_from_columns};
+use crate::engine::ssp::{FmuSource, SystemDescription};
 use anyhow::{Context, Result, bail};
 use std::collections::HashMap;
 use std::io::Write;
@@ -176,9 +176,9 @@ pub fn record_points(record: &str, dt: f64) -> Result<usize> {
 /// and "target" get the record and scale, "plant" the plant and noise settings, "controller" the
 /// mode and (multi-rate) sample times. Components with other names are left as they are.
 pub fn apply_spec(sys: &mut SystemDescription, spec: &RunSpec) {
-    use crate::fmu::Value;
+    use crate::engine::fmu::Value;
     for c in &mut sys.components {
-        let set = |c: &mut crate::ssp::Component, name: &str, v: Value| match c
+        let set = |c: &mut crate::engine::ssp::Component, name: &str, v: Value| match c
             .parameters
             .iter_mut()
             .find(|(n, _)| n == name)
@@ -216,9 +216,9 @@ pub fn apply_spec(sys: &mut SystemDescription, spec: &RunSpec) {
 /// The shipped benchmark (or tracking) system with a run's settings applied.
 pub fn benchmark_description(spec: &RunSpec, tracking: bool) -> SystemDescription {
     let mut sys = if tracking {
-        crate::ssp::tracking_system(&spec.record)
+        crate::engine::ssp::tracking_system(&spec.record)
     } else {
-        crate::ssp::benchmark_system(&spec.record)
+        crate::engine::ssp::benchmark_system(&spec.record)
     };
     apply_spec(&mut sys, spec);
     sys

@@ -19,9 +19,9 @@
 //! Not done here (needs privileges or OS set-up, see docs/performance.md): SCHED_FIFO priority,
 //! CPU isolation/pinning, locked memory.
 
-use crate::cosim::System;
-use crate::run::{RunSpec, apply_spec, record_points, system_options};
-use crate::ssp::SystemDescription;
+use crate::engine::cosim::System;
+use crate::engine::run::{RunSpec, apply_spec, record_points, system_options};
+use crate::engine::ssp::SystemDescription;
 use anyhow::{Context, Result, bail};
 use std::path::Path;
 use std::time::{Duration, Instant};

@@ -1,6 +1,6 @@
 //! `marths design`: the RCHP design report for the benchmark's nominal plant (paper section 4).
 
-use crate::plot::{BLUE, GREEN, GREY, ORANGE, Panel, RED, Series, write_png};
+use crate::report::plot::{BLUE, GREEN, GREY, ORANGE, Panel, RED, Series, write_png};
 use anyhow::{Context, Result};
 use marths_control::analysis::{linear_grid, phase_delay, step_response};
 use marths_control::discretize::{Method, c2d};

@@ -173,7 +173,7 @@ pub fn write_png(
 /// Fig. 11-like actuator time histories (target vs measured) and Fig. 12-like synchronisation
 /// subspace plots (measured vs target) of a benchmark or tracking recording.
 pub fn write_run_figures(
-    rec: &crate::run::Recording,
+    rec: &crate::engine::run::Recording,
     target_instance: &str,
     dir: &Path,
     title: &str,

@@ -10,8 +10,8 @@
 //! The Jacobi option steps every instance on inputs from the previous point (one step of delay
 //! on every connection), for comparison.
 
-use crate::fmu::{Fmu, Slave, Value, VarType};
-use crate::ssp::{FmuSource, SystemDescription};
+use crate::engine::fmu::{Fmu, Slave, Value, VarType};
+use crate::engine::ssp::{FmuSource, SystemDescription};
 use anyhow::{Context, Result, anyhow, bail};
 use fmi::fmi2::schema::Causality;
 use std::collections::HashMap;

@@ -3,7 +3,7 @@
 //! quick-xml; only what a flat system of FMUs needs (components, connectors, inline parameter
 //! values, connections, default experiment).
 
-use crate::fmu::Value;
+use crate::engine::fmu::Value;
 use anyhow::{Context, Result, anyhow, bail};
 use quick_xml::events::{BytesDecl, BytesEnd, BytesStart, Event};
 use quick_xml::{Reader, Writer};
@@ -195,10 +195,10 @@ impl SystemDescription {
                             let name = param_name.clone().expect("checked");
                             let v = required(e, "value", label, pos)?;
                             let ty = match e.local_name().as_ref() {
-                                "Real" => crate::fmu::VarType::Real,
-                                "Integer" | "Enumeration" => crate::fmu::VarType::Integer,
-                                "Boolean" => crate::fmu::VarType::Boolean,
-                                _ => crate::fmu::VarType::String,
+                                "Real" => crate::engine::fmu::VarType::Real,
+                                "Integer" | "Enumeration" => crate::engine::fmu::VarType::Integer,
+                                "Boolean" => crate::engine::fmu::VarType::Boolean,
+                                _ => crate::engine::fmu::VarType::String,
                             };
                             let value = Value::parse(ty, &v).map_err(|m| {
                                 anyhow!("{label}: byte {pos}: parameter '{name}': {m}")

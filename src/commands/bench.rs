@@ -16,18 +16,18 @@
 //!   on all cores (each `System` built inside its worker: the FMI instances are not `Send`);
 //! * (f) the same system driven by a Python loop over fmpy (`scripts/bench_fmpy_loop.py`, a
 //!   subprocess) and the ratio of the per-step medians (target: Rust >= 30x faster);
-//! * (g) optionally, a paced real-time run ([`crate::realtime`]).
+//! * (g) optionally, a paced real-time run ([`crate::commands::realtime`]).
 //!
 //! On a shared machine (other builds running) the absolute numbers move; ratios are taken from
 //! measurements made in the same run, and campaign repeats alternate serial and parallel.
 
-use crate::cosim::{System, SystemOptions};
-use crate::fmu::{Fmu, Value, VarType};
-use crate::realtime::{RealtimeReport, Stats};
-use crate::run::{
+use crate::commands::realtime::{RealtimeReport, Stats};
+use crate::engine::cosim::{System, SystemOptions};
+use crate::engine::fmu::{Fmu, Value, VarType};
+use crate::engine::run::{
     RunSpec, apply_spec, benchmark_metrics, record_points, run_system, system_options,
 };
-use crate::ssp::{FmuSource, SystemDescription};
+use crate::engine::ssp::{FmuSource, SystemDescription};
 use anyhow::{Context, Result, anyhow, bail};
 use fmi::fmi2::schema::Causality;
 use rayon::prelude::*;
@@ -1091,7 +1091,11 @@ pub fn run_bench_with(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Re
         progress("(g) paced real-time run");
         let mut sys = System::build(&desc, &source, &sys_opts)?;
         let n = limit(Some(opts.realtime_s))? - 1;
-        let r = crate::realtime::run_realtime(&mut sys, n, Duration::from_secs_f64(COMM_STEP_S))?;
+        let r = crate::commands::realtime::run_realtime(
+            &mut sys,
+            n,
+            Duration::from_secs_f64(COMM_STEP_S),
+        )?;
         sys.terminate()?;
         Some(r)
     } else {

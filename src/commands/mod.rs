@@ -1,0 +1,8 @@
+//! One module per `marths` subcommand.
+
+pub mod bench;
+pub mod design;
+pub mod package;
+pub mod realtime;
+pub mod reproduce;
+pub mod tune;

@@ -1,0 +1,3 @@
+//! Output for people: figures.
+
+pub mod plot;
