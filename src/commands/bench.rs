@@ -23,7 +23,7 @@
 
 use crate::commands::realtime::{RealtimeReport, Stats};
 use crate::engine::cosim::{System, SystemOptions};
-use crate::engine::fmu::{Fmu, Value, VarType};
+use crate::engine::fmu::{Fmu, VarType};
 use crate::engine::run::{
     RunSpec, apply_spec, benchmark_metrics, record_points, run_system, system_options,
 };
@@ -606,13 +606,6 @@ pub fn machine() -> Machine {
     }
 }
 
-fn coerce(ty: VarType, v: &Value) -> Value {
-    match (ty, v) {
-        (VarType::Real, Value::Integer(i)) => Value::Real(*i as f64),
-        (_, v) => v.clone(),
-    }
-}
-
 fn elapsed_ns(t: Instant) -> u64 {
     t.elapsed().as_nanos() as u64
 }
@@ -654,7 +647,7 @@ fn fmu_costs(desc: &SystemDescription, opts: &BenchOptions) -> Result<Vec<FmuCos
                     fmu.model_identifier
                 )
             })?;
-            slave.set(var, &coerce(var.ty, value))?;
+            slave.set(var, &value.coerced_to(var.ty))?;
         }
         slave.enter_initialization_mode()?;
         slave.exit_initialization_mode()?;
@@ -1120,4 +1113,53 @@ pub fn run_bench_with(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Re
 /// Runs every measurement (quietly).
 pub fn run_bench(opts: &BenchOptions) -> Result<BenchReport> {
     run_bench_with(opts, |_| {})
+}
+
+// ---- the command ----
+
+#[derive(clap::Args)]
+pub struct BenchArgs {
+    /// A short smoke-test configuration (5 s records, fewer repeats).
+    #[arg(long)]
+    quick: bool,
+    /// Also write the report as JSON.
+    #[arg(long, value_name = "FILE")]
+    json: Option<PathBuf>,
+    /// Skip the fmpy comparison.
+    #[arg(long)]
+    no_fmpy: bool,
+    /// Length of the paced real-time run in seconds (0 skips it).
+    #[arg(long)]
+    realtime: Option<f64>,
+    /// Campaign trials per thread count.
+    #[arg(long)]
+    trials: Option<usize>,
+}
+
+/// `marths bench`.
+pub fn main(args: BenchArgs) -> Result<()> {
+    let mut opts = if args.quick {
+        crate::commands::bench::BenchOptions::quick()
+    } else {
+        crate::commands::bench::BenchOptions::default()
+    };
+    if args.no_fmpy {
+        opts.python = None;
+    }
+    if let Some(s) = args.realtime {
+        opts.realtime_s = s;
+    }
+    if let Some(k) = args.trials {
+        opts.trials = k;
+    }
+    let started = std::time::Instant::now();
+    let report = crate::commands::bench::run_bench_with(&opts, |m| {
+        eprintln!("[{:>6.1} s] {m}", started.elapsed().as_secs_f64())
+    })?;
+    print!("{}", report.table());
+    if let Some(p) = args.json {
+        crate::engine::run::write_atomic(&p, &serde_json::to_string_pretty(&report.to_json())?)?;
+        println!("report: {}", p.display());
+    }
+    Ok(())
 }

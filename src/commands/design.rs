@@ -7,7 +7,7 @@ use marths_control::discretize::{Method, c2d};
 use marths_control::rchp::{DelayStats, RchpDesign, RchpSpec, diagonal_settling_times};
 use marths_control::{Mat, StateSpace};
 use serde_json::{Value, json};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// Step for the settling-time analysis (s): the paper's 0.00878 s needs a grid much finer than
 /// 1/1024 s (on the 1/1024 s grid the same definition gives 0.0078 s).
@@ -336,4 +336,63 @@ pub fn ss_json(sys: &StateSpace) -> Value {
             .collect::<Vec<_>>()
     };
     json!({"a": m(&sys.a), "b": m(&sys.b), "c": m(&sys.c), "d": m(&sys.d)})
+}
+
+// ---- the command ----
+
+#[derive(clap::Args)]
+pub struct DesignArgs {
+    /// Write the full design (matrices included) as JSON to this file.
+    #[arg(long, value_name = "FILE")]
+    json: Option<PathBuf>,
+    /// Write the design figures (PNG) into this folder.
+    #[arg(long, value_name = "DIR")]
+    figures: Option<PathBuf>,
+    /// gamma = gamma_factor * gamma_min (must be > 1).
+    #[arg(long, default_value_t = 1.1)]
+    gamma_factor: f64,
+    /// Controller sample time in seconds.
+    #[arg(long, default_value_t = 1.0 / 1024.0)]
+    dt: f64,
+    /// Controller discretisation.
+    #[arg(long, value_enum, default_value_t = Discretisation::Tustin)]
+    method: Discretisation,
+    /// Extrapolation horizons in ms for actuators 1 and 2 (default: the designed loop's own delays).
+    #[arg(long, value_name = "MS", num_args = 2)]
+    pe_delay_ms: Option<Vec<f64>>,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum Discretisation {
+    Tustin,
+    Zoh,
+}
+
+/// `marths design`.
+pub fn main(args: DesignArgs) -> Result<()> {
+    let mut spec = RchpSpec::paper();
+    spec.gamma_factor = args.gamma_factor;
+    spec.dt = args.dt;
+    spec.target_dt = args.dt;
+    spec.method = match args.method {
+        Discretisation::Tustin => Method::Tustin,
+        Discretisation::Zoh => Method::Zoh,
+    };
+    if let Some(ms) = args.pe_delay_ms {
+        spec.pe_delay = ms.iter().map(|v| Some(v * 1e-3)).collect();
+    }
+    let plant = marths_controller_model::design::benchmark_plant_ss();
+    let report = DesignReport::new(&plant, &spec)?;
+    print!("{}", report.text());
+    if let Some(path) = args.json {
+        let text = serde_json::to_string_pretty(&report.to_json())?;
+        std::fs::write(&path, text).with_context(|| format!("writing {}", path.display()))?;
+        println!("design written to {}", path.display());
+    }
+    if let Some(dir) = args.figures {
+        for p in report.write_figures(&dir)? {
+            println!("figure written to {}", p.display());
+        }
+    }
+    Ok(())
 }

@@ -2,7 +2,9 @@
 
 pub mod bench;
 pub mod design;
+pub mod metrics;
 pub mod package;
 pub mod realtime;
 pub mod reproduce;
+pub mod run;
 pub mod tune;

@@ -173,3 +173,44 @@ pub fn write_model_descriptions(dir: &Path) -> Result<Vec<PathBuf>> {
         })
         .collect()
 }
+
+// ---- the command ----
+
+#[derive(clap::Args)]
+pub struct PackageArgs {
+    /// Folder of the built shared libraries (lib<modelIdentifier>.so).
+    #[arg(long, default_value = "target/release")]
+    lib_dir: PathBuf,
+    /// Output folder for the .fmu files.
+    #[arg(long, default_value = "dist")]
+    out: PathBuf,
+    /// Also write the generated model descriptions into this folder (the checked-in copies).
+    #[arg(long, value_name = "DIR")]
+    model_descriptions: Option<PathBuf>,
+}
+
+/// `marths package`.
+pub fn main(args: PackageArgs) -> Result<()> {
+    let repo = std::env::current_dir()?;
+    for id in crate::commands::package::FMUS {
+        let path = crate::commands::package::package_fmu(id, &args.lib_dir, &repo, &args.out)?;
+        println!("{}", path.display());
+    }
+    for (name, sys) in [
+        (
+            "benchmark.ssp",
+            crate::engine::ssp::benchmark_system("el-centro"),
+        ),
+        ("tracking.ssp", crate::engine::ssp::tracking_system("kobe")),
+    ] {
+        let p = args.out.join(name);
+        crate::engine::ssp::write_ssp(&sys, &args.out, &p)?;
+        println!("{}", p.display());
+    }
+    if let Some(dir) = args.model_descriptions {
+        for p in crate::commands::package::write_model_descriptions(&dir)? {
+            println!("{}", p.display());
+        }
+    }
+    Ok(())
+}

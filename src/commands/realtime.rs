@@ -23,7 +23,7 @@ use crate::engine::cosim::System;
 use crate::engine::run::{RunSpec, apply_spec, record_points, system_options};
 use crate::engine::ssp::SystemDescription;
 use anyhow::{Context, Result, bail};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 /// Default busy-wait window before each release.
@@ -272,4 +272,37 @@ pub fn run_system_realtime(
     )?;
     sys.terminate()?;
     Ok(report)
+}
+
+// ---- the command ----
+
+#[derive(clap::Args)]
+pub struct RealtimeArgs {
+    /// Seconds of simulated (= wall) time.
+    #[arg(long, default_value_t = 10.0)]
+    duration: f64,
+    /// System to run.
+    #[arg(long, default_value = "dist/benchmark.ssp")]
+    system: PathBuf,
+}
+
+/// `marths realtime`.
+pub fn main(args: RealtimeArgs) -> Result<()> {
+    let (mut desc, source) = crate::engine::ssp::SystemDescription::load(&args.system)?;
+    let spec = RunSpec::default();
+    crate::engine::run::apply_spec(&mut desc, &spec);
+    let mut sys = crate::engine::cosim::System::build(
+        &desc,
+        &source,
+        &crate::engine::run::system_options(&spec),
+    )
+    .with_context(|| format!("system {}", args.system.display()))?;
+    let points = (args.duration * 1024.0).round() as usize;
+    let report = crate::commands::realtime::run_realtime(
+        &mut sys,
+        points,
+        std::time::Duration::from_nanos(976_562),
+    )?;
+    print!("{}", report.table());
+    Ok(())
 }

@@ -1585,3 +1585,70 @@ mod tests {
         assert_eq!(fmt_g(1.0e9), "1.000000e9");
     }
 }
+
+// ---- the command ----
+
+#[derive(clap::Args)]
+pub struct ReproduceArgs {
+    /// Report folder.
+    #[arg(long, default_value = "results/reproduce")]
+    out: PathBuf,
+    /// Folder with the packaged FMUs and systems.
+    #[arg(long, default_value = "dist")]
+    dist: PathBuf,
+    /// Uncertain-plant trials per record and controller (the paper: 200).
+    #[arg(long, default_value_t = 200)]
+    trials: usize,
+    /// Configurations to run.
+    #[arg(long, value_delimiter = ',', default_values = ["lab", "paper"])]
+    configs: Vec<String>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Skip the robustness study.
+    #[arg(long)]
+    no_campaign: bool,
+    /// Give each robustness trial its own noise seed (default: one noise realisation for all).
+    #[arg(long)]
+    vary_noise: bool,
+    /// Skip the sensitivity study (each uncertain root moved by +1 SD; lab configuration only,
+    /// about 12 El Centro runs).
+    #[arg(long)]
+    no_sensitivity: bool,
+}
+
+/// `marths reproduce`.
+pub fn main(args: ReproduceArgs) -> Result<()> {
+    let configs = args
+        .configs
+        .iter()
+        .map(|c| match c.as_str() {
+            "lab" => Ok(crate::commands::reproduce::LAB),
+            "paper" => Ok(crate::commands::reproduce::PAPER),
+            other => anyhow::bail!("unknown configuration '{other}' (lab, paper)"),
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let threads = args
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build_global()
+        .ok();
+    let opts = crate::commands::reproduce::ReproduceOptions {
+        out: args.out,
+        dist: args.dist,
+        trials: args.trials,
+        configs,
+        threads,
+        no_campaign: args.no_campaign,
+        vary_noise: args.vary_noise,
+        no_sensitivity: args.no_sensitivity,
+    };
+    let started = std::time::Instant::now();
+    let report = crate::commands::reproduce::reproduce(&opts, |m| {
+        eprintln!("[{:>6.1} s] {m}", started.elapsed().as_secs_f64())
+    })?;
+    println!("report: {}", report.display());
+    Ok(())
+}

@@ -321,9 +321,7 @@ impl System {
                         fmu.model_identifier
                     )
                 })?;
-                let value = coerce(var.ty, value)
-                    .map_err(|m| anyhow!("system parameter {}.{name}: {m}", c.name))?;
-                n.slave.set(var, &value)?;
+                n.slave.set(var, &value.coerced_to(var.ty))?;
             }
         }
         for (inst, name, text) in &opts.overrides {
@@ -518,14 +516,6 @@ impl System {
         }
         Ok(())
     }
-}
-
-fn coerce(ty: VarType, v: &Value) -> Result<Value, String> {
-    Ok(match (ty, v) {
-        (VarType::Real, Value::Integer(i)) => Value::Real(*i as f64),
-        (VarType::Enumeration, Value::Integer(i)) => Value::Integer(*i),
-        (_, v) => v.clone(),
-    })
 }
 
 /// Topological order of the instances over the direct-feedthrough graph; an algebraic loop is

@@ -89,7 +89,11 @@ impl log::Log for Collector {
     fn flush(&self) {}
 }
 
-fn install_collector() {
+/// Installs the `log` logger that collects the FMUs' messages for [`take_messages`] (the `fmi`
+/// crate forwards the FMUs' logger callbacks to `log`). A program calls it once at start-up; a
+/// program that installs a logger of its own gets the messages there instead, and errors then
+/// carry no FMU messages.
+pub fn install_message_collector() {
     static ONCE: OnceLock<()> = OnceLock::new();
     ONCE.get_or_init(|| {
         if log::set_logger(&Collector).is_ok() {
@@ -125,7 +129,6 @@ impl Fmu {
 
     /// Loads an FMU from its archive bytes; `label` names it in messages.
     pub fn from_bytes(label: &str, bytes: Vec<u8>) -> Result<Self> {
-        install_collector();
         // Check the archive ourselves first, for messages that say what is wrong.
         let mut zip = zip::ZipArchive::new(Cursor::new(&bytes))
             .map_err(|e| anyhow!("{label} is not an FMU: not a readable zip archive ({e})"))?;
@@ -268,6 +271,17 @@ impl Value {
                 _ => Err(format!("'{t}' is not a Boolean (true/false)")),
             },
             VarType::String => Ok(Value::String(text.to_string())),
+        }
+    }
+
+    /// This value as the variable type `ty` expects it: an Integer given for a Real becomes a Real
+    /// (SSP parameter sets write whole numbers without a decimal point); an Integer given for an
+    /// Enumeration stays an Integer (FMI 2.0 sets both with `fmi2SetInteger`). Anything else is
+    /// passed on unchanged, for [`Slave::set`] to check against the type.
+    pub fn coerced_to(&self, ty: VarType) -> Value {
+        match (ty, self) {
+            (VarType::Real, Value::Integer(i)) => Value::Real(f64::from(*i)),
+            (_, v) => v.clone(),
         }
     }
 
