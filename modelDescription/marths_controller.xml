@@ -1,6 +1,6 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="marths_controller" guid="{4cdd3745-1d5c-8e1d-a5d1-89e50d13e1ea}" description="RCHP actuator controller (Xie et al. 2025): Glover-McFarlane H-infinity loop shaping + polynomial extrapolation, with open-loop, H-infinity-only and LQG modes" version="0.1.0" generationTool="marths" variableNamingConvention="flat" numberOfEventIndicators="0">
-  <CoSimulation modelIdentifier="marths_controller" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true"/>
+<fmiModelDescription fmiVersion="2.0" modelName="marths_controller" guid="{2dec059c-ea14-851c-8dd6-ca5a6a1f4ba6}" description="RCHP actuator controller (Xie et al. 2025): Glover-McFarlane H-infinity loop shaping + polynomial extrapolation, with open-loop, H-infinity-only and LQG modes" version="0.1.0" generationTool="marths" variableNamingConvention="flat" numberOfEventIndicators="0">
+  <CoSimulation modelIdentifier="marths_controller" needsExecutionTool="false" canHandleVariableCommunicationStepSize="false" canInterpolateInputs="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true"/>
   <UnitDefinitions>
     <Unit name="s">
       <BaseUnit s="1"/>
@@ -15,16 +15,6 @@
       <BaseUnit m="1" factor="0.001"/>
     </Unit>
   </UnitDefinitions>
-  <TypeDefinitions>
-    <SimpleType name="ControllerMode" description="control law">
-      <Enumeration>
-        <Item name="open_loop" value="0" description="u = x_target"/>
-        <Item name="hinf" value="1" description="Glover-McFarlane H-infinity loop shaping alone"/>
-        <Item name="rchp" value="2" description="loop shaping + polynomial extrapolation (RCHP)"/>
-        <Item name="lqg" value="3" description="LQG tracker (reconstruction of the benchmark&apos;s baseline)"/>
-      </Enumeration>
-    </SimpleType>
-  </TypeDefinitions>
   <LogCategories>
     <Category name="logEvents" description="life cycle of the instance and the model&apos;s informational messages"/>
     <Category name="logStatusWarning" description="messages of calls that return fmi2Warning"/>
@@ -33,10 +23,10 @@
     <Category name="logStatusFatal" description="messages of calls that return fmi2Fatal (always logged)"/>
     <Category name="logAll" description="all of the categories above"/>
   </LogCategories>
-  <DefaultExperiment startTime="0.0" stopTime="10.0" stepSize="0.0009765625"/>
+  <DefaultExperiment startTime="0.0" stopTime="41.1796875" stepSize="0.0009765625"/>
   <ModelVariables>
-    <ScalarVariable name="mode" valueReference="0" description="0 open loop, 1 H-infinity alone, 2 RCHP, 3 LQG" causality="parameter" variability="fixed" initial="exact">
-      <Enumeration declaredType="ControllerMode" start="2"/>
+    <ScalarVariable name="mode" valueReference="0" description="control law: 0 open loop (u = x_target), 1 H-infinity loop shaping alone, 2 RCHP (loop shaping + polynomial extrapolation), 3 LQG (reconstruction of the benchmark&apos;s baseline)" causality="parameter" variability="fixed" initial="exact">
+      <Integer min="0" max="3" start="2"/>
     </ScalarVariable>
     <ScalarVariable name="w1_1_b1" valueReference="1" description="W1_1 = (b1 s + b0)/(s + a0): b1" causality="parameter" variability="fixed" initial="exact">
       <Real start="22.5"/>
@@ -71,8 +61,8 @@
     <ScalarVariable name="gamma_factor" valueReference="11" description="gamma = gamma_factor * gamma_min (&gt; 1)" causality="parameter" variability="fixed" initial="exact">
       <Real start="1.1"/>
     </ScalarVariable>
-    <ScalarVariable name="pe_order" valueReference="12" description="order of the polynomial extrapolation (0: off)" causality="parameter" variability="fixed" initial="exact">
-      <Integer start="3"/>
+    <ScalarVariable name="pe_order" valueReference="12" description="order of the polynomial extrapolation (0: off; up to 8, higher orders amplify noise)" causality="parameter" variability="fixed" initial="exact">
+      <Integer min="0" max="8" start="3"/>
     </ScalarVariable>
     <ScalarVariable name="pe_delay_1" valueReference="13" description="extrapolation horizon of actuator 1 (0: the designed loop&apos;s delay tau_1)" causality="parameter" variability="fixed" initial="exact">
       <Real unit="s" min="0.0" start="0.0"/>
@@ -83,7 +73,7 @@
     <ScalarVariable name="delay_band" valueReference="15" description="band over which tau_i = mean of -phase(T_ii)/w is taken" causality="parameter" variability="fixed" initial="exact">
       <Real unit="rad/s" min="0.0" start="100.0"/>
     </ScalarVariable>
-    <ScalarVariable name="sample_time" valueReference="16" description="the controller&apos;s sample time (every doStep is one sample)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="sample_time" valueReference="16" description="the controller&apos;s sample time: every doStep is a whole number of samples" causality="parameter" variability="fixed" initial="exact">
       <Real unit="s" min="0.0" start="0.0009765625"/>
     </ScalarVariable>
     <ScalarVariable name="target_sample_time" valueReference="17" description="period of the target samples the extrapolation works on (0: sample_time)" causality="parameter" variability="fixed" initial="exact">
@@ -105,90 +95,96 @@
       <Real unit="mm2" min="0.0" start="0.00015"/>
     </ScalarVariable>
     <ScalarVariable name="lqg_feedforward" valueReference="23" description="LQG: fraction (0..1) of the static reference feedforward" causality="parameter" variability="fixed" initial="exact">
-      <Real min="0.0" start="0.8"/>
+      <Real min="0.0" max="1.0" start="0.8"/>
     </ScalarVariable>
-    <ScalarVariable name="plant_h11_gain" valueReference="30" description="numerator gain of H11 (actuator 1 command -&gt; actuator 1 displacement)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="plant_h11_gain" valueReference="24" description="numerator gain of H11 (actuator 1 command -&gt; actuator 1 displacement)" causality="parameter" variability="fixed" initial="exact">
       <Real start="2165.2"/>
     </ScalarVariable>
-    <ScalarVariable name="plant_h21_gain" valueReference="31" description="numerator gain of H21 (actuator 1 command -&gt; actuator 2 displacement)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="plant_h21_gain" valueReference="25" description="numerator gain of H21 (actuator 1 command -&gt; actuator 2 displacement)" causality="parameter" variability="fixed" initial="exact">
       <Real start="349.95"/>
     </ScalarVariable>
-    <ScalarVariable name="plant_h12_gain" valueReference="32" description="numerator gain of H12 (actuator 2 command -&gt; actuator 1 displacement)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="plant_h12_gain" valueReference="26" description="numerator gain of H12 (actuator 2 command -&gt; actuator 1 displacement)" causality="parameter" variability="fixed" initial="exact">
       <Real start="4539400.0"/>
     </ScalarVariable>
-    <ScalarVariable name="plant_h22_gain" valueReference="33" description="numerator gain of H22 (actuator 2 command -&gt; actuator 2 displacement)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="plant_h22_gain" valueReference="27" description="numerator gain of H22 (actuator 2 command -&gt; actuator 2 displacement)" causality="parameter" variability="fixed" initial="exact">
       <Real start="19238000.0"/>
     </ScalarVariable>
-    <ScalarVariable name="plant_h1_zero_1" valueReference="34" description="first zero of H11 and H21, rad/s" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="plant_h1_zero_1" valueReference="28" description="first zero of H11 and H21, rad/s" causality="parameter" variability="fixed" initial="exact">
       <Real unit="rad/s" start="-753.9822368615503"/>
     </ScalarVariable>
-    <ScalarVariable name="plant_h1_zero_2" valueReference="35" description="second zero of H11 and H21, rad/s" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="plant_h1_zero_2" valueReference="29" description="second zero of H11 and H21, rad/s" causality="parameter" variability="fixed" initial="exact">
       <Real unit="rad/s" start="-565.4866776461628"/>
     </ScalarVariable>
-    <ScalarVariable name="plant_h1_pole_1" valueReference="36" description="first real pole of H11 and H21, rad/s" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="plant_h1_pole_1" valueReference="30" description="first real pole of H11 and H21, rad/s" causality="parameter" variability="fixed" initial="exact">
       <Real unit="rad/s" start="-16.6504410640259"/>
     </ScalarVariable>
-    <ScalarVariable name="plant_h1_pole_2" valueReference="37" description="second real pole of H11 and H21, rad/s" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="plant_h1_pole_2" valueReference="31" description="second real pole of H11 and H21, rad/s" causality="parameter" variability="fixed" initial="exact">
       <Real unit="rad/s" start="-251.32741228718345"/>
     </ScalarVariable>
-    <ScalarVariable name="plant_h12_zero" valueReference="38" description="zero of H12, rad/s" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="plant_h12_zero" valueReference="32" description="zero of H12, rad/s" causality="parameter" variability="fixed" initial="exact">
       <Real unit="rad/s" start="-18.84955592153876"/>
     </ScalarVariable>
-    <ScalarVariable name="plant_h22_zero" valueReference="39" description="zero of H22, rad/s" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="plant_h22_zero" valueReference="33" description="zero of H22, rad/s" causality="parameter" variability="fixed" initial="exact">
       <Real unit="rad/s" start="-31.41592653589793"/>
     </ScalarVariable>
-    <ScalarVariable name="plant_h2_pole_1" valueReference="40" description="first real pole of H12 and H22, rad/s" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="plant_h2_pole_1" valueReference="34" description="first real pole of H12 and H22, rad/s" causality="parameter" variability="fixed" initial="exact">
       <Real unit="rad/s" start="-21.991148575128552"/>
     </ScalarVariable>
-    <ScalarVariable name="plant_h2_pole_2" valueReference="41" description="second real pole of H12 and H22, rad/s" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="plant_h2_pole_2" valueReference="35" description="second real pole of H12 and H22, rad/s" causality="parameter" variability="fixed" initial="exact">
       <Real unit="rad/s" start="-116.23892818282236"/>
     </ScalarVariable>
-    <ScalarVariable name="plant_frame_pole_re" valueReference="42" description="real part of the frame pole pair shared by all entries, rad/s" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="plant_frame_pole_re" valueReference="36" description="real part of the frame pole pair shared by all entries, rad/s" causality="parameter" variability="fixed" initial="exact">
       <Real unit="rad/s" start="-314.1592653589793"/>
     </ScalarVariable>
-    <ScalarVariable name="plant_frame_pole_im" valueReference="43" description="imaginary part (&gt; 0) of the frame pole pair, rad/s" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="plant_frame_pole_im" valueReference="37" description="imaginary part (&gt; 0) of the frame pole pair, rad/s" causality="parameter" variability="fixed" initial="exact">
       <Real unit="rad/s" start="395.8406743523139"/>
     </ScalarVariable>
-    <ScalarVariable name="x_target_1" valueReference="100" description="actuator 1 target displacement" causality="input" variability="continuous">
+    <ScalarVariable name="x_target_1" valueReference="38" description="actuator 1 target displacement" causality="input" variability="continuous">
       <Real unit="mm" start="0.0"/>
     </ScalarVariable>
-    <ScalarVariable name="x_target_2" valueReference="101" description="actuator 2 target displacement" causality="input" variability="continuous">
+    <ScalarVariable name="x_target_2" valueReference="39" description="actuator 2 target displacement" causality="input" variability="continuous">
       <Real unit="mm" start="0.0"/>
     </ScalarVariable>
-    <ScalarVariable name="x_meas_1" valueReference="102" description="actuator 1 measured displacement" causality="input" variability="continuous">
+    <ScalarVariable name="x_meas_1" valueReference="40" description="actuator 1 measured displacement" causality="input" variability="continuous">
       <Real unit="mm" start="0.0"/>
     </ScalarVariable>
-    <ScalarVariable name="x_meas_2" valueReference="103" description="actuator 2 measured displacement" causality="input" variability="continuous">
+    <ScalarVariable name="x_meas_2" valueReference="41" description="actuator 2 measured displacement" causality="input" variability="continuous">
       <Real unit="mm" start="0.0"/>
     </ScalarVariable>
-    <ScalarVariable name="u_1" valueReference="200" description="actuator 1 command" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="u_1" valueReference="42" description="actuator 1 command" causality="output" variability="continuous" initial="calculated">
       <Real unit="mm"/>
     </ScalarVariable>
-    <ScalarVariable name="u_2" valueReference="201" description="actuator 2 command" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="u_2" valueReference="43" description="actuator 2 command" causality="output" variability="continuous" initial="calculated">
       <Real unit="mm"/>
     </ScalarVariable>
-    <ScalarVariable name="x_hat_1" valueReference="202" description="controller&apos;s estimate of actuator 1 (Kalman for LQG, the measurement otherwise)" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="x_hat_1" valueReference="44" description="controller&apos;s estimate of actuator 1 (Kalman for LQG, the measurement otherwise)" causality="output" variability="continuous" initial="calculated">
       <Real unit="mm"/>
     </ScalarVariable>
-    <ScalarVariable name="x_hat_2" valueReference="203" description="controller&apos;s estimate of actuator 2" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="x_hat_2" valueReference="45" description="controller&apos;s estimate of actuator 2" causality="output" variability="continuous" initial="calculated">
       <Real unit="mm"/>
     </ScalarVariable>
-    <ScalarVariable name="gamma_min" valueReference="300" description="sqrt(1 + rho(XZ)) of the shaped plant (0 for modes 0 and 3)" causality="calculatedParameter" variability="fixed" initial="calculated">
+    <ScalarVariable name="x_ref_1" valueReference="46" description="the reference the feedback tracks at this sample: the extrapolated target (RCHP), else the target" causality="local" variability="continuous" initial="calculated">
+      <Real unit="mm"/>
+    </ScalarVariable>
+    <ScalarVariable name="x_ref_2" valueReference="47" description="the reference the feedback tracks at this sample: the extrapolated target (RCHP), else the target" causality="local" variability="continuous" initial="calculated">
+      <Real unit="mm"/>
+    </ScalarVariable>
+    <ScalarVariable name="gamma_min" valueReference="48" description="sqrt(1 + rho(XZ)) of the shaped plant (0 for modes 0 and 3)" causality="calculatedParameter" variability="fixed" initial="calculated">
       <Real/>
     </ScalarVariable>
-    <ScalarVariable name="gamma" valueReference="301" description="gamma of the central controller" causality="calculatedParameter" variability="fixed" initial="calculated">
+    <ScalarVariable name="gamma" valueReference="49" description="gamma of the central controller" causality="calculatedParameter" variability="fixed" initial="calculated">
       <Real/>
     </ScalarVariable>
-    <ScalarVariable name="tau_1" valueReference="302" description="extrapolation horizon of actuator 1" causality="calculatedParameter" variability="fixed" initial="calculated">
+    <ScalarVariable name="tau_1" valueReference="50" description="extrapolation horizon of actuator 1" causality="calculatedParameter" variability="fixed" initial="calculated">
       <Real unit="s"/>
     </ScalarVariable>
-    <ScalarVariable name="tau_2" valueReference="303" description="extrapolation horizon of actuator 2" causality="calculatedParameter" variability="fixed" initial="calculated">
+    <ScalarVariable name="tau_2" valueReference="51" description="extrapolation horizon of actuator 2" causality="calculatedParameter" variability="fixed" initial="calculated">
       <Real unit="s"/>
     </ScalarVariable>
-    <ScalarVariable name="eta_1" valueReference="304" description="tau_1 / target_sample_time" causality="calculatedParameter" variability="fixed" initial="calculated">
+    <ScalarVariable name="eta_1" valueReference="52" description="tau_1 / target_sample_time" causality="calculatedParameter" variability="fixed" initial="calculated">
       <Real/>
     </ScalarVariable>
-    <ScalarVariable name="eta_2" valueReference="305" description="tau_2 / target_sample_time" causality="calculatedParameter" variability="fixed" initial="calculated">
+    <ScalarVariable name="eta_2" valueReference="53" description="tau_2 / target_sample_time" causality="calculatedParameter" variability="fixed" initial="calculated">
       <Real/>
     </ScalarVariable>
   </ModelVariables>
@@ -204,12 +200,12 @@
       <Unknown index="44"/>
       <Unknown index="45"/>
       <Unknown index="46"/>
-      <Unknown index="47"/>
-      <Unknown index="48"/>
       <Unknown index="49"/>
       <Unknown index="50"/>
       <Unknown index="51"/>
       <Unknown index="52"/>
+      <Unknown index="53"/>
+      <Unknown index="54"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

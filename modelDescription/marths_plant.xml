@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="marths_plant" guid="{dd26beb8-6264-8615-aa6b-079a450b003d}" description="Virtual laboratory of the maRTHS benchmark: two servo-hydraulic actuators, coupler and specimen (nominal or uncertain plant), sensor noise, interface reconstruction, specimen restoring force" version="0.1.0" generationTool="marths" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="marths_plant" guid="{d535778a-102a-8493-9208-7a87556d3a42}" description="Virtual laboratory of the maRTHS benchmark: two servo-hydraulic actuators, coupler and specimen (nominal or uncertain plant), sensor noise, interface reconstruction, specimen restoring force" version="0.1.0" generationTool="marths" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="marths_plant" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true"/>
   <UnitDefinitions>
     <Unit name="mm">
@@ -27,14 +27,6 @@
       <BaseUnit kg="1" m="2" s="-3" A="-1"/>
     </Unit>
   </UnitDefinitions>
-  <TypeDefinitions>
-    <SimpleType name="Estimator" description="how the actuator displacements used for the interface are estimated">
-      <Enumeration>
-        <Item name="raw" value="0" description="the measurement itself"/>
-        <Item name="kalman" value="1" description="steady-state Kalman estimator on the nominal plant"/>
-      </Enumeration>
-    </SimpleType>
-  </TypeDefinitions>
   <LogCategories>
     <Category name="logEvents" description="life cycle of the instance and the model&apos;s informational messages"/>
     <Category name="logStatusWarning" description="messages of calls that return fmi2Warning"/>
@@ -43,19 +35,19 @@
     <Category name="logStatusFatal" description="messages of calls that return fmi2Fatal (always logged)"/>
     <Category name="logAll" description="all of the categories above"/>
   </LogCategories>
-  <DefaultExperiment startTime="0.0" stopTime="10.0" stepSize="0.0009765625"/>
+  <DefaultExperiment startTime="0.0" stopTime="41.1796875" stepSize="0.0009765625"/>
   <ModelVariables>
     <ScalarVariable name="uncertain" valueReference="0" description="sample a perturbed plant (benchmark uncertainty model) instead of the nominal one" causality="parameter" variability="fixed" initial="exact">
       <Boolean start="false"/>
     </ScalarVariable>
-    <ScalarVariable name="plant_seed" valueReference="1" description="seed of that sample (&gt;= 0)" causality="parameter" variability="fixed" initial="exact">
-      <Integer start="1"/>
+    <ScalarVariable name="plant_seed" valueReference="1" description="seed of that sample" causality="parameter" variability="fixed" initial="exact">
+      <Integer min="0" max="2147483647" start="1"/>
     </ScalarVariable>
     <ScalarVariable name="noise" valueReference="2" description="add sensor noise to x_meas" causality="parameter" variability="fixed" initial="exact">
       <Boolean start="true"/>
     </ScalarVariable>
-    <ScalarVariable name="noise_seed" valueReference="3" description="seed of the sensor noise (&gt;= 0)" causality="parameter" variability="fixed" initial="exact">
-      <Integer start="123"/>
+    <ScalarVariable name="noise_seed" valueReference="3" description="seed of the sensor noise" causality="parameter" variability="fixed" initial="exact">
+      <Integer min="0" max="2147483647" start="123"/>
     </ScalarVariable>
     <ScalarVariable name="noise_std" valueReference="4" description="noise standard deviation per sample" causality="parameter" variability="fixed" initial="exact">
       <Real unit="mm" min="0.0" start="0.012393546707863731"/>
@@ -63,8 +55,8 @@
     <ScalarVariable name="noise_sample_time" valueReference="5" description="period of the noise samples (held in between)" causality="parameter" variability="fixed" initial="exact">
       <Real unit="s" min="0.0" start="0.0009765625"/>
     </ScalarVariable>
-    <ScalarVariable name="estimator" valueReference="6" description="0: x_est from the raw measurement; 1: from a steady-state Kalman estimator" causality="parameter" variability="fixed" initial="exact">
-      <Enumeration declaredType="Estimator" start="0"/>
+    <ScalarVariable name="estimator" valueReference="6" description="how x_act_est is estimated: 0 the raw measurement, 1 a steady-state Kalman estimator on the nominal plant" causality="parameter" variability="fixed" initial="exact">
+      <Integer min="0" max="1" start="0"/>
     </ScalarVariable>
     <ScalarVariable name="estimator_q" valueReference="7" description="the Kalman estimator&apos;s process-noise variance on the command" causality="parameter" variability="fixed" initial="exact">
       <Real unit="mm2" min="0.0" start="0.1"/>
@@ -72,139 +64,139 @@
     <ScalarVariable name="force_sample_time" valueReference="8" description="period of the specimen&apos;s backward differences (the force is held in between)" causality="parameter" variability="fixed" initial="exact">
       <Real unit="s" min="0.0" start="0.0009765625"/>
     </ScalarVariable>
-    <ScalarVariable name="unc_h1_zeros" valueReference="10" description="relative standard deviation of the H11/H21 zeros" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="unc_h1_zeros" valueReference="9" description="relative standard deviation of the H11/H21 zeros" causality="parameter" variability="fixed" initial="exact">
       <Real min="0.0" start="0.055"/>
     </ScalarVariable>
-    <ScalarVariable name="unc_h1_poles" valueReference="11" description="relative standard deviation of the H11/H21 real poles" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="unc_h1_poles" valueReference="10" description="relative standard deviation of the H11/H21 real poles" causality="parameter" variability="fixed" initial="exact">
       <Real min="0.0" start="0.06"/>
     </ScalarVariable>
-    <ScalarVariable name="unc_h2" valueReference="12" description="relative standard deviation of the H12 and H22 zeros and the H12/H22 real poles" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="unc_h2" valueReference="11" description="relative standard deviation of the H12 and H22 zeros and the H12/H22 real poles" causality="parameter" variability="fixed" initial="exact">
       <Real min="0.0" start="0.03"/>
     </ScalarVariable>
-    <ScalarVariable name="unc_frame" valueReference="13" description="relative standard deviation of the frame pole pair" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="unc_frame" valueReference="12" description="relative standard deviation of the frame pole pair" causality="parameter" variability="fixed" initial="exact">
       <Real min="0.0" start="0.05"/>
     </ScalarVariable>
-    <ScalarVariable name="plant_h11_gain" valueReference="30" description="numerator gain of H11 (actuator 1 command -&gt; actuator 1 displacement)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="plant_h11_gain" valueReference="13" description="numerator gain of H11 (actuator 1 command -&gt; actuator 1 displacement)" causality="parameter" variability="fixed" initial="exact">
       <Real start="2165.2"/>
     </ScalarVariable>
-    <ScalarVariable name="plant_h21_gain" valueReference="31" description="numerator gain of H21 (actuator 1 command -&gt; actuator 2 displacement)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="plant_h21_gain" valueReference="14" description="numerator gain of H21 (actuator 1 command -&gt; actuator 2 displacement)" causality="parameter" variability="fixed" initial="exact">
       <Real start="349.95"/>
     </ScalarVariable>
-    <ScalarVariable name="plant_h12_gain" valueReference="32" description="numerator gain of H12 (actuator 2 command -&gt; actuator 1 displacement)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="plant_h12_gain" valueReference="15" description="numerator gain of H12 (actuator 2 command -&gt; actuator 1 displacement)" causality="parameter" variability="fixed" initial="exact">
       <Real start="4539400.0"/>
     </ScalarVariable>
-    <ScalarVariable name="plant_h22_gain" valueReference="33" description="numerator gain of H22 (actuator 2 command -&gt; actuator 2 displacement)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="plant_h22_gain" valueReference="16" description="numerator gain of H22 (actuator 2 command -&gt; actuator 2 displacement)" causality="parameter" variability="fixed" initial="exact">
       <Real start="19238000.0"/>
     </ScalarVariable>
-    <ScalarVariable name="plant_h1_zero_1" valueReference="34" description="first zero of H11 and H21, rad/s" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="plant_h1_zero_1" valueReference="17" description="first zero of H11 and H21, rad/s" causality="parameter" variability="fixed" initial="exact">
       <Real unit="rad/s" start="-753.9822368615503"/>
     </ScalarVariable>
-    <ScalarVariable name="plant_h1_zero_2" valueReference="35" description="second zero of H11 and H21, rad/s" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="plant_h1_zero_2" valueReference="18" description="second zero of H11 and H21, rad/s" causality="parameter" variability="fixed" initial="exact">
       <Real unit="rad/s" start="-565.4866776461628"/>
     </ScalarVariable>
-    <ScalarVariable name="plant_h1_pole_1" valueReference="36" description="first real pole of H11 and H21, rad/s" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="plant_h1_pole_1" valueReference="19" description="first real pole of H11 and H21, rad/s" causality="parameter" variability="fixed" initial="exact">
       <Real unit="rad/s" start="-16.6504410640259"/>
     </ScalarVariable>
-    <ScalarVariable name="plant_h1_pole_2" valueReference="37" description="second real pole of H11 and H21, rad/s" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="plant_h1_pole_2" valueReference="20" description="second real pole of H11 and H21, rad/s" causality="parameter" variability="fixed" initial="exact">
       <Real unit="rad/s" start="-251.32741228718345"/>
     </ScalarVariable>
-    <ScalarVariable name="plant_h12_zero" valueReference="38" description="zero of H12, rad/s" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="plant_h12_zero" valueReference="21" description="zero of H12, rad/s" causality="parameter" variability="fixed" initial="exact">
       <Real unit="rad/s" start="-18.84955592153876"/>
     </ScalarVariable>
-    <ScalarVariable name="plant_h22_zero" valueReference="39" description="zero of H22, rad/s" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="plant_h22_zero" valueReference="22" description="zero of H22, rad/s" causality="parameter" variability="fixed" initial="exact">
       <Real unit="rad/s" start="-31.41592653589793"/>
     </ScalarVariable>
-    <ScalarVariable name="plant_h2_pole_1" valueReference="40" description="first real pole of H12 and H22, rad/s" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="plant_h2_pole_1" valueReference="23" description="first real pole of H12 and H22, rad/s" causality="parameter" variability="fixed" initial="exact">
       <Real unit="rad/s" start="-21.991148575128552"/>
     </ScalarVariable>
-    <ScalarVariable name="plant_h2_pole_2" valueReference="41" description="second real pole of H12 and H22, rad/s" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="plant_h2_pole_2" valueReference="24" description="second real pole of H12 and H22, rad/s" causality="parameter" variability="fixed" initial="exact">
       <Real unit="rad/s" start="-116.23892818282236"/>
     </ScalarVariable>
-    <ScalarVariable name="plant_frame_pole_re" valueReference="42" description="real part of the frame pole pair shared by all entries, rad/s" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="plant_frame_pole_re" valueReference="25" description="real part of the frame pole pair shared by all entries, rad/s" causality="parameter" variability="fixed" initial="exact">
       <Real unit="rad/s" start="-314.1592653589793"/>
     </ScalarVariable>
-    <ScalarVariable name="plant_frame_pole_im" valueReference="43" description="imaginary part (&gt; 0) of the frame pole pair, rad/s" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="plant_frame_pole_im" valueReference="26" description="imaginary part (&gt; 0) of the frame pole pair, rad/s" causality="parameter" variability="fixed" initial="exact">
       <Real unit="rad/s" start="395.8406743523139"/>
     </ScalarVariable>
-    <ScalarVariable name="actual_h11_gain" valueReference="50" description="numerator gain of H11 (actuator 1 command -&gt; actuator 1 displacement)" causality="calculatedParameter" variability="fixed" initial="calculated">
+    <ScalarVariable name="actual_h11_gain" valueReference="27" description="numerator gain of H11 (actuator 1 command -&gt; actuator 1 displacement)" causality="calculatedParameter" variability="fixed" initial="calculated">
       <Real/>
     </ScalarVariable>
-    <ScalarVariable name="actual_h21_gain" valueReference="51" description="numerator gain of H21 (actuator 1 command -&gt; actuator 2 displacement)" causality="calculatedParameter" variability="fixed" initial="calculated">
+    <ScalarVariable name="actual_h21_gain" valueReference="28" description="numerator gain of H21 (actuator 1 command -&gt; actuator 2 displacement)" causality="calculatedParameter" variability="fixed" initial="calculated">
       <Real/>
     </ScalarVariable>
-    <ScalarVariable name="actual_h12_gain" valueReference="52" description="numerator gain of H12 (actuator 2 command -&gt; actuator 1 displacement)" causality="calculatedParameter" variability="fixed" initial="calculated">
+    <ScalarVariable name="actual_h12_gain" valueReference="29" description="numerator gain of H12 (actuator 2 command -&gt; actuator 1 displacement)" causality="calculatedParameter" variability="fixed" initial="calculated">
       <Real/>
     </ScalarVariable>
-    <ScalarVariable name="actual_h22_gain" valueReference="53" description="numerator gain of H22 (actuator 2 command -&gt; actuator 2 displacement)" causality="calculatedParameter" variability="fixed" initial="calculated">
+    <ScalarVariable name="actual_h22_gain" valueReference="30" description="numerator gain of H22 (actuator 2 command -&gt; actuator 2 displacement)" causality="calculatedParameter" variability="fixed" initial="calculated">
       <Real/>
     </ScalarVariable>
-    <ScalarVariable name="actual_h1_zero_1" valueReference="54" description="first zero of H11 and H21, rad/s" causality="calculatedParameter" variability="fixed" initial="calculated">
+    <ScalarVariable name="actual_h1_zero_1" valueReference="31" description="first zero of H11 and H21, rad/s" causality="calculatedParameter" variability="fixed" initial="calculated">
       <Real unit="rad/s"/>
     </ScalarVariable>
-    <ScalarVariable name="actual_h1_zero_2" valueReference="55" description="second zero of H11 and H21, rad/s" causality="calculatedParameter" variability="fixed" initial="calculated">
+    <ScalarVariable name="actual_h1_zero_2" valueReference="32" description="second zero of H11 and H21, rad/s" causality="calculatedParameter" variability="fixed" initial="calculated">
       <Real unit="rad/s"/>
     </ScalarVariable>
-    <ScalarVariable name="actual_h1_pole_1" valueReference="56" description="first real pole of H11 and H21, rad/s" causality="calculatedParameter" variability="fixed" initial="calculated">
+    <ScalarVariable name="actual_h1_pole_1" valueReference="33" description="first real pole of H11 and H21, rad/s" causality="calculatedParameter" variability="fixed" initial="calculated">
       <Real unit="rad/s"/>
     </ScalarVariable>
-    <ScalarVariable name="actual_h1_pole_2" valueReference="57" description="second real pole of H11 and H21, rad/s" causality="calculatedParameter" variability="fixed" initial="calculated">
+    <ScalarVariable name="actual_h1_pole_2" valueReference="34" description="second real pole of H11 and H21, rad/s" causality="calculatedParameter" variability="fixed" initial="calculated">
       <Real unit="rad/s"/>
     </ScalarVariable>
-    <ScalarVariable name="actual_h12_zero" valueReference="58" description="zero of H12, rad/s" causality="calculatedParameter" variability="fixed" initial="calculated">
+    <ScalarVariable name="actual_h12_zero" valueReference="35" description="zero of H12, rad/s" causality="calculatedParameter" variability="fixed" initial="calculated">
       <Real unit="rad/s"/>
     </ScalarVariable>
-    <ScalarVariable name="actual_h22_zero" valueReference="59" description="zero of H22, rad/s" causality="calculatedParameter" variability="fixed" initial="calculated">
+    <ScalarVariable name="actual_h22_zero" valueReference="36" description="zero of H22, rad/s" causality="calculatedParameter" variability="fixed" initial="calculated">
       <Real unit="rad/s"/>
     </ScalarVariable>
-    <ScalarVariable name="actual_h2_pole_1" valueReference="60" description="first real pole of H12 and H22, rad/s" causality="calculatedParameter" variability="fixed" initial="calculated">
+    <ScalarVariable name="actual_h2_pole_1" valueReference="37" description="first real pole of H12 and H22, rad/s" causality="calculatedParameter" variability="fixed" initial="calculated">
       <Real unit="rad/s"/>
     </ScalarVariable>
-    <ScalarVariable name="actual_h2_pole_2" valueReference="61" description="second real pole of H12 and H22, rad/s" causality="calculatedParameter" variability="fixed" initial="calculated">
+    <ScalarVariable name="actual_h2_pole_2" valueReference="38" description="second real pole of H12 and H22, rad/s" causality="calculatedParameter" variability="fixed" initial="calculated">
       <Real unit="rad/s"/>
     </ScalarVariable>
-    <ScalarVariable name="actual_frame_pole_re" valueReference="62" description="real part of the frame pole pair shared by all entries, rad/s" causality="calculatedParameter" variability="fixed" initial="calculated">
+    <ScalarVariable name="actual_frame_pole_re" valueReference="39" description="real part of the frame pole pair shared by all entries, rad/s" causality="calculatedParameter" variability="fixed" initial="calculated">
       <Real unit="rad/s"/>
     </ScalarVariable>
-    <ScalarVariable name="actual_frame_pole_im" valueReference="63" description="imaginary part (&gt; 0) of the frame pole pair, rad/s" causality="calculatedParameter" variability="fixed" initial="calculated">
+    <ScalarVariable name="actual_frame_pole_im" valueReference="40" description="imaginary part (&gt; 0) of the frame pole pair, rad/s" causality="calculatedParameter" variability="fixed" initial="calculated">
       <Real unit="rad/s"/>
     </ScalarVariable>
-    <ScalarVariable name="u_1" valueReference="100" description="actuator 1 command" causality="input" variability="continuous">
+    <ScalarVariable name="u_1" valueReference="41" description="actuator 1 command" causality="input" variability="continuous">
       <Real unit="mm" start="0.0"/>
     </ScalarVariable>
-    <ScalarVariable name="u_2" valueReference="101" description="actuator 2 command" causality="input" variability="continuous">
+    <ScalarVariable name="u_2" valueReference="42" description="actuator 2 command" causality="input" variability="continuous">
       <Real unit="mm" start="0.0"/>
     </ScalarVariable>
-    <ScalarVariable name="x_meas_1" valueReference="200" description="measured actuator 1 displacement" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="x_meas_1" valueReference="43" description="measured actuator 1 displacement" causality="output" variability="continuous" initial="calculated">
       <Real unit="mm"/>
     </ScalarVariable>
-    <ScalarVariable name="x_meas_2" valueReference="201" description="measured actuator 2 displacement" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="x_meas_2" valueReference="44" description="measured actuator 2 displacement" causality="output" variability="continuous" initial="calculated">
       <Real unit="mm"/>
     </ScalarVariable>
-    <ScalarVariable name="x_act_est_1" valueReference="202" description="estimated actuator 1 displacement" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="x_act_est_1" valueReference="45" description="estimated actuator 1 displacement" causality="output" variability="continuous" initial="calculated">
       <Real unit="mm"/>
     </ScalarVariable>
-    <ScalarVariable name="x_act_est_2" valueReference="203" description="estimated actuator 2 displacement" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="x_act_est_2" valueReference="46" description="estimated actuator 2 displacement" causality="output" variability="continuous" initial="calculated">
       <Real unit="mm"/>
     </ScalarVariable>
-    <ScalarVariable name="x_est" valueReference="204" description="interface displacement reconstructed from the estimate" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="x_est" valueReference="47" description="interface displacement reconstructed from the estimate" causality="output" variability="continuous" initial="calculated">
       <Real unit="mm"/>
     </ScalarVariable>
-    <ScalarVariable name="theta_est" valueReference="205" description="interface rotation reconstructed from the estimate" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="theta_est" valueReference="48" description="interface rotation reconstructed from the estimate" causality="output" variability="continuous" initial="calculated">
       <Real unit="rad"/>
     </ScalarVariable>
-    <ScalarVariable name="f_x" valueReference="206" description="specimen restoring force on equation 27 (NS sign convention)" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="f_x" valueReference="49" description="specimen restoring force on equation 27 (NS sign convention)" causality="output" variability="continuous" initial="calculated">
       <Real unit="N"/>
     </ScalarVariable>
-    <ScalarVariable name="m_j7" valueReference="207" description="specimen moment on equation 21" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="m_j7" valueReference="50" description="specimen moment on equation 21" causality="output" variability="continuous" initial="calculated">
       <Real unit="N.m"/>
     </ScalarVariable>
-    <ScalarVariable name="m_j6" valueReference="208" description="specimen moment on equation 29" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="m_j6" valueReference="51" description="specimen moment on equation 29" causality="output" variability="continuous" initial="calculated">
       <Real unit="N.m"/>
     </ScalarVariable>
-    <ScalarVariable name="v_1" valueReference="209" description="command voltage of actuator 1 (limit +-3.8 V)" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="v_1" valueReference="52" description="command voltage of actuator 1 (limit +-3.8 V)" causality="output" variability="continuous" initial="calculated">
       <Real unit="V"/>
     </ScalarVariable>
-    <ScalarVariable name="v_2" valueReference="210" description="command voltage of actuator 2 (limit +-3.8 V)" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="v_2" valueReference="53" description="command voltage of actuator 2 (limit +-3.8 V)" causality="output" variability="continuous" initial="calculated">
       <Real unit="V"/>
     </ScalarVariable>
   </ModelVariables>

@@ -1,6 +1,6 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="marths_structure" guid="{30c14ee2-272f-852c-bdc9-4ff4e70bd3c8}" description="3-storey 3-bay steel frame of the maRTHS benchmark: numerical substructure or whole reference structure, Newmark average acceleration" version="0.1.0" generationTool="marths" variableNamingConvention="flat" numberOfEventIndicators="0">
-  <CoSimulation modelIdentifier="marths_structure" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true"/>
+<fmiModelDescription fmiVersion="2.0" modelName="marths_structure" guid="{a605bcf0-a8e1-8f47-a276-04afb2d1db86}" description="3-storey 3-bay steel frame of the maRTHS benchmark: numerical substructure or whole reference structure, Newmark average acceleration" version="0.1.0" generationTool="marths" variableNamingConvention="flat" numberOfEventIndicators="0">
+  <CoSimulation modelIdentifier="marths_structure" needsExecutionTool="false" canHandleVariableCommunicationStepSize="false" canInterpolateInputs="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true"/>
   <UnitDefinitions>
     <Unit name="s">
       <BaseUnit s="1"/>
@@ -32,7 +32,7 @@
     <Category name="logStatusFatal" description="messages of calls that return fmi2Fatal (always logged)"/>
     <Category name="logAll" description="all of the categories above"/>
   </LogCategories>
-  <DefaultExperiment startTime="0.0" stopTime="10.0" stepSize="0.0009765625"/>
+  <DefaultExperiment startTime="0.0" stopTime="41.1796875" stepSize="0.0009765625"/>
   <ModelVariables>
     <ScalarVariable name="reference_model" valueReference="0" description="true: the whole reference frame (force inputs ignored); false: the numerical substructure" causality="parameter" variability="fixed" initial="exact">
       <Boolean start="false"/>
@@ -43,46 +43,46 @@
     <ScalarVariable name="ground_motion_scale" valueReference="2" description="intensity factor applied to the record (the benchmark&apos;s 40 %)" causality="parameter" variability="fixed" initial="exact">
       <Real min="0.0" start="0.4"/>
     </ScalarVariable>
-    <ScalarVariable name="integration_step" valueReference="3" description="Newmark time step; every doStep must be of this size" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="integration_step" valueReference="3" description="Newmark time step: every doStep is a whole number of these steps" causality="parameter" variability="fixed" initial="exact">
       <Real unit="s" min="0.0" start="0.0009765625"/>
     </ScalarVariable>
-    <ScalarVariable name="ag" valueReference="100" description="ground acceleration (used when ground_motion is &quot;&quot;)" causality="input" variability="continuous">
+    <ScalarVariable name="ag" valueReference="4" description="ground acceleration (used when ground_motion is &quot;&quot;)" causality="input" variability="continuous">
       <Real unit="m/s2" start="0.0"/>
     </ScalarVariable>
-    <ScalarVariable name="f_x" valueReference="101" description="specimen restoring force on equation 27 (NS sign convention)" causality="input" variability="continuous">
+    <ScalarVariable name="f_x" valueReference="5" description="specimen restoring force on equation 27 (NS sign convention)" causality="input" variability="continuous">
       <Real unit="N" start="0.0"/>
     </ScalarVariable>
-    <ScalarVariable name="m_j7" valueReference="102" description="specimen moment on equation 21 (joint 7 rotation)" causality="input" variability="continuous">
+    <ScalarVariable name="m_j7" valueReference="6" description="specimen moment on equation 21 (joint 7 rotation)" causality="input" variability="continuous">
       <Real unit="N.m" start="0.0"/>
     </ScalarVariable>
-    <ScalarVariable name="m_j6" valueReference="103" description="specimen moment on equation 29 (joint 6 rotation)" causality="input" variability="continuous">
+    <ScalarVariable name="m_j6" valueReference="7" description="specimen moment on equation 29 (joint 6 rotation)" causality="input" variability="continuous">
       <Real unit="N.m" start="0.0"/>
     </ScalarVariable>
-    <ScalarVariable name="x_target_1" valueReference="200" description="actuator 1 target (coupler kinematics)" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="x_target_1" valueReference="8" description="actuator 1 target (coupler kinematics)" causality="output" variability="continuous" initial="calculated">
       <Real unit="mm"/>
     </ScalarVariable>
-    <ScalarVariable name="x_target_2" valueReference="201" description="actuator 2 target (coupler kinematics)" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="x_target_2" valueReference="9" description="actuator 2 target (coupler kinematics)" causality="output" variability="continuous" initial="calculated">
       <Real unit="mm"/>
     </ScalarVariable>
-    <ScalarVariable name="x" valueReference="202" description="interface (joint 7) horizontal displacement, 1000 U27" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="x" valueReference="10" description="interface (joint 7) horizontal displacement, 1000 U27" causality="output" variability="continuous" initial="calculated">
       <Real unit="mm"/>
     </ScalarVariable>
-    <ScalarVariable name="theta" valueReference="203" description="interface rotation, -U21" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="theta" valueReference="11" description="interface rotation, -U21" causality="output" variability="continuous" initial="calculated">
       <Real unit="rad"/>
     </ScalarVariable>
-    <ScalarVariable name="x2" valueReference="204" description="storey 2 horizontal displacement, U26" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="x2" valueReference="12" description="storey 2 horizontal displacement, U26" causality="output" variability="continuous" initial="calculated">
       <Real unit="m"/>
     </ScalarVariable>
-    <ScalarVariable name="theta2" valueReference="205" description="joint 12 rotation, U22" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="theta2" valueReference="13" description="joint 12 rotation, U22" causality="output" variability="continuous" initial="calculated">
       <Real unit="rad"/>
     </ScalarVariable>
-    <ScalarVariable name="x3" valueReference="206" description="storey 3 horizontal displacement, U13" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="x3" valueReference="14" description="storey 3 horizontal displacement, U13" causality="output" variability="continuous" initial="calculated">
       <Real unit="m"/>
     </ScalarVariable>
-    <ScalarVariable name="theta3" valueReference="207" description="joint 16 rotation, U3" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="theta3" valueReference="15" description="joint 16 rotation, U3" causality="output" variability="continuous" initial="calculated">
       <Real unit="rad"/>
     </ScalarVariable>
-    <ScalarVariable name="ag_applied" valueReference="208" description="ground acceleration applied at this point" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="ag_applied" valueReference="16" description="ground acceleration applied at this point" causality="output" variability="continuous" initial="calculated">
       <Real unit="m/s2"/>
     </ScalarVariable>
   </ModelVariables>

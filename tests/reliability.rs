@@ -764,7 +764,7 @@ fn bad_overrides_name_the_instance_the_variable_and_the_problem() {
             "controller.gamma_factor=0.5",
             &["gamma_factor", "must be > 1"],
         ),
-        ("controller.pe_order=9", &["pe_order", "0..8"]),
+        ("controller.pe_order=9", &["pe_order", "maximum 8"]),
         ("controller.mode=7", &["mode", "7"]),
         ("plant.noise=maybe", &["noise", "maybe"]),
         ("plant.noise_std=-1", &["noise_std", "minimum"]),

@@ -119,6 +119,8 @@ pub struct ControllerInputs {
 pub struct ControllerOutputs {
     pub u: [f64; 2],
     pub x_hat: [f64; 2],
+    /// The reference the feedback tracks: the extrapolated target (RCHP), else the target.
+    pub reference: [f64; 2],
 }
 
 /// A designed controller with its run-time state.
@@ -139,8 +141,9 @@ pub struct Controller {
     outputs: ControllerOutputs,
     /// Scratch buffer for the LQG input [r; y].
     lqg_in: [f64; 4],
-    /// (steps, input bits) that `outputs` was evaluated for, while the state is unchanged.
-    evaluated: Option<(u64, [u64; 4])>,
+    /// (steps, input bits, held targets) that `outputs` was evaluated for, while the state is
+    /// unchanged.
+    evaluated: Option<(u64, [u64; 4], [bool; 2])>,
 }
 
 impl Controller {
@@ -306,8 +309,23 @@ impl Controller {
         self.last_target_index != Some(self.target_index())
     }
 
-    /// Outputs at the current sample for `inputs` (state unchanged).
+    /// Outputs at the current sample for `inputs` (state unchanged), with `inputs.x_target` as
+    /// this sample's targets.
     pub fn evaluate(&mut self, inputs: &ControllerInputs) -> ControllerOutputs {
+        self.evaluate_held(inputs, [false; 2])
+    }
+
+    /// Outputs at the current sample for `inputs` (state unchanged). `held[i]`: the host has not
+    /// yet given target i for this sample (it reads the outputs before it sets the inputs, as a
+    /// Jacobi master does), so `inputs.x_target[i]` is the last sample's target, which the
+    /// extrapolation has already taken: the reference of channel i stays the last sample's
+    /// instead of extrapolating from a history with that sample twice (a lagging filter that
+    /// destabilises the loop).
+    pub fn evaluate_held(
+        &mut self,
+        inputs: &ControllerInputs,
+        held: [bool; 2],
+    ) -> ControllerOutputs {
         // Repeated evaluations of one sample (a host reading outputs, then stepping) are free.
         let key = (
             self.steps,
@@ -318,6 +336,7 @@ impl Controller {
                 inputs.x_meas[1],
             ]
             .map(f64::to_bits),
+            held,
         );
         if self.evaluated == Some(key) {
             return self.outputs;
@@ -325,7 +344,7 @@ impl Controller {
         self.inputs = *inputs;
         let new_sample = self.is_new_target_sample();
         let r: [f64; 2] = std::array::from_fn(|i| {
-            if new_sample {
+            if new_sample && !held[i] {
                 self.extrapolators[i].predict(inputs.x_target[i])
             } else {
                 self.reference[i]
@@ -337,6 +356,7 @@ impl Controller {
             Law::OpenLoop => ControllerOutputs {
                 u: inputs.x_target,
                 x_hat: y,
+                reference: r,
             },
             Law::LoopShaping(k) => {
                 let e = [r[0] - y[0], r[1] - y[1]];
@@ -344,6 +364,7 @@ impl Controller {
                 ControllerOutputs {
                     u: [u[0], u[1]],
                     x_hat: y,
+                    reference: r,
                 }
             }
             Law::Lqg(k) => {
@@ -352,6 +373,7 @@ impl Controller {
                 ControllerOutputs {
                     u: [out[0], out[1]],
                     x_hat: [out[2], out[3]],
+                    reference: r,
                 }
             }
         };
@@ -384,6 +406,19 @@ impl Controller {
 
     pub fn steps(&self) -> u64 {
         self.steps
+    }
+
+    /// Whether every number of the run-time state is finite (an unstable loop overflows).
+    pub fn state_is_finite(&self) -> bool {
+        let blocks: &[DiscreteBlock] = match &self.law {
+            Law::OpenLoop => &[],
+            Law::LoopShaping(k) => k.blocks(),
+            Law::Lqg(k) => std::slice::from_ref(k),
+        };
+        self.reference.iter().all(|x| x.is_finite())
+            && blocks
+                .iter()
+                .all(|b| b.state().iter().all(|x| x.is_finite()))
     }
 
     /// The run-time state as numbers (for FMU-state serialisation), restorable with
@@ -471,6 +506,7 @@ impl Controller {
         self.outputs = ControllerOutputs {
             u: [tail[4], tail[5]],
             x_hat: [tail[6], tail[7]],
+            reference: self.reference,
         };
         Ok(())
     }

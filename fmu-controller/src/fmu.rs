@@ -1,80 +1,28 @@
-//! The marths_controller FMU: variable table and [`Model`] implementation (interfaces.md).
+//! The marths_controller FMU: variable table and [`Model`] implementation (docs/interfaces.md).
 //!
 //! The design runs in `fmi2ExitInitializationMode` from the parameters, so a host that changes
 //! W1, W2, gamma_factor or the design plant gets a new controller; its results are the
-//! calculated parameters. Every `fmi2DoStep` must be one controller sample (`sample_time`).
+//! calculated parameters. Every `fmi2DoStep` is a whole number of controller samples
+//! (`sample_time`).
+//!
+//! Held inputs: the extrapolation takes a new target sample when the host sets `x_target_i` at a
+//! new target sample. A host that reads `u` at a communication point before it has set that
+//! point's targets (a Jacobi master) gets the command for the reference still held from the last
+//! sample, and the extrapolation history advances once per sample, in `fmi2DoStep`, with the
+//! targets as they are then.
 
 use crate::controller::{Controller, ControllerInputs, ControllerOutputs, ControllerParams, Mode};
 use marths_benchmark::plant_parameters::{PLANT_PARAMETER_NAMES, PlantParameters};
 use marths_fmi2::{
-    Context, DefaultExperiment, EnumItem, Enumeration, Model, ModelInfo, StateReader, StateWriter,
-    StepError, Type, Variable,
+    Context, DefaultExperiment, Model, ModelInfo, SampleTime, StateReader, StateWriter, StepError,
+    StepSizes, Table, Type, Variable, store,
 };
 use std::sync::LazyLock;
 
-/// Value references.
-pub mod vr {
-    pub const MODE: u32 = 0;
-    /// W1_1 b1, b0, a0, W1_2 b1, b0, a0: 1..=6
-    pub const W1: u32 = 1;
-    /// W2_1 c1, d1, W2_2 c1, d1: 7..=10
-    pub const W2: u32 = 7;
-    pub const GAMMA_FACTOR: u32 = 11;
-    pub const PE_ORDER: u32 = 12;
-    pub const PE_DELAY_1: u32 = 13;
-    pub const PE_DELAY_2: u32 = 14;
-    pub const DELAY_BAND: u32 = 15;
-    pub const SAMPLE_TIME: u32 = 16;
-    pub const TARGET_SAMPLE_TIME: u32 = 17;
-    /// LQG q_integral, q_output, r_input, w_process, v_measurement, feedforward: 18..=23
-    pub const LQG: u32 = 18;
-    /// Design plant: 30..=43 in the order of `PLANT_PARAMETER_NAMES`.
-    pub const PLANT: u32 = 30;
-    pub const X_TARGET_1: u32 = 100;
-    pub const X_TARGET_2: u32 = 101;
-    pub const X_MEAS_1: u32 = 102;
-    pub const X_MEAS_2: u32 = 103;
-    pub const U_1: u32 = 200;
-    pub const U_2: u32 = 201;
-    pub const X_HAT_1: u32 = 202;
-    pub const X_HAT_2: u32 = 203;
-    pub const GAMMA_MIN: u32 = 300;
-    pub const GAMMA: u32 = 301;
-    pub const TAU_1: u32 = 302;
-    pub const TAU_2: u32 = 303;
-    pub const ETA_1: u32 = 304;
-    pub const ETA_2: u32 = 305;
-}
-
-static MODE: Enumeration = Enumeration {
-    name: "ControllerMode",
-    description: "control law",
-    items: &[
-        EnumItem {
-            name: "open_loop",
-            value: 0,
-            description: "u = x_target",
-        },
-        EnumItem {
-            name: "hinf",
-            value: 1,
-            description: "Glover-McFarlane H-infinity loop shaping alone",
-        },
-        EnumItem {
-            name: "rchp",
-            value: 2,
-            description: "loop shaping + polynomial extrapolation (RCHP)",
-        },
-        EnumItem {
-            name: "lqg",
-            value: 3,
-            description: "LQG tracker (reconstruction of the benchmark's baseline)",
-        },
-    ],
-};
-
-const ALL_INPUTS: &[u32] = &[vr::X_TARGET_1, vr::X_TARGET_2, vr::X_MEAS_1, vr::X_MEAS_2];
-const MEAS_INPUTS: &[u32] = &[vr::X_MEAS_1, vr::X_MEAS_2];
+/// The inputs that every command depends on directly.
+const ALL_INPUTS: &[&str] = &["x_target_1", "x_target_2", "x_meas_1", "x_meas_2"];
+/// The inputs that the estimates depend on directly.
+const MEAS_INPUTS: &[&str] = &["x_meas_1", "x_meas_2"];
 
 const W1_NAMES: [(&str, &str); 6] = [
     ("w1_1_b1", "W1_1 = (b1 s + b0)/(s + a0): b1"),
@@ -90,153 +38,290 @@ const W2_NAMES: [(&str, &str); 4] = [
     ("w2_2_c1", "W2_2 = (c1 s + 1)/(d1 s + 1): c1"),
     ("w2_2_d1", "W2_2: d1"),
 ];
-const LQG_NAMES: [(&str, &str, Option<&str>); 6] = [
-    (
-        "lqg_q_integral",
-        "LQG weight on the integrated tracking error (per mm2 s2)",
-        None,
-    ),
-    (
-        "lqg_q_output",
-        "LQG weight on the measured displacement (per mm2)",
-        None,
-    ),
-    ("lqg_r_input", "LQG weight on the command (per mm2)", None),
-    (
-        "lqg_w_process",
-        "LQG Kalman filter: process-noise variance on the command per sample",
-        Some("mm2"),
-    ),
-    (
-        "lqg_v_measurement",
-        "LQG Kalman filter: measurement-noise variance",
-        Some("mm2"),
-    ),
-    (
-        "lqg_feedforward",
-        "LQG: fraction (0..1) of the static reference feedforward",
-        None,
-    ),
-];
 
-static VARIABLES: LazyLock<Vec<Variable>> = LazyLock::new(|| {
-    let d = ControllerParams::default();
-    let mut v = vec![
-        Variable::parameter(vr::MODE, "mode", Type::enumeration(&MODE, 2))
-            .description("0 open loop, 1 H-infinity alone, 2 RCHP, 3 LQG"),
-    ];
-    let w1: Vec<f64> = d.weights.w1.iter().flatten().copied().collect();
-    for (i, (name, desc)) in W1_NAMES.iter().enumerate() {
-        v.push(Variable::parameter(vr::W1 + i as u32, name, Type::real(w1[i])).description(desc));
-    }
-    let w2: Vec<f64> = d.weights.w2.iter().flatten().copied().collect();
-    for (i, (name, desc)) in W2_NAMES.iter().enumerate() {
-        v.push(
+/// A Real parameter of [`ControllerParams`]: its variable, reader and writer (the writer may
+/// reject the value).
+type ParamAccess = (
+    Variable,
+    fn(&ControllerParams) -> f64,
+    fn(&mut ControllerParams, f64) -> Result<(), String>,
+);
+
+fn lqg_parameters(d: &ControllerParams) -> [ParamAccess; 6] {
+    let l = &d.lqg;
+    let weight = |name, value: f64, description| {
+        Variable::parameter(name, Type::real(value).min(0.0)).description(description)
+    };
+    [
+        (
+            weight(
+                "lqg_q_integral",
+                l.q_integral,
+                "LQG weight on the integrated tracking error (per mm2 s2)",
+            ),
+            |p| p.lqg.q_integral,
+            |p, v| store(&mut p.lqg.q_integral, v),
+        ),
+        (
+            weight(
+                "lqg_q_output",
+                l.q_output,
+                "LQG weight on the measured displacement (per mm2)",
+            ),
+            |p| p.lqg.q_output,
+            |p, v| store(&mut p.lqg.q_output, v),
+        ),
+        (
+            weight(
+                "lqg_r_input",
+                l.r_input,
+                "LQG weight on the command (per mm2)",
+            ),
+            |p| p.lqg.r_input,
+            |p, v| store(&mut p.lqg.r_input, v),
+        ),
+        (
             Variable::parameter(
-                vr::W2 + i as u32,
-                name,
-                Type::real(w2[i]).unit("s").min(0.0),
+                "lqg_w_process",
+                Type::real(l.w_process).min(0.0).unit("mm2"),
             )
-            .description(desc),
+            .description("LQG Kalman filter: process-noise variance on the command per sample"),
+            |p| p.lqg.w_process,
+            |p, v| store(&mut p.lqg.w_process, v),
+        ),
+        (
+            Variable::parameter(
+                "lqg_v_measurement",
+                Type::real(l.v_measurement).min(0.0).unit("mm2"),
+            )
+            .description("LQG Kalman filter: measurement-noise variance"),
+            |p| p.lqg.v_measurement,
+            |p, v| store(&mut p.lqg.v_measurement, v),
+        ),
+        (
+            Variable::parameter(
+                "lqg_feedforward",
+                Type::real(l.feedforward).min(0.0).max(1.0),
+            )
+            .description("LQG: fraction (0..1) of the static reference feedforward"),
+            |p| p.lqg.feedforward,
+            |p, v| store(&mut p.lqg.feedforward, v),
+        ),
+    ]
+}
+
+static TABLE: LazyLock<Table<ControllerFmu, ControllerOutputs>> = LazyLock::new(|| {
+    let d = ControllerParams::default();
+    let mut t = Table::<ControllerFmu, ControllerOutputs>::new();
+    t.integer(
+        Variable::parameter("mode", Type::integer_in(d.mode as i32, 0, 3)).description(
+            "control law: 0 open loop (u = x_target), 1 H-infinity loop shaping alone, \
+             2 RCHP (loop shaping + polynomial extrapolation), 3 LQG (reconstruction of the benchmark's baseline)",
+        ),
+        |m| m.params.mode as i32,
+        |m, v| {
+            m.params.mode = Mode::from_i32(v).ok_or_else(|| format!("mode = {v}: must be 0..3"))?;
+            Ok(())
+        },
+    );
+    for (i, (name, desc)) in W1_NAMES.into_iter().enumerate() {
+        t.real(
+            Variable::parameter(name, Type::real(d.weights.w1[i / 3][i % 3])).description(desc),
+            move |m| m.params.weights.w1[i / 3][i % 3],
+            move |m, v| store(&mut m.params.weights.w1[i / 3][i % 3], v),
         );
     }
-    v.extend([
-        Variable::parameter(vr::GAMMA_FACTOR, "gamma_factor", Type::real(d.gamma_factor))
+    for (i, (name, desc)) in W2_NAMES.into_iter().enumerate() {
+        t.real(
+            Variable::parameter(
+                name,
+                Type::real(d.weights.w2[i / 2][i % 2]).unit("s").min(0.0),
+            )
+            .description(desc),
+            move |m| m.params.weights.w2[i / 2][i % 2],
+            move |m, v| store(&mut m.params.weights.w2[i / 2][i % 2], v),
+        );
+    }
+    t.real(
+        Variable::parameter("gamma_factor", Type::real(d.gamma_factor))
             .description("gamma = gamma_factor * gamma_min (> 1)"),
-        Variable::parameter(vr::PE_ORDER, "pe_order", Type::integer(d.pe_order as i32))
-            .description("order of the polynomial extrapolation (0: off)"),
+        |m| m.params.gamma_factor,
+        |m, v| {
+            if v <= 1.0 {
+                return Err(format!(
+                    "gamma_factor = {v}: must be > 1 (at gamma = gamma_min the central controller does not exist)"
+                ));
+            }
+            store(&mut m.params.gamma_factor, v)
+        },
+    )
+    .integer(
+        Variable::parameter("pe_order", Type::integer_in(d.pe_order as i32, 0, 8))
+            .description("order of the polynomial extrapolation (0: off; up to 8, higher orders amplify noise)"),
+        |m| m.params.pe_order as i32,
+        |m, v| store(&mut m.params.pe_order, v as usize),
+    );
+    for i in 0..2 {
+        t.real(
+            Variable::parameter(
+                ["pe_delay_1", "pe_delay_2"][i],
+                Type::real(d.pe_delay_s[i]).unit("s").min(0.0),
+            )
+            .description(
+                [
+                    "extrapolation horizon of actuator 1 (0: the designed loop's delay tau_1)",
+                    "extrapolation horizon of actuator 2 (0: tau_2)",
+                ][i],
+            ),
+            move |m| m.params.pe_delay_s[i],
+            move |m, v| store(&mut m.params.pe_delay_s[i], v),
+        );
+    }
+    t.real(
         Variable::parameter(
-            vr::PE_DELAY_1,
-            "pe_delay_1",
-            Type::real(0.0).unit("s").min(0.0),
-        )
-        .description("extrapolation horizon of actuator 1 (0: the designed loop's delay tau_1)"),
-        Variable::parameter(
-            vr::PE_DELAY_2,
-            "pe_delay_2",
-            Type::real(0.0).unit("s").min(0.0),
-        )
-        .description("extrapolation horizon of actuator 2 (0: tau_2)"),
-        Variable::parameter(
-            vr::DELAY_BAND,
             "delay_band",
             Type::real(d.delay_band_rad_s).unit("rad/s").min(0.0),
         )
         .description("band over which tau_i = mean of -phase(T_ii)/w is taken"),
+        |m| m.params.delay_band_rad_s,
+        |m, v| store(&mut m.params.delay_band_rad_s, v),
+    )
+    .real(
         Variable::parameter(
-            vr::SAMPLE_TIME,
             "sample_time",
             Type::real(d.sample_time_s).unit("s").min(0.0),
         )
-        .description("the controller's sample time (every doStep is one sample)"),
+        .description("the controller's sample time: every doStep is a whole number of samples"),
+        |m| m.params.sample_time_s,
+        |m, v| {
+            if v <= 0.0 {
+                return Err(format!("sample_time = {v} s must be > 0"));
+            }
+            store(&mut m.params.sample_time_s, v)
+        },
+    )
+    .real(
         Variable::parameter(
-            vr::TARGET_SAMPLE_TIME,
             "target_sample_time",
-            Type::real(0.0).unit("s").min(0.0),
+            Type::real(d.target_sample_time_s).unit("s").min(0.0),
         )
         .description("period of the target samples the extrapolation works on (0: sample_time)"),
-    ]);
-    let lqg = [
-        d.lqg.q_integral,
-        d.lqg.q_output,
-        d.lqg.r_input,
-        d.lqg.w_process,
-        d.lqg.v_measurement,
-        d.lqg.feedforward,
-    ];
-    for (i, (name, desc, unit)) in LQG_NAMES.iter().enumerate() {
-        let ty = Type::real(lqg[i]).min(0.0);
-        v.push(
-            Variable::parameter(vr::LQG + i as u32, name, unit.map_or(ty, |u| ty.unit(u)))
-                .description(desc),
+        |m| m.params.target_sample_time_s,
+        |m, v| store(&mut m.params.target_sample_time_s, v),
+    );
+    for (variable, get, set) in lqg_parameters(&d) {
+        t.real(
+            variable,
+            move |m| get(&m.params),
+            move |m, v| set(&mut m.params, v),
         );
     }
-    for (i, (name, desc)) in PLANT_PARAMETER_NAMES.iter().enumerate() {
-        let unit = if i < 4 { None } else { Some("rad/s") };
+    for (i, (name, desc)) in PLANT_PARAMETER_NAMES.into_iter().enumerate() {
         let ty = Type::real(d.plant.get(i).expect("index"));
-        let ty = match unit {
-            Some(u) => ty.unit(u),
-            None => ty,
-        };
-        v.push(Variable::parameter(vr::PLANT + i as u32, name, ty).description(desc));
+        let ty = PlantParameters::unit(i).map_or(ty, |u| ty.unit(u));
+        t.real(
+            Variable::parameter(name, ty).description(desc),
+            move |m| m.params.plant.get(i).expect("index"),
+            move |m, v| {
+                m.params.plant.set(i, v);
+                Ok(())
+            },
+        );
     }
-    v.extend([
-        Variable::input(vr::X_TARGET_1, "x_target_1", Type::real(0.0).unit("mm"))
-            .description("actuator 1 target displacement"),
-        Variable::input(vr::X_TARGET_2, "x_target_2", Type::real(0.0).unit("mm"))
-            .description("actuator 2 target displacement"),
-        Variable::input(vr::X_MEAS_1, "x_meas_1", Type::real(0.0).unit("mm"))
-            .description("actuator 1 measured displacement"),
-        Variable::input(vr::X_MEAS_2, "x_meas_2", Type::real(0.0).unit("mm"))
-            .description("actuator 2 measured displacement"),
-        Variable::output(vr::U_1, "u_1", Type::REAL.unit("mm"))
+    let targets = [
+        ("x_target_1", "actuator 1 target displacement"),
+        ("x_target_2", "actuator 2 target displacement"),
+    ];
+    for (i, (name, desc)) in targets.into_iter().enumerate() {
+        t.real(
+            Variable::input(name, Type::real(0.0).unit("mm")).description(desc),
+            move |m| m.inputs.x_target[i],
+            move |m, v| {
+                m.inputs.x_target[i] = v;
+                m.target_set[i] = true;
+                Ok(())
+            },
+        );
+    }
+    let measurements = [
+        ("x_meas_1", "actuator 1 measured displacement"),
+        ("x_meas_2", "actuator 2 measured displacement"),
+    ];
+    for (i, (name, desc)) in measurements.into_iter().enumerate() {
+        t.real(
+            Variable::input(name, Type::real(0.0).unit("mm")).description(desc),
+            move |m| m.inputs.x_meas[i],
+            move |m, v| store(&mut m.inputs.x_meas[i], v),
+        );
+    }
+    t.output(
+        Variable::output("u_1", Type::REAL.unit("mm"))
             .depends_on(ALL_INPUTS)
             .description("actuator 1 command"),
-        Variable::output(vr::U_2, "u_2", Type::REAL.unit("mm"))
+        |o| o.u[0],
+    )
+    .output(
+        Variable::output("u_2", Type::REAL.unit("mm"))
             .depends_on(ALL_INPUTS)
             .description("actuator 2 command"),
-        Variable::output(vr::X_HAT_1, "x_hat_1", Type::REAL.unit("mm"))
+        |o| o.u[1],
+    )
+    .output(
+        Variable::output("x_hat_1", Type::REAL.unit("mm"))
             .depends_on(MEAS_INPUTS)
             .description(
                 "controller's estimate of actuator 1 (Kalman for LQG, the measurement otherwise)",
             ),
-        Variable::output(vr::X_HAT_2, "x_hat_2", Type::REAL.unit("mm"))
+        |o| o.x_hat[0],
+    )
+    .output(
+        Variable::output("x_hat_2", Type::REAL.unit("mm"))
             .depends_on(MEAS_INPUTS)
             .description("controller's estimate of actuator 2"),
-        Variable::calculated_parameter(vr::GAMMA_MIN, "gamma_min", Type::REAL)
-            .description("sqrt(1 + rho(XZ)) of the shaped plant (0 for modes 0 and 3)"),
-        Variable::calculated_parameter(vr::GAMMA, "gamma", Type::REAL)
-            .description("gamma of the central controller"),
-        Variable::calculated_parameter(vr::TAU_1, "tau_1", Type::REAL.unit("s"))
-            .description("extrapolation horizon of actuator 1"),
-        Variable::calculated_parameter(vr::TAU_2, "tau_2", Type::REAL.unit("s"))
-            .description("extrapolation horizon of actuator 2"),
-        Variable::calculated_parameter(vr::ETA_1, "eta_1", Type::REAL)
-            .description("tau_1 / target_sample_time"),
-        Variable::calculated_parameter(vr::ETA_2, "eta_2", Type::REAL)
-            .description("tau_2 / target_sample_time"),
-    ]);
-    v
+        |o| o.x_hat[1],
+    );
+    for i in 0..2 {
+        t.real_computed(
+            Variable::local(["x_ref_1", "x_ref_2"][i], Type::REAL.unit("mm")).description(
+                "the reference the feedback tracks at this sample: the extrapolated target (RCHP), else the target",
+            ),
+            move |m| Ok(m.evaluate()?.reference[i]),
+        );
+    }
+    type Summary = fn(&crate::controller::DesignSummary) -> f64;
+    let calculated: [(&str, Option<&str>, &str, Summary); 6] = [
+        (
+            "gamma_min",
+            None,
+            "sqrt(1 + rho(XZ)) of the shaped plant (0 for modes 0 and 3)",
+            |s| s.gamma_min,
+        ),
+        ("gamma", None, "gamma of the central controller", |s| {
+            s.gamma
+        }),
+        (
+            "tau_1",
+            Some("s"),
+            "extrapolation horizon of actuator 1",
+            |s| s.tau_s[0],
+        ),
+        (
+            "tau_2",
+            Some("s"),
+            "extrapolation horizon of actuator 2",
+            |s| s.tau_s[1],
+        ),
+        ("eta_1", None, "tau_1 / target_sample_time", |s| s.eta[0]),
+        ("eta_2", None, "tau_2 / target_sample_time", |s| s.eta[1]),
+    ];
+    for (name, unit, desc, pick) in calculated {
+        let ty = unit.map_or(Type::REAL, |u| Type::REAL.unit(u));
+        t.real_computed(
+            Variable::calculated_parameter(name, ty).description(desc),
+            move |m| Ok(pick(m.designed()?.summary())),
+        );
+    }
+    t
 });
 
 /// The controller FMU instance.
@@ -244,6 +329,8 @@ static VARIABLES: LazyLock<Vec<Variable>> = LazyLock::new(|| {
 pub struct ControllerFmu {
     params: ControllerParams,
     inputs: ControllerInputs,
+    /// Whether `x_target_i` was set since the last `fmi2DoStep` (else it is held).
+    target_set: [bool; 2],
     controller: Option<Controller>,
 }
 
@@ -255,23 +342,6 @@ impl ControllerFmu {
             self.controller = Some(Controller::design(&self.params)?);
         }
         Ok(self.controller.as_mut().expect("just designed"))
-    }
-
-    /// The output `r` of `o` (`None`: `r` is not an output).
-    fn output_value(o: &ControllerOutputs, r: u32) -> Option<f64> {
-        Some(match r {
-            vr::U_1 => o.u[0],
-            vr::U_2 => o.u[1],
-            vr::X_HAT_1 => o.x_hat[0],
-            vr::X_HAT_2 => o.x_hat[1],
-            _ => return None,
-        })
-    }
-
-    /// The outputs for the current inputs (the controller evaluates each sample and input once).
-    fn outputs(&mut self) -> Result<ControllerOutputs, String> {
-        let inputs = self.inputs;
-        Ok(self.designed()?.evaluate(&inputs))
     }
 
     fn write_params(&self, w: &mut StateWriter) {
@@ -354,164 +424,54 @@ impl ControllerFmu {
 
 impl Model for ControllerFmu {
     const MODEL_IDENTIFIER: &'static str = "marths_controller";
+    type Outputs = ControllerOutputs;
 
     fn model_info() -> ModelInfo {
         ModelInfo {
             model_name: "marths_controller",
-            description: "RCHP actuator controller (Xie et al. 2025): Glover-McFarlane H-infinity loop shaping + polynomial extrapolation, with open-loop, H-infinity-only and LQG modes",
+            description: "RCHP actuator controller (Xie et al. 2025): Glover-McFarlane H-infinity loop shaping \
+                          + polynomial extrapolation, with open-loop, H-infinity-only and LQG modes",
             version: env!("CARGO_PKG_VERSION"),
             default_experiment: DefaultExperiment {
                 start_time: 0.0,
-                stop_time: Some(10.0),
+                stop_time: Some(marths_benchmark::DEFAULT_STOP_TIME_S),
                 tolerance: None,
-                step_size: Some(0.0009765625),
+                step_size: Some(marths_benchmark::DT_S),
             },
-            can_handle_variable_communication_step_size: true,
+            steps: StepSizes::Samples,
             extra_units: &[],
         }
     }
 
-    fn variables() -> &'static [Variable] {
-        &VARIABLES
+    fn table() -> &'static Table<Self, ControllerOutputs> {
+        &TABLE
     }
 
     fn instantiate(_ctx: &Context) -> Result<Self, String> {
         Ok(Self {
             params: ControllerParams::default(),
             inputs: ControllerInputs::default(),
+            target_set: [false; 2],
             controller: None,
         })
     }
 
-    fn get_real(&mut self, r: u32) -> Result<f64, String> {
-        if Self::output_value(&ControllerOutputs::default(), r).is_some() {
-            let o = self.outputs()?;
-            return Ok(Self::output_value(&o, r).expect("an output"));
-        }
-        if (vr::GAMMA_MIN..=vr::ETA_2).contains(&r) {
-            let s = *self.designed()?.summary();
-            return Ok([
-                s.gamma_min,
-                s.gamma,
-                s.tau_s[0],
-                s.tau_s[1],
-                s.eta[0],
-                s.eta[1],
-            ][(r - vr::GAMMA_MIN) as usize]);
-        }
-        let p = &self.params;
-        Ok(match r {
-            1..=6 => p.weights.w1[(r as usize - 1) / 3][(r as usize - 1) % 3],
-            7..=10 => p.weights.w2[(r as usize - 7) / 2][(r as usize - 7) % 2],
-            vr::GAMMA_FACTOR => p.gamma_factor,
-            vr::PE_DELAY_1 => p.pe_delay_s[0],
-            vr::PE_DELAY_2 => p.pe_delay_s[1],
-            vr::DELAY_BAND => p.delay_band_rad_s,
-            vr::SAMPLE_TIME => p.sample_time_s,
-            vr::TARGET_SAMPLE_TIME => p.target_sample_time_s,
-            18 => p.lqg.q_integral,
-            19 => p.lqg.q_output,
-            20 => p.lqg.r_input,
-            21 => p.lqg.w_process,
-            22 => p.lqg.v_measurement,
-            23 => p.lqg.feedforward,
-            30..=43 => p.plant.get((r - vr::PLANT) as usize).expect("index"),
-            vr::X_TARGET_1 => self.inputs.x_target[0],
-            vr::X_TARGET_2 => self.inputs.x_target[1],
-            vr::X_MEAS_1 => self.inputs.x_meas[0],
-            vr::X_MEAS_2 => self.inputs.x_meas[1],
-            _ => return Err(format!("no Real variable with value reference {r}")),
-        })
+    fn evaluate(&mut self) -> Result<ControllerOutputs, String> {
+        let inputs = self.inputs;
+        let held = self.target_set.map(|set| !set);
+        Ok(self.designed()?.evaluate_held(&inputs, held))
     }
 
-    fn get_reals(&mut self, vrs: &[u32], values: &mut [f64]) -> Result<(), (usize, String)> {
-        // The outputs are evaluated at most once per call.
-        marths_fmi2::get_reals_evaluating_once(self, vrs, values, Self::outputs, Self::output_value)
-    }
-
-    fn set_real(&mut self, r: u32, value: f64) -> Result<(), String> {
-        if r < vr::X_TARGET_1 {
-            // A parameter: any design made from the old value is void.
-            self.controller = None;
-        }
-        let p = &mut self.params;
-        match r {
-            1..=6 => p.weights.w1[(r as usize - 1) / 3][(r as usize - 1) % 3] = value,
-            7..=10 => p.weights.w2[(r as usize - 7) / 2][(r as usize - 7) % 2] = value,
-            vr::GAMMA_FACTOR => {
-                if value <= 1.0 {
-                    return Err(format!(
-                        "gamma_factor = {value}: must be > 1 (at gamma = gamma_min the central controller does not exist)"
-                    ));
-                }
-                p.gamma_factor = value
-            }
-            vr::PE_DELAY_1 => p.pe_delay_s[0] = value,
-            vr::PE_DELAY_2 => p.pe_delay_s[1] = value,
-            vr::DELAY_BAND => p.delay_band_rad_s = value,
-            vr::SAMPLE_TIME => {
-                if value <= 0.0 {
-                    return Err(format!("sample_time = {value} s must be > 0"));
-                }
-                p.sample_time_s = value
-            }
-            vr::TARGET_SAMPLE_TIME => p.target_sample_time_s = value,
-            18 => p.lqg.q_integral = value,
-            19 => p.lqg.q_output = value,
-            20 => p.lqg.r_input = value,
-            21 => p.lqg.w_process = value,
-            22 => p.lqg.v_measurement = value,
-            23 => {
-                if value > 1.0 {
-                    return Err(format!("lqg_feedforward = {value}: must be in [0, 1]"));
-                }
-                p.lqg.feedforward = value
-            }
-            30..=43 => {
-                p.plant.set((r - vr::PLANT) as usize, value);
-            }
-            vr::X_TARGET_1 => self.inputs.x_target[0] = value,
-            vr::X_TARGET_2 => self.inputs.x_target[1] = value,
-            vr::X_MEAS_1 => self.inputs.x_meas[0] = value,
-            vr::X_MEAS_2 => self.inputs.x_meas[1] = value,
-            _ => {
-                return Err(format!(
-                    "no settable Real variable with value reference {r}"
-                ));
-            }
-        }
-        Ok(())
-    }
-
-    fn get_integer(&mut self, r: u32) -> Result<i32, String> {
-        match r {
-            vr::MODE => Ok(self.params.mode as i32),
-            vr::PE_ORDER => Ok(self.params.pe_order as i32),
-            _ => Err(format!("no Integer variable with value reference {r}")),
-        }
-    }
-
-    fn set_integer(&mut self, r: u32, value: i32) -> Result<(), String> {
+    fn parameters_changed(&mut self) {
+        // Any design made from the old values is void.
         self.controller = None;
-        match r {
-            vr::MODE => {
-                self.params.mode = Mode::from_i32(value).ok_or_else(|| {
-                    format!(
-                        "mode = {value}: must be 0 (open loop), 1 (H-infinity), 2 (RCHP) or 3 (LQG)"
-                    )
-                })?
-            }
-            vr::PE_ORDER => {
-                if !(0..=8).contains(&value) {
-                    return Err(format!(
-                        "pe_order = {value}: must be 0..8 (higher orders amplify noise without bound)"
-                    ));
-                }
-                self.params.pe_order = value as usize
-            }
-            _ => return Err(format!("no Integer variable with value reference {r}")),
+    }
+
+    fn sample_time(&self) -> SampleTime {
+        SampleTime {
+            seconds: self.params.sample_time_s,
+            parameter: "sample_time",
         }
-        Ok(())
     }
 
     fn exit_initialization_mode(&mut self, _ctx: &Context) -> Result<(), String> {
@@ -519,18 +479,20 @@ impl Model for ControllerFmu {
         Ok(())
     }
 
-    fn do_step(&mut self, _t: f64, h: f64, _ctx: &Context) -> Result<(), StepError> {
-        if (h - self.params.sample_time_s).abs() > 1e-9 * self.params.sample_time_s {
-            return Err(StepError::Error(format!(
-                "communication step {h} s differs from sample_time = {} s: the controller is discretised for its own sample time (set sample_time, or step at that size)",
-                self.params.sample_time_s
-            )));
-        }
+    fn do_step(&mut self, _t: f64, _h: f64, _ctx: &Context) -> Result<(), StepError> {
         let c = self
             .controller
             .as_mut()
             .ok_or_else(|| StepError::Error("not initialised".into()))?;
         c.step(&self.inputs);
+        self.target_set = [false; 2];
+        if !c.state_is_finite() {
+            return Err(StepError::Error(format!(
+                "the controller's state became non-finite at sample {}: the loop is unstable \
+                 (check the design parameters and the plant)",
+                c.steps()
+            )));
+        }
         Ok(())
     }
 
@@ -542,6 +504,8 @@ impl Model for ControllerFmu {
             self.inputs.x_meas[0],
             self.inputs.x_meas[1],
         ]);
+        w.write_bool(self.target_set[0]);
+        w.write_bool(self.target_set[1]);
         w.write_bool(self.controller.is_some());
         if let Some(c) = &self.controller {
             w.write_f64s(&c.save_state());
@@ -554,6 +518,7 @@ impl Model for ControllerFmu {
         if inp.len() != 4 {
             return Err("controller state: inputs of wrong length".into());
         }
+        let target_set = [r.read_bool()?, r.read_bool()?];
         let designed = r.read_bool()?;
         self.controller = if designed {
             let state = r.read_f64s()?;
@@ -572,6 +537,7 @@ impl Model for ControllerFmu {
             x_target: [inp[0], inp[1]],
             x_meas: [inp[2], inp[3]],
         };
+        self.target_set = target_set;
         Ok(())
     }
 }

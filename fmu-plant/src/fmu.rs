@@ -1,84 +1,20 @@
-//! The marths_plant FMU: variable table and [`Model`] implementation (interfaces.md).
+//! The marths_plant FMU: variable table and [`Model`] implementation (docs/interfaces.md).
 //!
 //! The plant (nominal or a seeded sample of the benchmark's uncertainty model) is discretised
-//! exactly (zero-order hold) for whatever communication step the host uses; the sensor noise is
-//! sampled at its own period and held in between, as a pure function of (noise_seed, sample index).
+//! exactly (zero-order hold) for whatever communication step the host uses (a step within the
+//! rounding of an integer-nanosecond clock of n or 1/n noise sample times is taken as exactly
+//! that); the sensor noise is sampled at its own period and held in between, as a pure function
+//! of (noise_seed, sample index). Outputs that would not be finite (the estimated strokes outside
+//! the coupler's kinematic range) are errors, never values.
 
 use crate::laboratory::{Estimator, LabInputs, LabOutputs, LabParams, Laboratory};
-use marths_benchmark::plant_parameters::PLANT_PARAMETER_NAMES;
+use crate::uncertainty::UncertaintyCoefficients;
+use marths_benchmark::plant_parameters::{PLANT_PARAMETER_NAMES, PlantParameters};
 use marths_fmi2::{
-    Context, DefaultExperiment, EnumItem, Enumeration, Experiment, Model, ModelInfo, StateReader,
-    StateWriter, StepError, Type, Variable,
+    Context, DefaultExperiment, Experiment, Model, ModelInfo, SampleTime, StateReader, StateWriter,
+    StepError, StepSizes, Table, Type, Variable, store,
 };
 use std::sync::LazyLock;
-
-/// Value references.
-pub mod vr {
-    pub const UNCERTAIN: u32 = 0;
-    pub const PLANT_SEED: u32 = 1;
-    pub const NOISE: u32 = 2;
-    pub const NOISE_SEED: u32 = 3;
-    pub const NOISE_STD: u32 = 4;
-    pub const NOISE_SAMPLE_TIME: u32 = 5;
-    pub const ESTIMATOR: u32 = 6;
-    pub const ESTIMATOR_Q: u32 = 7;
-    pub const FORCE_SAMPLE_TIME: u32 = 8;
-    /// unc_h1_zeros, unc_h1_poles, unc_h2, unc_frame: 10..=13
-    pub const UNCERTAINTY: u32 = 10;
-    /// Nominal plant: 30..=43 in the order of `PLANT_PARAMETER_NAMES`.
-    pub const PLANT: u32 = 30;
-    /// The plant actually simulated (the sample when uncertain): 50..=63, same order.
-    pub const ACTUAL: u32 = 50;
-    pub const U_1: u32 = 100;
-    pub const U_2: u32 = 101;
-    pub const X_MEAS_1: u32 = 200;
-    pub const X_MEAS_2: u32 = 201;
-    pub const X_ACT_EST_1: u32 = 202;
-    pub const X_ACT_EST_2: u32 = 203;
-    pub const X_EST: u32 = 204;
-    pub const THETA_EST: u32 = 205;
-    pub const F_X: u32 = 206;
-    pub const M_J7: u32 = 207;
-    pub const M_J6: u32 = 208;
-    pub const V_1: u32 = 209;
-    pub const V_2: u32 = 210;
-}
-
-static ESTIMATOR: Enumeration = Enumeration {
-    name: "Estimator",
-    description: "how the actuator displacements used for the interface are estimated",
-    items: &[
-        EnumItem {
-            name: "raw",
-            value: 0,
-            description: "the measurement itself",
-        },
-        EnumItem {
-            name: "kalman",
-            value: 1,
-            description: "steady-state Kalman estimator on the nominal plant",
-        },
-    ],
-};
-
-const UNC_NAMES: [(&str, &str); 4] = [
-    (
-        "unc_h1_zeros",
-        "relative standard deviation of the H11/H21 zeros",
-    ),
-    (
-        "unc_h1_poles",
-        "relative standard deviation of the H11/H21 real poles",
-    ),
-    (
-        "unc_h2",
-        "relative standard deviation of the H12 and H22 zeros and the H12/H22 real poles",
-    ),
-    (
-        "unc_frame",
-        "relative standard deviation of the frame pole pair",
-    ),
-];
 
 /// Names of the calculated parameters that report the simulated plant ("actual_" + the
 /// parameter name without "plant_").
@@ -99,132 +35,252 @@ const ACTUAL_NAMES: [&str; 14] = [
     "actual_frame_pole_im",
 ];
 
-static VARIABLES: LazyLock<Vec<Variable>> = LazyLock::new(|| {
+static TABLE: LazyLock<Table<PlantFmu, LabOutputs>> = LazyLock::new(|| {
     let d = LabParams::default();
-    let mut v = vec![
-        Variable::parameter(vr::UNCERTAIN, "uncertain", Type::boolean(false)).description(
+    let mut t = Table::<PlantFmu, LabOutputs>::new();
+    t.boolean(
+        Variable::parameter("uncertain", Type::boolean(d.uncertain)).description(
             "sample a perturbed plant (benchmark uncertainty model) instead of the nominal one",
         ),
-        Variable::parameter(vr::PLANT_SEED, "plant_seed", Type::integer(1))
-            .description("seed of that sample (>= 0)"),
-        Variable::parameter(vr::NOISE, "noise", Type::boolean(true))
-            .description("add sensor noise to x_meas"),
-        Variable::parameter(vr::NOISE_SEED, "noise_seed", Type::integer(123))
-            .description("seed of the sensor noise (>= 0)"),
+        |m| m.params.uncertain,
+        |m, v| store(&mut m.params.uncertain, v),
+    )
+    .integer(
         Variable::parameter(
-            vr::NOISE_STD,
-            "noise_std",
-            Type::real(d.noise_std_mm).unit("mm").min(0.0),
+            "plant_seed",
+            Type::integer_in(d.plant_seed as i32, 0, i32::MAX),
         )
-        .description("noise standard deviation per sample"),
+        .description("seed of that sample"),
+        |m| m.params.plant_seed as i32,
+        |m, v| store(&mut m.params.plant_seed, v as u64),
+    )
+    .boolean(
+        Variable::parameter("noise", Type::boolean(d.noise))
+            .description("add sensor noise to x_meas"),
+        |m| m.params.noise,
+        |m, v| store(&mut m.params.noise, v),
+    )
+    .integer(
         Variable::parameter(
-            vr::NOISE_SAMPLE_TIME,
+            "noise_seed",
+            Type::integer_in(d.noise_seed as i32, 0, i32::MAX),
+        )
+        .description("seed of the sensor noise"),
+        |m| m.params.noise_seed as i32,
+        |m, v| store(&mut m.params.noise_seed, v as u64),
+    )
+    .real(
+        Variable::parameter("noise_std", Type::real(d.noise_std_mm).unit("mm").min(0.0))
+            .description("noise standard deviation per sample"),
+        |m| m.params.noise_std_mm,
+        |m, v| store(&mut m.params.noise_std_mm, v),
+    )
+    .real(
+        Variable::parameter(
             "noise_sample_time",
             Type::real(d.noise_sample_time_s).unit("s").min(0.0),
         )
         .description("period of the noise samples (held in between)"),
-        Variable::parameter(vr::ESTIMATOR, "estimator", Type::enumeration(&ESTIMATOR, 0))
-            .description(
-                "0: x_est from the raw measurement; 1: from a steady-state Kalman estimator",
-            ),
+        |m| m.params.noise_sample_time_s,
+        |m, v| {
+            store(
+                &mut m.params.noise_sample_time_s,
+                positive("noise_sample_time", v)?,
+            )
+        },
+    )
+    .integer(
+        Variable::parameter("estimator", Type::integer_in(d.estimator as i32, 0, 1)).description(
+            "how x_act_est is estimated: 0 the raw measurement, \
+             1 a steady-state Kalman estimator on the nominal plant",
+        ),
+        |m| m.params.estimator as i32,
+        |m, v| {
+            let estimator = if v == 1 {
+                Estimator::Kalman
+            } else {
+                Estimator::Raw
+            };
+            store(&mut m.params.estimator, estimator)
+        },
+    )
+    .real(
         Variable::parameter(
-            vr::ESTIMATOR_Q,
             "estimator_q",
             Type::real(d.estimator_q).unit("mm2").min(0.0),
         )
         .description("the Kalman estimator's process-noise variance on the command"),
+        |m| m.params.estimator_q,
+        |m, v| store(&mut m.params.estimator_q, v),
+    )
+    .real(
         Variable::parameter(
-            vr::FORCE_SAMPLE_TIME,
             "force_sample_time",
             Type::real(d.force_sample_time_s).unit("s").min(0.0),
         )
         .description(
             "period of the specimen's backward differences (the force is held in between)",
         ),
-    ];
-    let unc = [
-        d.uncertainty.h1_zeros,
-        d.uncertainty.h1_poles,
-        d.uncertainty.h2,
-        d.uncertainty.frame,
-    ];
-    for (i, (name, desc)) in UNC_NAMES.iter().enumerate() {
-        v.push(
-            Variable::parameter(
-                vr::UNCERTAINTY + i as u32,
-                name,
-                Type::real(unc[i]).min(0.0),
+        |m| m.params.force_sample_time_s,
+        |m, v| {
+            store(
+                &mut m.params.force_sample_time_s,
+                positive("force_sample_time", v)?,
             )
-            .description(desc),
+        },
+    );
+    type Coefficient = fn(&mut UncertaintyCoefficients) -> &mut f64;
+    let coefficients: [(&str, &str, Coefficient); 4] = [
+        (
+            "unc_h1_zeros",
+            "relative standard deviation of the H11/H21 zeros",
+            |u| &mut u.h1_zeros,
+        ),
+        (
+            "unc_h1_poles",
+            "relative standard deviation of the H11/H21 real poles",
+            |u| &mut u.h1_poles,
+        ),
+        (
+            "unc_h2",
+            "relative standard deviation of the H12 and H22 zeros and the H12/H22 real poles",
+            |u| &mut u.h2,
+        ),
+        (
+            "unc_frame",
+            "relative standard deviation of the frame pole pair",
+            |u| &mut u.frame,
+        ),
+    ];
+    for (name, desc, field) in coefficients {
+        // The coefficients are plain numbers: a copy reads one through the same accessor.
+        let read = move |u: &UncertaintyCoefficients| *field(&mut u.clone());
+        t.real(
+            Variable::parameter(name, Type::real(read(&d.uncertainty)).min(0.0)).description(desc),
+            move |m| read(&m.params.uncertainty),
+            move |m, v| {
+                if v >= 0.5 {
+                    return Err(format!(
+                        "{name} = {v}: a relative standard deviation must be < 0.5"
+                    ));
+                }
+                store(field(&mut m.params.uncertainty), v)
+            },
         );
     }
-    for (i, (name, desc)) in PLANT_PARAMETER_NAMES.iter().enumerate() {
+    for (i, (name, desc)) in PLANT_PARAMETER_NAMES.into_iter().enumerate() {
         let ty = Type::real(d.nominal.get(i).expect("index"));
-        v.push(
-            Variable::parameter(
-                vr::PLANT + i as u32,
-                name,
-                if i < 4 { ty } else { ty.unit("rad/s") },
-            )
-            .description(desc),
+        t.real(
+            Variable::parameter(name, PlantParameters::unit(i).map_or(ty, |u| ty.unit(u)))
+                .description(desc),
+            move |m| m.params.nominal.get(i).expect("index"),
+            move |m, v| {
+                m.params.nominal.set(i, v);
+                Ok(())
+            },
         );
     }
-    for (i, (name, desc)) in ACTUAL_NAMES
-        .iter()
-        .zip(PLANT_PARAMETER_NAMES.iter().map(|(_, d)| d))
+    for (i, (name, (_, desc))) in ACTUAL_NAMES
+        .into_iter()
+        .zip(PLANT_PARAMETER_NAMES)
         .enumerate()
     {
         let ty = Type::REAL;
-        v.push(
+        t.real_computed(
             Variable::calculated_parameter(
-                vr::ACTUAL + i as u32,
                 name,
-                if i < 4 { ty } else { ty.unit("rad/s") },
+                PlantParameters::unit(i).map_or(ty, |u| ty.unit(u)),
             )
             .description(desc),
+            move |m| Ok(m.built()?.plant_parameters().get(i).expect("index")),
         );
     }
-    v.extend([
-        Variable::input(vr::U_1, "u_1", Type::real(0.0).unit("mm"))
-            .description("actuator 1 command"),
-        Variable::input(vr::U_2, "u_2", Type::real(0.0).unit("mm"))
-            .description("actuator 2 command"),
-        Variable::output(vr::X_MEAS_1, "x_meas_1", Type::REAL.unit("mm"))
-            .depends_on(&[])
-            .description("measured actuator 1 displacement"),
-        Variable::output(vr::X_MEAS_2, "x_meas_2", Type::REAL.unit("mm"))
-            .depends_on(&[])
-            .description("measured actuator 2 displacement"),
-        Variable::output(vr::X_ACT_EST_1, "x_act_est_1", Type::REAL.unit("mm"))
-            .depends_on(&[])
-            .description("estimated actuator 1 displacement"),
-        Variable::output(vr::X_ACT_EST_2, "x_act_est_2", Type::REAL.unit("mm"))
-            .depends_on(&[])
-            .description("estimated actuator 2 displacement"),
-        Variable::output(vr::X_EST, "x_est", Type::REAL.unit("mm"))
-            .depends_on(&[])
-            .description("interface displacement reconstructed from the estimate"),
-        Variable::output(vr::THETA_EST, "theta_est", Type::REAL.unit("rad"))
-            .depends_on(&[])
-            .description("interface rotation reconstructed from the estimate"),
-        Variable::output(vr::F_X, "f_x", Type::REAL.unit("N"))
-            .depends_on(&[])
-            .description("specimen restoring force on equation 27 (NS sign convention)"),
-        Variable::output(vr::M_J7, "m_j7", Type::REAL.unit("N.m"))
-            .depends_on(&[])
-            .description("specimen moment on equation 21"),
-        Variable::output(vr::M_J6, "m_j6", Type::REAL.unit("N.m"))
-            .depends_on(&[])
-            .description("specimen moment on equation 29"),
-        Variable::output(vr::V_1, "v_1", Type::REAL.unit("V"))
-            .depends_on(&[vr::U_1])
+    for (i, (name, desc)) in [("u_1", "actuator 1 command"), ("u_2", "actuator 2 command")]
+        .into_iter()
+        .enumerate()
+    {
+        t.real(
+            Variable::input(name, Type::real(0.0).unit("mm")).description(desc),
+            move |m| m.inputs.u[i],
+            move |m, v| store(&mut m.inputs.u[i], v),
+        );
+    }
+    type Pick = fn(&LabOutputs) -> f64;
+    let outputs: [(&str, &str, &str, Pick); 9] = [
+        ("x_meas_1", "mm", "measured actuator 1 displacement", |o| {
+            o.x_meas[0]
+        }),
+        ("x_meas_2", "mm", "measured actuator 2 displacement", |o| {
+            o.x_meas[1]
+        }),
+        (
+            "x_act_est_1",
+            "mm",
+            "estimated actuator 1 displacement",
+            |o| o.x_act_est[0],
+        ),
+        (
+            "x_act_est_2",
+            "mm",
+            "estimated actuator 2 displacement",
+            |o| o.x_act_est[1],
+        ),
+        (
+            "x_est",
+            "mm",
+            "interface displacement reconstructed from the estimate",
+            |o| o.x_est_mm,
+        ),
+        (
+            "theta_est",
+            "rad",
+            "interface rotation reconstructed from the estimate",
+            |o| o.theta_est_rad,
+        ),
+        (
+            "f_x",
+            "N",
+            "specimen restoring force on equation 27 (NS sign convention)",
+            |o| o.force.f_x,
+        ),
+        ("m_j7", "N.m", "specimen moment on equation 21", |o| {
+            o.force.m_j7
+        }),
+        ("m_j6", "N.m", "specimen moment on equation 29", |o| {
+            o.force.m_j6
+        }),
+    ];
+    for (name, unit, desc, pick) in outputs {
+        t.output(
+            Variable::output(name, Type::REAL.unit(unit))
+                .depends_on(&[])
+                .description(desc),
+            pick,
+        );
+    }
+    t.output(
+        Variable::output("v_1", Type::REAL.unit("V"))
+            .depends_on(&["u_1"])
             .description("command voltage of actuator 1 (limit +-3.8 V)"),
-        Variable::output(vr::V_2, "v_2", Type::REAL.unit("V"))
-            .depends_on(&[vr::U_2])
+        |o| o.v[0],
+    )
+    .output(
+        Variable::output("v_2", Type::REAL.unit("V"))
+            .depends_on(&["u_2"])
             .description("command voltage of actuator 2 (limit +-3.8 V)"),
-    ]);
-    v
+        |o| o.v[1],
+    );
+    t
 });
+
+/// `value` if it is > 0, else a message naming the parameter.
+fn positive(name: &str, value: f64) -> Result<f64, String> {
+    if value > 0.0 {
+        Ok(value)
+    } else {
+        Err(format!("{name} = {value} s must be > 0"))
+    }
+}
 
 /// The plant FMU instance.
 #[derive(Clone)]
@@ -238,24 +294,6 @@ pub struct PlantFmu {
 impl PlantFmu {
     /// The laboratory, built now from the current parameters if needed (so that calculated
     /// parameters and outputs can be read in Initialization Mode too).
-    /// The output `r` of `o` (`None`: `r` is not an output).
-    fn output_value(o: &LabOutputs, r: u32) -> Option<f64> {
-        Some(match r {
-            vr::X_MEAS_1 => o.x_meas[0],
-            vr::X_MEAS_2 => o.x_meas[1],
-            vr::X_ACT_EST_1 => o.x_act_est[0],
-            vr::X_ACT_EST_2 => o.x_act_est[1],
-            vr::X_EST => o.x_est_mm,
-            vr::THETA_EST => o.theta_est_rad,
-            vr::F_X => o.force.f_x,
-            vr::M_J7 => o.force.m_j7,
-            vr::M_J6 => o.force.m_j6,
-            vr::V_1 => o.v[0],
-            vr::V_2 => o.v[1],
-            _ => return None,
-        })
-    }
-
     fn built(&mut self) -> Result<&mut Laboratory, String> {
         if self.lab.is_none() {
             let mut lab = Laboratory::new(&self.params)?;
@@ -264,39 +302,32 @@ impl PlantFmu {
         }
         Ok(self.lab.as_mut().expect("just built"))
     }
-
-    /// The outputs for the current inputs (the laboratory evaluates each point and input once).
-    fn outputs(&mut self) -> Result<LabOutputs, String> {
-        let inputs = self.inputs;
-        Ok(self.built()?.evaluate(&inputs))
-    }
-
-    fn seed(name: &str, value: i32) -> Result<u64, String> {
-        u64::try_from(value).map_err(|_| format!("{name} = {value} must be >= 0"))
-    }
 }
 
 impl Model for PlantFmu {
     const MODEL_IDENTIFIER: &'static str = "marths_plant";
+    type Outputs = LabOutputs;
 
     fn model_info() -> ModelInfo {
         ModelInfo {
             model_name: "marths_plant",
-            description: "Virtual laboratory of the maRTHS benchmark: two servo-hydraulic actuators, coupler and specimen (nominal or uncertain plant), sensor noise, interface reconstruction, specimen restoring force",
+            description: "Virtual laboratory of the maRTHS benchmark: two servo-hydraulic actuators, coupler \
+                          and specimen (nominal or uncertain plant), sensor noise, interface reconstruction, \
+                          specimen restoring force",
             version: env!("CARGO_PKG_VERSION"),
             default_experiment: DefaultExperiment {
                 start_time: 0.0,
-                stop_time: Some(10.0),
+                stop_time: Some(marths_benchmark::DEFAULT_STOP_TIME_S),
                 tolerance: None,
-                step_size: Some(0.0009765625),
+                step_size: Some(marths_benchmark::DT_S),
             },
-            can_handle_variable_communication_step_size: true,
+            steps: StepSizes::Any,
             extra_units: &[],
         }
     }
 
-    fn variables() -> &'static [Variable] {
-        &VARIABLES
+    fn table() -> &'static Table<Self, LabOutputs> {
+        &TABLE
     }
 
     fn instantiate(_ctx: &Context) -> Result<Self, String> {
@@ -308,132 +339,23 @@ impl Model for PlantFmu {
         })
     }
 
-    fn get_real(&mut self, r: u32) -> Result<f64, String> {
-        Ok(match r {
-            vr::NOISE_STD => self.params.noise_std_mm,
-            vr::NOISE_SAMPLE_TIME => self.params.noise_sample_time_s,
-            vr::ESTIMATOR_Q => self.params.estimator_q,
-            vr::FORCE_SAMPLE_TIME => self.params.force_sample_time_s,
-            10 => self.params.uncertainty.h1_zeros,
-            11 => self.params.uncertainty.h1_poles,
-            12 => self.params.uncertainty.h2,
-            13 => self.params.uncertainty.frame,
-            30..=43 => self
-                .params
-                .nominal
-                .get((r - vr::PLANT) as usize)
-                .expect("index"),
-            50..=63 => self
-                .built()?
-                .plant_parameters()
-                .get((r - vr::ACTUAL) as usize)
-                .expect("index"),
-            vr::U_1 => self.inputs.u[0],
-            vr::U_2 => self.inputs.u[1],
-            _ => {
-                let o = self.outputs()?;
-                Self::output_value(&o, r)
-                    .ok_or_else(|| format!("no Real variable with value reference {r}"))?
-            }
-        })
+    fn evaluate(&mut self) -> Result<LabOutputs, String> {
+        let inputs = self.inputs;
+        let lab = self.built()?;
+        let o = lab.evaluate(&inputs);
+        lab.check_outputs(&o)?;
+        Ok(o)
     }
 
-    fn get_reals(&mut self, vrs: &[u32], values: &mut [f64]) -> Result<(), (usize, String)> {
-        // The outputs are evaluated at most once per call.
-        marths_fmi2::get_reals_evaluating_once(self, vrs, values, Self::outputs, Self::output_value)
-    }
-
-    fn set_real(&mut self, r: u32, value: f64) -> Result<(), String> {
-        if r < vr::U_1 {
-            self.lab = None;
-        }
-        let p = &mut self.params;
-        let positive = |name: &str| {
-            if value > 0.0 {
-                Ok(value)
-            } else {
-                Err(format!("{name} = {value} s must be > 0"))
-            }
-        };
-        match r {
-            vr::NOISE_STD => p.noise_std_mm = value,
-            vr::NOISE_SAMPLE_TIME => p.noise_sample_time_s = positive("noise_sample_time")?,
-            vr::ESTIMATOR_Q => p.estimator_q = value,
-            vr::FORCE_SAMPLE_TIME => p.force_sample_time_s = positive("force_sample_time")?,
-            10..=13 => {
-                if value >= 0.5 {
-                    return Err(format!(
-                        "{} = {value}: a relative standard deviation must be < 0.5",
-                        UNC_NAMES[(r - 10) as usize].0
-                    ));
-                }
-                match r {
-                    10 => p.uncertainty.h1_zeros = value,
-                    11 => p.uncertainty.h1_poles = value,
-                    12 => p.uncertainty.h2 = value,
-                    _ => p.uncertainty.frame = value,
-                }
-            }
-            30..=43 => {
-                p.nominal.set((r - vr::PLANT) as usize, value);
-            }
-            vr::U_1 => self.inputs.u[0] = value,
-            vr::U_2 => self.inputs.u[1] = value,
-            _ => {
-                return Err(format!(
-                    "no settable Real variable with value reference {r}"
-                ));
-            }
-        }
-        Ok(())
-    }
-
-    fn get_integer(&mut self, r: u32) -> Result<i32, String> {
-        match r {
-            vr::PLANT_SEED => Ok(self.params.plant_seed as i32),
-            vr::NOISE_SEED => Ok(self.params.noise_seed as i32),
-            vr::ESTIMATOR => Ok(self.params.estimator as i32),
-            _ => Err(format!("no Integer variable with value reference {r}")),
-        }
-    }
-
-    fn set_integer(&mut self, r: u32, value: i32) -> Result<(), String> {
+    fn parameters_changed(&mut self) {
         self.lab = None;
-        match r {
-            vr::PLANT_SEED => self.params.plant_seed = Self::seed("plant_seed", value)?,
-            vr::NOISE_SEED => self.params.noise_seed = Self::seed("noise_seed", value)?,
-            vr::ESTIMATOR => {
-                self.params.estimator = match value {
-                    0 => Estimator::Raw,
-                    1 => Estimator::Kalman,
-                    _ => {
-                        return Err(format!(
-                            "estimator = {value}: must be 0 (raw) or 1 (Kalman)"
-                        ));
-                    }
-                }
-            }
-            _ => return Err(format!("no Integer variable with value reference {r}")),
-        }
-        Ok(())
     }
 
-    fn get_boolean(&mut self, r: u32) -> Result<bool, String> {
-        match r {
-            vr::UNCERTAIN => Ok(self.params.uncertain),
-            vr::NOISE => Ok(self.params.noise),
-            _ => Err(format!("no Boolean variable with value reference {r}")),
+    fn sample_time(&self) -> SampleTime {
+        SampleTime {
+            seconds: self.params.noise_sample_time_s,
+            parameter: "noise_sample_time",
         }
-    }
-
-    fn set_boolean(&mut self, r: u32, value: bool) -> Result<(), String> {
-        self.lab = None;
-        match r {
-            vr::UNCERTAIN => self.params.uncertain = value,
-            vr::NOISE => self.params.noise = value,
-            _ => return Err(format!("no Boolean variable with value reference {r}")),
-        }
-        Ok(())
     }
 
     fn enter_initialization_mode(
@@ -459,6 +381,14 @@ impl Model for PlantFmu {
         lab.set_time(t);
         lab.step(&self.inputs, h).map_err(StepError::Error)?;
         lab.set_time(t + h);
+        if !lab.state_is_finite() {
+            return Err(StepError::Error(format!(
+                "the plant's state became non-finite at t = {} s (commands u_1 = {} mm, u_2 = {} mm)",
+                t + h,
+                self.inputs.u[0],
+                self.inputs.u[1]
+            )));
+        }
         Ok(())
     }
 

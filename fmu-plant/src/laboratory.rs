@@ -353,12 +353,63 @@ impl Laboratory {
         self.outputs
     }
 
+    /// `Err` naming the outputs and the reason when `outputs` (from [`Laboratory::evaluate`]) are
+    /// not all finite: the only way is estimated strokes whose difference is beyond the coupler's
+    /// kinematic range, where the interface displacement has no solution.
+    pub fn check_outputs(&self, outputs: &LabOutputs) -> Result<(), String> {
+        let o = outputs;
+        let values = [
+            o.x_meas[0],
+            o.x_meas[1],
+            o.x_act_est[0],
+            o.x_act_est[1],
+            o.x_est_mm,
+            o.theta_est_rad,
+            o.force.f_x,
+            o.force.m_j7,
+            o.force.m_j6,
+            o.v[0],
+            o.v[1],
+        ];
+        if values.iter().all(|v| v.is_finite()) {
+            return Ok(());
+        }
+        let [x1, x2] = o.x_act_est;
+        let limit = self.coupler.stroke_difference_limit_mm();
+        if (x1 - x2).abs() >= limit {
+            Err(format!(
+                "x_est, theta_est, f_x, m_j7 and m_j6 have no value at t = {} s: the estimated strokes \
+                 x1 = {x1} mm and x2 = {x2} mm left the coupler's kinematic range (|x1 - x2| = {} mm, \
+                 the coupler allows less than {limit:.1} mm)",
+                self.time_s,
+                (x1 - x2).abs()
+            ))
+        } else {
+            Err(format!(
+                "the plant's outputs are not finite at t = {} s (x_meas = {:?} mm, x_est = {} mm, \
+                 theta_est = {} rad, f_x = {} N)",
+                self.time_s, o.x_meas, o.x_est_mm, o.theta_est_rad, o.force.f_x
+            ))
+        }
+    }
+
+    /// Whether the plant's (and the estimator's) state is finite.
+    pub fn state_is_finite(&self) -> bool {
+        self.x.iter().all(|v| v.is_finite())
+            && self
+                .kalman
+                .as_ref()
+                .is_none_or(|k| k.x_pred.iter().all(|v| v.is_finite()))
+    }
+
     /// Commits the current point (evaluated with `inputs`) and advances by `h` seconds.
     pub fn step(&mut self, inputs: &LabInputs, h: f64) -> Result<(), String> {
         if !(h.is_finite() && h > 0.0) {
             return Err(format!("step size {h} must be finite and > 0"));
         }
         let out = self.evaluate(inputs);
+        // Nothing non-finite is committed (the specimen's history would keep it for good).
+        self.check_outputs(&out)?;
         self.evaluated = None; // the state changes from here
         let fi = Self::sample_index(self.time_s, self.params.force_sample_time_s);
         if self.force_index != Some(fi) {

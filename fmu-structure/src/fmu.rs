@@ -1,58 +1,140 @@
-//! The marths_structure FMU: variable table and [`Model`] implementation (interfaces.md).
+//! The marths_structure FMU: variable table and [`Model`] implementation (docs/interfaces.md).
+//!
+//! Every `fmi2DoStep` is a whole number of Newmark steps (`integration_step`); the outputs at a
+//! communication point are the Newmark solution for the committed state and the inputs as they
+//! are now (held from the last point until the host sets them).
 
 use crate::{FrameKind, Outputs, Structure};
 use marths_benchmark::{InterfaceForce, Record};
 use marths_fmi2::{
-    Context, DefaultExperiment, Model, ModelInfo, StateReader, StateWriter, StepError, Type,
-    Variable,
+    Context, DefaultExperiment, Model, ModelInfo, SampleTime, StateReader, StateWriter, StepError,
+    StepSizes, Table, Type, Variable, store,
 };
+use std::sync::LazyLock;
 
-/// Value references.
-pub mod vr {
-    pub const REFERENCE_MODEL: u32 = 0;
-    pub const GROUND_MOTION: u32 = 1;
-    pub const GROUND_MOTION_SCALE: u32 = 2;
-    pub const INTEGRATION_STEP: u32 = 3;
-    pub const AG: u32 = 100;
-    pub const F_X: u32 = 101;
-    pub const M_J7: u32 = 102;
-    pub const M_J6: u32 = 103;
-    pub const X_TARGET_1: u32 = 200;
-    pub const X_TARGET_2: u32 = 201;
-    pub const X: u32 = 202;
-    pub const THETA: u32 = 203;
-    pub const X2: u32 = 204;
-    pub const THETA2: u32 = 205;
-    pub const X3: u32 = 206;
-    pub const THETA3: u32 = 207;
-    pub const AG_APPLIED: u32 = 208;
-}
+/// The inputs every output depends on directly (implicit Newmark).
+const INPUTS: &[&str] = &["ag", "f_x", "m_j7", "m_j6"];
 
-const INPUTS: &[u32] = &[vr::AG, vr::F_X, vr::M_J7, vr::M_J6];
-
-static VARIABLES: &[Variable] = &[
-    Variable::parameter(vr::REFERENCE_MODEL, "reference_model", Type::boolean(false))
-        .description("true: the whole reference frame (force inputs ignored); false: the numerical substructure"),
-    Variable::parameter(vr::GROUND_MOTION, "ground_motion", Type::string(""))
-        .description("\"el-centro\", \"kobe\", \"morgan-hill\" (shipped records), a CSV path (time_s,accel_m_per_s2), or \"\" to use the input ag"),
-    Variable::parameter(vr::GROUND_MOTION_SCALE, "ground_motion_scale", Type::real(0.4).min(0.0))
+static TABLE: LazyLock<Table<StructureFmu, Outputs>> = LazyLock::new(|| {
+    let mut t = Table::<StructureFmu, Outputs>::new();
+    t.boolean(
+        Variable::parameter("reference_model", Type::boolean(false)).description(
+            "true: the whole reference frame (force inputs ignored); false: the numerical substructure",
+        ),
+        |m| m.reference_model,
+        |m, v| store(&mut m.reference_model, v),
+    )
+    .string(
+        Variable::parameter("ground_motion", Type::string("")).description(
+            "\"el-centro\", \"kobe\", \"morgan-hill\" (shipped records), \
+             a CSV path (time_s,accel_m_per_s2), or \"\" to use the input ag",
+        ),
+        |m| m.ground_motion.clone(),
+        |m, v| store(&mut m.ground_motion, v.to_string()),
+    )
+    .real(
+        Variable::parameter(
+            "ground_motion_scale",
+            Type::real(marths_benchmark::DEFAULT_INTENSITY).min(0.0),
+        )
         .description("intensity factor applied to the record (the benchmark's 40 %)"),
-    Variable::parameter(vr::INTEGRATION_STEP, "integration_step", Type::real(0.0009765625).unit("s").min(0.0))
-        .description("Newmark time step; every doStep must be of this size"),
-    Variable::input(vr::AG, "ag", Type::real(0.0).unit("m/s2")).description("ground acceleration (used when ground_motion is \"\")"),
-    Variable::input(vr::F_X, "f_x", Type::real(0.0).unit("N")).description("specimen restoring force on equation 27 (NS sign convention)"),
-    Variable::input(vr::M_J7, "m_j7", Type::real(0.0).unit("N.m")).description("specimen moment on equation 21 (joint 7 rotation)"),
-    Variable::input(vr::M_J6, "m_j6", Type::real(0.0).unit("N.m")).description("specimen moment on equation 29 (joint 6 rotation)"),
-    Variable::output(vr::X_TARGET_1, "x_target_1", Type::REAL.unit("mm")).depends_on(INPUTS).description("actuator 1 target (coupler kinematics)"),
-    Variable::output(vr::X_TARGET_2, "x_target_2", Type::REAL.unit("mm")).depends_on(INPUTS).description("actuator 2 target (coupler kinematics)"),
-    Variable::output(vr::X, "x", Type::REAL.unit("mm")).depends_on(INPUTS).description("interface (joint 7) horizontal displacement, 1000 U27"),
-    Variable::output(vr::THETA, "theta", Type::REAL.unit("rad")).depends_on(INPUTS).description("interface rotation, -U21"),
-    Variable::output(vr::X2, "x2", Type::REAL.unit("m")).depends_on(INPUTS).description("storey 2 horizontal displacement, U26"),
-    Variable::output(vr::THETA2, "theta2", Type::REAL.unit("rad")).depends_on(INPUTS).description("joint 12 rotation, U22"),
-    Variable::output(vr::X3, "x3", Type::REAL.unit("m")).depends_on(INPUTS).description("storey 3 horizontal displacement, U13"),
-    Variable::output(vr::THETA3, "theta3", Type::REAL.unit("rad")).depends_on(INPUTS).description("joint 16 rotation, U3"),
-    Variable::output(vr::AG_APPLIED, "ag_applied", Type::REAL.unit("m/s2")).depends_on(INPUTS).description("ground acceleration applied at this point"),
-];
+        |m| m.scale,
+        |m, v| store(&mut m.scale, v),
+    )
+    .real(
+        Variable::parameter(
+            "integration_step",
+            Type::real(marths_benchmark::DT_S).unit("s").min(0.0),
+        )
+        .description("Newmark time step: every doStep is a whole number of these steps"),
+        |m| m.dt_s,
+        |m, v| {
+            if v <= 0.0 {
+                return Err(format!("integration_step = {v} s must be > 0"));
+            }
+            store(&mut m.dt_s, v)
+        },
+    )
+    .real(
+        Variable::input("ag", Type::real(0.0).unit("m/s2"))
+            .description("ground acceleration (used when ground_motion is \"\")"),
+        |m| m.ag_input,
+        |m, v| m.set_input(|m| m.ag_input = v),
+    );
+    type Force = fn(&mut InterfaceForce) -> &mut f64;
+    let forces: [(&str, &str, &str, Force); 3] = [
+        (
+            "f_x",
+            "N",
+            "specimen restoring force on equation 27 (NS sign convention)",
+            |f| &mut f.f_x,
+        ),
+        (
+            "m_j7",
+            "N.m",
+            "specimen moment on equation 21 (joint 7 rotation)",
+            |f| &mut f.m_j7,
+        ),
+        (
+            "m_j6",
+            "N.m",
+            "specimen moment on equation 29 (joint 6 rotation)",
+            |f| &mut f.m_j6,
+        ),
+    ];
+    for (name, unit, desc, field) in forces {
+        t.real(
+            Variable::input(name, Type::real(0.0).unit(unit)).description(desc),
+            move |m| *field(&mut m.force.clone()),
+            move |m, v| m.set_input(|m| *field(&mut m.force) = v),
+        );
+    }
+    type Pick = fn(&Outputs) -> f64;
+    let outputs: [(&str, &str, &str, Pick); 9] = [
+        (
+            "x_target_1",
+            "mm",
+            "actuator 1 target (coupler kinematics)",
+            |o| o.x_target_mm[0],
+        ),
+        (
+            "x_target_2",
+            "mm",
+            "actuator 2 target (coupler kinematics)",
+            |o| o.x_target_mm[1],
+        ),
+        (
+            "x",
+            "mm",
+            "interface (joint 7) horizontal displacement, 1000 U27",
+            |o| o.x_mm,
+        ),
+        ("theta", "rad", "interface rotation, -U21", |o| o.theta_rad),
+        ("x2", "m", "storey 2 horizontal displacement, U26", |o| {
+            o.x2_m
+        }),
+        ("theta2", "rad", "joint 12 rotation, U22", |o| o.theta2_rad),
+        ("x3", "m", "storey 3 horizontal displacement, U13", |o| {
+            o.x3_m
+        }),
+        ("theta3", "rad", "joint 16 rotation, U3", |o| o.theta3_rad),
+        (
+            "ag_applied",
+            "m/s2",
+            "ground acceleration applied at this point",
+            |o| o.ag_applied_mps2,
+        ),
+    ];
+    for (name, unit, desc, pick) in outputs {
+        t.output(
+            Variable::output(name, Type::REAL.unit(unit))
+                .depends_on(INPUTS)
+                .description(desc),
+            pick,
+        );
+    }
+    t
+});
 
 /// The structure FMU instance.
 #[derive(Clone)]
@@ -83,33 +165,11 @@ struct Run {
 }
 
 impl StructureFmu {
-    /// A Real parameter or input, `None` for outputs (and unknown references).
-    fn parameter_value(&self, r: u32) -> Option<f64> {
-        Some(match r {
-            vr::GROUND_MOTION_SCALE => self.scale,
-            vr::INTEGRATION_STEP => self.dt_s,
-            vr::AG => self.ag_input,
-            vr::F_X => self.force.f_x,
-            vr::M_J7 => self.force.m_j7,
-            vr::M_J6 => self.force.m_j6,
-            _ => return None,
-        })
-    }
-
-    /// The output `r` of `o`.
-    fn output_value(o: &Outputs, r: u32) -> Option<f64> {
-        Some(match r {
-            vr::X_TARGET_1 => o.x_target_mm[0],
-            vr::X_TARGET_2 => o.x_target_mm[1],
-            vr::X => o.x_mm,
-            vr::THETA => o.theta_rad,
-            vr::X2 => o.x2_m,
-            vr::THETA2 => o.theta2_rad,
-            vr::X3 => o.x3_m,
-            vr::THETA3 => o.theta3_rad,
-            vr::AG_APPLIED => o.ag_applied_mps2,
-            _ => return None,
-        })
+    /// Sets an input and voids the outputs computed for the old inputs.
+    fn set_input(&mut self, set: impl FnOnce(&mut Self)) -> Result<(), String> {
+        set(self);
+        self.invalidate();
+        Ok(())
     }
 
     /// The ground acceleration at the current point.
@@ -206,33 +266,35 @@ impl StructureFmu {
 
 impl Model for StructureFmu {
     const MODEL_IDENTIFIER: &'static str = "marths_structure";
+    type Outputs = Outputs;
 
     fn model_info() -> ModelInfo {
         ModelInfo {
             model_name: "marths_structure",
-            description: "3-storey 3-bay steel frame of the maRTHS benchmark: numerical substructure or whole reference structure, Newmark average acceleration",
+            description: "3-storey 3-bay steel frame of the maRTHS benchmark: numerical substructure or \
+                          whole reference structure, Newmark average acceleration",
             version: env!("CARGO_PKG_VERSION"),
             default_experiment: DefaultExperiment {
                 start_time: 0.0,
-                stop_time: Some(10.0),
+                stop_time: Some(marths_benchmark::DEFAULT_STOP_TIME_S),
                 tolerance: None,
-                step_size: Some(0.0009765625),
+                step_size: Some(marths_benchmark::DT_S),
             },
-            can_handle_variable_communication_step_size: true,
+            steps: StepSizes::Samples,
             extra_units: &[],
         }
     }
 
-    fn variables() -> &'static [Variable] {
-        VARIABLES
+    fn table() -> &'static Table<Self, Outputs> {
+        &TABLE
     }
 
     fn instantiate(ctx: &Context) -> Result<Self, String> {
         Ok(Self {
             reference_model: false,
             ground_motion: String::new(),
-            scale: 0.4,
-            dt_s: 1.0 / 1024.0,
+            scale: marths_benchmark::DEFAULT_INTENSITY,
+            dt_s: marths_benchmark::DT_S,
             ag_input: 0.0,
             force: InterfaceForce::ZERO,
             run: None,
@@ -241,79 +303,18 @@ impl Model for StructureFmu {
         })
     }
 
-    fn get_real(&mut self, r: u32) -> Result<f64, String> {
-        if let Some(x) = self.parameter_value(r) {
-            return Ok(x);
-        }
-        let o = self.outputs()?;
-        Self::output_value(&o, r)
-            .ok_or_else(|| format!("no Real variable with value reference {r}"))
+    fn evaluate(&mut self) -> Result<Outputs, String> {
+        self.outputs()
     }
 
-    fn get_reals(&mut self, vrs: &[u32], values: &mut [f64]) -> Result<(), (usize, String)> {
-        // The outputs are evaluated (the Newmark solve) at most once per call.
-        marths_fmi2::get_reals_evaluating_once(self, vrs, values, Self::outputs, Self::output_value)
+    fn parameters_changed(&mut self) {
+        self.run = None;
     }
 
-    fn set_real(&mut self, r: u32, value: f64) -> Result<(), String> {
-        if r < vr::AG {
-            self.run = None;
-        }
-        match r {
-            vr::GROUND_MOTION_SCALE => self.scale = value,
-            vr::INTEGRATION_STEP => {
-                if value <= 0.0 {
-                    return Err(format!("integration_step = {value} s must be > 0"));
-                }
-                self.dt_s = value
-            }
-            vr::AG => self.ag_input = value,
-            vr::F_X => self.force.f_x = value,
-            vr::M_J7 => self.force.m_j7 = value,
-            vr::M_J6 => self.force.m_j6 = value,
-            _ => {
-                return Err(format!(
-                    "no settable Real variable with value reference {r}"
-                ));
-            }
-        }
-        self.invalidate();
-        Ok(())
-    }
-
-    fn get_boolean(&mut self, r: u32) -> Result<bool, String> {
-        match r {
-            vr::REFERENCE_MODEL => Ok(self.reference_model),
-            _ => Err(format!("no Boolean variable with value reference {r}")),
-        }
-    }
-
-    fn set_boolean(&mut self, r: u32, value: bool) -> Result<(), String> {
-        match r {
-            vr::REFERENCE_MODEL => {
-                self.run = None;
-                self.reference_model = value;
-                Ok(())
-            }
-            _ => Err(format!("no Boolean variable with value reference {r}")),
-        }
-    }
-
-    fn get_string(&mut self, r: u32) -> Result<String, String> {
-        match r {
-            vr::GROUND_MOTION => Ok(self.ground_motion.clone()),
-            _ => Err(format!("no String variable with value reference {r}")),
-        }
-    }
-
-    fn set_string(&mut self, r: u32, value: &str) -> Result<(), String> {
-        match r {
-            vr::GROUND_MOTION => {
-                self.run = None;
-                self.ground_motion = value.to_string();
-                Ok(())
-            }
-            _ => Err(format!("no String variable with value reference {r}")),
+    fn sample_time(&self) -> SampleTime {
+        SampleTime {
+            seconds: self.dt_s,
+            parameter: "integration_step",
         }
     }
 
@@ -332,13 +333,7 @@ impl Model for StructureFmu {
         self.ensure_run()
     }
 
-    fn do_step(&mut self, _t: f64, h: f64, _ctx: &Context) -> Result<(), StepError> {
-        if (h - self.dt_s).abs() > 1e-9 * self.dt_s {
-            return Err(StepError::Error(format!(
-                "communication step {h} s differs from integration_step = {} s (the Newmark matrices are factorised for that step)",
-                self.dt_s
-            )));
-        }
+    fn do_step(&mut self, _t: f64, _h: f64, _ctx: &Context) -> Result<(), StepError> {
         let force = self.force;
         let Some(ag) = self.run.as_ref().map(|run| self.ag_now(run)) else {
             return Err(StepError::Error("not initialised".into()));
@@ -346,6 +341,16 @@ impl Model for StructureFmu {
         let run = self.run.as_mut().expect("checked");
         run.structure.commit(ag, force);
         run.outputs = None;
+        if !run.structure.state_is_finite() {
+            return Err(StepError::Error(format!(
+                "the frame's state became non-finite at step {} (inputs ag = {ag} m/s2, f_x = {} N, \
+                 m_j7 = {} N.m, m_j6 = {} N.m)",
+                run.structure.state().steps,
+                force.f_x,
+                force.m_j7,
+                force.m_j6
+            )));
+        }
         Ok(())
     }
 
@@ -374,6 +379,12 @@ impl Model for StructureFmu {
         self.ground_motion = r.read_string()?;
         self.scale = r.read_f64()?;
         self.dt_s = r.read_f64()?;
+        if !(1e-6..=1.0).contains(&self.dt_s) {
+            return Err(format!(
+                "structure state: integration_step = {} s is outside [1e-6, 1] s (corrupt state)",
+                self.dt_s
+            ));
+        }
         self.ag_input = r.read_f64()?;
         let f = r.read_f64s()?;
         if f.len() != 3 {

@@ -229,6 +229,15 @@ impl Structure {
     }
 
     /// The committed state.
+    /// Whether the committed state (U, V, A) is finite.
+    pub fn state_is_finite(&self) -> bool {
+        let s = &self.state;
+        s.u.iter()
+            .chain(s.v.iter())
+            .chain(s.a.iter())
+            .all(|x| x.is_finite())
+    }
+
     pub fn state(&self) -> &State {
         &self.state
     }

@@ -27,9 +27,9 @@ pub fn model_description(model_identifier: &str) -> Result<String> {
 
 fn variables(model_identifier: &str) -> &'static [Variable] {
     match model_identifier {
-        "marths_controller" => marths_controller_model::fmu::ControllerFmu::variables(),
-        "marths_plant" => marths_plant_model::fmu::PlantFmu::variables(),
-        _ => marths_structure_model::fmu::StructureFmu::variables(),
+        "marths_controller" => marths_controller_model::fmu::ControllerFmu::table().variables(),
+        "marths_plant" => marths_plant_model::fmu::PlantFmu::table().variables(),
+        _ => marths_structure_model::fmu::StructureFmu::table().variables(),
     }
 }
 

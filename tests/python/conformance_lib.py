@@ -274,7 +274,7 @@ def kind_config(kind: str) -> dict:
             ],
             # the design fails at fmi2ExitInitializationMode -> state Error
             error_state=[("w1_1_a0", -0.01)],
-            wrong_step=2 * DT,  # the controller only steps at sample_time: StepFailed
+            wrong_step=1.5 * DT,  # not a whole number of sample_time: rejected, the instance unchanged
         )
     if kind == "plant":
         return dict(
@@ -292,7 +292,7 @@ def kind_config(kind: str) -> dict:
                 [("uncertain", True), ("plant_h1_pole_1", 5.0)],
             ],
             error_state=[("plant_h1_pole_1", 5.0)],
-            wrong_step=None,  # the plant accepts any step size: StepFailed through a crafted FMU state
+            wrong_step=None,  # the plant accepts any step size
         )
     if kind == "structure":
         return dict(
@@ -307,7 +307,7 @@ def kind_config(kind: str) -> dict:
                 [("ground_motion", "EMPTY_CSV")],
             ],
             error_state=[("ground_motion", "no-such-record")],
-            wrong_step=2 * DT,  # every doStep must be integration_step: StepFailed
+            wrong_step=1.5 * DT,  # not a whole number of integration_step: rejected, the instance unchanged
         )
     raise ValueError(kind)
 
@@ -436,12 +436,7 @@ class Harness:
             self.expect_ok(f"fmi2SetReal({n})", self.set_value(c, n, x))
 
     def to_step_failed(self, c):
-        h = self.cfg["wrong_step"]
-        if h is not None:
-            s = self.api.fmi2DoStep(c, DT, h, 1)
-            if s not in (ERROR, DISCARD):
-                raise RuntimeError(f"fmi2DoStep with the wrong step {h} returned {s}")
-            return
+        # A wrong step size is a bad argument that changes nothing, so StepFailed comes from a crafted state.
         self.crafted_state(c, "StepFailed")
 
     def to_error(self, c):
@@ -876,15 +871,13 @@ class Harness:
             self.expect_ok("fmi2DoStep", a.fmi2DoStep(c, k * DT, DT, 1))
         self.call("fmi2DoStep past stopTime", "fmi2DoStep", c, 2 * DT, DT, 1, inst=name, mentions=("stopTime",))
         if self.cfg["wrong_step"] is not None:
-            # the wrong step size of a fixed-step FMU is a failed step: StepFailed, then only
-            # Get*, Terminate, Reset, FMU states
+            # a step that is not a whole number of samples is rejected with a message and changes nothing:
+            # the right step from the same point works
             self.expect_ok("fmi2Reset", a.fmi2Reset(c))
             self.drive(c, "StepComplete")
             self.call(f"fmi2DoStep(h = {self.cfg['wrong_step']})", "fmi2DoStep", c, DT, self.cfg["wrong_step"], 1,
-                      inst=name)
-            self.call("fmi2DoStep(right h) in StepFailed", "fmi2DoStep", c, DT, DT, 1, inst=name,
-                      mentions=("StepFailed",))
-            self.call("fmi2Terminate in StepFailed", "fmi2Terminate", c, expect="ok", inst=name)
+                      inst=name, mentions=("whole number",))
+            self.expect_ok("fmi2DoStep(right h) after the rejected one", a.fmi2DoStep(c, DT, DT, 1))
         self.recover(c)
 
     def case_instantiate(self):

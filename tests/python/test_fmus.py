@@ -123,10 +123,18 @@ class LogMessage:
     message: str
 
 
+# fmpy's C logger proxy (addLoggerProxy) keeps the Python logger of the last call in one global, which every
+# FMU logging through a proxied callback struct then calls, fmpy's own default one included. A LogCapture that
+# was garbage-collected would leave that global dangling (a segfault at the next message of any instance), so
+# every LogCapture is kept for the whole session.
+_LOG_CAPTURES: list = []
+
+
 class LogCapture:
     """fmi2CallbackFunctions whose logger records every message (fmpy's C proxy formats the varargs)."""
 
     def __init__(self):
+        _LOG_CAPTURES.append(self)
         self.messages: list[LogMessage] = []
 
         def logger(_env, instance, status, category, message):
@@ -949,12 +957,109 @@ def test_wrong_communication_point_is_an_error(kind, open_slave):
 
 
 @pytest.mark.parametrize("kind,parameter", [("controller", "sample_time"), ("structure", "integration_step")])
-def test_wrong_step_size_is_an_error(kind, parameter, open_slave):
+def test_wrong_step_size_is_an_error(kind, parameter, open_slave, mds):
+    """A step that is not a whole number of samples is rejected at the first doStep, naming the parameter, and
+    the model description says so (canHandleVariableCommunicationStepSize="false")."""
+    assert mds[kind].coSimulation.canHandleVariableCommunicationStepSize is False
     log = LogCapture()
     s = open_slave(kind, f"h-{kind}", log=log)
     s.initialize(**START_PARAMS[kind])
-    expect_error(log, s.fmu.doStep, 0.0, 2 * DT, mentions=(parameter,))
+    expect_error(log, s.fmu.doStep, 0.0, 1.5 * DT, mentions=(parameter, "whole number"))
     check_valid_sequence_after_reset(kind, s)
+
+
+# Inputs that change at every point, for the step-size tests (a plant command, targets and measurements, forces).
+STEP_INPUTS = {
+    "controller": lambda k: {"x_target_1": 5.0 * np.sin(0.05 * k), "x_target_2": -3.0 * np.sin(0.03 * k),
+                             "x_meas_1": 4.0 * np.sin(0.05 * k - 0.2), "x_meas_2": -2.5 * np.sin(0.03 * k - 0.2)},
+    "plant": lambda k: {"u_1": 2.0 * np.sin(0.05 * k), "u_2": -np.sin(0.03 * k)},
+    "structure": lambda k: {"f_x": 2e4 * np.sin(0.05 * k), "m_j7": 1e3 * np.sin(0.04 * k),
+                            "m_j6": -1e3 * np.sin(0.02 * k)},
+}
+STEP_PARAMS = {"controller": {"mode": 2}, "plant": {"noise": True}, "structure": {"ground_motion": "el-centro"}}
+STEP_OUTPUTS = {"controller": CONTROLLER_OUTPUTS, "plant": PLANT_OUTPUTS, "structure": STRUCTURE_OUTPUTS}
+
+
+def run_with_clock(s: Slave, kind: str, points: int, h: float, every: int = 1) -> np.ndarray:
+    """Outputs at `points` communication points t_n = n h (a host clock of step h, as libcosim's integer
+    nanoseconds give), with the inputs of sample k = n * every set before each read."""
+    s.initialize(**STEP_PARAMS[kind])
+    rows = []
+    for n in range(points):
+        s.set(**STEP_INPUTS[kind](n * every))
+        rows.append(s.get(STEP_OUTPUTS[kind]))
+        s.fmu.doStep(currentCommunicationPoint=n * h, communicationStepSize=h)
+    return np.array(rows)
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_nanosecond_steps_equal_exact_steps(kind, open_slave):
+    """An integer-nanosecond clock (libcosim) sends 1/1024 s as 976562e-9 s and its points drift by half a
+    nanosecond a step: every FMU takes such a step as exactly one sample, so 3000 points (2.9 s, the noise
+    and the record included) give the same outputs, bit for bit, as exact steps of 1/1024 s."""
+    exact = run_with_clock(open_slave(kind, "exact"), kind, 3000, DT)
+    ns = run_with_clock(open_slave(kind, "ns"), kind, 3000, 976562e-9)
+    assert np.all(np.isfinite(exact))
+    np.testing.assert_array_equal(ns, exact)
+
+
+@pytest.mark.parametrize("kind", ["controller", "structure"])
+def test_a_multiple_of_the_sample_time_runs_that_many_samples(kind, open_slave):
+    """A step of 4 samples runs 4 samples with the inputs held: the same as 4 steps of one sample with the same
+    inputs, at every fourth point, bit for bit."""
+    coarse = run_with_clock(open_slave(kind, "coarse"), kind, 500, 4 * DT, every=4)
+    fine = open_slave(kind, "fine")
+    fine.initialize(**STEP_PARAMS[kind])
+    rows = []
+    for n in range(2000):
+        if n % 4 == 0:
+            fine.set(**STEP_INPUTS[kind](n))
+            rows.append(fine.get(STEP_OUTPUTS[kind]))
+        fine.fmu.doStep(currentCommunicationPoint=n * DT, communicationStepSize=DT)
+    np.testing.assert_array_equal(coarse, np.array(rows))
+
+
+def test_controller_outputs_read_before_the_inputs_use_the_held_targets(open_slave):
+    """A Jacobi master reads u at t_k before it sets that point's targets. The controller then answers with the
+    reference held from t_k-1 (no extrapolation from a history that holds the last target twice), and the
+    extrapolation history advances once per sample, in doStep: a run that reads before every set commits
+    exactly the states of a run that never reads early (the u read after the set agree bit for bit)."""
+    early, plain = open_slave("controller", "early"), open_slave("controller", "plain")
+    for s in (early, plain):
+        s.initialize(mode=2)
+    held_u, u_early, u_plain = [], [], []
+    for k in range(400):
+        if k > 0:
+            held_u.append(early.get(("u_1", "u_2")))  # inputs of k-1 still held
+        for s, out in ((early, u_early), (plain, u_plain)):
+            s.set(**STEP_INPUTS["controller"](k))
+            out.append(s.get(("u_1", "u_2")))
+            s.fmu.doStep(currentCommunicationPoint=k * DT, communicationStepSize=DT)
+    np.testing.assert_array_equal(np.array(u_early), np.array(u_plain))
+    # The early reads differ from the reads after the set (they use the held reference and measurements) ...
+    assert not np.array_equal(np.array(held_u), np.array(u_plain[1:]))
+    assert np.all(np.isfinite(held_u))
+
+
+def test_early_reads_hold_the_extrapolated_reference(open_slave):
+    """The reference the loop tracks (local x_ref_1), on a ramp target x_target_1 = 0.1 k mm, which a 3rd-order
+    extrapolation predicts exactly: read after the set at sample k it is x_target_1(k + eta_1); read before the
+    set (Jacobi) it is the reference of sample k-1, bit for bit, not an extrapolation from a history that holds
+    x_target_1(k-1) twice."""
+    s = open_slave("controller", "ramp")
+    s.initialize(mode=2)
+    eta = s.get(("eta_1",))[0]
+    slope = 0.1
+    previous = None
+    for k in range(40):
+        if k > 0:
+            early = s.get(("x_ref_1",))[0]
+            assert early == previous, f"sample {k}: early read {early}, reference of sample {k - 1} {previous}"
+        s.set(x_target_1=slope * k, x_target_2=0.0, x_meas_1=0.0, x_meas_2=0.0)
+        previous = s.get(("x_ref_1",))[0]
+        if k >= 3:  # the history is full: the extrapolation of a ramp is exact
+            assert previous == pytest.approx(slope * (k + eta), abs=1e-9)
+        s.fmu.doStep(currentCommunicationPoint=k * DT, communicationStepSize=DT)
 
 
 def test_plant_accepts_variable_step_sizes(open_slave):

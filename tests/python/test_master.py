@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from fmpy.fmi1 import FMICallException
 
 import oracle_master as om
 import oracle_metrics as ometrics
@@ -120,8 +121,8 @@ CASES = {
     "rchp-el-centro-noise-2s": (om.RunSettings(), 2.0),
     "lqg-uncertain-seed7-2s": (om.RunSettings(controller="lqg", uncertain=True, plant_seed=7), 2.0),
     "rchp-substeps16-0.5s": (om.RunSettings(substeps=16), 0.5),
-    # The Jacobi coupling of this system diverges at t = 0.669 s (see test_jacobi_divergence_point_matches).
-    "rchp-jacobi-0.5s": (om.RunSettings(jacobi=True), 0.5),
+    # RCHP under Jacobi coupling (every connection one step late; the controller reads its targets held).
+    "rchp-jacobi-2s": (om.RunSettings(jacobi=True), 2.0),
 }
 
 
@@ -151,25 +152,26 @@ def test_python_master_reproduces_rust_trajectories(case, rust_run, ssp):
 
 
 def test_jacobi_divergence_point_matches(marths_bin, ssp, tmp_path):
-    """The Jacobi coupling (one step of delay on every connection) destabilises this loop: the Rust master
-    must stop at the same point, on the same output, as the Python Jacobi loop, and leave no results."""
-    settings = om.RunSettings(jacobi=True)
+    """A loop made unstable on purpose (a 0.5 s extrapolation horizon) under Jacobi coupling. The plant FMU
+    answers the first read whose estimated strokes leave the coupler's kinematic range with fmi2Error and the
+    reason, never with NaN: the Rust master stops with that message at the same communication point as the
+    Python Jacobi loop, and leaves no results."""
+    settings = om.RunSettings(jacobi=True, overrides=[("controller", "pe_delay_1", "0.5")])
     out = tmp_path / "jacobi"
     proc = run_marths(marths_bin, ["run", "--quiet", "--system", ssp, *settings.cli_args(), "--duration", "2", "--out", out])
     assert proc.returncode != 0, describe(proc)
-    m = re.search(r"(\S+) became (\S+) at t = (\S+) s", proc.stderr)
-    assert m, f"no 'X became NaN at t = ... s' in the message:\n{proc.stderr}"
+    m = re.search(r"have no value at t = (\S+) s: the estimated strokes", proc.stderr)
+    assert m, f"no 'have no value at t = ... s: the estimated strokes' in the message:\n{proc.stderr}"
     with om.PyMaster(ssp, settings) as pm:
-        names = pm.names()
         for _ in range(2049):
-            row = pm.outputs()
-            bad = [j for j, v in enumerate(row) if not math.isfinite(v)]
-            if bad:
+            try:
+                pm.step()
+            except FMICallException:
                 break
-            pm.step()
         else:
-            pytest.fail("the Python Jacobi loop did not diverge within 2 s")
-        assert (m.group(1), float(m.group(3))) == (names[bad[0]], pm.time()), proc.stderr
+            pytest.fail("the Python Jacobi loop did not stop within 2 s")
+        # The failing read is the one after the step from pm.time() to the next point.
+        assert float(m.group(1)) == pm.time() + om.DT, proc.stderr
     assert "results.csv" not in results_files(out) and not any(f.endswith(".partial") for f in results_files(out)), results_files(out)
 
 
@@ -328,8 +330,8 @@ def test_unwritable_output_fails_fast(where, marths_bin, ssp, tmp_path):
 FAILING_RUNS = {
     # a horizon of 0.5 s instead of 0.005 s: the extrapolation blows the loop up within a few samples
     "diverging-pe-horizon": ["--set", "controller.pe_delay_1=0.5", "--duration", "2"],
-    # the Jacobi coupling diverges at t = 0.669 s
-    "diverging-jacobi": ["--jacobi", "--duration", "2"],
+    # the same horizon under Jacobi coupling
+    "diverging-jacobi": ["--jacobi", "--set", "controller.pe_delay_1=0.5", "--duration", "2"],
     # 2 points (--duration 0.001): J1-J10 need 3 samples, the run fails after simulating
     "too-short-for-metrics": ["--duration", "0.001"],
 }

@@ -33,6 +33,13 @@ impl Coupler {
             .map(|alpha| 1000.0 * (x_m + self.dv_m * ((theta_rad + alpha).cos() - alpha.cos())))
     }
 
+    /// The largest difference of the two actuator displacements that the coupler can take, mm:
+    /// |x1 - x2| = 2 dv sin(alpha_2) |sin theta| (254.0 mm at theta = 90 degrees). Beyond it
+    /// [`Coupler::interface_from_actuators`] has no solution (NaN).
+    pub fn stroke_difference_limit_mm(&self) -> f64 {
+        2000.0 * self.dv_m * self.alpha_rad[1].sin()
+    }
+
     /// Actuators -> frame: from the actuator displacements (mm), the interface (x in m, theta in rad):
     /// s = (x1 - x2) / (2 dv sin alpha_2) = sin theta, theta = asin s, x = x1 - dv (cos(alpha_1 + theta) - cos alpha_1).
     ///

@@ -30,6 +30,10 @@ pub const FS_HZ: f64 = 1024.0;
 /// Sampling period dt = 1/1024 s.
 pub const DT_S: f64 = 1.0 / FS_HZ;
 
+/// The stop time of the default run, El Centro x 0.4 to its last sample: 42,168 dt = 41.18 s
+/// (the FMUs' `DefaultExperiment`).
+pub const DEFAULT_STOP_TIME_S: f64 = 42_168.0 * DT_S;
+
 /// The benchmark's intensity factor applied to the unscaled records (`EQ_intensity = 0.4`; benchmark.md: the
 /// paper's "PGA 0.4 g" is this factor, not a rescaling to 0.4 g).
 pub const DEFAULT_INTENSITY: f64 = 0.4;

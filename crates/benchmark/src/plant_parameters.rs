@@ -76,6 +76,12 @@ impl PlantParameters {
         }
     }
 
+    /// The unit of parameter `index`: the gains have none (they carry the plant's mixed units),
+    /// the roots are in rad/s.
+    pub fn unit(index: usize) -> Option<&'static str> {
+        (index >= 4).then_some("rad/s")
+    }
+
     /// Value of parameter `index` (see [`PLANT_PARAMETER_NAMES`]).
     pub fn get(&self, index: usize) -> Option<f64> {
         Some(match index {

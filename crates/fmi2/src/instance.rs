@@ -3,26 +3,32 @@
 //! the host or an error message that the caller logs (prefixed with the function name) before
 //! returning `fmi2Error`.
 
-use std::collections::HashMap;
 use std::ffi::CString;
 
 use crate::ffi::{
     Boolean, Component, FALSE, FmiString, FmuStatePointer, Status, TRUE, ValueReference,
 };
 use crate::logging::Category;
-use crate::model::{Context, Experiment, Model, StepError};
+use crate::model::{
+    Context, Experiment, Model, STEP_TOLERANCE_S, SampleTime, StepError, StepSizes,
+};
 use crate::model_description::fnv1a_128;
 use crate::serialization::{StateReader, StateWriter};
 use crate::state::State;
+use crate::table::Access;
 use crate::variables::{BaseType, Causality, Type, Variable};
 
-/// Relative tolerance on `currentCommunicationPoint`: masters that add `t += h` drift by a few ulps.
+/// Relative tolerance on `currentCommunicationPoint` and on step sizes: masters that add `t += h`
+/// drift by a few ulps.
 const TIME_TOLERANCE: f64 = 1e-9;
+
+/// The largest n for which a step of T / n is recognised as such (see [`StepSizes::Any`]).
+const MAX_STEP_DIVISOR: f64 = 65536.0;
 
 /// First bytes of a serialized FMU state.
 const SERIALIZATION_MAGIC: &[u8] = b"marths-fmi2 FMU state";
 /// Version of the layer's part of the serialized format.
-const SERIALIZATION_FORMAT: u64 = 1;
+const SERIALIZATION_FORMAT: u64 = 2;
 
 /// The first field of every [`Instance`] and [`Snapshot`], so that a pointer of the wrong kind or
 /// of another FMU loaded in the same process is rejected instead of misread.
@@ -56,8 +62,12 @@ impl<M: Model> ModelHash<M> {
 #[derive(Clone, Debug, PartialEq)]
 pub(crate) struct Session {
     pub(crate) state: State,
-    /// The communication point the next `fmi2DoStep` must start from, s.
+    /// The communication point the next `fmi2DoStep` must start from, s, on the host's clock.
     time: f64,
+    /// The model's own time, s: t0 plus the exact steps taken (see [`StepSizes`]).
+    model_time: f64,
+    /// Samples taken since t0 ([`StepSizes::Samples`]): the model's time is t0 + samples T.
+    samples: u64,
     experiment: Experiment,
     /// The last `fmi2DoStep` returned Discard: `fmi2Terminated` is true.
     discarded: bool,
@@ -68,10 +78,40 @@ impl Session {
         Session {
             state: State::Instantiated,
             time: 0.0,
+            model_time: 0.0,
+            samples: 0,
             experiment: Experiment::default(),
             discarded: false,
         }
     }
+
+    fn start_at(&mut self, t0: f64) {
+        self.time = t0;
+        self.model_time = t0;
+        self.samples = 0;
+    }
+}
+
+/// `h` as a whole number of samples of `period`, if it is one within the rounding of an
+/// integer-nanosecond clock.
+fn whole_samples(h: f64, period: f64) -> Option<u64> {
+    let n = (h / period).round();
+    (n >= 1.0 && (h - n * period).abs() <= STEP_TOLERANCE_S + TIME_TOLERANCE * h)
+        .then_some(n as u64)
+}
+
+/// `h`, or the exact n T or T / n it rounds from (see [`StepSizes::Any`]).
+fn snapped_step(h: f64, period: f64) -> f64 {
+    if let Some(n) = whole_samples(h, period) {
+        return n as f64 * period;
+    }
+    let n = (period / h).round();
+    if (2.0..=MAX_STEP_DIVISOR).contains(&n)
+        && (h - period / n).abs() <= STEP_TOLERANCE_S + TIME_TOLERANCE * h
+    {
+        return period / n;
+    }
+    h
 }
 
 /// An `fmi2FMUstate`: a copy of the session and the model.
@@ -90,91 +130,29 @@ impl<M> Snapshot<M> {
     }
 }
 
-/// Value references below this are looked up in a dense array, others in a hash map.
-const DENSE_VR_LIMIT: usize = 1 << 16;
-
-/// The variable table with an index by value reference (a dense array for the usual small value
-/// references: the lookup runs for every value of every get/set call).
-#[derive(Debug)]
-struct Table {
-    variables: &'static [Variable],
-    dense: Vec<u32>,
-    sparse: HashMap<ValueReference, usize>,
-}
-
-impl Table {
-    fn new(variables: &'static [Variable]) -> Table {
-        let max_dense = variables
-            .iter()
-            .map(|v| v.value_reference as usize)
-            .filter(|&vr| vr < DENSE_VR_LIMIT)
-            .max()
-            .map_or(0, |m| m + 1);
-        let mut dense = vec![u32::MAX; max_dense];
-        let mut sparse = HashMap::new();
-        for (i, v) in variables.iter().enumerate() {
-            let vr = v.value_reference as usize;
-            if vr < DENSE_VR_LIMIT {
-                dense[vr] = i as u32;
-            } else {
-                sparse.insert(v.value_reference, i);
-            }
-        }
-        Table {
-            variables,
-            dense,
-            sparse,
-        }
-    }
-
-    fn index_of(&self, vr: ValueReference) -> Option<usize> {
-        match self.dense.get(vr as usize) {
-            Some(&i) if i != u32::MAX => Some(i as usize),
-            Some(_) => None,
-            None => self.sparse.get(&vr).copied(),
-        }
-    }
-
-    /// The variable `vr`, which must be read and written with `base`'s functions.
-    fn lookup(&self, vr: ValueReference, base: BaseType) -> Result<&'static Variable, String> {
-        let variables = self.variables;
-        let v = self
-            .index_of(vr)
-            .map(|i| &variables[i])
-            .ok_or_else(|| format!("unknown value reference {vr}"))?;
-        let actual = v.ty.base_type();
-        if actual != base {
-            return Err(format!(
-                "variable '{}' (value reference {vr}) is of type {actual}, not {base}: use fmi2Get{actual}/fmi2Set{actual}",
-                v.name
-            ));
-        }
-        Ok(v)
-    }
-
-    fn name(&self, vr: ValueReference) -> &'static str {
-        let variables = self.variables;
-        self.index_of(vr).map_or("?", |i| variables[i].name)
-    }
-}
-
 /// A new model with the table's start values set.
 fn fresh_model<M: Model>(ctx: &Context) -> Result<M, String> {
     let mut model = M::instantiate(ctx)?;
-    let settable = M::variables()
-        .iter()
-        .filter(|v| matches!(v.causality, Causality::Parameter | Causality::Input));
-    for v in settable {
-        let vr = v.value_reference;
-        let result = match v.ty {
-            Type::Real { start: Some(x), .. } => model.set_real(vr, x),
-            Type::Integer { start: Some(x), .. } | Type::Enumeration { start: Some(x), .. } => {
-                model.set_integer(vr, x)
+    let settable = M::table()
+        .bindings()
+        .filter(|(v, _)| matches!(v.causality, Causality::Parameter | Causality::Input));
+    for (v, access) in settable {
+        let result = match (v.ty, access) {
+            (Type::Real { start: Some(x), .. }, Access::Real { set: Some(set), .. }) => {
+                set(&mut model, x)
             }
-            Type::Boolean { start: Some(x) } => model.set_boolean(vr, x),
-            Type::String { start: Some(x) } => model.set_string(vr, x),
-            // Not reached: validation requires start values on parameters and inputs.
-            _ => Ok(()),
+            (
+                Type::Integer { start: Some(x), .. } | Type::Enumeration { start: Some(x), .. },
+                Access::Integer { set: Some(set), .. },
+            ) => set(&mut model, x),
+            (Type::Boolean { start: Some(x) }, Access::Boolean { set: Some(set), .. }) => {
+                set(&mut model, x)
+            }
+            (Type::String { start: Some(x) }, Access::String { set: Some(set), .. }) => {
+                set(&mut model, x)
+            }
+            // Not reached for a valid table: parameters and inputs have start values and setters.
+            _ => Err("the table gives no start value or setter".into()),
         };
         result.map_err(|e| {
             format!(
@@ -183,6 +161,7 @@ fn fresh_model<M: Model>(ctx: &Context) -> Result<M, String> {
             )
         })?;
     }
+    model.parameters_changed();
     Ok(model)
 }
 
@@ -192,7 +171,6 @@ fn fresh_model<M: Model>(ctx: &Context) -> Result<M, String> {
 pub(crate) struct Instance<M: Model> {
     tag: Tag,
     guid: String,
-    table: Table,
     pub(crate) ctx: Context,
     pub(crate) session: Session,
     model: M,
@@ -214,7 +192,6 @@ impl<M: Model> Instance<M> {
         Ok(Instance {
             tag: Tag::new::<M>(Tag::INSTANCE),
             guid,
-            table: Table::new(M::variables()),
             ctx,
             session: Session::new(),
             model,
@@ -310,13 +287,13 @@ impl<M: Model> Instance<M> {
             stop_time,
             tolerance,
         };
-        self.session.time = start_time;
+        self.session.start_at(start_time);
         Ok(Status::Ok)
     }
 
     pub(crate) fn enter_initialization_mode(&mut self) -> Result<Status, String> {
         let experiment = self.session.experiment;
-        self.session.time = experiment.start_time;
+        self.session.start_at(experiment.start_time);
         let result = self.model.enter_initialization_mode(&experiment, &self.ctx);
         self.model_result(
             "fmi2EnterInitializationMode",
@@ -353,17 +330,39 @@ impl<M: Model> Instance<M> {
         }
     }
 
+    /// `fmi2GetReal`: outputs come from one [`Model::evaluate`] per call; a non-finite value is
+    /// an error that names the variable.
     pub(crate) fn get_real(
         &mut self,
         vrs: &[ValueReference],
         values: &mut [f64],
     ) -> Result<Status, String> {
-        for &vr in vrs {
-            self.table.lookup(vr, BaseType::Real)?;
+        let table = M::table();
+        let mut outputs: Option<M::Outputs> = None;
+        for (&vr, value) in vrs.iter().zip(values.iter_mut()) {
+            let (v, access) = table.lookup(vr, BaseType::Real)?;
+            let x = match access {
+                Access::Output(pick) => match outputs {
+                    Some(o) => pick(&o),
+                    None => {
+                        // The evaluation serves every output: its message names what failed.
+                        let o = self.model.evaluate()?;
+                        pick(outputs.insert(o))
+                    }
+                },
+                Access::Real { get, .. } => {
+                    get(&mut self.model).map_err(|e| format!("'{}': {e}", v.name))?
+                }
+                _ => unreachable!("lookup checked the base type"),
+            };
+            if !x.is_finite() {
+                return Err(format!(
+                    "'{}' is {x} at t = {} s: the model produced a non-finite value",
+                    v.name, self.session.time
+                ));
+            }
+            *value = x;
         }
-        self.model
-            .get_reals(vrs, values)
-            .map_err(|(i, e)| format!("'{}': {e}", self.table.name(vrs[i])))?;
         Ok(Status::Ok)
     }
 
@@ -373,11 +372,11 @@ impl<M: Model> Instance<M> {
         values: &mut [i32],
     ) -> Result<Status, String> {
         for (&vr, value) in vrs.iter().zip(values) {
-            let v = self.table.lookup(vr, BaseType::Integer)?;
-            *value = self
-                .model
-                .get_integer(vr)
-                .map_err(|e| format!("'{}': {e}", v.name))?;
+            let (v, access) = M::table().lookup(vr, BaseType::Integer)?;
+            let Access::Integer { get, .. } = access else {
+                unreachable!("lookup checked the base type")
+            };
+            *value = get(&mut self.model).map_err(|e| format!("'{}': {e}", v.name))?;
         }
         Ok(Status::Ok)
     }
@@ -388,11 +387,11 @@ impl<M: Model> Instance<M> {
         values: &mut [Boolean],
     ) -> Result<Status, String> {
         for (&vr, value) in vrs.iter().zip(values) {
-            let v = self.table.lookup(vr, BaseType::Boolean)?;
-            let b = self
-                .model
-                .get_boolean(vr)
-                .map_err(|e| format!("'{}': {e}", v.name))?;
+            let (v, access) = M::table().lookup(vr, BaseType::Boolean)?;
+            let Access::Boolean { get, .. } = access else {
+                unreachable!("lookup checked the base type")
+            };
+            let b = get(&mut self.model).map_err(|e| format!("'{}': {e}", v.name))?;
             *value = if b { TRUE } else { FALSE };
         }
         Ok(Status::Ok)
@@ -406,11 +405,11 @@ impl<M: Model> Instance<M> {
     ) -> Result<Status, String> {
         self.strings.clear();
         for &vr in vrs {
-            let v = self.table.lookup(vr, BaseType::String)?;
-            let s = self
-                .model
-                .get_string(vr)
-                .map_err(|e| format!("'{}': {e}", v.name))?;
+            let (v, access) = M::table().lookup(vr, BaseType::String)?;
+            let Access::String { get, .. } = access else {
+                unreachable!("lookup checked the base type")
+            };
+            let s = get(&mut self.model).map_err(|e| format!("'{}': {e}", v.name))?;
             let s = CString::new(s)
                 .map_err(|_| format!("'{}': the model's value contains a NUL character", v.name))?;
             self.strings.push(s);
@@ -421,28 +420,30 @@ impl<M: Model> Instance<M> {
         Ok(Status::Ok)
     }
 
-    /// Checks that `vr` is of type `base` and may be set now.
-    fn settable(&self, vr: ValueReference, base: BaseType) -> Result<&'static Variable, String> {
-        let v = self.table.lookup(vr, base)?;
-        v.check_settable(self.session.state)?;
-        Ok(v)
-    }
-
-    /// Checks every value first, then hands them to the model one by one.
+    /// Checks every value first (type, state, range), then hands them to the model's setters one
+    /// by one; [`Model::parameters_changed`] follows when a parameter was set.
     fn set<T: Copy>(
         &mut self,
         vrs: &[ValueReference],
         values: &[T],
         base: BaseType,
         check: impl Fn(&Variable, T) -> Result<(), String>,
-        set: impl Fn(&mut M, ValueReference, T) -> Result<(), String>,
+        set: impl Fn(&Access<M, M::Outputs>, &mut M, T) -> Result<(), String>,
     ) -> Result<Status, String> {
+        let table = M::table();
+        let mut parameters = false;
         for (&vr, &value) in vrs.iter().zip(values) {
-            check(self.settable(vr, base)?, value)?;
+            let (v, _) = table.lookup(vr, base)?;
+            v.check_settable(self.session.state)?;
+            check(v, value)?;
+            parameters |= v.causality == Causality::Parameter;
         }
         for (&vr, &value) in vrs.iter().zip(values) {
-            set(&mut self.model, vr, value)
-                .map_err(|e| format!("'{}': {e}", self.table.name(vr)))?;
+            let (v, access) = table.lookup(vr, base)?;
+            set(access, &mut self.model, value).map_err(|e| format!("'{}': {e}", v.name))?;
+        }
+        if parameters {
+            self.model.parameters_changed();
         }
         Ok(Status::Ok)
     }
@@ -457,7 +458,10 @@ impl<M: Model> Instance<M> {
             values,
             BaseType::Real,
             Variable::check_real,
-            M::set_real,
+            |access, model, x| match access {
+                Access::Real { set: Some(set), .. } => set(model, x),
+                _ => Err("the table gives no setter".into()),
+            },
         )
     }
 
@@ -471,7 +475,10 @@ impl<M: Model> Instance<M> {
             values,
             BaseType::Integer,
             Variable::check_integer,
-            M::set_integer,
+            |access, model, x| match access {
+                Access::Integer { set: Some(set), .. } => set(model, x),
+                _ => Err("the table gives no setter".into()),
+            },
         )
     }
 
@@ -485,7 +492,10 @@ impl<M: Model> Instance<M> {
             values,
             BaseType::Boolean,
             |_, _| Ok(()),
-            |m, vr, b| m.set_boolean(vr, b != FALSE),
+            |access, model, b| match access {
+                Access::Boolean { set: Some(set), .. } => set(model, b != FALSE),
+                _ => Err("the table gives no setter".into()),
+            },
         )
     }
 
@@ -494,9 +504,20 @@ impl<M: Model> Instance<M> {
         vrs: &[ValueReference],
         values: &[&str],
     ) -> Result<Status, String> {
-        self.set(vrs, values, BaseType::String, |_, _| Ok(()), M::set_string)
+        self.set(
+            vrs,
+            values,
+            BaseType::String,
+            |_, _| Ok(()),
+            |access, model, x| match access {
+                Access::String { set: Some(set), .. } => set(model, x),
+                _ => Err("the table gives no setter".into()),
+            },
+        )
     }
 
+    /// `fmi2DoStep`: checks the host's time, turns its step into the model's (see [`StepSizes`])
+    /// and runs it.
     pub(crate) fn do_step(&mut self, t: f64, h: f64) -> Result<Status, String> {
         if !(h.is_finite() && h > 0.0) {
             return Err(format!(
@@ -515,13 +536,50 @@ impl<M: Model> Instance<M> {
             .session
             .experiment
             .stop_time
-            .filter(|&stop| t + h > stop + tolerance)
+            .filter(|&stop| t + h > stop + tolerance + STEP_TOLERANCE_S)
         {
             return Err(format!(
                 "a step from {t} s over {h} s passes the stopTime {stop} s of fmi2SetupExperiment"
             ));
         }
-        match self.model.do_step(t, h, &self.ctx) {
+        let SampleTime {
+            seconds: period,
+            parameter,
+        } = self.model.sample_time();
+        let result = match M::model_info().steps {
+            StepSizes::Samples => {
+                let n = whole_samples(h, period).ok_or_else(|| {
+                    format!(
+                        "communicationStepSize {h} s is not a whole number of the model's sample time \
+                         {parameter} = {period} s (the model is discretised for that period: step by {period} s \
+                         or a multiple of it, or set {parameter})"
+                    )
+                })?;
+                let t0 = self.session.experiment.start_time;
+                let mut result = Ok(());
+                for _ in 0..n {
+                    let t_model = t0 + self.session.samples as f64 * period;
+                    result = self.model.do_step(t_model, period, &self.ctx);
+                    if result.is_err() {
+                        break;
+                    }
+                    self.session.samples += 1;
+                    self.session.model_time = t0 + self.session.samples as f64 * period;
+                }
+                result
+            }
+            StepSizes::Any => {
+                let h_model = snapped_step(h, period);
+                let result = self
+                    .model
+                    .do_step(self.session.model_time, h_model, &self.ctx);
+                if result.is_ok() {
+                    self.session.model_time += h_model;
+                }
+                result
+            }
+        };
+        match result {
             Ok(()) => {
                 self.session.time = t + h;
                 self.session.discarded = false;
@@ -588,6 +646,8 @@ impl<M: Model> Instance<M> {
         let session = &snapshot.session;
         w.write_u64(session.state.code());
         w.write_f64(session.time);
+        w.write_f64(session.model_time);
+        w.write_u64(session.samples);
         w.write_f64(session.experiment.start_time);
         for value in [session.experiment.stop_time, session.experiment.tolerance] {
             w.write_bool(value.is_some());
@@ -627,6 +687,8 @@ impl<M: Model> Instance<M> {
         let state = State::from_code(code)
             .ok_or_else(|| format!("serialized FMU state is corrupt: unknown state code {code}"))?;
         let time = r.read_f64()?;
+        let model_time = r.read_f64()?;
+        let samples = r.read_u64()?;
         let start_time = r.read_f64()?;
         let mut optional = || -> Result<Option<f64>, String> {
             let defined = r.read_bool()?;
@@ -644,6 +706,8 @@ impl<M: Model> Instance<M> {
             session: Session {
                 state,
                 time,
+                model_time,
+                samples,
                 experiment: Experiment {
                     start_time,
                     stop_time,
@@ -687,4 +751,205 @@ pub(crate) unsafe fn snapshot_from<'a, M: Model>(
     let pointer = state.cast::<Snapshot<M>>();
     let tag = unsafe { tag_at(pointer) }?;
     (tag == Tag::new::<M>(Tag::SNAPSHOT)).then(|| unsafe { &mut *pointer })
+}
+
+#[cfg(test)]
+mod tests {
+    //! The layer's step-size rules and its check of the values it hands out, on two small models
+    //! driven through [`Instance`] directly (the C ABI is exercised in the crate's tests/).
+
+    use std::sync::LazyLock;
+
+    use super::*;
+    use crate::model::{DefaultExperiment, ModelInfo, SampleTime};
+    use crate::serialization::{StateReader, StateWriter};
+    use crate::table::{Table, store};
+
+    /// Records every step the layer hands it; `y` = `u`, which may be set to anything finite, and
+    /// `y_squared` overflows for |u| > 1.4e154.
+    #[derive(Clone, Debug, Default)]
+    struct Recorder {
+        period_s: f64,
+        u: f64,
+        steps: Vec<(f64, f64)>,
+    }
+
+    #[derive(Clone, Copy)]
+    struct Outputs {
+        y: f64,
+        y_squared: f64,
+    }
+
+    // Two models that differ only in their step sizes.
+    macro_rules! recorder_model {
+        ($name:ident, $steps:expr, $table:ident) => {
+            #[derive(Clone, Debug, Default)]
+            struct $name(Recorder);
+
+            static $table: LazyLock<Table<$name, Outputs>> = LazyLock::new(|| {
+                let mut t = Table::<$name, Outputs>::new();
+                t.real(
+                    Variable::parameter("period", Type::real(0.25).unit("s")),
+                    |m| m.0.period_s,
+                    |m, v| store(&mut m.0.period_s, v),
+                )
+                .real(
+                    Variable::input("u", Type::real(0.0)),
+                    |m| m.0.u,
+                    |m, v| store(&mut m.0.u, v),
+                )
+                .output(Variable::output("y", Type::REAL).depends_on(&["u"]), |o| {
+                    o.y
+                })
+                .output(
+                    Variable::output("y_squared", Type::REAL).depends_on(&["u"]),
+                    |o| o.y_squared,
+                );
+                t
+            });
+
+            impl Model for $name {
+                const MODEL_IDENTIFIER: &'static str = stringify!($name);
+                type Outputs = Outputs;
+                fn model_info() -> ModelInfo {
+                    ModelInfo {
+                        model_name: stringify!($name),
+                        description: "records its steps",
+                        version: "1",
+                        default_experiment: DefaultExperiment {
+                            start_time: 0.0,
+                            stop_time: None,
+                            tolerance: None,
+                            step_size: Some(0.25),
+                        },
+                        steps: $steps,
+                        extra_units: &[],
+                    }
+                }
+                fn table() -> &'static Table<Self, Outputs> {
+                    &$table
+                }
+                fn instantiate(_ctx: &Context) -> Result<Self, String> {
+                    Ok(Self::default())
+                }
+                fn evaluate(&mut self) -> Result<Outputs, String> {
+                    Ok(Outputs {
+                        y: self.0.u,
+                        y_squared: self.0.u * self.0.u,
+                    })
+                }
+                fn sample_time(&self) -> SampleTime {
+                    SampleTime {
+                        seconds: self.0.period_s,
+                        parameter: "period",
+                    }
+                }
+                fn do_step(&mut self, t: f64, h: f64, _ctx: &Context) -> Result<(), StepError> {
+                    self.0.steps.push((t, h));
+                    Ok(())
+                }
+                fn serialize(&self, _w: &mut StateWriter) {}
+                fn deserialize(&mut self, _r: &mut StateReader<'_>) -> Result<(), String> {
+                    Ok(())
+                }
+            }
+        };
+    }
+
+    recorder_model!(Sampled, StepSizes::Samples, SAMPLED_TABLE);
+    recorder_model!(Free, StepSizes::Any, FREE_TABLE);
+
+    fn started<M: Model>(period_s: f64) -> Instance<M> {
+        let guid = crate::guid::<M>().unwrap();
+        let mut i = Instance::<M>::new(Context::new("test", None), guid).unwrap();
+        i.set_real(&[0], &[period_s]).unwrap();
+        i.setup_experiment(None, 0.0, None).unwrap();
+        i.enter_initialization_mode().unwrap();
+        i.exit_initialization_mode().unwrap();
+        i
+    }
+
+    #[test]
+    fn a_whole_number_of_samples_runs_that_many_samples_at_exact_times() {
+        let mut i = started::<Sampled>(0.25);
+        assert_eq!(i.do_step(0.0, 1.0).unwrap(), Status::Ok);
+        assert_eq!(i.do_step(1.0, 0.25).unwrap(), Status::Ok);
+        assert_eq!(
+            i.model.0.steps,
+            [
+                (0.0, 0.25),
+                (0.25, 0.25),
+                (0.5, 0.25),
+                (0.75, 0.25),
+                (1.0, 0.25)
+            ]
+        );
+        assert_eq!(i.last_successful_time(), 1.25);
+    }
+
+    #[test]
+    fn an_integer_nanosecond_clock_gives_exact_samples() {
+        // libcosim: t_n = n 976562 ns, h = 976562 ns, against 1/1024 s = 976562.5 ns.
+        let dt = 1.0 / 1024.0;
+        let mut i = started::<Sampled>(dt);
+        let h = 976_562e-9;
+        for n in 0..50_000u32 {
+            i.do_step(f64::from(n) * h, h).unwrap();
+        }
+        assert_eq!(i.model.0.steps.len(), 50_000);
+        for (k, &(t, step)) in i.model.0.steps.iter().enumerate() {
+            assert_eq!((t, step), (k as f64 * dt, dt), "sample {k}");
+        }
+    }
+
+    #[test]
+    fn a_step_that_is_no_whole_number_of_samples_is_rejected_and_changes_nothing() {
+        let mut i = started::<Sampled>(0.25);
+        let message = i.do_step(0.0, 0.3).unwrap_err();
+        assert!(
+            message.contains("0.3 s") && message.contains("period = 0.25 s"),
+            "{message}"
+        );
+        assert_eq!(i.state(), State::StepComplete);
+        assert!(i.model.0.steps.is_empty());
+        assert_eq!(i.do_step(0.0, 0.25).unwrap(), Status::Ok);
+    }
+
+    #[test]
+    fn any_step_is_taken_and_rounded_multiples_and_fractions_are_snapped() {
+        let dt = 1.0 / 1024.0;
+        let mut i = started::<Free>(dt);
+        let mut t = 0.0;
+        // 976562 ns (dt rounded), 61035 ns (dt/16 rounded), 2 ms (no multiple of dt), 3 dt exactly.
+        for h in [976_562e-9, 61_035e-9, 2e-3, 3.0 * dt] {
+            i.do_step(t, h).unwrap();
+            t += h;
+        }
+        let steps: Vec<f64> = i.model.0.steps.iter().map(|s| s.1).collect();
+        assert_eq!(steps, [dt, dt / 16.0, 2e-3, 3.0 * dt]);
+        let times: Vec<f64> = i.model.0.steps.iter().map(|s| s.0).collect();
+        assert_eq!(times, [0.0, dt, dt + dt / 16.0, dt + dt / 16.0 + 2e-3]);
+        assert!(
+            Free::model_info()
+                .steps
+                .can_handle_variable_communication_step_size()
+        );
+        assert!(
+            !Sampled::model_info()
+                .steps
+                .can_handle_variable_communication_step_size()
+        );
+    }
+
+    #[test]
+    fn a_non_finite_value_is_an_error_that_names_the_variable() {
+        let mut i = started::<Free>(0.25);
+        i.set_real(&[1], &[1e200]).unwrap();
+        let mut values = [0.0; 2];
+        let message = i.get_real(&[2, 3], &mut values).unwrap_err();
+        assert!(message.contains("'y_squared' is inf"), "{message}");
+        // The finite one alone is fine.
+        i.get_real(&[2], &mut values[..1]).unwrap();
+        assert_eq!(values[0], 1e200);
+    }
 }

@@ -3,9 +3,9 @@
 //!
 //! # Design
 //!
-//! A physics crate implements [`Model`]: a variable table ([`Variable`]), typed getters and
-//! setters by value reference, the life-cycle hooks and `do_step`, and (de)serialization of its
-//! state. A thin `cdylib` crate invokes [`export_fmi2!`] once, which defines the 34 `fmi2*` C
+//! A physics crate implements [`Model`]: a [`Table`] that lists every variable ([`Variable`])
+//! with the code that reads and writes it, one evaluation of its outputs, the life-cycle hooks and
+//! `do_step`, and (de)serialization of its state. A thin `cdylib` crate invokes [`export_fmi2!`] once, which defines the 34 `fmi2*` C
 //! functions as one-line calls into [`abi`]; everything else is written once, here, generically:
 //!
 //! - [`abi`]: pointers to checked slices and strings, `catch_unwind` at every entry point (a panic
@@ -61,37 +61,51 @@
 //! A model crate:
 //!
 //! ```
-//! use marths_fmi2::{Context, DefaultExperiment, Model, ModelInfo, StateReader, StateWriter, StepError, Type, Variable};
+//! use std::sync::LazyLock;
+//! use marths_fmi2::{
+//!     Context, DefaultExperiment, Model, ModelInfo, SampleTime, StateReader, StateWriter,
+//!     StepError, StepSizes, Table, Type, Variable,
+//! };
 //!
 //! /// x_{k+1} = x_k + h u_k
 //! #[derive(Clone)]
 //! pub struct Integrator { x: f64, u: f64 }
 //!
-//! static VARIABLES: &[Variable] = &[
-//!     Variable::input(0, "u", Type::real(0.0).unit("m/s")).description("rate"),
-//!     Variable::output(1, "x", Type::REAL.unit("m")).description("integral of u"),
-//! ];
+//! /// What one evaluation yields.
+//! #[derive(Clone, Copy)]
+//! pub struct Outputs { x: f64 }
+//!
+//! static TABLE: LazyLock<Table<Integrator, Outputs>> = LazyLock::new(|| {
+//!     let mut t = Table::<Integrator, Outputs>::new();
+//!     t.real(
+//!         Variable::input("u", Type::real(0.0).unit("m/s")).description("rate"),
+//!         |m| m.u,
+//!         |m, u| { m.u = u; Ok(()) },
+//!     );
+//!     t.output(
+//!         Variable::output("x", Type::REAL.unit("m")).description("integral of u"),
+//!         |o| o.x,
+//!     );
+//!     t
+//! });
 //!
 //! impl Model for Integrator {
 //!     const MODEL_IDENTIFIER: &'static str = "integrator";
+//!     type Outputs = Outputs;
 //!     fn model_info() -> ModelInfo {
 //!         ModelInfo {
 //!             model_name: "integrator",
 //!             description: "forward-Euler integrator",
 //!             version: "1.0",
 //!             default_experiment: DefaultExperiment { start_time: 0.0, stop_time: Some(1.0), tolerance: None, step_size: Some(0.01) },
-//!             can_handle_variable_communication_step_size: true,
+//!             steps: StepSizes::Any,
 //!             extra_units: &[],
 //!         }
 //!     }
-//!     fn variables() -> &'static [Variable] { VARIABLES }
+//!     fn table() -> &'static Table<Self, Outputs> { &TABLE }
 //!     fn instantiate(_ctx: &Context) -> Result<Self, String> { Ok(Integrator { x: 0.0, u: 0.0 }) }
-//!     fn get_real(&mut self, vr: u32) -> Result<f64, String> {
-//!         match vr { 0 => Ok(self.u), 1 => Ok(self.x), _ => Err(format!("no Real {vr}")) }
-//!     }
-//!     fn set_real(&mut self, vr: u32, value: f64) -> Result<(), String> {
-//!         match vr { 0 => { self.u = value; Ok(()) } _ => Err(format!("cannot set {vr}")) }
-//!     }
+//!     fn evaluate(&mut self) -> Result<Outputs, String> { Ok(Outputs { x: self.x }) }
+//!     fn sample_time(&self) -> SampleTime { SampleTime { seconds: 0.01, parameter: "none" } }
 //!     fn do_step(&mut self, _t: f64, h: f64, _ctx: &Context) -> Result<(), StepError> {
 //!         self.x += h * self.u;
 //!         Ok(())
@@ -129,20 +143,24 @@ mod model_description;
 mod self_test;
 mod serialization;
 mod state;
+mod table;
 pub mod units;
 mod uri;
+mod validation;
 mod variables;
 
 pub use model::{
-    Context, DefaultExperiment, Experiment, Model, ModelInfo, StepError, get_reals_evaluating_once,
+    Context, DefaultExperiment, Experiment, Model, ModelInfo, STEP_TOLERANCE_S, SampleTime,
+    StepError, StepSizes,
 };
-pub use model_description::{guid, model_description};
+pub use model_description::{guid, model_description, validate};
 pub use self_test::self_test;
 pub use serialization::{StateReader, StateWriter};
+pub use table::{Table, store};
 pub use uri::resource_dir_from_uri;
+pub use validation::{TableError, validate_table};
 pub use variables::{
-    BaseType, Causality, EnumItem, Enumeration, Initial, TableError, Type, Variability, Variable,
-    validate_table,
+    BaseType, Causality, EnumItem, Enumeration, Initial, Type, Variability, Variable,
 };
 
 /// Defines the 34 FMI 2.0 Co-Simulation functions (`fmi2GetTypesPlatform` ... `fmi2GetStringStatus`)

@@ -2,11 +2,11 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::ffi::{Status, ValueReference};
+use crate::ffi::Status;
 use crate::logging::Logger;
 use crate::serialization::{StateReader, StateWriter};
+use crate::table::Table;
 use crate::units::Unit;
-use crate::variables::Variable;
 
 /// `DefaultExperiment` of the model description.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -32,11 +32,48 @@ pub struct ModelInfo {
     pub version: &'static str,
     /// `DefaultExperiment`
     pub default_experiment: DefaultExperiment,
-    /// `CoSimulation@canHandleVariableCommunicationStepSize`. Keep `true` unless the model truly
-    /// cannot: fmpy stops early otherwise.
-    pub can_handle_variable_communication_step_size: bool,
+    /// Which communication steps the model takes; `CoSimulation@canHandleVariableCommunicationStepSize`
+    /// follows from it.
+    pub steps: StepSizes,
     /// Units beyond [`crate::units::UNITS`].
     pub extra_units: &'static [Unit],
+}
+
+/// Half-width of the window within which a communication step counts as a whole number of samples,
+/// s: masters with an integer-nanosecond clock (libcosim) send 1/1024 s as 976562e-9 s, half a
+/// nanosecond short, and their communication points drift by as much per step.
+pub const STEP_TOLERANCE_S: f64 = 1e-9;
+
+/// A model's sample time ([`Model::sample_time`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SampleTime {
+    /// The period, s.
+    pub seconds: f64,
+    /// The parameter that sets it, named in messages about step sizes.
+    pub parameter: &'static str,
+}
+
+/// The communication steps a model takes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StepSizes {
+    /// Every step is a whole number n >= 1 of [`Model::sample_time`], within the rounding of an
+    /// integer-nanosecond clock ([`STEP_TOLERANCE_S`]) or a relative 1e-9. The layer runs n samples
+    /// of exactly that period, with the inputs held, so the model only ever sees one sample per
+    /// [`Model::do_step`] and at exact times t0 + k T. Any other step is rejected with a message.
+    /// `canHandleVariableCommunicationStepSize="false"`.
+    Samples,
+    /// Any step > 0 (`canHandleVariableCommunicationStepSize="true"`). A step within rounding of
+    /// n T or T / n (T = [`Model::sample_time`], n a whole number up to 2^16) is taken as exactly
+    /// that value, so that integer-nanosecond clocks give the results of exact ones; the model's
+    /// time is t0 plus the sum of its steps.
+    Any,
+}
+
+impl StepSizes {
+    /// `canHandleVariableCommunicationStepSize`.
+    pub const fn can_handle_variable_communication_step_size(self) -> bool {
+        matches!(self, StepSizes::Any)
+    }
 }
 
 /// The arguments of `fmi2SetupExperiment` (or their defaults when the host did not call it:
@@ -128,91 +165,53 @@ impl Context {
 
 /// A simulation model exported as an FMI 2.0 Co-Simulation FMU by [`crate::export_fmi2!`].
 ///
-/// The layer does all checking that the variable table allows before it calls the model: a
-/// getter or setter is only called with a value reference of the right type that may be read or
-/// written in the current state, with a finite Real within `[min, max]` or an Integer within its
-/// range or enumeration. The model adds its own checks (returning `Err` with a message that says
-/// what is wrong and what is expected) and must leave itself unchanged when it rejects a value.
+/// The model lists its variables with their accessors in a [`Table`]; the layer does all
+/// checking that the table allows before it calls an accessor: an accessor is only called for a
+/// value reference of the right type that may be read or written in the current state, with a
+/// finite Real within `[min, max]` or an Integer within its range or enumeration. A setter adds
+/// the model's own checks (returning `Err` with a message that says what is wrong and what is
+/// expected) and must leave the model unchanged when it rejects a value. A Real that a model hands
+/// out (an output, a parameter) must be finite: the layer answers a non-finite one with
+/// `fmi2Error` naming the variable, so no host ever receives `fmi2OK` with NaN.
 ///
 /// Life cycle: `instantiate`, then the layer sets every parameter and input to its start value
-/// from [`Model::variables`] (so the model's own initial values for those never matter); `fmi2Reset`
+/// from the table (so the model's own initial values for those never matter); `fmi2Reset`
 /// repeats both. Then `enter_initialization_mode`, `exit_initialization_mode`, `do_step`...,
 /// `terminate`. `Clone` is `fmi2GetFMUstate`.
+///
+/// Outputs at a communication point are a function of the committed state and of the inputs *as
+/// they are now*: a master may read outputs before it sets that point's inputs (Jacobi coupling),
+/// and then gets the outputs for the inputs still held from the last point. Per-sample state
+/// (histories, noise, estimators) advances in `do_step` only, never in [`Model::evaluate`].
 pub trait Model: Clone + Send + 'static {
     /// `modelIdentifier`: a C identifier, the name of the shared library in the FMU.
     const MODEL_IDENTIFIER: &'static str;
 
-    /// Model name, description, version, default experiment.
+    /// The Real outputs of one evaluation, from which the table's [`crate::Table::output`]
+    /// accessors pick.
+    type Outputs: Copy;
+
+    /// Model name, description, version, default experiment, step sizes.
     fn model_info() -> ModelInfo;
 
-    /// The variable table (a `static`, or a `LazyLock` when start values are computed).
-    fn variables() -> &'static [Variable];
+    /// The variable table (a `LazyLock` static).
+    fn table() -> &'static Table<Self, Self::Outputs>;
 
     /// A new model. `Err` makes `fmi2Instantiate` return NULL after logging the message.
     fn instantiate(ctx: &Context) -> Result<Self, String>;
 
-    /// The Real variable `vr`.
-    fn get_real(&mut self, vr: ValueReference) -> Result<f64, String>;
+    /// The outputs at the current communication point for the inputs as they are now, without
+    /// changing the state: called at most once per `fmi2GetReal` call that asks for outputs. `Err`
+    /// (say, a displacement outside the model's kinematic range) makes that call return
+    /// `fmi2Error` with the message.
+    fn evaluate(&mut self) -> Result<Self::Outputs, String>;
 
-    /// Sets the Real variable `vr`.
-    fn set_real(&mut self, vr: ValueReference, value: f64) -> Result<(), String>;
+    /// Called after an `fmi2Set*` call that set parameters (causality parameter), once per call.
+    fn parameters_changed(&mut self) {}
 
-    /// Several Real variables at once (one `fmi2GetReal`): `vrs` are known Real variables (the layer
-    /// checked them), `values` as long. The default asks [`Model::get_real`] for each; a model whose
-    /// outputs share work overrides it to do that work once per call. `Err((i, message))` names the
-    /// position of the variable that failed.
-    fn get_reals(
-        &mut self,
-        vrs: &[ValueReference],
-        values: &mut [f64],
-    ) -> Result<(), (usize, String)> {
-        for (i, (&vr, value)) in vrs.iter().zip(values).enumerate() {
-            *value = self.get_real(vr).map_err(|e| (i, e))?;
-        }
-        Ok(())
-    }
-
-    /// The Integer or enumeration variable `vr`.
-    fn get_integer(&mut self, vr: ValueReference) -> Result<i32, String> {
-        Err(format!(
-            "the model does not implement get_integer (value reference {vr})"
-        ))
-    }
-
-    /// Sets the Integer or enumeration variable `vr`.
-    fn set_integer(&mut self, vr: ValueReference, _value: i32) -> Result<(), String> {
-        Err(format!(
-            "the model does not implement set_integer (value reference {vr})"
-        ))
-    }
-
-    /// The Boolean variable `vr`.
-    fn get_boolean(&mut self, vr: ValueReference) -> Result<bool, String> {
-        Err(format!(
-            "the model does not implement get_boolean (value reference {vr})"
-        ))
-    }
-
-    /// Sets the Boolean variable `vr`.
-    fn set_boolean(&mut self, vr: ValueReference, _value: bool) -> Result<(), String> {
-        Err(format!(
-            "the model does not implement set_boolean (value reference {vr})"
-        ))
-    }
-
-    /// The String variable `vr`.
-    fn get_string(&mut self, vr: ValueReference) -> Result<String, String> {
-        Err(format!(
-            "the model does not implement get_string (value reference {vr})"
-        ))
-    }
-
-    /// Sets the String variable `vr`.
-    fn set_string(&mut self, vr: ValueReference, _value: &str) -> Result<(), String> {
-        Err(format!(
-            "the model does not implement set_string (value reference {vr})"
-        ))
-    }
+    /// The model's sample time and the parameter that sets it (see [`StepSizes`]); read at each
+    /// `fmi2DoStep`.
+    fn sample_time(&self) -> SampleTime;
 
     /// `fmi2EnterInitializationMode`, with the experiment of `fmi2SetupExperiment`. `Err` puts
     /// the instance in state Error (leave it by `fmi2Reset`).
@@ -230,15 +229,11 @@ pub trait Model: Clone + Send + 'static {
         Ok(())
     }
 
-    /// One communication step from `current_communication_point` (s, already checked against the
-    /// instance's time) over `step_size` (s, finite and > 0): commit the state at the current point
-    /// with the inputs set there and advance.
-    fn do_step(
-        &mut self,
-        current_communication_point: f64,
-        step_size: f64,
-        ctx: &Context,
-    ) -> Result<(), StepError>;
+    /// One step from the model's time `t` (s) over `h` (s, finite and > 0): commit the state at
+    /// `t` with the inputs as they are now and advance. The layer computes `t` and `h` from the
+    /// host's arguments as [`StepSizes`] says (for [`StepSizes::Samples`], `h` is exactly one
+    /// sample). A state that becomes non-finite must be reported as [`StepError::Error`].
+    fn do_step(&mut self, t: f64, h: f64, ctx: &Context) -> Result<(), StepError>;
 
     /// `fmi2Terminate`. `Err` puts the instance in state Error.
     fn terminate(&mut self, _ctx: &Context) -> Result<(), String> {
@@ -252,30 +247,4 @@ pub trait Model: Clone + Send + 'static {
     /// of the same FMU and GUID (fields that only depend on the instantiation need not be
     /// serialized). On `Err`, `self` is dropped.
     fn deserialize(&mut self, r: &mut StateReader<'_>) -> Result<(), String>;
-}
-
-/// [`Model::get_reals`] for a model whose outputs all come from one evaluation: `evaluate` runs at most
-/// once per call, and only if an output is asked for; `output(o, vr)` picks output `vr` from the
-/// evaluated outputs (`None`: `vr` is not an output, it is read with [`Model::get_real`]). Whether `vr`
-/// is an output is asked of `output` on `O::default()`.
-pub fn get_reals_evaluating_once<M: Model, O: Copy + Default>(
-    model: &mut M,
-    vrs: &[ValueReference],
-    values: &mut [f64],
-    evaluate: fn(&mut M) -> Result<O, String>,
-    output: fn(&O, ValueReference) -> Option<f64>,
-) -> Result<(), (usize, String)> {
-    let mut evaluated: Option<O> = None;
-    for (i, (&vr, value)) in vrs.iter().zip(values).enumerate() {
-        *value = if output(&O::default(), vr).is_some() {
-            let o = match evaluated {
-                Some(o) => o,
-                None => *evaluated.insert(evaluate(model).map_err(|e| (i, e))?),
-            };
-            output(&o, vr).expect("an output")
-        } else {
-            model.get_real(vr).map_err(|e| (i, e))?
-        };
-    }
-    Ok(())
 }

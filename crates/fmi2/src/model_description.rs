@@ -1,5 +1,5 @@
 //! `modelDescription.xml` for FMI 2.0 Co-Simulation, generated from [`Model::model_info`] and
-//! [`Model::variables`], and the GUID derived from it.
+//! [`Model::table`], and the GUID derived from it.
 //!
 //! Element order follows the FMI 2.0 XSD (which fmpy enforces): CoSimulation, UnitDefinitions,
 //! TypeDefinitions, LogCategories, DefaultExperiment, ModelVariables, ModelStructure. Elements with
@@ -17,9 +17,27 @@ use quick_xml::events::{BytesDecl, Event};
 use crate::logging::{Category, LOG_ALL, LOG_ALL_DESCRIPTION};
 use crate::model::Model;
 use crate::units;
-use crate::variables::{
-    Causality, Enumeration, Initial, TableError, Type, Variable, validate_table,
-};
+use crate::validation::{TableError, validate_table};
+use crate::variables::{Causality, Enumeration, Initial, Type, Variable};
+
+/// Checks `M`'s table and model info: [`validate_table`] and the table's own [`crate::Table::problems`].
+pub fn validate<M: Model>() -> Result<(), TableError> {
+    let table = M::table();
+    let mut problems =
+        match validate_table(M::MODEL_IDENTIFIER, &M::model_info(), table.variables()) {
+            Ok(()) => Vec::new(),
+            Err(e) => e.problems,
+        };
+    problems.extend(table.problems());
+    if problems.is_empty() {
+        Ok(())
+    } else {
+        Err(TableError {
+            model_identifier: M::MODEL_IDENTIFIER,
+            problems,
+        })
+    }
+}
 
 /// The complete `modelDescription.xml` of `M`, GUID included.
 pub fn model_description<M: Model>() -> Result<String, TableError> {
@@ -31,7 +49,7 @@ pub fn model_description<M: Model>() -> Result<String, TableError> {
 /// formatted as an RFC 9562 version-8 UUID in braces. Any change to the table or the model info
 /// changes it; `fmi2Instantiate` rejects a host that passes another.
 pub fn guid<M: Model>() -> Result<String, TableError> {
-    validate_table(M::MODEL_IDENTIFIER, &M::model_info(), M::variables())?;
+    validate::<M>()?;
     let hash = fnv1a_128(write_xml::<M>("").as_bytes());
     // Version 8 (custom) and the RFC variant bits.
     let hash = (hash & !(0xf << 76) & !(0b11 << 62)) | (0x8 << 76) | (0b10 << 62);
@@ -104,7 +122,7 @@ fn write_xml<M: Model>(guid: &str) -> String {
 
 fn write_document<M: Model, W: io::Write>(w: &mut Writer<W>, guid: &str) -> io::Result<()> {
     let info = M::model_info();
-    let variables = M::variables();
+    let variables = M::table().variables();
     w.write_event(Event::Decl(BytesDecl::new("1.0", Some("UTF-8"), None)))?;
     let mut root: Attributes = vec![
         ("fmiVersion", "2.0".into()),
@@ -130,7 +148,7 @@ fn write_document<M: Model, W: io::Write>(w: &mut Writer<W>, guid: &str) -> io::
                 ("needsExecutionTool", "false".into()),
                 (
                     "canHandleVariableCommunicationStepSize",
-                    bool_str(info.can_handle_variable_communication_step_size),
+                    bool_str(info.steps.can_handle_variable_communication_step_size()),
                 ),
                 ("canInterpolateInputs", "false".into()),
                 ("canBeInstantiatedOnlyOncePerProcess", "false".into()),
@@ -309,10 +327,10 @@ fn write_variable<W: io::Write>(w: &mut Writer<W>, v: &Variable) -> io::Result<(
 }
 
 fn write_structure<W: io::Write>(w: &mut Writer<W>, variables: &[Variable]) -> io::Result<()> {
-    let index_of = |vr| {
+    let index_of = |name: &str| {
         variables
             .iter()
-            .position(|v| v.value_reference == vr)
+            .position(|v| v.name == name)
             .expect("validated: dependencies exist")
             + 1
     };
@@ -335,8 +353,11 @@ fn write_structure<W: io::Write>(w: &mut Writer<W>, variables: &[Variable]) -> i
         if !outputs.is_empty() {
             element_with(w, "Outputs", &vec![], |w| {
                 for (index, output) in outputs {
-                    let mut dependencies: Vec<usize> =
-                        output.depends_on.iter().map(|&vr| index_of(vr)).collect();
+                    let mut dependencies: Vec<usize> = output
+                        .depends_on
+                        .iter()
+                        .map(|&name| index_of(name))
+                        .collect();
                     dependencies.sort_unstable();
                     let list: Vec<String> = dependencies.iter().map(usize::to_string).collect();
                     let mut attributes = vec![

@@ -89,7 +89,7 @@ fn read_all<M: Model>(
     compare_start: bool,
     problems: &mut Vec<String>,
 ) {
-    for v in M::variables() {
+    for v in M::table().variables() {
         let vr = [v.value_reference];
         let read = match v.ty {
             Type::Real { start, .. } => {

@@ -1,32 +1,8 @@
-//! The variable table: one [`Variable`] per FMI scalar variable, the single source for the
-//! runtime checks of `fmi2Get*`/`fmi2Set*` and for `modelDescription.xml`.
-//!
-//! A model crate writes its table as a `static` (every constructor and modifier is a `const fn`):
-//!
-//! ```
-//! use marths_fmi2::{Enumeration, EnumItem, Type, Variable};
-//!
-//! static MODE: Enumeration = Enumeration {
-//!     name: "Mode",
-//!     description: "control law",
-//!     items: &[
-//!         EnumItem { name: "open_loop", value: 0, description: "u = target" },
-//!         EnumItem { name: "rchp", value: 1, description: "robust compensation" },
-//!     ],
-//! };
-//!
-//! static VARIABLES: &[Variable] = &[
-//!     Variable::parameter(0, "mode", Type::enumeration(&MODE, 1)),
-//!     Variable::parameter(1, "gain", Type::real(2.0).min(0.0)).tunable().description("loop gain"),
-//!     Variable::input(2, "x_target", Type::real(0.0).unit("mm")),
-//!     Variable::output(3, "u", Type::REAL.unit("mm")).depends_on(&[2]),
-//!     Variable::calculated_parameter(4, "gamma", Type::REAL),
-//! ];
-//! # assert_eq!(VARIABLES.len(), 5);
-//! ```
-//!
-//! Value references must be unique across the whole table (no aliases), so that a message can name
-//! the variable behind any value reference.
+//! The description of one FMI scalar variable ([`Variable`]: name, causality, variability,
+//! initial, type with start value and attributes, direct dependencies) and the runtime checks that
+//! follow from it. A model lists its variables, each with the code that reads and writes it, in a
+//! [`crate::Table`]; the table assigns the value references (the position in the table) and is the
+//! single source for `fmi2Get*`/`fmi2Set*` and for `modelDescription.xml`.
 //!
 //! # Causality, variability and initial (FMI 2.0, table in section 2.2.7)
 //!
@@ -43,13 +19,10 @@
 //!
 //! Only Real variables may be continuous. [`validate_table`] checks all of this.
 
-use std::collections::HashSet;
 use std::fmt;
 
 use crate::ffi::ValueReference;
-use crate::model::ModelInfo;
 use crate::state::State;
-use crate::units;
 
 /// `causality` of a scalar variable. (`independent` is deliberately missing: FMI Library based
 /// tools complain about an independent time variable in co-simulation FMUs.)
@@ -275,6 +248,17 @@ impl Type {
         }
     }
 
+    /// An Integer with this start value and range `[min, max]` (the layer rejects values outside).
+    /// A setting with a few meanings is best an Integer with a range and its meanings in the
+    /// description: masters such as libcosim and Ecos ignore Enumeration variables.
+    pub const fn integer_in(start: i32, min: i32, max: i32) -> Type {
+        Type::Integer {
+            start: Some(start),
+            min: Some(min),
+            max: Some(max),
+        }
+    }
+
     /// A Boolean with this start value.
     pub const fn boolean(start: bool) -> Type {
         Type::Boolean { start: Some(start) }
@@ -372,7 +356,8 @@ impl Type {
 pub struct Variable {
     /// Unique name (`variableNamingConvention="flat"`).
     pub name: &'static str,
-    /// Unique value reference.
+    /// Value reference: the variable's position in its [`crate::Table`], assigned by the table
+    /// (0 until then).
     pub value_reference: ValueReference,
     /// Human-readable meaning, with the unit where it helps (may be empty).
     pub description: &'static str,
@@ -384,15 +369,14 @@ pub struct Variable {
     pub initial: Option<Initial>,
     /// Type, start value and attributes.
     pub ty: Type,
-    /// Outputs only: value references of the inputs this output depends on *directly* within one
+    /// Outputs only: names of the inputs this output depends on *directly* within one
     /// communication point (direct feedthrough). Empty: none. Written to
     /// `ModelStructure/Outputs/Unknown@dependencies`.
-    pub depends_on: &'static [ValueReference],
+    pub depends_on: &'static [&'static str],
 }
 
 impl Variable {
     const fn new(
-        value_reference: ValueReference,
         name: &'static str,
         causality: Causality,
         variability: Variability,
@@ -400,7 +384,7 @@ impl Variable {
     ) -> Variable {
         Variable {
             name,
-            value_reference,
+            value_reference: 0,
             description: "",
             causality,
             variability,
@@ -419,66 +403,28 @@ impl Variable {
     }
 
     /// A fixed parameter (make it tunable with [`Variable::tunable`]).
-    pub const fn parameter(
-        value_reference: ValueReference,
-        name: &'static str,
-        ty: Type,
-    ) -> Variable {
-        Variable::new(
-            value_reference,
-            name,
-            Causality::Parameter,
-            Variability::Fixed,
-            ty,
-        )
+    pub const fn parameter(name: &'static str, ty: Type) -> Variable {
+        Variable::new(name, Causality::Parameter, Variability::Fixed, ty)
     }
 
     /// A fixed calculated parameter, computed by the FMU during initialisation.
-    pub const fn calculated_parameter(
-        value_reference: ValueReference,
-        name: &'static str,
-        ty: Type,
-    ) -> Variable {
-        Variable::new(
-            value_reference,
-            name,
-            Causality::CalculatedParameter,
-            Variability::Fixed,
-            ty,
-        )
+    pub const fn calculated_parameter(name: &'static str, ty: Type) -> Variable {
+        Variable::new(name, Causality::CalculatedParameter, Variability::Fixed, ty)
     }
 
     /// An input: continuous if Real, discrete otherwise.
-    pub const fn input(value_reference: ValueReference, name: &'static str, ty: Type) -> Variable {
-        Variable::new(
-            value_reference,
-            name,
-            Causality::Input,
-            Variable::time_varying(&ty),
-            ty,
-        )
+    pub const fn input(name: &'static str, ty: Type) -> Variable {
+        Variable::new(name, Causality::Input, Variable::time_varying(&ty), ty)
     }
 
     /// An output: continuous if Real, discrete otherwise; `initial = calculated` by default.
-    pub const fn output(value_reference: ValueReference, name: &'static str, ty: Type) -> Variable {
-        Variable::new(
-            value_reference,
-            name,
-            Causality::Output,
-            Variable::time_varying(&ty),
-            ty,
-        )
+    pub const fn output(name: &'static str, ty: Type) -> Variable {
+        Variable::new(name, Causality::Output, Variable::time_varying(&ty), ty)
     }
 
     /// A local variable: continuous if Real, discrete otherwise.
-    pub const fn local(value_reference: ValueReference, name: &'static str, ty: Type) -> Variable {
-        Variable::new(
-            value_reference,
-            name,
-            Causality::Local,
-            Variable::time_varying(&ty),
-            ty,
-        )
+    pub const fn local(name: &'static str, ty: Type) -> Variable {
+        Variable::new(name, Causality::Local, Variable::time_varying(&ty), ty)
     }
 
     /// Makes the variable tunable.
@@ -504,8 +450,8 @@ impl Variable {
         self
     }
 
-    /// Declares the inputs (by value reference) this output depends on directly.
-    pub const fn depends_on(mut self, inputs: &'static [ValueReference]) -> Variable {
+    /// Declares the inputs (by name) this output depends on directly.
+    pub const fn depends_on(mut self, inputs: &'static [&'static str]) -> Variable {
         self.depends_on = inputs;
         self
     }
@@ -626,293 +572,6 @@ impl Variable {
                 ))
             }
             _ => Ok(()),
-        }
-    }
-}
-
-/// A variable table that breaks the FMI 2.0 rules, with every problem found.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("invalid FMI variable table or model info of '{model_identifier}':\n  - {}", .problems.join("\n  - "))]
-pub struct TableError {
-    /// `Model::MODEL_IDENTIFIER`
-    pub model_identifier: &'static str,
-    /// One sentence per problem.
-    pub problems: Vec<String>,
-}
-
-/// Checks a model's table and info against the FMI 2.0 rules (see the module docs) and this
-/// layer's own (unique value references, declared units, outputs depending on inputs only, C
-/// identifier as model identifier, text without control characters).
-pub fn validate_table(
-    model_identifier: &'static str,
-    info: &ModelInfo,
-    variables: &[Variable],
-) -> Result<(), TableError> {
-    let mut problems = Vec::new();
-    check_info(model_identifier, info, &mut problems);
-    let mut names = HashSet::new();
-    let mut references = HashSet::new();
-    for v in variables {
-        if !names.insert(v.name) {
-            problems.push(format!("variable name '{}' is used twice", v.name));
-        }
-        if !references.insert(v.value_reference) {
-            problems.push(format!(
-                "value reference {} of '{}' is used twice",
-                v.value_reference, v.name
-            ));
-        }
-        check_variable(v, info, &mut problems);
-        check_dependencies(v, variables, &mut problems);
-    }
-    check_enumerations(variables, &mut problems);
-    if problems.is_empty() {
-        Ok(())
-    } else {
-        Err(TableError {
-            model_identifier,
-            problems,
-        })
-    }
-}
-
-fn check_text(what: &str, text: &str, problems: &mut Vec<String>) {
-    if text.chars().any(char::is_control) {
-        problems.push(format!("{what} {text:?} contains a control character"));
-    }
-}
-
-fn check_info(model_identifier: &str, info: &ModelInfo, problems: &mut Vec<String>) {
-    let mut chars = model_identifier.chars();
-    let is_c_identifier = chars
-        .next()
-        .is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
-        && chars.all(|c| c.is_ascii_alphanumeric() || c == '_');
-    if !is_c_identifier {
-        problems.push(format!(
-            "model identifier {model_identifier:?} is not a C identifier"
-        ));
-    }
-    check_text("model name", info.model_name, problems);
-    check_text("model description", info.description, problems);
-    check_text("model version", info.version, problems);
-    let experiment = &info.default_experiment;
-    if !experiment.start_time.is_finite() {
-        problems.push("default experiment start time must be finite".into());
-    }
-    if let Some(stop) = experiment
-        .stop_time
-        .filter(|&stop| !(stop.is_finite() && stop > experiment.start_time))
-    {
-        problems.push(format!(
-            "default experiment stop time {stop} must be finite and after the start time"
-        ));
-    }
-    for (what, value) in [
-        ("tolerance", experiment.tolerance),
-        ("step size", experiment.step_size),
-    ] {
-        if let Some(value) = value.filter(|&v| !(v.is_finite() && v > 0.0)) {
-            problems.push(format!(
-                "default experiment {what} {value} must be finite and > 0"
-            ));
-        }
-    }
-    for unit in info.extra_units {
-        check_text("unit name", unit.name, problems);
-        if units::UNITS.iter().any(|u| u.name == unit.name) {
-            problems.push(format!(
-                "extra unit '{}' is already in the layer's unit table",
-                unit.name
-            ));
-        }
-    }
-}
-
-fn check_variable(v: &Variable, info: &ModelInfo, problems: &mut Vec<String>) {
-    let name = v.name;
-    if name.is_empty() {
-        problems.push(format!(
-            "value reference {} has an empty name",
-            v.value_reference
-        ));
-    }
-    check_text("variable name", name, problems);
-    check_text("description", v.description, problems);
-
-    use Causality as C;
-    use Variability as V;
-    let variability_ok = match v.causality {
-        C::Parameter | C::CalculatedParameter => matches!(v.variability, V::Fixed | V::Tunable),
-        C::Input => matches!(v.variability, V::Discrete | V::Continuous),
-        C::Output => !matches!(v.variability, V::Fixed | V::Tunable),
-        C::Local => true,
-    };
-    if !variability_ok {
-        problems.push(format!(
-            "{}: this combination of causality and variability is not allowed",
-            v.describe()
-        ));
-    }
-    if v.variability == V::Continuous && v.ty.base_type() != BaseType::Real {
-        problems.push(format!(
-            "{}: only Real variables can be continuous",
-            v.describe()
-        ));
-    }
-
-    let initial = v.effective_initial();
-    let initial_ok = match (v.causality, v.variability, initial) {
-        (C::Input, _, initial) => initial.is_none(),
-        (C::Parameter, _, initial) | (_, V::Constant, initial) => initial == Some(Initial::Exact),
-        (C::CalculatedParameter, _, initial) | (C::Local, V::Fixed | V::Tunable, initial) => {
-            matches!(initial, Some(Initial::Calculated | Initial::Approx))
-        }
-        _ => true,
-    };
-    if !initial_ok {
-        let given = v.initial.map_or("none", Initial::as_str);
-        problems.push(format!(
-            "{}: initial {given} is not allowed for this causality and variability",
-            v.describe()
-        ));
-    }
-
-    let needs_start =
-        v.causality == C::Input || matches!(initial, Some(Initial::Exact | Initial::Approx));
-    if needs_start && !v.ty.has_start() {
-        problems.push(format!("{} needs a start value", v.describe()));
-    }
-    if !needs_start && v.ty.has_start() {
-        problems.push(format!(
-            "{} has initial calculated and must not have a start value",
-            v.describe()
-        ));
-    }
-    check_type(v, info, problems);
-}
-
-/// `min <= start <= max` where given.
-fn check_range<T: PartialOrd + fmt::Display + Copy>(
-    d: &str,
-    start: Option<T>,
-    min: Option<T>,
-    max: Option<T>,
-    problems: &mut Vec<String>,
-) {
-    if let (Some(min), Some(max)) = (min, max)
-        && min > max
-    {
-        problems.push(format!("{d}: min {min} > max {max}"));
-    }
-    if let Some(start) = start
-        && (min.is_some_and(|min| start < min) || max.is_some_and(|max| start > max))
-    {
-        problems.push(format!("{d}: start {start} is outside [min, max]"));
-    }
-}
-
-fn check_type(v: &Variable, info: &ModelInfo, problems: &mut Vec<String>) {
-    let d = v.describe();
-    match v.ty {
-        Type::Real {
-            start,
-            unit,
-            min,
-            max,
-        } => {
-            for (what, value) in [("start", start), ("min", min), ("max", max)] {
-                if let Some(value) = value.filter(|x| !x.is_finite()) {
-                    problems.push(format!("{d}: {what} = {value} is not finite"));
-                }
-            }
-            check_range(&d, start, min, max, problems);
-            if let Some(unit) = unit
-                && units::find(unit, info.extra_units).is_none()
-            {
-                problems.push(format!("{d}: unit '{unit}' is neither in the layer's unit table nor in ModelInfo::extra_units"));
-            }
-        }
-        Type::Integer { start, min, max } => check_range(&d, start, min, max, problems),
-        Type::Enumeration {
-            start: Some(start),
-            enumeration,
-        } if enumeration.item(start).is_none() => {
-            problems.push(format!(
-                "{d}: start {start} is not an item of enumeration {}",
-                enumeration.name
-            ));
-        }
-        Type::String { start: Some(start) } if start.contains('\0') => {
-            problems.push(format!("{d}: start value contains a NUL character"));
-        }
-        _ => {}
-    }
-}
-
-fn check_dependencies(v: &Variable, variables: &[Variable], problems: &mut Vec<String>) {
-    if v.causality != Causality::Output && !v.depends_on.is_empty() {
-        problems.push(format!(
-            "{}: only outputs declare dependencies",
-            v.describe()
-        ));
-    }
-    let mut seen = HashSet::new();
-    for &vr in v.depends_on {
-        if !seen.insert(vr) {
-            problems.push(format!(
-                "{}: depends on value reference {vr} twice",
-                v.describe()
-            ));
-        }
-        match variables.iter().find(|d| d.value_reference == vr) {
-            Some(d) if d.causality == Causality::Input => {}
-            Some(d) => problems.push(format!(
-                "{}: depends on {}, which is not an input",
-                v.describe(),
-                d.describe()
-            )),
-            None => problems.push(format!(
-                "{}: depends on unknown value reference {vr}",
-                v.describe()
-            )),
-        }
-    }
-}
-
-fn check_enumerations(variables: &[Variable], problems: &mut Vec<String>) {
-    let mut checked: Vec<&Enumeration> = Vec::new();
-    for v in variables {
-        let Type::Enumeration { enumeration, .. } = v.ty else {
-            continue;
-        };
-        if let Some(other) = checked.iter().find(|e| e.name == enumeration.name) {
-            if *other != enumeration {
-                problems.push(format!(
-                    "two different enumerations are named '{}'",
-                    enumeration.name
-                ));
-            }
-            continue;
-        }
-        checked.push(enumeration);
-        check_text("enumeration name", enumeration.name, problems);
-        if enumeration.name.is_empty() {
-            problems.push(format!("the enumeration of '{}' has an empty name", v.name));
-        }
-        if enumeration.items.is_empty() {
-            problems.push(format!("enumeration '{}' has no items", enumeration.name));
-        }
-        let mut names = HashSet::new();
-        let mut values = HashSet::new();
-        for item in enumeration.items {
-            check_text("enumeration item", item.name, problems);
-            if item.name.is_empty() || !names.insert(item.name) || !values.insert(item.value) {
-                problems.push(format!(
-                    "enumeration '{}': item '{}' = {} is empty or not unique",
-                    enumeration.name, item.name, item.value
-                ));
-            }
         }
     }
 }

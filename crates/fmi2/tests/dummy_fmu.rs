@@ -15,15 +15,15 @@
 
 use std::ffi::{CStr, CString, c_char, c_void};
 use std::ptr::{null, null_mut};
-use std::sync::Mutex;
+use std::sync::{LazyLock, Mutex};
 
 use marths_fmi2::ffi::{
     CallbackFunctions, CallbackLogger, Component, FALSE, FmiString, FmuStatePointer, Status, TRUE,
     status_kind,
 };
 use marths_fmi2::{
-    Context, DefaultExperiment, EnumItem, Enumeration, Model, ModelInfo, StateReader, StateWriter,
-    StepError, Type, Variable,
+    Context, DefaultExperiment, EnumItem, Enumeration, Model, ModelInfo, SampleTime, StateReader,
+    StateWriter, StepError, StepSizes, Table, Type, Variable,
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -75,26 +75,117 @@ static FAULT_TYPE: Enumeration = Enumeration {
     ],
 };
 
-static VARIABLES: &[Variable] = &[
-    Variable::parameter(A, "a", Type::real(0.5).min(-0.99).max(0.99))
-        .tunable()
-        .description("pole"),
-    Variable::parameter(B, "b", Type::real(2.0)).description("input gain"),
-    Variable::parameter(Y_START, "y_start", Type::real(1.0).unit("mm")),
-    Variable::parameter(LABEL, "label", Type::string("dummy")),
-    Variable::parameter(FAULT, "fault", Type::enumeration(&FAULT_TYPE, FAULT_NONE)).tunable(),
-    Variable::input(U, "u", Type::real(0.0).unit("mm")),
-    Variable::input(HOLD, "hold", Type::boolean(false)),
-    Variable::output(Y, "y", Type::REAL.unit("mm")).description("state"),
-    Variable::output(W, "w", Type::REAL.unit("mm"))
-        .description("y + u")
-        .depends_on(&[U]),
-    Variable::output(STEPS, "steps", Type::INTEGER),
-    Variable::output(SUMMARY, "summary", Type::STRING),
-    Variable::calculated_parameter(DC_GAIN, "dc_gain", Type::REAL).tunable(),
-    Variable::local(RESOURCE_DIR, "resource_dir", Type::STRING)
-        .variability(marths_fmi2::Variability::Fixed),
-];
+/// What one evaluation of the dummy yields.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct DummyOutputs {
+    y: f64,
+    w: f64,
+}
+
+/// The dummy's table for any model `M` that holds a [`Dummy`] (reached through `inner`), so that
+/// [`Extended`] can reuse it.
+fn dummy_table<M: 'static>(
+    inner: fn(&M) -> &Dummy,
+    inner_mut: fn(&mut M) -> &mut Dummy,
+    b_read: fn(f64) -> f64,
+) -> Table<M, DummyOutputs> {
+    let mut t = Table::<M, DummyOutputs>::new();
+    t.real(
+        Variable::parameter("a", Type::real(0.5).min(-0.99).max(0.99))
+            .tunable()
+            .description("pole"),
+        move |m| inner(m).a,
+        move |m, x| {
+            inner_mut(m).a = x;
+            Ok(())
+        },
+    )
+    .real(
+        Variable::parameter("b", Type::real(2.0)).description("input gain"),
+        move |m| b_read(inner(m).b),
+        move |m, x| {
+            if x == 0.0 {
+                return Err("b = 0 disconnects the input; use b != 0".into());
+            }
+            inner_mut(m).b = x;
+            Ok(())
+        },
+    )
+    .real(
+        Variable::parameter("y_start", Type::real(1.0).unit("mm")),
+        move |m| inner(m).y_start,
+        move |m, x| {
+            let d = inner_mut(m);
+            d.y_start = x;
+            d.y = x;
+            Ok(())
+        },
+    )
+    .string(
+        Variable::parameter("label", Type::string("dummy")),
+        move |m| inner(m).label.clone(),
+        move |m, x| {
+            inner_mut(m).label = x.to_owned();
+            Ok(())
+        },
+    )
+    .integer(
+        Variable::parameter("fault", Type::enumeration(&FAULT_TYPE, FAULT_NONE)).tunable(),
+        move |m| inner(m).fault,
+        move |m, x| {
+            inner_mut(m).fault = x;
+            Ok(())
+        },
+    )
+    .real(
+        Variable::input("u", Type::real(0.0).unit("mm")),
+        move |m| inner(m).u,
+        move |m, x| {
+            inner_mut(m).u = x;
+            Ok(())
+        },
+    )
+    .boolean(
+        Variable::input("hold", Type::boolean(false)),
+        move |m| inner(m).hold,
+        move |m, x| {
+            inner_mut(m).hold = x;
+            Ok(())
+        },
+    )
+    .output(
+        Variable::output("y", Type::REAL.unit("mm")).description("state"),
+        |o| o.y,
+    )
+    .output(
+        Variable::output("w", Type::REAL.unit("mm"))
+            .description("y + u")
+            .depends_on(&["u"]),
+        |o| o.w,
+    )
+    .integer_computed(Variable::output("steps", Type::INTEGER), move |m| {
+        Ok(inner(m).steps)
+    })
+    .string_computed(Variable::output("summary", Type::STRING), move |m| {
+        let d = inner(m);
+        Ok(format!("{}: {} steps", d.label, d.steps))
+    })
+    .real_computed(
+        Variable::calculated_parameter("dc_gain", Type::REAL).tunable(),
+        move |m| {
+            let d = inner(m);
+            Ok(d.b / (1.0 - d.a))
+        },
+    )
+    .string_computed(
+        Variable::local("resource_dir", Type::STRING).variability(marths_fmi2::Variability::Fixed),
+        move |m| Ok(inner(m).resource_dir.clone()),
+    );
+    t
+}
+
+static TABLE: LazyLock<Table<Dummy, DummyOutputs>> =
+    LazyLock::new(|| dummy_table(|d| d, |d| d, |b| b));
 
 #[derive(Clone, Debug, PartialEq)]
 struct Dummy {
@@ -110,8 +201,18 @@ struct Dummy {
     resource_dir: String,
 }
 
+impl Dummy {
+    fn outputs(&self) -> DummyOutputs {
+        DummyOutputs {
+            y: self.y,
+            w: self.y + self.u,
+        }
+    }
+}
+
 impl Model for Dummy {
     const MODEL_IDENTIFIER: &'static str = "dummy";
+    type Outputs = DummyOutputs;
 
     fn model_info() -> ModelInfo {
         ModelInfo {
@@ -124,13 +225,13 @@ impl Model for Dummy {
                 tolerance: None,
                 step_size: Some(0.1),
             },
-            can_handle_variable_communication_step_size: true,
+            steps: StepSizes::Any,
             extra_units: &[],
         }
     }
 
-    fn variables() -> &'static [Variable] {
-        VARIABLES
+    fn table() -> &'static Table<Self, DummyOutputs> {
+        &TABLE
     }
 
     fn instantiate(ctx: &Context) -> Result<Self, String> {
@@ -153,80 +254,15 @@ impl Model for Dummy {
         })
     }
 
-    fn get_real(&mut self, vr: u32) -> Result<f64, String> {
-        match vr {
-            A => Ok(self.a),
-            B => Ok(self.b),
-            Y_START => Ok(self.y_start),
-            U => Ok(self.u),
-            Y => Ok(self.y),
-            W => Ok(self.y + self.u),
-            DC_GAIN => Ok(self.b / (1.0 - self.a)),
-            _ => Err(format!("no Real {vr}")),
-        }
+    fn evaluate(&mut self) -> Result<DummyOutputs, String> {
+        Ok(self.outputs())
     }
 
-    fn set_real(&mut self, vr: u32, value: f64) -> Result<(), String> {
-        match vr {
-            A => self.a = value,
-            B if value == 0.0 => return Err("b = 0 disconnects the input; use b != 0".into()),
-            B => self.b = value,
-            Y_START => {
-                self.y_start = value;
-                self.y = value;
-            }
-            U => self.u = value,
-            _ => return Err(format!("no settable Real {vr}")),
+    fn sample_time(&self) -> SampleTime {
+        SampleTime {
+            seconds: 0.1,
+            parameter: "none",
         }
-        Ok(())
-    }
-
-    fn get_integer(&mut self, vr: u32) -> Result<i32, String> {
-        match vr {
-            FAULT => Ok(self.fault),
-            STEPS => Ok(self.steps),
-            _ => Err(format!("no Integer {vr}")),
-        }
-    }
-
-    fn set_integer(&mut self, vr: u32, value: i32) -> Result<(), String> {
-        match vr {
-            FAULT => self.fault = value,
-            _ => return Err(format!("no settable Integer {vr}")),
-        }
-        Ok(())
-    }
-
-    fn get_boolean(&mut self, vr: u32) -> Result<bool, String> {
-        match vr {
-            HOLD => Ok(self.hold),
-            _ => Err(format!("no Boolean {vr}")),
-        }
-    }
-
-    fn set_boolean(&mut self, vr: u32, value: bool) -> Result<(), String> {
-        match vr {
-            HOLD => self.hold = value,
-            _ => return Err(format!("no settable Boolean {vr}")),
-        }
-        Ok(())
-    }
-
-    fn get_string(&mut self, vr: u32) -> Result<String, String> {
-        match vr {
-            LABEL => Ok(self.label.clone()),
-            SUMMARY => Ok(format!("{}: {} steps", self.label, self.steps)),
-            RESOURCE_DIR => Ok(self.resource_dir.clone()),
-            _ => Err(format!("no String {vr}")),
-        }
-    }
-
-    fn set_string(&mut self, vr: u32, value: &str) -> Result<(), String> {
-        match vr {
-            LABEL => self.label = value.to_owned(),
-            _ => return Err(format!("no settable String {vr}")),
-        }
-        Ok(())
     }
 
     fn exit_initialization_mode(&mut self, ctx: &Context) -> Result<(), String> {
@@ -1544,8 +1580,9 @@ fn model_description_is_well_formed_and_numbered_from_the_table() {
     );
 
     // ModelVariables in table order, so index i + 1 is VARIABLES[i].
-    assert_eq!(md.variables.len(), VARIABLES.len());
-    for ((attributes, typed, typed_attributes), v) in md.variables.iter().zip(VARIABLES) {
+    let variables = Dummy::table().variables();
+    assert_eq!(md.variables.len(), variables.len());
+    for ((attributes, typed, typed_attributes), v) in md.variables.iter().zip(variables) {
         assert_eq!(attribute(attributes, "name"), Some(v.name));
         assert_eq!(
             attribute(attributes, "valueReference"),
@@ -1621,52 +1658,36 @@ fn model_description_is_well_formed_and_numbered_from_the_table() {
 }
 
 /// The dummy model with one more variable: another table, so another GUID. Its code has two
-/// bugs for `self_test` to find: it does not know the new variable, and it reads b back doubled.
+/// bugs for `self_test` to find: it cannot compute the new variable, and it reads b back doubled.
 #[derive(Clone)]
 struct Extended(Dummy);
 
-static EXTENDED_VARIABLES: std::sync::LazyLock<Vec<Variable>> = std::sync::LazyLock::new(|| {
-    let mut variables = VARIABLES.to_vec();
-    variables.push(Variable::output(13, "y_mm2", Type::REAL.unit("mm2")).description("y squared"));
-    variables
+static EXTENDED_TABLE: LazyLock<Table<Extended, DummyOutputs>> = LazyLock::new(|| {
+    let mut t = dummy_table::<Extended>(|e| &e.0, |e| &mut e.0, |b| 2.0 * b);
+    t.real_computed(
+        Variable::output("y_mm2", Type::REAL.unit("mm2")).description("y squared"),
+        |_| Err("no Real 13".into()),
+    );
+    t
 });
 
 impl Model for Extended {
     const MODEL_IDENTIFIER: &'static str = "dummy";
+    type Outputs = DummyOutputs;
     fn model_info() -> ModelInfo {
         Dummy::model_info()
     }
-    fn variables() -> &'static [Variable] {
-        &EXTENDED_VARIABLES
+    fn table() -> &'static Table<Self, DummyOutputs> {
+        &EXTENDED_TABLE
     }
     fn instantiate(ctx: &Context) -> Result<Self, String> {
         Dummy::instantiate(ctx).map(Extended)
     }
-    fn get_real(&mut self, vr: u32) -> Result<f64, String> {
-        self.0
-            .get_real(vr)
-            .map(|x| if vr == B { 2.0 * x } else { x })
+    fn evaluate(&mut self) -> Result<DummyOutputs, String> {
+        self.0.evaluate()
     }
-    fn set_real(&mut self, vr: u32, value: f64) -> Result<(), String> {
-        self.0.set_real(vr, value)
-    }
-    fn get_integer(&mut self, vr: u32) -> Result<i32, String> {
-        self.0.get_integer(vr)
-    }
-    fn set_integer(&mut self, vr: u32, value: i32) -> Result<(), String> {
-        self.0.set_integer(vr, value)
-    }
-    fn get_boolean(&mut self, vr: u32) -> Result<bool, String> {
-        self.0.get_boolean(vr)
-    }
-    fn set_boolean(&mut self, vr: u32, value: bool) -> Result<(), String> {
-        self.0.set_boolean(vr, value)
-    }
-    fn get_string(&mut self, vr: u32) -> Result<String, String> {
-        self.0.get_string(vr)
-    }
-    fn set_string(&mut self, vr: u32, value: &str) -> Result<(), String> {
-        self.0.set_string(vr, value)
+    fn sample_time(&self) -> SampleTime {
+        self.0.sample_time()
     }
     fn exit_initialization_mode(&mut self, ctx: &Context) -> Result<(), String> {
         self.0.exit_initialization_mode(ctx)
@@ -1719,15 +1740,34 @@ fn self_test_passes_for_a_consistent_model_and_finds_the_bugs_of_another() {
 
 #[test]
 fn invalid_tables_are_reported_with_every_problem() {
-    static BAD: &[Variable] = &[
-        Variable::parameter(0, "p", Type::REAL),   // no start
-        Variable::output(1, "o", Type::real(1.0)), // start on calculated
-        Variable::input(2, "i", Type::integer(0)).variability(marths_fmi2::Variability::Continuous),
-        Variable::output(3, "o", Type::REAL.unit("furlong")).depends_on(&[0, 9]), // name twice, bad unit, bad deps
-        Variable::parameter(3, "q", Type::real(5.0).min(0.0).max(1.0)), // vr twice, start out of range
-        Variable::input(4, "j", Type::real(0.0)).initial(marths_fmi2::Initial::Exact),
+    let numbered = |vr: u32, v: Variable| Variable {
+        value_reference: vr,
+        ..v
+    };
+    let bad = [
+        numbered(0, Variable::parameter("p", Type::REAL)), // no start
+        numbered(1, Variable::output("o", Type::real(1.0))), // start on calculated
+        numbered(
+            2,
+            Variable::input("i", Type::integer(0))
+                .variability(marths_fmi2::Variability::Continuous),
+        ),
+        // name twice, bad unit, bad dependencies
+        numbered(
+            3,
+            Variable::output("o", Type::REAL.unit("furlong")).depends_on(&["p", "nine"]),
+        ),
+        // value reference twice, start out of range
+        numbered(
+            3,
+            Variable::parameter("q", Type::real(5.0).min(0.0).max(1.0)),
+        ),
+        numbered(
+            4,
+            Variable::input("j", Type::real(0.0)).initial(marths_fmi2::Initial::Exact),
+        ),
     ];
-    let error = marths_fmi2::validate_table("bad-id", &Dummy::model_info(), BAD).unwrap_err();
+    let error = marths_fmi2::validate_table("bad-id", &Dummy::model_info(), &bad).unwrap_err();
     let expected = [
         "not a C identifier",
         "'p' (parameter, fixed) needs a start value",
@@ -1736,7 +1776,7 @@ fn invalid_tables_are_reported_with_every_problem() {
         "variable name 'o' is used twice",
         "unit 'furlong'",
         "depends on 'p' (parameter, fixed), which is not an input",
-        "depends on unknown value reference 9",
+        "depends on 'nine', which is not a variable",
         "value reference 3 of 'q' is used twice",
         "start 5 is outside [min, max]",
         "'j' (input, continuous): initial exact is not allowed",

@@ -24,14 +24,14 @@
 
 use std::ffi::{CStr, CString, c_char, c_void};
 use std::ptr::{null, null_mut};
-use std::sync::{Mutex, Once};
+use std::sync::{LazyLock, Mutex, Once};
 
 use marths_fmi2::ffi::{
     CallbackFunctions, CallbackLogger, Component, FALSE, FmiString, FmuStatePointer, Status, TRUE,
 };
 use marths_fmi2::{
-    Context, DefaultExperiment, EnumItem, Enumeration, Model, ModelInfo, StateReader, StateWriter,
-    StepError, Type, Variable,
+    Context, DefaultExperiment, EnumItem, Enumeration, Model, ModelInfo, SampleTime, StateReader,
+    StateWriter, StepError, StepSizes, Table, Type, Variable,
 };
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
@@ -93,25 +93,80 @@ static FAULTS: Enumeration = Enumeration {
     ],
 };
 
-static VARIABLES: &[Variable] = &[
-    Variable::parameter(A, "a", Type::real(START_A).min(A_MIN).max(A_MAX)).tunable(),
-    Variable::parameter(LABEL, "label", Type::string(START_LABEL)),
-    Variable::parameter(FAULT, "fault", Type::enumeration(&FAULTS, FAULT_NONE)).tunable(),
-    Variable::input(U, "u", Type::real(0.0)),
-    Variable::input(HOLD, "hold", Type::boolean(false)),
-    Variable::output(Y, "y", Type::REAL).depends_on(&[]),
-    Variable::output(STEPS, "steps", Type::INTEGER).depends_on(&[]),
-    Variable::parameter(
-        GAIN,
-        "gain",
-        Type::Integer {
-            start: Some(START_GAIN),
-            min: Some(GAIN_MIN),
-            max: Some(GAIN_MAX),
+/// What one evaluation of the model yields.
+#[derive(Clone, Copy, Debug)]
+struct FuzzOutputs {
+    y: f64,
+    w: f64,
+}
+
+static TABLE: LazyLock<Table<Fuzz, FuzzOutputs>> = LazyLock::new(|| {
+    let mut t = Table::<Fuzz, FuzzOutputs>::new();
+    t.real(
+        Variable::parameter("a", Type::real(START_A).min(A_MIN).max(A_MAX)).tunable(),
+        |m| m.a,
+        |m, x| {
+            m.a = x;
+            Ok(())
         },
-    ),
-    Variable::output(W, "w", Type::REAL).depends_on(&[U]),
-];
+    )
+    .string(
+        Variable::parameter("label", Type::string(START_LABEL)),
+        |m| m.label.clone(),
+        |m, x| {
+            m.label = x.to_owned();
+            Ok(())
+        },
+    )
+    .integer(
+        Variable::parameter("fault", Type::enumeration(&FAULTS, FAULT_NONE)).tunable(),
+        |m| m.fault,
+        |m, x| {
+            m.fault = x;
+            Ok(())
+        },
+    )
+    .real(
+        Variable::input("u", Type::real(0.0)),
+        |m| m.u,
+        |m, x| {
+            m.u = x;
+            Ok(())
+        },
+    )
+    .boolean(
+        Variable::input("hold", Type::boolean(false)),
+        |m| m.hold,
+        |m, x| {
+            m.hold = x;
+            Ok(())
+        },
+    )
+    .output(Variable::output("y", Type::REAL).depends_on(&[]), |o| o.y)
+    .integer_computed(
+        Variable::output("steps", Type::INTEGER).depends_on(&[]),
+        |m| Ok(m.steps),
+    )
+    .integer(
+        Variable::parameter(
+            "gain",
+            Type::Integer {
+                start: Some(START_GAIN),
+                min: Some(GAIN_MIN),
+                max: Some(GAIN_MAX),
+            },
+        ),
+        |m| m.gain,
+        |m, x| {
+            m.gain = x;
+            Ok(())
+        },
+    )
+    .output(Variable::output("w", Type::REAL).depends_on(&["u"]), |o| {
+        o.w
+    });
+    t
+});
 
 /// The values of the model; also the reference model's copy of them.
 #[derive(Clone, Debug, PartialEq)]
@@ -151,6 +206,7 @@ impl Fuzz {
 
 impl Model for Fuzz {
     const MODEL_IDENTIFIER: &'static str = "fuzz";
+    type Outputs = FuzzOutputs;
 
     fn model_info() -> ModelInfo {
         ModelInfo {
@@ -163,13 +219,13 @@ impl Model for Fuzz {
                 tolerance: None,
                 step_size: Some(0.1),
             },
-            can_handle_variable_communication_step_size: true,
+            steps: StepSizes::Any,
             extra_units: &[],
         }
     }
 
-    fn variables() -> &'static [Variable] {
-        VARIABLES
+    fn table() -> &'static Table<Self, FuzzOutputs> {
+        &TABLE
     }
 
     fn instantiate(_ctx: &Context) -> Result<Self, String> {
@@ -186,71 +242,18 @@ impl Model for Fuzz {
         })
     }
 
-    fn get_real(&mut self, vr: u32) -> Result<f64, String> {
-        match vr {
-            A => Ok(self.a),
-            U => Ok(self.u),
-            Y => Ok(self.y),
-            W => Ok(self.y + self.u),
-            _ => Err(format!("no Real {vr}")),
-        }
+    fn evaluate(&mut self) -> Result<FuzzOutputs, String> {
+        Ok(FuzzOutputs {
+            y: self.y,
+            w: self.y + self.u,
+        })
     }
 
-    fn set_real(&mut self, vr: u32, value: f64) -> Result<(), String> {
-        match vr {
-            A => self.a = value,
-            U => self.u = value,
-            _ => return Err(format!("no settable Real {vr}")),
+    fn sample_time(&self) -> SampleTime {
+        SampleTime {
+            seconds: 0.1,
+            parameter: "none",
         }
-        Ok(())
-    }
-
-    fn get_integer(&mut self, vr: u32) -> Result<i32, String> {
-        match vr {
-            FAULT => Ok(self.fault),
-            STEPS => Ok(self.steps),
-            GAIN => Ok(self.gain),
-            _ => Err(format!("no Integer {vr}")),
-        }
-    }
-
-    fn set_integer(&mut self, vr: u32, value: i32) -> Result<(), String> {
-        match vr {
-            FAULT => self.fault = value,
-            GAIN => self.gain = value,
-            _ => return Err(format!("no settable Integer {vr}")),
-        }
-        Ok(())
-    }
-
-    fn get_boolean(&mut self, vr: u32) -> Result<bool, String> {
-        match vr {
-            HOLD => Ok(self.hold),
-            _ => Err(format!("no Boolean {vr}")),
-        }
-    }
-
-    fn set_boolean(&mut self, vr: u32, value: bool) -> Result<(), String> {
-        match vr {
-            HOLD => self.hold = value,
-            _ => return Err(format!("no settable Boolean {vr}")),
-        }
-        Ok(())
-    }
-
-    fn get_string(&mut self, vr: u32) -> Result<String, String> {
-        match vr {
-            LABEL => Ok(self.label.clone()),
-            _ => Err(format!("no String {vr}")),
-        }
-    }
-
-    fn set_string(&mut self, vr: u32, value: &str) -> Result<(), String> {
-        match vr {
-            LABEL => self.label = value.to_owned(),
-            _ => return Err(format!("no settable String {vr}")),
-        }
-        Ok(())
     }
 
     fn exit_initialization_mode(&mut self, _ctx: &Context) -> Result<(), String> {
@@ -941,15 +944,24 @@ impl Driver {
                 let mut values = vec![f64::NAN; vrs.len()];
                 let s = unsafe { fmi2GetReal(c, vrs.as_ptr(), vrs.len(), values.as_mut_ptr()) };
                 let ok = sh.readable() && vrs.iter().all(|&vr| kind_of(vr) == Some(Kind::Real));
-                let s = finish!("fmi2GetReal", s, ok_if(ok));
+                let expected = |vr: u32| match vr {
+                    A => sh.m.a,
+                    U => sh.m.u,
+                    Y => sh.m.y,
+                    _ => sh.m.y + sh.m.u,
+                };
+                // A non-finite value (y overflows for huge inputs) is an error, never fmi2OK.
+                let predicted = if !ok {
+                    ok_if(false)
+                } else if sh.known {
+                    ok_if(vrs.iter().all(|&vr| expected(vr).is_finite()))
+                } else {
+                    None
+                };
+                let s = finish!("fmi2GetReal", s, predicted);
                 if ok && s == Status::Ok && sh.known {
                     for (&vr, &x) in vrs.iter().zip(&values) {
-                        let e = match vr {
-                            A => sh.m.a,
-                            U => sh.m.u,
-                            Y => sh.m.y,
-                            _ => sh.m.y + sh.m.u,
-                        };
+                        let e = expected(vr);
                         prop_assert_eq!(
                             x.to_bits(),
                             e.to_bits(),

@@ -1,0 +1,322 @@
+//! [`Table`]: a model's variables, each with the code that reads and writes it, in one list.
+//!
+//! Every entry of a model's table is a [`Variable`] (name, causality, type, start value, unit,
+//! range, description, direct dependencies) together with the code that reads it and, where it
+//! can be set, writes it. The table is the single source for everything the layer does with
+//! variables: it assigns the value references (the position in the table), answers `fmi2Get*`
+//! and `fmi2Set*` through the accessors, sets the start values at instantiation and writes
+//! `ModelVariables` and `ModelStructure` of the model description. Adding a variable is one entry.
+//!
+//! ```
+//! use marths_fmi2::{Table, Type, Variable};
+//!
+//! struct Gain { k: f64, u: f64 }
+//! struct Outputs { y: f64 }
+//!
+//! let mut table = Table::<Gain, Outputs>::new();
+//! table
+//!     .real(
+//!         Variable::parameter("k", Type::real(2.0)).description("gain"),
+//!         |m| m.k,
+//!         |m, k| {
+//!             m.k = k;
+//!             Ok(())
+//!         },
+//!     )
+//!     .real(Variable::input("u", Type::real(0.0)), |m| m.u, |m, u| {
+//!         m.u = u;
+//!         Ok(())
+//!     })
+//!     .output(Variable::output("y", Type::REAL).depends_on(&["u"]), |o| o.y);
+//! assert_eq!(table.value_reference("y"), Some(2));
+//! assert!(table.problems().is_empty());
+//! ```
+
+use crate::ffi::ValueReference;
+use crate::variables::{BaseType, Causality, Variable};
+
+type Get<M, T> = Box<dyn Fn(&mut M) -> Result<T, String> + Send + Sync>;
+type Set<M, T> = Box<dyn Fn(&mut M, T) -> Result<(), String> + Send + Sync>;
+type SetStr<M> = Box<dyn Fn(&mut M, &str) -> Result<(), String> + Send + Sync>;
+type Pick<O> = Box<dyn Fn(&O) -> f64 + Send + Sync>;
+
+/// How the layer reads and writes one variable of a model `M` whose evaluated outputs are `O`.
+pub(crate) enum Access<M, O> {
+    /// A Real read by `get` and, if it can be set, written by `set`.
+    Real {
+        get: Get<M, f64>,
+        set: Option<Set<M, f64>>,
+    },
+    /// A Real output picked from one evaluation of the model (`Model::evaluate`): all outputs
+    /// of one `fmi2GetReal` come from one evaluation.
+    Output(Pick<O>),
+    /// An Integer (or enumeration).
+    Integer {
+        get: Get<M, i32>,
+        set: Option<Set<M, i32>>,
+    },
+    /// A Boolean.
+    Boolean {
+        get: Get<M, bool>,
+        set: Option<Set<M, bool>>,
+    },
+    /// A String.
+    String {
+        get: Get<M, String>,
+        set: Option<SetStr<M>>,
+    },
+}
+
+impl<M, O> Access<M, O> {
+    fn base_type(&self) -> BaseType {
+        match self {
+            Access::Real { .. } | Access::Output(_) => BaseType::Real,
+            Access::Integer { .. } => BaseType::Integer,
+            Access::Boolean { .. } => BaseType::Boolean,
+            Access::String { .. } => BaseType::String,
+        }
+    }
+
+    fn settable(&self) -> bool {
+        match self {
+            Access::Real { set, .. } => set.is_some(),
+            Access::Integer { set, .. } => set.is_some(),
+            Access::Boolean { set, .. } => set.is_some(),
+            Access::String { set, .. } => set.is_some(),
+            Access::Output(_) => false,
+        }
+    }
+}
+
+/// A model's variables and their accessors, with value references assigned by position. Build it
+/// once (a `LazyLock` static) and return it from [`crate::Model::table`].
+pub struct Table<M, O> {
+    variables: Vec<Variable>,
+    access: Vec<Access<M, O>>,
+}
+
+impl<M, O> std::fmt::Debug for Table<M, O> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Table")
+            .field("variables", &self.variables)
+            .finish_non_exhaustive()
+    }
+}
+
+/// `*field = value; Ok(())`: the setter of a variable that any value within its range suits,
+/// as in `|m, v| store(&mut m.gain, v)`.
+pub fn store<T>(field: &mut T, value: T) -> Result<(), String> {
+    *field = value;
+    Ok(())
+}
+
+fn boxed_get<M, T>(get: impl Fn(&M) -> T + Send + Sync + 'static) -> Get<M, T> {
+    Box::new(move |m: &mut M| Ok(get(m)))
+}
+
+impl<M: 'static, O: 'static> Default for Table<M, O> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl<M: 'static, O: 'static> Table<M, O> {
+    /// An empty table; each method below appends one variable, whose value reference is its
+    /// position.
+    pub fn new() -> Self {
+        Table {
+            variables: Vec::new(),
+            access: Vec::new(),
+        }
+    }
+
+    fn push(&mut self, mut variable: Variable, access: Access<M, O>) -> &mut Self {
+        variable.value_reference = self.variables.len() as ValueReference;
+        self.variables.push(variable);
+        self.access.push(access);
+        self
+    }
+
+    /// A Real that the model stores (a parameter or an input): read by `get`, written by `set`,
+    /// which may reject a value with a message that says what is expected.
+    pub fn real(
+        &mut self,
+        variable: Variable,
+        get: impl Fn(&M) -> f64 + Send + Sync + 'static,
+        set: impl Fn(&mut M, f64) -> Result<(), String> + Send + Sync + 'static,
+    ) -> &mut Self {
+        let access = Access::Real {
+            get: boxed_get(get),
+            set: Some(Box::new(set)),
+        };
+        self.push(variable, access)
+    }
+
+    /// A Real that the model computes and that cannot be set (a calculated parameter, a local):
+    /// `get` may do work (say, run a design) and fail.
+    pub fn real_computed(
+        &mut self,
+        variable: Variable,
+        get: impl Fn(&mut M) -> Result<f64, String> + Send + Sync + 'static,
+    ) -> &mut Self {
+        let access = Access::Real {
+            get: Box::new(get),
+            set: None,
+        };
+        self.push(variable, access)
+    }
+
+    /// A Real output, picked from the model's evaluated outputs.
+    pub fn output(
+        &mut self,
+        variable: Variable,
+        pick: impl Fn(&O) -> f64 + Send + Sync + 'static,
+    ) -> &mut Self {
+        self.push(variable, Access::Output(Box::new(pick)))
+    }
+
+    /// An Integer (or enumeration) that the model stores.
+    pub fn integer(
+        &mut self,
+        variable: Variable,
+        get: impl Fn(&M) -> i32 + Send + Sync + 'static,
+        set: impl Fn(&mut M, i32) -> Result<(), String> + Send + Sync + 'static,
+    ) -> &mut Self {
+        let access = Access::Integer {
+            get: boxed_get(get),
+            set: Some(Box::new(set)),
+        };
+        self.push(variable, access)
+    }
+
+    /// An Integer that the model computes and that cannot be set.
+    pub fn integer_computed(
+        &mut self,
+        variable: Variable,
+        get: impl Fn(&mut M) -> Result<i32, String> + Send + Sync + 'static,
+    ) -> &mut Self {
+        let access = Access::Integer {
+            get: Box::new(get),
+            set: None,
+        };
+        self.push(variable, access)
+    }
+
+    /// A Boolean that the model stores.
+    pub fn boolean(
+        &mut self,
+        variable: Variable,
+        get: impl Fn(&M) -> bool + Send + Sync + 'static,
+        set: impl Fn(&mut M, bool) -> Result<(), String> + Send + Sync + 'static,
+    ) -> &mut Self {
+        let access = Access::Boolean {
+            get: boxed_get(get),
+            set: Some(Box::new(set)),
+        };
+        self.push(variable, access)
+    }
+
+    /// A String that the model stores.
+    pub fn string(
+        &mut self,
+        variable: Variable,
+        get: impl Fn(&M) -> String + Send + Sync + 'static,
+        set: impl Fn(&mut M, &str) -> Result<(), String> + Send + Sync + 'static,
+    ) -> &mut Self {
+        let access = Access::String {
+            get: boxed_get(get),
+            set: Some(Box::new(set)),
+        };
+        self.push(variable, access)
+    }
+
+    /// A String that the model computes and that cannot be set.
+    pub fn string_computed(
+        &mut self,
+        variable: Variable,
+        get: impl Fn(&mut M) -> Result<String, String> + Send + Sync + 'static,
+    ) -> &mut Self {
+        let access = Access::String {
+            get: Box::new(get),
+            set: None,
+        };
+        self.push(variable, access)
+    }
+
+    /// The variables, in value-reference order.
+    pub fn variables(&self) -> &[Variable] {
+        &self.variables
+    }
+
+    /// The value reference of the variable `name`.
+    pub fn value_reference(&self, name: &str) -> Option<ValueReference> {
+        self.variables
+            .iter()
+            .position(|v| v.name == name)
+            .map(|i| i as ValueReference)
+    }
+
+    /// Disagreements between variables and their accessors (part of
+    /// [`crate::validate_table`]'s checks): an accessor of another type than the variable's,
+    /// a variable that can be set (parameter, input) without a setter, or one that cannot be
+    /// set with one.
+    pub fn problems(&self) -> Vec<String> {
+        let mut problems = Vec::new();
+        for (v, a) in self.variables.iter().zip(&self.access) {
+            if a.base_type() != v.ty.base_type() {
+                problems.push(format!(
+                    "{} is of type {} but bound with {} accessors",
+                    v.describe(),
+                    v.ty.base_type(),
+                    a.base_type()
+                ));
+            }
+            let settable = matches!(v.causality, Causality::Parameter | Causality::Input);
+            if settable != a.settable() {
+                problems.push(format!(
+                    "{} {} a setter",
+                    v.describe(),
+                    if settable {
+                        "can be set but has no"
+                    } else {
+                        "cannot be set but has"
+                    }
+                ));
+            }
+            if matches!(a, Access::Output(_)) && v.causality != Causality::Output {
+                problems.push(format!(
+                    "{} is bound as an output but is not one",
+                    v.describe()
+                ));
+            }
+        }
+        problems
+    }
+
+    /// The variable `vr` and its accessor, which must be read and written with `base`'s
+    /// functions.
+    pub(crate) fn lookup(
+        &self,
+        vr: ValueReference,
+        base: BaseType,
+    ) -> Result<(&Variable, &Access<M, O>), String> {
+        let i = vr as usize;
+        let (v, a) = self
+            .variables
+            .get(i)
+            .zip(self.access.get(i))
+            .ok_or_else(|| format!("unknown value reference {vr}"))?;
+        let actual = v.ty.base_type();
+        if actual != base {
+            return Err(format!(
+                "variable '{}' (value reference {vr}) is of type {actual}, not {base}: use fmi2Get{actual}/fmi2Set{actual}",
+                v.name
+            ));
+        }
+        Ok((v, a))
+    }
+
+    pub(crate) fn bindings(&self) -> impl Iterator<Item = (&Variable, &Access<M, O>)> {
+        self.variables.iter().zip(&self.access)
+    }
+}
