@@ -1,6 +1,6 @@
 //! The benchmark's uncertain plant and the project's deterministic random numbers.
 //!
-//! One trial (Condori Uribe et al. 2023, `fcn_build_uncert_plant.m`; benchmark notes
+//! One trial (Condori Uribe et al. 2023, `fcn_build_uncert_plant.m`; docs/benchmark.md
 //! "Uncertainty"): every zero and pole `p` becomes `p (1 + c n)` with an independent standard normal
 //! `n`; H11/H21 share their perturbed zeros and poles, H12/H22 share poles, one real `n` scales the
 //! complex frame pole (its conjugate follows), and each perturbed gain is rescaled so the static

@@ -1,4 +1,4 @@
-//! The frame's matrices: the reference structure or the numerical substructure (benchmark.md "Reference
+//! The frame's matrices: the reference structure or the numerical substructure (docs/benchmark.md "Reference
 //! structure" and "Partition"; the package's `build_reference.m` and `build_numerical.m`).
 
 use marths_benchmark::{IdealPs, Rayleigh, dof, frame};

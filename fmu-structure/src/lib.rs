@@ -1,6 +1,6 @@
 //! Frame substructure / reference structure (Newmark): the physics of the marths_structure FMU, without FMI.
 //!
-//! - [`Frame`]: M, C, K of the reference frame or of the numerical substructure (benchmark.md "Reference
+//! - [`Frame`]: M, C, K of the reference frame or of the numerical substructure (docs/benchmark.md "Reference
 //!   structure", "Partition"), and its modes;
 //! - [`Newmark`]: the average acceleration rule with the effective stiffness factorised once;
 //! - [`Structure`]: the frame stepped at the communication points, with the interface outputs of

@@ -1,4 +1,4 @@
-//! Newmark's method for M a + C v + K u = P (benchmark.md "Integration"; the package's
+//! Newmark's method for M a + C v + K u = P (docs/benchmark.md "Integration"; the package's
 //! `fcn_newmark_beta_const.m`, `build_reference.m`, `fcn.m`).
 //!
 //! One step from (U, V, A) at t_k-1 to t_k with the load P_k:

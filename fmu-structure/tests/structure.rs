@@ -317,7 +317,8 @@ fn runs_are_deterministic_and_restorable() {
     assert!(restored.set_state(&bad).is_err());
 }
 
-/// J = 100 std(ns - ref) / std(ref) and 100 max|ns - ref| / max|ref| (benchmark.md "Evaluation", std N-1).
+/// J = 100 std(ns - ref) / std(ref) and 100 max|ns - ref| / max|ref| (docs/benchmark.md "Evaluation
+/// criteria", std N-1).
 fn j_std_and_peak(ns: &[f64], reference: &[f64]) -> (f64, f64) {
     let std = |v: &[f64]| {
         let mean = v.iter().sum::<f64>() / v.len() as f64;
@@ -364,8 +365,8 @@ fn ns_with_perfect_specimen(ag: &[f64], flip_theta: bool) -> Vec<Outputs> {
 
 #[test]
 fn substructure_with_the_specimen_under_perfect_tracking_sits_at_the_papers_floor() {
-    // The specimen is not the ideal PS, so even perfect actuators leave J8/J10 > 0 (benchmark.md: "J7-J10
-    // have a floor"). The paper's RCHP, El Centro (Table 2): J8 = 7.09, 6.66, 6.82, 6.66 and J10 = 5.39,
+    // The specimen is not the ideal PS, so even perfect actuators leave J8/J10 > 0 (docs/benchmark.md
+    // "The J7-J10 floor"). The paper's RCHP, El Centro (Table 2): J8 = 7.09, 6.66, 6.82, 6.66 and J10 = 5.39,
     // 5.35, 5.26, 5.29 for x2, theta2, x3, theta3. Perfect tracking must land within 1 point of them; a
     // wrong theta convention lands near 50-60 %.
     let ag = el_centro();

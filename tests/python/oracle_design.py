@@ -17,7 +17,8 @@ Conventions
 * The final controller is ``K = -(W1 Ks W2)`` for the negative-feedback loop ``u = K (r - y)``.
 * ``T = (I + G K)^-1 G K`` is the closed loop from r to y.
 
-Realisation choices (numerical conditioning matters, see benchmark.md):
+Realisation choices (numerical conditioning matters, see docs/benchmark.md "Discretisation and
+numerical conditioning"):
 * every SISO entry of the plant is realised in *real modal form* from its zeros/poles/gain
   (partial fractions), one modal block per plant column (H11/H21 share poles, H12/H22 share
   poles) -> 8 states;

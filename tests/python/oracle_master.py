@@ -1,7 +1,7 @@
 """An independent co-simulation master in Python (fmpy.fmi2.FMU2Slave) for the benchmark system.
 
 It couples the FMUs of an SSP archive (dist/benchmark.ssp: components ns, plant, controller, ref) the way
-/work/shared/docs/interfaces.md "One communication point" describes, with the run settings of the CLI
+docs/interfaces.md "One communication point" describes, with the run settings of the CLI
 (`marths run --controller ... --uncertain --plant-seed N --noise-seed N --no-noise --substeps N --jacobi
 --set inst.var=value`). The SSD is parsed here (xml.etree), the FMUs are extracted from the archive and
 driven through their C interface only; nothing of the Rust master is called.

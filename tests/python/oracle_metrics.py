@@ -1,6 +1,6 @@
 """Independent numpy implementation of the benchmark's evaluation criteria J1-J10.
 
-Written from /work/shared/docs/benchmark.md "Evaluation criteria" (standard deviations with N - 1, whole
+Written from docs/benchmark.md "Evaluation criteria" (standard deviations with N - 1, whole
 record):
 - J1_i: the lag m (samples) that maximises the raw cross-correlation c(m) = sum_n y[n + m] x[n] of the target
   x = ns.x_target_i and the measurement y = plant.x_meas_i (no mean removal, no normalisation), positive when

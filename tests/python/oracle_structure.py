@@ -1,6 +1,6 @@
 """Independent numpy oracle for the marths_structure FMU (and the coupler kinematics).
 
-Written from /work/shared/docs/benchmark.md ("Reference structure", "Partition", "Coupler kinematics") and the
+Written from docs/benchmark.md ("Reference structure", "Partition", "Coupler kinematics") and the
 benchmark data in <repo>/data only; it shares no code with the Rust crates.
 
 * 29 equations, K and M from data/frame/REF_{K,M}_matrix_29dof.csv (N, m, kg; lumped M, singular).
@@ -26,7 +26,7 @@ REPO = Path(__file__).resolve().parents[2]
 DATA = REPO / "data"
 DT = 1.0 / 1024.0
 
-# 1-based DOF numbers of the benchmark (benchmark.md)
+# 1-based DOF numbers of the benchmark (docs/benchmark.md "Reference structure")
 DOF_STOREY_1_X = 27
 DOF_STOREY_2_X = 26
 DOF_STOREY_3_X = 13

@@ -282,7 +282,7 @@ def test_paper_eta(oracle):
     assert np.all(np.abs(eta_paper_tau - PAPER_ETA) <= TOL_PAPER_ETA_ABS), f"tau_paper/dt = {eta_paper_tau}"
     assert rel(oracle["eta"], PAPER_ETA) < TOL_PAPER_REL, f"oracle eta {oracle['eta']} (3 %)"
     c = od.pe_coefficients(PAPER_ETA[0])
-    assert np.allclose(c, [45, -110, 93, -27], atol=0.5), f"benchmark.md: about 45, -110, 93, -27; got {c}"
+    assert np.allclose(c, [45, -110, 93, -27], atol=0.5), f"docs/benchmark.md: about 45, -110, 93, -27; got {c}"
 
 
 # =============================================================================

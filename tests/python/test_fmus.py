@@ -1,7 +1,7 @@
 """Tests of the three FMI 2.0 Co-Simulation FMUs (dist/marths_{controller,plant,structure}.fmu) through fmpy.
 
 Every number is compared with an independent computation written from the documents
-(/work/shared/docs/benchmark.md, interfaces.md, fmi2-notes.md) and the benchmark data in <repo>/data:
+(docs/benchmark.md, docs/interfaces.md and the FMI 2.0 standard) and the benchmark data in <repo>/data:
 scipy/numpy step and zero-order-hold responses of the plant built here from the zpk data, a numpy Newmark
 integration of the frame (tests/python/oracle_structure.py), the Python design oracle
 (tests/python/oracle_design.py) and the paper's numbers. Nothing here calls the Rust code except through the
@@ -394,7 +394,7 @@ def test_plant_nominal_parameters_are_the_benchmark(fmus):
                                                     rel=PLANT_DC_RTOL)
 
 
-STEADY_STATES = {0: (0.864, 0.140), 1: (0.131, 0.926)}  # benchmark.md / issue: x_meas per unit u_1, u_2
+STEADY_STATES = {0: (0.864, 0.140), 1: (0.131, 0.926)}  # docs/benchmark.md "Control plant": x_meas per unit u_1, u_2
 
 
 @pytest.mark.parametrize("inp", [0, 1], ids=["u_1", "u_2"])
@@ -458,7 +458,7 @@ def test_uncertain_plant_response_matches_its_reported_parameters(fmus):
 
 
 def test_plant_command_voltage(fmus):
-    """V_i = u_i / (corr_i v2d_i) - const_i / v2d_i (benchmark.md), an algebraic output of the input."""
+    """V_i = u_i / (corr_i v2d_i) - const_i / v2d_i (docs/benchmark.md "Command voltage"), an algebraic output of the input."""
     n = 64
     t = np.arange(n + 1) * DT
     u1 = 2.0 + np.zeros_like(t)

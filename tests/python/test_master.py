@@ -4,7 +4,7 @@
    order plant -> ns -> controller -> ref) drives the same four FMU instances from dist/benchmark.ssp and must
    reproduce every recorded column of results.csv: default RCHP El Centro run with noise, an uncertain LQG run,
    the multi-rate run (--substeps 16) and the Jacobi coupling (against a Python Jacobi loop).
-2. J1-J10 of `marths metrics --json` and of metrics.json equal a numpy implementation written from benchmark.md
+2. J1-J10 of `marths metrics --json` and of metrics.json equal a numpy implementation written from docs/benchmark.md
    (tests/python/oracle_metrics.py) on the CSV of a full El Centro RCHP run.
 3. The El Centro RCHP run: J1 within one sample of zero, J2 more than 10 times below the open-loop run's.
 4. The CLI's error messages and the atomic results write.

@@ -1,4 +1,4 @@
-//! Coupler kinematics: two horizontal actuators drive joint 7 in x and theta (benchmark.md "Coupler
+//! Coupler kinematics: two horizontal actuators drive joint 7 in x and theta (docs/benchmark.md "Coupler
 //! kinematics"; the package's `fcn_coupler_geometry.m` and the Simulink blocks "Coordinate transformation").
 //!
 //! theta is the interface rotation in the specimen's (counter-clockwise) sense, theta = -U21.
@@ -36,7 +36,7 @@ impl Coupler {
     /// Actuators -> frame: from the actuator displacements (mm), the interface (x in m, theta in rad):
     /// s = (x1 - x2) / (2 dv sin alpha_2) = sin theta, theta = asin s, x = x1 - dv (cos(alpha_1 + theta) - cos alpha_1).
     ///
-    /// This is the exact inverse of [`Coupler::actuator_targets_mm`]. The package (and benchmark.md) write
+    /// This is the exact inverse of [`Coupler::actuator_targets_mm`]. The package writes
     /// cos(alpha_1 + s) in the last formula, i.e. sin theta in place of theta; the two differ by
     /// dv sin(alpha_1 + theta) (sin theta - theta), about 0.021 theta^3 m: 2e-5 mm at theta = 0.01 rad,
     /// far below the sensor noise (0.0124 mm).

@@ -1,19 +1,19 @@
 //! The reference frame (29 equations) and the ideal physical substructure that the partition removes from it.
 //!
-//! All numbers come from the benchmark package (benchmark.md "Reference structure" and "Partition"):
-//! `data/frame/REF_K_matrix_29dof.csv`, `data/frame/REF_M_matrix_29dof.csv` and `benchmark_constants.json`
-//! (`reference_rayleigh`, `ideal_PS`, `influence_vector_ones_at_1based`).
+//! All numbers come from the benchmark package (docs/benchmark.md "Reference structure" and
+//! "Partition"): `data/frame/REF_K_matrix_29dof.csv`, `data/frame/REF_M_matrix_29dof.csv` and
+//! `benchmark_constants.json` (`reference_rayleigh`, `ideal_PS`, `influence_vector_ones_at_1based`).
 //!
 //! Sign convention of the frame's equations: the SAP2000 model lies in the X-Z plane; a rotation equation
 //! (R2, about +Y) is positive *clockwise* when the frame is drawn with X to the right and Z up. The interface
-//! rotation that the coupler and the specimen use is counter-clockwise, hence theta = -U21 (benchmark.md
-//! "Outputs").
+//! rotation that the coupler and the specimen use is counter-clockwise, hence theta = -U21
+//! (docs/benchmark.md "Outputs").
 
 use nalgebra::{DMatrix, DVector, Matrix3};
 
 use crate::data;
 
-/// Equation numbers of the reference frame, **0-based** (benchmark.md gives them 1-based; see
+/// Equation numbers of the reference frame, **0-based** (docs/benchmark.md gives them 1-based; see
 /// `data/frame/REF_Joint_DOF.csv`).
 pub mod dof {
     /// Number of equations of the reference frame (16 joints, 38 DOFs, 29 equations).
@@ -50,7 +50,8 @@ pub fn mass() -> DMatrix<f64> {
     data::csv_matrix("REF_M_matrix_29dof.csv", data::REF_M_CSV, dof::N_EQUATIONS)
 }
 
-/// Ground-motion influence vector Gamma: ones at equations 27, 26, 13 (benchmark.md; the package's `l`).
+/// Ground-motion influence vector Gamma: ones at equations 27, 26, 13 (docs/benchmark.md "Reference
+/// structure"; the package's `l`).
 pub fn influence_vector() -> DVector<f64> {
     let mut gamma = DVector::zeros(dof::N_EQUATIONS);
     for i in dof::GROUND_INFLUENCE {
@@ -59,7 +60,8 @@ pub fn influence_vector() -> DVector<f64> {
     gamma
 }
 
-/// Rayleigh damping of the reference, C = a0 M + a1 K (benchmark.md: 5 % at 13.493 and 165.125 rad/s).
+/// Rayleigh damping of the reference, C = a0 M + a1 K (docs/benchmark.md "Reference structure": 5 % at
+/// 13.493 and 165.125 rad/s).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Rayleigh {
     /// Mass-proportional coefficient a0, 1/s (1.2473724).
@@ -97,9 +99,9 @@ impl Rayleigh {
 /// the 9 entries (27,29,21) x (27,29,21), M_N(27,27) = M(27,27) - `mass_x_kg`.
 ///
 /// Kept as the package has it: KP(29,21) = KP(21,29) = -2 E Ib / Lb, where the SAP2000 matrix has a positive
-/// beam term (benchmark.md: otherwise the published metrics are not reproduced); `mass_x_kg` = 902.527 kg
-/// results from the package's steel density 785e3 kg/m^3 (100 x steel), and only this mass is removed, the
-/// rotational masses being zeroed (`build_numerical.m`).
+/// beam term (docs/benchmark.md "Partition": otherwise the published metrics are not reproduced);
+/// `mass_x_kg` = 902.527 kg results from the package's steel density 785e3 kg/m^3 (100 x steel), and only
+/// this mass is removed, the rotational masses being zeroed (`build_numerical.m`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct IdealPs {
     /// KP, N/m, N, N*m/rad, on [U27, U29, U21].

@@ -1,6 +1,6 @@
 //! Ground-motion records: the benchmark's three (embedded) and users' own CSV files.
 //!
-//! Conventions (benchmark.md "Time base"; the package's `S1_Input_Data.m` and Simulink model):
+//! Conventions (docs/benchmark.md "Time base"; the package's `S1_Input_Data.m` and Simulink model):
 //! - a run lasts from t = 0 to the record's last time stamp `t_end`, sampled at k * dt for
 //!   k = 0 ..= round(t_end / dt), i.e. [`Record::n_samples`] = round(t_end / dt) + 1 samples. This is the
 //!   count that Simulink's fixed-step solver produces with `StopTime = tend`: El Centro 42,169, Kobe 52,164,
@@ -311,7 +311,7 @@ mod tests {
 
     #[test]
     fn builtin_records_have_the_documented_span_pga_and_sample_counts() {
-        // benchmark.md "Files" (span, PGA) and "Time base" (sample counts at dt = 1/1024 s).
+        // docs/benchmark.md "Files" (span, PGA) and "Time base" (sample counts at dt = 1/1024 s).
         let expected = [
             ("el-centro", 0.02, 41.18, 3.13493, 42_169),
             ("kobe", 0.01, 50.94, 6.32985, 52_164),

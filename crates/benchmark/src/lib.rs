@@ -3,7 +3,7 @@
 //!
 //! Source: the MATLAB/Simulink package of Condori Uribe et al. (2023), `FermandoisLab/maRTHS-bmk-RoDeAC`,
 //! commit eb0f21b, MIT licence; its data files are embedded from `data/` (see `data/SOURCES.md`), and every
-//! number is documented in the project's `benchmark.md`. Equation (DOF) numbers are 0-based in code
+//! number is documented in `docs/benchmark.md`. Equation (DOF) numbers are 0-based in code
 //! ([`frame::dof`]), 1-based in the documents.
 
 mod data;
@@ -24,14 +24,14 @@ pub use plant::{
 };
 pub use specimen::{InterfaceForce, Specimen, SpecimenMatrices, SpecimenState};
 
-/// Sampling frequency of everything, Hz (benchmark.md "Time base"; `fs_Hz`).
+/// Sampling frequency of everything, Hz (docs/benchmark.md "Time base"; `fs_Hz`).
 pub const FS_HZ: f64 = 1024.0;
 
 /// Sampling period dt = 1/1024 s.
 pub const DT_S: f64 = 1.0 / FS_HZ;
 
-/// The benchmark's intensity factor applied to the unscaled records (`EQ_intensity = 0.4`; benchmark.md: the
-/// paper's "PGA 0.4 g" is this factor, not a rescaling to 0.4 g).
+/// The benchmark's intensity factor applied to the unscaled records (`EQ_intensity = 0.4`;
+/// docs/benchmark.md "Time base": the paper's "PGA 0.4 g" is this factor, not a rescaling to 0.4 g).
 pub const DEFAULT_INTENSITY: f64 = 0.4;
 
 #[cfg(test)]

@@ -1,6 +1,7 @@
 //! The control plant's data: actuators + coupler + specimen, command u (mm) -> measured displacement (mm)
-//! (benchmark.md "Control plant"; the package's `fcn_build_uncert_plant.m`, `ID_Control_plant_100Hz.mat` and
-//! `S1_Input_Data.m`). Plain data: realising the transfer functions is the numerics crate's job.
+//! (docs/benchmark.md "Control plant"; the package's `fcn_build_uncert_plant.m`,
+//! `ID_Control_plant_100Hz.mat` and `S1_Input_Data.m`). Plain data: realising the transfer functions is the
+//! numerics crate's job.
 
 use nalgebra::Complex;
 
@@ -90,7 +91,7 @@ impl PlantNominal {
     }
 }
 
-/// Relative standard deviations of the uncertain plant (benchmark.md "Uncertainty"): each zero and pole p
+/// Relative standard deviations of the uncertain plant (docs/benchmark.md "Uncertainty"): each zero and pole p
 /// becomes p (1 + c n), n standard normal and independent; H11/H21 share their perturbed zeros and poles,
 /// H12/H22 share poles, one n scales the complex frame pole (its conjugate follows); each perturbed gain is
 /// then rescaled to keep the nominal low-frequency gain.
@@ -180,7 +181,7 @@ mod tests {
         let w = 2.0 * PI;
         assert!((p.frame_poles[1] - Complex::new(-50.0 * w, 63.0 * w)).norm() < 1e-9);
         assert_eq!(p.frame_poles[0], p.frame_poles[1].conj());
-        // benchmark.md table: gains, zeros, other poles.
+        // docs/benchmark.md "Control plant" table: gains, zeros, other poles.
         let real = |v: &[Complex<f64>]| {
             v.iter()
                 .filter(|c| c.im == 0.0)
@@ -209,7 +210,7 @@ mod tests {
                 "the frame pair is included once"
             );
         }
-        // Static gains from the zpk data agree with the package's and with benchmark.md's 5 digits.
+        // Static gains from the zpk data agree with the package's and with the 5 digits of docs/benchmark.md.
         let computed = [
             [p.h11.dc_gain(), p.h12.dc_gain()],
             [p.h21.dc_gain(), p.h22.dc_gain()],

@@ -1,5 +1,5 @@
 //! The specimen's restoring force: the package's 5-DOF "physical frame" (`physicalFrame_feedbackForce.m`,
-//! Simulink block "Feedback Force Computation"; benchmark.md "Partition").
+//! Simulink block "Feedback Force Computation"; docs/benchmark.md "Partition").
 //!
 //! # Coordinates and sign convention
 //! The 5-DOF model is a one-bay portal with pinned bases, in the usual x-right / y-up plane, rotations

@@ -1,7 +1,8 @@
 //! Glover-McFarlane normalised-coprime-factor H-infinity loop shaping (McFarlane & Glover 1990;
 //! Skogestad & Postlethwaite, Multivariable Feedback Control, 2nd ed. 2005, sec. 9.4; paper sec. 3.1
-//! with the corrections listed in the benchmark notes: `F = -S^-1 (D'C + B'X)`, `D_K = -D'`,
-//! normalisation `M M* + N N* = I`, and the central controller is for positive feedback).
+//! with the corrections of docs/benchmark.md "Corrections to the paper's formulas":
+//! `F = -S^-1 (D'C + B'X)`, `D_K = -D'`, normalisation `M M* + N N* = I`, and the central controller
+//! is for positive feedback).
 
 use crate::discretize::{Method, c2d};
 use crate::linalg::{eigenvalues, inv, spectral_radius};

@@ -262,7 +262,7 @@ mod tests {
     use crate::zpk::tf_matrix_to_ss;
     use crate::{C64, ControlError, Mat, Zpk};
 
-    /// The benchmark's nominal plant (Condori Uribe et al. 2023; see the benchmark notes).
+    /// The benchmark's nominal plant (Condori Uribe et al. 2023; docs/benchmark.md "Control plant").
     pub(crate) fn benchmark_plant() -> StateSpace {
         let fp = [
             C64::new(-314.1592653589793, 395.84067435231395),
@@ -359,7 +359,8 @@ mod tests {
             "{:?}",
             d.eta
         );
-        // The benchmark notes quote coefficients of about 45, -110, 93, -27 for actuator 1.
+        // docs/benchmark.md "Delay and extrapolation": coefficients of about 45, -110, 93, -27 for
+        // actuator 1.
         for (c, e) in d.pe_coefficients[0].iter().zip([45.0, -110.0, 93.0, -27.0]) {
             assert!((c - e).abs() < 0.03 * e.abs(), "{c} vs {e}");
         }
