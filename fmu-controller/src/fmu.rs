@@ -440,6 +440,7 @@ impl Model for ControllerFmu {
             },
             steps: StepSizes::Samples,
             extra_units: &[],
+            documentation: include_str!("../doc/about.html"),
         }
     }
 

@@ -323,6 +323,7 @@ impl Model for PlantFmu {
             },
             steps: StepSizes::Any,
             extra_units: &[],
+            documentation: include_str!("../doc/about.html"),
         }
     }
 

@@ -282,6 +282,7 @@ impl Model for StructureFmu {
             },
             steps: StepSizes::Samples,
             extra_units: &[],
+            documentation: include_str!("../doc/about.html"),
         }
     }
 

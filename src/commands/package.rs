@@ -3,7 +3,6 @@
 //! documentation page.
 
 use anyhow::{Context, Result, bail};
-use marths_fmi2::{Causality, Model, Type, Variable};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use zip::write::SimpleFileOptions;
@@ -25,65 +24,15 @@ pub fn model_description(model_identifier: &str) -> Result<String> {
     })
 }
 
-fn variables(model_identifier: &str) -> &'static [Variable] {
-    match model_identifier {
-        "marths_controller" => marths_controller_model::fmu::ControllerFmu::table().variables(),
-        "marths_plant" => marths_plant_model::fmu::PlantFmu::table().variables(),
-        _ => marths_structure_model::fmu::StructureFmu::table().variables(),
-    }
-}
-
-fn description(model_identifier: &str) -> &'static str {
+/// `documentation/index.html` of one of [`FMUS`].
+fn documentation(model_identifier: &str) -> String {
     match model_identifier {
         "marths_controller" => {
-            marths_controller_model::fmu::ControllerFmu::model_info().description
+            marths_fmi2::documentation::<marths_controller_model::fmu::ControllerFmu>()
         }
-        "marths_plant" => marths_plant_model::fmu::PlantFmu::model_info().description,
-        _ => marths_structure_model::fmu::StructureFmu::model_info().description,
+        "marths_plant" => marths_fmi2::documentation::<marths_plant_model::fmu::PlantFmu>(),
+        _ => marths_fmi2::documentation::<marths_structure_model::fmu::StructureFmu>(),
     }
-}
-
-/// `documentation/index.html`: the variable table as a page.
-fn documentation(model_identifier: &str) -> String {
-    let esc = |s: &str| {
-        s.replace('&', "&amp;")
-            .replace('<', "&lt;")
-            .replace('>', "&gt;")
-    };
-    let mut rows = String::new();
-    for v in variables(model_identifier) {
-        let (ty, start, unit) = match v.ty {
-            Type::Real { start, unit, .. } => ("Real", start.map(|s| format!("{s}")), unit),
-            Type::Integer { start, .. } => ("Integer", start.map(|s| format!("{s}")), None),
-            Type::Boolean { start } => ("Boolean", start.map(|s| format!("{s}")), None),
-            Type::String { start } => ("String", start.map(|s| format!("\"{s}\"")), None),
-            Type::Enumeration { start, enumeration } => (
-                "Enumeration",
-                start.map(|s| format!("{s} ({})", enumeration.item(s).map_or("", |i| i.name))),
-                None,
-            ),
-        };
-        let causality = match v.causality {
-            Causality::CalculatedParameter => "calculatedParameter",
-            c => c.as_str(),
-        };
-        rows += &format!(
-            "<tr><td><code>{}</code></td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
-            esc(v.name),
-            causality,
-            ty,
-            esc(&start.unwrap_or_default()),
-            unit.unwrap_or(""),
-            esc(v.description)
-        );
-    }
-    format!(
-        "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>{id}</title></head><body>\n<h1>{id}</h1>\n<p>{desc}</p>\n\
-         <p>Part of marths (RCHP for multi-axial real-time hybrid simulation). FMI 2.0 Co-Simulation, linux64.</p>\n\
-         <table border=\"1\" cellpadding=\"3\"><tr><th>name</th><th>causality</th><th>type</th><th>start</th><th>unit</th><th>description</th></tr>\n{rows}</table>\n</body></html>\n",
-        id = model_identifier,
-        desc = esc(description(model_identifier))
-    )
 }
 
 /// Resources shipped in an FMU: (path inside `resources/`, contents).

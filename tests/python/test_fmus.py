@@ -375,6 +375,32 @@ def test_zip_layout(fmus, mds, kind):
 
 
 @pytest.mark.parametrize("kind", KINDS)
+def test_documentation_describes_every_variable(fmus, mds, kind):
+    """documentation/index.html (what a tool's user sees) says what the FMU models and how to connect it, and
+    has one row per variable of the model description with the same causality, unit and range."""
+    import html as html_lib
+    import re
+
+    with zipfile.ZipFile(fmus[kind]) as z:
+        page = z.read("documentation/index.html").decode("utf-8")
+    assert "<h2>What it models</h2>" in page and "<h2>How to connect it</h2>" in page
+    rows = {}
+    variables = page.split("<h2>Variables</h2>", 1)[1]
+    for cells in re.findall(r"<tr><td><code>(.*?)</code></td><td>(.*?)</td></tr>", variables):
+        name, rest = cells
+        rows[html_lib.unescape(name)] = [html_lib.unescape(c) for c in rest.split("</td><td>")]
+    md_names = [v.name for v in mds[kind].modelVariables]
+    assert list(rows) == md_names
+    for v in mds[kind].modelVariables:
+        causality, _variability, _type, _start, unit, value_range, meaning, _deps = rows[v.name]
+        assert causality == v.causality, v.name
+        assert unit == (v.unit or ""), v.name
+        if v.type == "Integer" and v.min is not None:
+            assert value_range == f"[{v.min}, {v.max}]", v.name
+        assert meaning == (v.description or ""), v.name
+
+
+@pytest.mark.parametrize("kind", KINDS)
 def test_shared_library_exports_all_34_fmi2_functions(unzipped, mds, kind):
     assert len(set(FMI2_FUNCTIONS)) == 34
     ident = mds[kind].coSimulation.modelIdentifier

@@ -824,6 +824,7 @@ mod tests {
                         },
                         steps: $steps,
                         extra_units: &[],
+                        documentation: "",
                     }
                 }
                 fn table() -> &'static Table<Self, Outputs> {

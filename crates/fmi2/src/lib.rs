@@ -100,6 +100,7 @@
 //!             default_experiment: DefaultExperiment { start_time: 0.0, stop_time: Some(1.0), tolerance: None, step_size: Some(0.01) },
 //!             steps: StepSizes::Any,
 //!             extra_units: &[],
+//!             documentation: "<p>x is the integral of u.</p>",
 //!         }
 //!     }
 //!     fn table() -> &'static Table<Self, Outputs> { &TABLE }
@@ -135,6 +136,7 @@
 //! `fmi2Fatal` instead of taking the host process down.
 
 pub mod abi;
+mod documentation;
 pub mod ffi;
 mod instance;
 mod logging;
@@ -149,6 +151,7 @@ mod uri;
 mod validation;
 mod variables;
 
+pub use documentation::documentation;
 pub use model::{
     Context, DefaultExperiment, Experiment, Model, ModelInfo, STEP_TOLERANCE_S, SampleTime,
     StepError, StepSizes,

@@ -37,6 +37,9 @@ pub struct ModelInfo {
     pub steps: StepSizes,
     /// Units beyond [`crate::units::UNITS`].
     pub extra_units: &'static [Unit],
+    /// The model's part of `documentation/index.html` ([`crate::documentation`]), an HTML
+    /// fragment: what it models and how to connect it.
+    pub documentation: &'static str,
 }
 
 /// Half-width of the window within which a communication step counts as a whole number of samples,

@@ -227,6 +227,7 @@ impl Model for Dummy {
             },
             steps: StepSizes::Any,
             extra_units: &[],
+            documentation: "",
         }
     }
 

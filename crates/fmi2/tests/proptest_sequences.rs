@@ -221,6 +221,7 @@ impl Model for Fuzz {
             },
             steps: StepSizes::Any,
             extra_units: &[],
+            documentation: "",
         }
     }
 
