@@ -1,6 +1,7 @@
 //! Packaging of the three FMUs (`marths package`): model description generated from each model's
 //! variable table, the cdylib as `binaries/linux64/<modelIdentifier>.so`, resources and a
-//! documentation page.
+//! documentation page; then the two systems as SSP archives and as fmu-manipulation-toolbox
+//! container descriptions (`<system>-container.json`).
 
 use anyhow::{Context, Result, bail};
 use marths_fmi2::{Causality, Model, Type, Variable};
@@ -174,6 +175,33 @@ pub fn write_model_descriptions(dir: &Path) -> Result<Vec<PathBuf>> {
         .collect()
 }
 
+/// The Real outputs of one of [`FMUS`] by its file name (`marths_plant.fmu`), with the inputs each
+/// depends on directly.
+fn fmu_ports(file: &str) -> Result<crate::engine::ssp::FmuPorts> {
+    let Some(id) = file.strip_suffix(".fmu").filter(|id| FMUS.contains(id)) else {
+        bail!("'{file}' is not one of this project's FMUs ({FMUS:?})");
+    };
+    let vars = variables(id);
+    let input_name = |vr: u32| {
+        vars.iter()
+            .find(|v| v.value_reference == vr && v.causality == Causality::Input)
+            .map(|v| v.name.to_string())
+    };
+    let real_outputs = vars
+        .iter()
+        .filter(|v| v.causality == Causality::Output && matches!(v.ty, Type::Real { .. }))
+        .map(|v| {
+            let deps = v
+                .depends_on
+                .iter()
+                .filter_map(|&vr| input_name(vr))
+                .collect();
+            (v.name.to_string(), deps)
+        })
+        .collect();
+    Ok(crate::engine::ssp::FmuPorts { real_outputs })
+}
+
 // ---- the command ----
 
 #[derive(clap::Args)]
@@ -198,13 +226,20 @@ pub fn main(args: PackageArgs) -> Result<()> {
     }
     for (name, sys) in [
         (
-            "benchmark.ssp",
+            "benchmark",
             crate::engine::ssp::benchmark_system("el-centro"),
         ),
-        ("tracking.ssp", crate::engine::ssp::tracking_system("kobe")),
+        ("tracking", crate::engine::ssp::tracking_system("kobe")),
     ] {
-        let p = args.out.join(name);
+        let p = args.out.join(format!("{name}.ssp"));
         crate::engine::ssp::write_ssp(&sys, &args.out, &p)?;
+        println!("{}", p.display());
+        // The same system for the fmu-manipulation-toolbox (docs/third-party.md).
+        let container = format!("{name}-container");
+        let p = args.out.join(format!("{container}.json"));
+        let json =
+            crate::engine::ssp::container_json(&sys, &format!("{container}.fmu"), &fmu_ports)?;
+        std::fs::write(&p, json).with_context(|| format!("writing {}", p.display()))?;
         println!("{}", p.display());
     }
     if let Some(dir) = args.model_descriptions {

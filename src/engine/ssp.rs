@@ -2,6 +2,20 @@
 //! alone or inside an `.ssp` archive with the FMUs under `resources/`. Read and written with
 //! quick-xml; only what a flat system of FMUs needs (components, connectors, inline parameter
 //! values, connections, default experiment).
+//!
+//! What is written is what third-party SSP importers apply (see docs/third-party.md):
+//! - every component's inline parameter set carries the one name [`PARAMETER_SET`], which Ecos
+//!   selects with `--parameterSet default` (libcosim applies each component's first set);
+//! - the default experiment has both `startTime` and `stopTime` (pyssp-standard reads both) and the
+//!   communication step as the Open Simulation Platform annotation
+//!   `osp:FixedStepAlgorithm@baseStepSize` that libcosim's SSP loader reads (without a step
+//!   libcosim has no algorithm);
+//! - the prefixes are `ssd:`, `ssc:`, `ssv:` and `osp:` exactly: libcosim and Ecos match element
+//!   names with their prefix, not by namespace.
+//!
+//! No connection ends at a system connector: libcosim and Ecos reject a connection without
+//! `startElement` or `endElement`. The outputs are exposed for FMU containers by the toolbox's own
+//! description ([`container_json`]) instead.
 
 use crate::engine::fmu::Value;
 use anyhow::{Context, Result, anyhow, bail};
@@ -37,9 +51,22 @@ pub struct SystemDescription {
     pub name: String,
     pub components: Vec<Component>,
     pub connections: Vec<Connection>,
+    /// `DefaultExperiment@startTime`, s.
     pub start_time: f64,
+    /// `DefaultExperiment@stopTime`, s.
     pub stop_time: Option<f64>,
+    /// The fixed communication step, s: `osp:FixedStepAlgorithm@baseStepSize` in the default
+    /// experiment's `com.opensimulationplatform` annotation.
+    pub step_size: Option<f64>,
 }
+
+/// The name of every parameter set written (one per component): Ecos applies the sets of one name,
+/// chosen with `ecos simulate --parameterSet default`.
+pub const PARAMETER_SET: &str = "default";
+
+/// The annotation type of the Open Simulation Platform (libcosim), and its namespace.
+const OSP_ANNOTATION: &str = "com.opensimulationplatform";
+const OSP_NAMESPACE: &str = "http://opensimulationplatform.com/SSP/OSPAnnotations";
 
 /// Where the FMUs of a system come from.
 #[derive(Debug, Clone)]
@@ -142,8 +169,12 @@ impl SystemDescription {
             connections: Vec::new(),
             start_time: 0.0,
             stop_time: None,
+            step_size: None,
         };
         let mut saw_root = false;
+        // Inside `<ssc:Annotation type="com.opensimulationplatform">` of the default experiment.
+        let mut in_default_experiment = false;
+        let mut in_osp_annotation = false;
         let mut current: Option<Component> = None;
         let mut param_name: Option<String> = None;
         // Open elements: a document that ends with any still open is truncated.
@@ -231,6 +262,18 @@ impl SystemDescription {
                             };
                             sys.start_time = num("startTime")?.unwrap_or(0.0);
                             sys.stop_time = num("stopTime")?;
+                            in_default_experiment = !is_empty;
+                        }
+                        "Annotation" if in_default_experiment => {
+                            in_osp_annotation = !is_empty
+                                && attr(e, "type", label, pos)?.as_deref() == Some(OSP_ANNOTATION);
+                        }
+                        "FixedStepAlgorithm" if in_osp_annotation => {
+                            let text = required(e, "baseStepSize", label, pos)?;
+                            let step = text.trim().parse::<f64>().ok().filter(|h| h.is_finite() && *h > 0.0).ok_or_else(|| {
+                                anyhow!("{label}: byte {pos}: FixedStepAlgorithm@baseStepSize = '{text}' is not a positive number of seconds")
+                            })?;
+                            sys.step_size = Some(step);
                         }
                         _ => {}
                     }
@@ -244,6 +287,8 @@ impl SystemDescription {
                                 .ok_or_else(|| anyhow!("{label}: unbalanced </Component>"))?,
                         ),
                         "Parameter" => param_name = None,
+                        "DefaultExperiment" => in_default_experiment = false,
+                        "Annotation" => in_osp_annotation = false,
                         _ => {}
                     }
                 }
@@ -304,6 +349,9 @@ impl SystemDescription {
             "xmlns:ssv",
             "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
         ));
+        if self.step_size.is_some() {
+            root.push_attribute(("xmlns:osp", OSP_NAMESPACE));
+        }
         root.push_attribute(("version", "1.0"));
         root.push_attribute(("name", self.name.as_str()));
         w.write_event(Event::Start(root))?;
@@ -339,7 +387,7 @@ impl SystemDescription {
                 }
                 let mut set = BytesStart::new("ssv:ParameterSet");
                 set.push_attribute(("version", "1.0"));
-                set.push_attribute(("name", c.name.as_str()));
+                set.push_attribute(("name", PARAMETER_SET));
                 w.write_event(Event::Start(set))?;
                 w.write_event(Event::Start(BytesStart::new("ssv:Parameters")))?;
                 for (name, value) in &c.parameters {
@@ -386,7 +434,29 @@ impl SystemDescription {
         if let Some(s) = self.stop_time {
             de.push_attribute(("stopTime", format!("{s:?}").as_str()));
         }
-        w.write_event(Event::Empty(de))?;
+        match self.step_size {
+            None => w.write_event(Event::Empty(de))?,
+            Some(h) => {
+                w.write_event(Event::Start(de))?;
+                w.write_event(Event::Start(BytesStart::new("ssd:Annotations")))?;
+                let mut a = BytesStart::new("ssc:Annotation");
+                a.push_attribute(("type", OSP_ANNOTATION));
+                w.write_event(Event::Start(a))?;
+                // No attribute on osp:Algorithm: libcosim takes each of its children for an algorithm.
+                w.write_event(Event::Start(BytesStart::new("osp:Algorithm")))?;
+                let mut f = BytesStart::new("osp:FixedStepAlgorithm");
+                f.push_attribute(("baseStepSize", format!("{h:?}").as_str()));
+                w.write_event(Event::Empty(f))?;
+                for tag in [
+                    "osp:Algorithm",
+                    "ssc:Annotation",
+                    "ssd:Annotations",
+                    "ssd:DefaultExperiment",
+                ] {
+                    w.write_event(Event::End(BytesEnd::new(tag)))?;
+                }
+            }
+        }
         w.write_event(Event::End(BytesEnd::new("ssd:SystemStructureDescription")))?;
         Ok(String::from_utf8(w.into_inner())?)
     }
@@ -447,8 +517,11 @@ fn control_loop(target: &str) -> Vec<Connection> {
     ]
 }
 
+/// A system of the benchmark driven by `record`: it runs from 0 to the record's end (for a builtin
+/// record; no stop time for a record file, which may change) at the benchmark's 1/1024 s.
 fn system(
     name: &str,
+    record: &str,
     components: Vec<Component>,
     connections: Vec<Connection>,
 ) -> SystemDescription {
@@ -457,7 +530,8 @@ fn system(
         components,
         connections,
         start_time: 0.0,
-        stop_time: None,
+        stop_time: marths_benchmark::Record::builtin(record).map(|r| r.end_time_s()),
+        step_size: Some(marths_benchmark::DT_S),
     };
     add_connectors(&mut sys);
     sys
@@ -474,6 +548,7 @@ pub fn benchmark_system(record: &str) -> SystemDescription {
     connections.extend(control_loop("ns"));
     system(
         "marths-benchmark",
+        record,
         vec![
             structure("ns", false, record),
             plant(),
@@ -489,6 +564,7 @@ pub fn benchmark_system(record: &str) -> SystemDescription {
 pub fn tracking_system(record: &str) -> SystemDescription {
     system(
         "marths-tracking",
+        record,
         vec![structure("target", true, record), plant(), controller()],
         control_loop("target"),
     )
@@ -545,6 +621,144 @@ pub fn write_ssp(sys: &SystemDescription, fmu_dir: &Path, out: &Path) -> Result<
     Ok(())
 }
 
+/// What [`container_json`] needs to know of an FMU: its Real outputs, each with the inputs it
+/// depends on directly (`ModelStructure/Outputs`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FmuPorts {
+    pub real_outputs: Vec<(String, Vec<String>)>,
+}
+
+/// The system as an fmu-manipulation-toolbox container description (its JSON format, for
+/// `fmucontainer -container <file>.json -fmu-directory <folder of the FMUs>`): one embedded FMU
+/// per component (`<component>.fmu`, an instance of the component's source), the connections as
+/// links, the parameter values as start values (what a container built from the `.ssp` would
+/// not apply), the parameters exposed, every unconnected Real output exposed as
+/// `<component>.<output>` (the container names a connected output so itself, as a local
+/// variable), and the communication step. The FMUs are listed in dependency order (the order of
+/// the direct feedthrough through the connections), so that the container's initialisation, which
+/// propagates the links in the listed order and cuts a loop at its first FMU, starts the first step
+/// from consistent values. `ports` gives the outputs of a source (file name, e.g.
+/// `marths_plant.fmu`).
+pub fn container_json(
+    sys: &SystemDescription,
+    container_file: &str,
+    ports: &dyn Fn(&str) -> Result<FmuPorts>,
+) -> Result<String> {
+    use serde_json::{Value as Json, json};
+    let file_of = |c: &Component| -> Result<String> {
+        Path::new(&c.source)
+            .file_name()
+            .map(|f| f.to_string_lossy().into_owned())
+            .ok_or_else(|| {
+                anyhow!(
+                    "component '{}': source '{}' has no file name",
+                    c.name,
+                    c.source
+                )
+            })
+    };
+    let mut component_ports = Vec::new();
+    for c in &sys.components {
+        let file = file_of(c)?;
+        component_ports.push(ports(&file).with_context(|| format!("component '{}'", c.name))?);
+    }
+    let index = |name: &str| sys.components.iter().position(|c| c.name == name);
+    let linked = |comp: usize, output: &str| {
+        sys.connections
+            .iter()
+            .any(|k| index(&k.start_element) == Some(comp) && k.start_connector == output)
+    };
+    // Instance-level edges: a connection whose input reaches a connected output of its instance.
+    let n = sys.components.len();
+    let mut indegree = vec![0usize; n];
+    let mut successors = vec![Vec::new(); n];
+    for k in &sys.connections {
+        let (Some(a), Some(b)) = (index(&k.start_element), index(&k.end_element)) else {
+            bail!(
+                "connection {}.{} -> {}.{}: unknown component",
+                k.start_element,
+                k.start_connector,
+                k.end_element,
+                k.end_connector
+            );
+        };
+        let feeds = component_ports[b]
+            .real_outputs
+            .iter()
+            .any(|(o, deps)| deps.contains(&k.end_connector) && linked(b, o));
+        if feeds && a != b && !successors[a].contains(&b) {
+            successors[a].push(b);
+            indegree[b] += 1;
+        }
+    }
+    // Kahn's algorithm, ties (and loops, cut at their first component) by declaration order.
+    let mut order = Vec::with_capacity(n);
+    let mut done = vec![false; n];
+    while order.len() < n {
+        let next = (0..n)
+            .find(|&i| !done[i] && indegree[i] == 0)
+            .or_else(|| (0..n).find(|&i| !done[i]))
+            .expect("a component is left");
+        done[next] = true;
+        order.push(next);
+        for &j in &successors[next] {
+            indegree[j] = indegree[j].saturating_sub(1);
+        }
+    }
+    let embedded = |i: usize| format!("{}.fmu", sys.components[i].name);
+    let mut paths = serde_json::Map::new();
+    for (i, c) in sys.components.iter().enumerate() {
+        paths.insert(embedded(i), Json::String(file_of(c)?));
+    }
+    let links: Vec<Json> = sys
+        .connections
+        .iter()
+        .map(|k| {
+            json!([
+                format!("{}.fmu", k.start_element),
+                k.start_connector,
+                format!("{}.fmu", k.end_element),
+                k.end_connector
+            ])
+        })
+        .collect();
+    let mut outputs = Vec::new();
+    let mut starts = Vec::new();
+    for &i in &order {
+        let c = &sys.components[i];
+        for (o, _) in &component_ports[i].real_outputs {
+            if !linked(i, o) {
+                outputs.push(json!([embedded(i), o, format!("{}.{o}", c.name)]));
+            }
+        }
+        for (name, value) in &c.parameters {
+            let text = match value {
+                Value::Real(v) => format!("{v:?}"),
+                Value::Integer(v) => v.to_string(),
+                Value::Boolean(v) => v.to_string(),
+                Value::String(s) => s.clone(),
+            };
+            starts.push(json!([embedded(i), name, text]));
+        }
+    }
+    let mut doc = json!({
+        "name": container_file,
+        "auto_link": false,
+        "auto_input": false,
+        "auto_output": false,
+        "auto_parameter": true,
+        "fmu": order.iter().map(|&i| embedded(i)).collect::<Vec<_>>(),
+        "path": paths,
+        "link": links,
+        "output": outputs,
+        "start": starts,
+    });
+    if let Some(h) = sys.step_size {
+        doc["step_size"] = json!(h);
+    }
+    Ok(serde_json::to_string_pretty(&doc)? + "\n")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -555,6 +769,131 @@ mod tests {
         let xml = sys.to_xml().unwrap();
         let back = SystemDescription::parse(&xml, "test").unwrap();
         assert_eq!(back, sys);
+    }
+
+    #[test]
+    fn writes_what_libcosim_ecos_and_pyssp_read() {
+        let sys = benchmark_system("el-centro");
+        assert_eq!(sys.stop_time, Some(41.18), "El Centro ends at 41.18 s");
+        assert_eq!(sys.step_size, Some(1.0 / 1024.0));
+        let xml = sys.to_xml().unwrap();
+        // One parameter-set name for Ecos' --parameterSet, on every component that has parameters.
+        let sets = xml.matches("<ssv:ParameterSet ").count();
+        assert_eq!(sets, 3, "ns, controller, ref carry parameters");
+        assert_eq!(xml.matches("name=\"default\"").count(), sets, "{xml}");
+        for needle in [
+            "xmlns:osp=\"http://opensimulationplatform.com/SSP/OSPAnnotations\"",
+            "<ssd:DefaultExperiment startTime=\"0.0\" stopTime=\"41.18\">",
+            "<ssc:Annotation type=\"com.opensimulationplatform\">",
+            "<osp:Algorithm>",
+            "<osp:FixedStepAlgorithm baseStepSize=\"0.0009765625\"/>",
+        ] {
+            assert!(xml.contains(needle), "no {needle} in\n{xml}");
+        }
+        // No connection without both elements (libcosim and Ecos reject those).
+        for line in xml.lines().filter(|l| l.contains("<ssd:Connection ")) {
+            assert!(
+                line.contains("startElement=") && line.contains("endElement="),
+                "{line}"
+            );
+        }
+        let tracking = tracking_system("kobe");
+        let kobe_end = marths_benchmark::Record::builtin("kobe")
+            .unwrap()
+            .end_time_s();
+        assert_eq!(tracking.stop_time, Some(kobe_end));
+        // A record file may change: no stop time is claimed for it.
+        assert_eq!(benchmark_system("/tmp/my-record.csv").stop_time, None);
+    }
+
+    #[test]
+    fn step_size_annotation_is_read_and_checked() {
+        let xml = benchmark_system("el-centro").to_xml().unwrap();
+        let back = SystemDescription::parse(&xml, "t.ssd").unwrap();
+        assert_eq!(back.step_size, Some(1.0 / 1024.0));
+        let bad = xml.replace("baseStepSize=\"0.0009765625\"", "baseStepSize=\"-1\"");
+        let e = SystemDescription::parse(&bad, "t.ssd")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("baseStepSize") && e.contains("-1") && e.contains("t.ssd"),
+            "{e}"
+        );
+        // Another vendor's annotation with the same element name is not the OSP step.
+        let other = xml.replace(
+            "type=\"com.opensimulationplatform\"",
+            "type=\"org.example.tool\"",
+        );
+        assert_eq!(
+            SystemDescription::parse(&other, "t.ssd").unwrap().step_size,
+            None
+        );
+    }
+
+    fn test_ports(file: &str) -> Result<FmuPorts> {
+        let outs: &[(&str, &[&str])] = match file {
+            "marths_structure.fmu" => &[
+                ("x_target_1", &["f_x", "m_j7", "m_j6"]),
+                ("x_target_2", &["f_x", "m_j7", "m_j6"]),
+                ("x", &["f_x", "m_j7", "m_j6"]),
+            ],
+            "marths_plant.fmu" => &[
+                ("x_meas_1", &[]),
+                ("x_meas_2", &[]),
+                ("f_x", &[]),
+                ("m_j7", &[]),
+                ("m_j6", &[]),
+                ("v_1", &["u_1"]),
+            ],
+            "marths_controller.fmu" => &[
+                ("u_1", &["x_target_1", "x_meas_1"]),
+                ("u_2", &["x_target_2", "x_meas_2"]),
+            ],
+            other => bail!("unknown {other}"),
+        };
+        Ok(FmuPorts {
+            real_outputs: outs
+                .iter()
+                .map(|(o, d)| (o.to_string(), d.iter().map(|s| s.to_string()).collect()))
+                .collect(),
+        })
+    }
+
+    #[test]
+    fn container_description_lists_fmus_in_dependency_order() {
+        let sys = benchmark_system("el-centro");
+        let text = container_json(&sys, "benchmark-container.fmu", &test_ports).unwrap();
+        let doc: serde_json::Value = serde_json::from_str(&text).unwrap();
+        // plant feeds ns (forces), ns and plant feed the controller; the command into the plant
+        // only reaches v_1, which feeds nobody: no loop, plant first.
+        assert_eq!(
+            doc["fmu"],
+            serde_json::json!(["plant.fmu", "ns.fmu", "controller.fmu", "ref.fmu"])
+        );
+        assert_eq!(doc["path"]["ref.fmu"], "marths_structure.fmu");
+        assert_eq!(doc["step_size"], 1.0 / 1024.0);
+        assert_eq!(doc["link"].as_array().unwrap().len(), sys.connections.len());
+        let outputs: Vec<String> = doc["output"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|o| o[2].as_str().unwrap().to_string())
+            .collect();
+        // Connected outputs are not exposed (the container names them so itself); the others are.
+        assert!(
+            outputs.contains(&"ns.x".to_string()) && outputs.contains(&"plant.v_1".to_string())
+        );
+        assert!(
+            !outputs
+                .iter()
+                .any(|o| o == "plant.f_x" || o == "controller.u_1")
+        );
+        let starts = doc["start"].as_array().unwrap();
+        assert!(starts.contains(&serde_json::json!(["ref.fmu", "reference_model", "true"])));
+        assert!(starts.contains(&serde_json::json!(["ns.fmu", "ground_motion_scale", "0.4"])));
+        assert!(starts.contains(&serde_json::json!(["controller.fmu", "mode", "2"])));
+        let e = container_json(&sys, "x.fmu", &|f: &str| bail!("no ports for {f}")).unwrap_err();
+        assert!(format!("{e:#}").contains("component 'ns'"), "{e:#}");
     }
 
     #[test]
