@@ -8,7 +8,12 @@
 //! before stepping; then every due instance steps. An instance may step at an integer fraction of
 //! the macro step; between its points its outputs are held. Time is always `t0 + n h`.
 //! The Jacobi option steps every instance on inputs from the previous point (one step of delay
-//! on every connection), for comparison.
+//! on every connection): libcosim's fixed-step algorithm, call for call. In Initialization Mode,
+//! N rounds (N instances) of reading every output and setting every connected input; then, at
+//! each point, every connected input is set from the outputs read after the previous step, every
+//! instance steps, and every output is read (and recorded) before any input of the new point is
+//! set. Ecos and the fmu-manipulation-toolbox container differ only in what they read and when
+//! (see docs/third-party.md).
 
 use crate::engine::fmu::{Fmu, Slave, Value, VarType};
 use crate::engine::ssp::{FmuSource, SystemDescription};
@@ -359,10 +364,34 @@ impl System {
         for n in &mut self.nodes {
             n.slave.enter_initialization_mode()?;
         }
+        if self.algorithm == Algorithm::Jacobi {
+            self.propagate_initial_values_jacobi()?;
+        }
         for n in &mut self.nodes {
             n.slave.exit_initialization_mode()?;
         }
         self.propagate(0)?;
+        Ok(())
+    }
+
+    /// The initial-value propagation of libcosim's fixed-step algorithm (Ecos' is equivalent for
+    /// this system), in Initialization Mode: as many rounds as there are instances, each reading
+    /// every instance's outputs and then setting every connected input from them; the last set
+    /// reaches the instances before they leave Initialization Mode. Without an algebraic loop the
+    /// inputs at t0 are then consistent (a chain of direct feedthrough is at most that long), so
+    /// the first step starts from the same values as in dependency order.
+    fn propagate_initial_values_jacobi(&mut self) -> Result<()> {
+        for _round in 0..self.nodes.len() {
+            for i in 0..self.nodes.len() {
+                self.read_outputs(i, 0)?;
+            }
+            for i in 0..self.nodes.len() {
+                let links = std::mem::take(&mut self.late_links[i]);
+                let r = self.set_inputs(i, &links);
+                self.late_links[i] = links;
+                r?;
+            }
+        }
         Ok(())
     }
 
@@ -404,7 +433,9 @@ impl System {
         if links.is_empty() {
             return Ok(());
         }
-        let mut changed = !self.nodes[i].inputs_sent;
+        // Jacobi sets every connected input at every point, as libcosim, Ecos and FMU containers do
+        // (an FMU may tell a held input from a new sample by whether it was set).
+        let mut changed = !self.nodes[i].inputs_sent || self.algorithm == Algorithm::Jacobi;
         for &li in links {
             let l = self.links[li];
             let v = self.nodes[l.src].out[l.src_pos];

@@ -19,8 +19,9 @@ Multi-rate (substeps N > 1): controller and plant step N times per dt with h = d
 sample_time = dt / N, target_sample_time = dt), the structures once per dt (at the first sub-tick) with their
 outputs held; at each later sub-tick the plant's outputs are read, the controller gets (held x_target, fresh
 x_meas) and publishes, the plant gets u and is re-read, then both step.
-Jacobi: every instance steps on inputs taken from the outputs read at the previous point (set all inputs from
-the previous outputs, step all, read all).
+Jacobi (libcosim's fixed-step algorithm): in Initialization Mode, as many rounds as instances of "read every
+output, set every connected input"; then at each point every instance steps on inputs taken from the outputs
+read at the previous point (set all inputs from the previous outputs, step all, read all).
 
 Each instance's connected inputs are set with one fmi2SetReal of all of them (in the order of the SSD's
 connections), as one importer would; the values are those of the current sources.
@@ -242,6 +243,14 @@ class PyMaster:
             n.set_value(var, n.parse_text(var, text))
         for n in self.nodes:
             n.slave.enterInitializationMode()
+        if self.settings.jacobi:
+            # libcosim's initial-value propagation: as many rounds as instances of "read every output,
+            # then set every connected input", in Initialization Mode.
+            for _ in self.nodes:
+                for n in self.nodes:
+                    n.read()
+                for n in self.nodes:
+                    n.write_inputs()
         for n in self.nodes:
             n.slave.exitInitializationMode()
         if self.settings.jacobi:
