@@ -1,12 +1,14 @@
 #!/usr/bin/env bash
 # Installs what marths needs on a fresh Debian machine (idempotent; quick when all is present):
-# system packages (libclang for the fmi crate's bindgen, a TrueType font for the figures) and the
-# Python virtual environment with fmpy, scipy and python-control used by the tests.
+# system packages (libclang for the fmi crate's bindgen, a TrueType font for the figures, oneTBB for
+# the Ecos binary) and the Python virtual environment with fmpy, scipy and python-control used by the
+# tests, and the third-party co-simulation tools of tests/python/test_third_party.py (libcosimpy,
+# ecospy, fmu-manipulation-toolbox, pyssp-standard).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 need=()
-for pkg in libclang-dev fonts-dejavu-core python3-venv valgrind; do
+for pkg in libclang-dev fonts-dejavu-core python3-venv valgrind libtbb12; do
   dpkg -s "$pkg" >/dev/null 2>&1 || need+=("$pkg")
 done
 if [ ${#need[@]} -gt 0 ]; then
@@ -18,8 +20,13 @@ if [ ${#need[@]} -gt 0 ]; then
   apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${need[@]}" >/dev/null
 fi
 
-if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c "import fmpy, scipy, control, pytest" 2>/dev/null; then
+if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c "import fmpy, scipy, control, pytest, libcosimpy, ecospy, fmu_manipulation_toolbox, pyssp_standard" 2>/dev/null; then
   echo "setup: creating the Python environment in .venv"
   python3 -m venv .venv
   .venv/bin/pip install -q --disable-pip-version-check -r tests/python/requirements.txt
 fi
+# The ecospy wheel ships its command-line tools without the execute bit.
+ecos_bin="$(.venv/bin/python -c 'import ecospy, pathlib; print(pathlib.Path(ecospy.__file__).parent / "binaries")')"
+for tool in ecos proxyfmu; do
+  [ -x "$ecos_bin/$tool" ] || chmod +x "$ecos_bin/$tool"
+done
