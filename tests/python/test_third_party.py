@@ -205,8 +205,10 @@ def test_ecos_runs_shipped_ssp_like_marths_jacobi(ssp, jacobi_el_centro, tmp_pat
     with SSP(str(ssp), mode="r") as archive, archive.system_structure as ssd:
         stop_s = ssd.default_experiment.stop_time  # the Ecos CLI does not read it: its user passes it
     run = tp.run_ecos(ssp, tmp_path, stop_s)
-    assert run["returncode"] == 0 and run["csv"].exists(), f"{run['cmd']}:\n{run['stdout'][-3000:]}\n{run['stderr'][-3000:]}"
-    assert "error" not in (run["stdout"] + run["stderr"]).lower(), run["stdout"][-3000:] + run["stderr"][-3000:]
+    assert run["returncode"] == 0 and run["csv"].exists(), f"{run['cmd']}:\n{run['log'][-3000:]}"
+    failures = tp.ecos_fmu_failures(run["log"])
+    assert not failures, "Ecos carries on after an FMU fails; its log has:\n" + "\n".join(failures[:10])
+    assert "Parameterset 'default' applied to 3 instances" in run["log"], run["log"][-3000:]
     ecos = _ecos_vs_ours(run["csv"], ssp, jacobi_el_centro, om.RunSettings(jacobi=True))
     # The parameter set was applied (Ecos logs the parameters too).
     assert set(ecos["ref.reference_model"]) == {"1"} and set(ecos["ns.reference_model"]) == {"0"}
@@ -218,7 +220,8 @@ def test_ecos_runs_shipped_ssp_like_marths_jacobi(ssp, jacobi_el_centro, tmp_pat
 def test_ecos_without_the_parameter_set_applies_nothing(ssp, tmp_path):
     """Why `--parameterSet default` is part of the command: without it Ecos applies no SSD parameter."""
     run = tp.run_ecos(ssp, tmp_path, 0.05, parameter_set=None)
-    assert run["returncode"] == 0, run["stderr"]
+    assert run["returncode"] == 0, run["log"][-3000:]
+    assert "Parameterset" not in run["log"]
     ecos = tp.read_ecos_csv(run["csv"])
     assert set(ecos["ref.reference_model"]) == {"0"}, "the FMU default (false) was expected without the set"
 
@@ -228,7 +231,8 @@ def test_ecos_without_the_parameter_set_applies_nothing(ssp, tmp_path):
 def test_ecos_selects_controller(ssp, marths_bin, tmp_path, controller, component, parameter, value):
     variant = tp.with_parameter(ssp, tmp_path / f"benchmark-{controller}.ssp", component, parameter, value)
     run = tp.run_ecos(variant, tmp_path / "ecos", SELECTION_DURATION_S)
-    assert run["returncode"] == 0 and run["csv"].exists(), run["stdout"][-2000:] + run["stderr"][-2000:]
+    assert run["returncode"] == 0 and run["csv"].exists(), run["log"][-3000:]
+    assert not tp.ecos_fmu_failures(run["log"]), tp.ecos_fmu_failures(run["log"])[:10]
     ours = tp.marths_run(marths_bin, ssp, tmp_path / "marths", "--jacobi", "--controller", controller,
                          "--duration", SELECTION_DURATION_S)
     ecos = _ecos_vs_ours(run["csv"], variant, ours, om.RunSettings(jacobi=True, controller=controller))
@@ -264,7 +268,10 @@ def test_container_under_fmpy_matches_marths_jacobi(container, jacobi_el_centro)
     names = [n for n in jacobi_el_centro["header"] if n != "time"]
     missing = [n for n in names if n not in result.dtype.names]
     assert not missing, f"the container does not expose {missing}"
-    assert len(result) == EL_CENTRO_POINTS
+    # fmpy ends with a partial step from 42168/1024 s to 41.18 s; the container runs no FMU step shorter than
+    # its 1/1024 s and holds its values: one more row, equal to the last point's.
+    assert len(result) == EL_CENTRO_POINTS + 1 and result["time"][-1] == EL_CENTRO_END_S, result["time"][-3:]
+    assert all(result[n][-1] == result[n][-2] for n in names)
     theirs = {n: result[n] for n in names}
     bad = tp.compare_columns(jacobi_el_centro["columns"], theirs, names, EL_CENTRO_POINTS, CONTAINER_RTOL)
     assert not bad, "container (fmpy) vs marths run --jacobi:\n" + "\n".join(bad)

@@ -125,16 +125,26 @@ def ecos_binary() -> Path:
 
 
 def run_ecos(ssp: Path, workdir: Path, stop_s: float, parameter_set: str | None = "default") -> dict:
-    """`ecos simulate --path SSP --stepSize 1/1024 --stopTime T --parameterSet default` in `workdir` (it writes
-    <ssp stem>.csv there); returns {"returncode", "stdout", "stderr", "csv"}."""
+    """`ecos simulate --path SSP --stepSize 1/1024 --stopTime T --parameterSet default --debugLogging -l debug`
+    in `workdir` (it writes <ssp stem>.csv there); returns {"returncode", "stdout", "stderr", "csv", "log"}.
+    Ecos 0.7.2 ignores the status of every FMI call and prints the FMUs' messages at debug level only: the
+    debug log is the only place where an FMU's fmi2Error shows."""
     workdir.mkdir(parents=True, exist_ok=True)
     cmd = [str(ecos_binary()), "simulate", "--path", str(ssp), "--stepSize", ECOS_STEP_ARG,
-           "--stopTime", repr(stop_s)]
+           "--stopTime", repr(stop_s), "--debugLogging", "-l", "debug"]
     if parameter_set is not None:
         cmd += ["--parameterSet", parameter_set]
     proc = subprocess.run(cmd, capture_output=True, text=True, cwd=workdir, timeout=TOOL_TIMEOUT_S)
     return {"returncode": proc.returncode, "stdout": proc.stdout, "stderr": proc.stderr,
-            "csv": workdir / f"{ssp.stem}.csv", "cmd": " ".join(cmd)}
+            "csv": workdir / f"{ssp.stem}.csv", "cmd": " ".join(cmd), "log": proc.stdout + proc.stderr}
+
+
+FMI_FAILURE_STATUSES = ("fmi2Warning", "fmi2Discard", "fmi2Error", "fmi2Fatal")
+
+
+def ecos_fmu_failures(log: str) -> list:
+    """The FMUs' messages of a status other than fmi2OK in an Ecos debug log."""
+    return [line for line in log.splitlines() if any(f"] {s} " in line for s in FMI_FAILURE_STATUSES)]
 
 
 def read_ecos_csv(path: Path) -> dict:
