@@ -22,7 +22,6 @@ time stamps are k * 976562 ns, Ecos prints its time with 6 significant digits).
 """
 from __future__ import annotations
 
-import json
 import math
 import re
 import zipfile

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import csv
 import json
-import math
 import os
 import shutil
 import subprocess
@@ -48,28 +47,16 @@ def ssd_xml(ssp: Path) -> str:
 
 
 def with_parameter(ssp: Path, out: Path, component: str, name: str, value: str) -> Path:
-    """A copy of `ssp` whose SSD gives `component.name` the value `value` (text of its ssv element), as a user
-    editing the SSD would make it; the other entries are copied byte for byte."""
-    import xml.etree.ElementTree as ET
-
+    """A copy of `ssp` whose SSD gives `component.name` the value text `value`, as a user editing the SSD would
+    make it (the text of that one `value` attribute changes; every other entry is copied byte for byte)."""
     text = ssd_xml(ssp)
-    ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
-          "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues"}
-    root = ET.fromstring(text)
-    comp = next(c for c in root.iter(f"{{{ns['ssd']}}}Component") if c.get("name") == component)
-    param = next(p for p in comp.iter(f"{{{ns['ssv']}}}Parameter") if p.get("name") == name)
-    (typed,) = list(param)
-    old = f'<ssv:Parameter name="{name}">'
-    # Replace the value of this component's parameter only: locate the component's text block.
     start = text.index(f'<ssd:Component name="{component}"')
     end = text.index("</ssd:Component>", start)
     block = text[start:end]
-    tag = typed.tag.split("}")[1]
-    at = block.index(old)
-    value_start = block.index(f'<ssv:{tag} value="', at) + len(f'<ssv:{tag} value="')
+    at = block.index(f'<ssv:Parameter name="{name}">')
+    value_start = block.index('value="', at) + len('value="')
     value_end = block.index('"', value_start)
-    block = block[:value_start] + value + block[value_end:]
-    new_text = text[:start] + block + text[end:]
+    new_text = text[:start] + block[:value_start] + value + block[value_end:] + text[end:]
     with zipfile.ZipFile(ssp) as zin, zipfile.ZipFile(out, "w") as zout:
         for info in zin.infolist():
             data = new_text.encode("utf-8") if info.filename == "SystemStructure.ssd" else zin.read(info.filename)
@@ -314,7 +301,3 @@ def direct_feedthrough_outputs(ssp: Path) -> set:
                 if v.type == "Real" and any((comp.name, d.name) in connected for d in deps):
                     result.add(f"{comp.name}.{v.name}")
     return result
-
-
-def is_finite_row(row) -> bool:
-    return all(math.isfinite(x) for x in row)
