@@ -181,21 +181,11 @@ fn fmu_ports(file: &str) -> Result<crate::engine::ssp::FmuPorts> {
     let Some(id) = file.strip_suffix(".fmu").filter(|id| FMUS.contains(id)) else {
         bail!("'{file}' is not one of this project's FMUs ({FMUS:?})");
     };
-    let vars = variables(id);
-    let input_name = |vr: u32| {
-        vars.iter()
-            .find(|v| v.value_reference == vr && v.causality == Causality::Input)
-            .map(|v| v.name.to_string())
-    };
-    let real_outputs = vars
+    let real_outputs = variables(id)
         .iter()
         .filter(|v| v.causality == Causality::Output && matches!(v.ty, Type::Real { .. }))
         .map(|v| {
-            let deps = v
-                .depends_on
-                .iter()
-                .filter_map(|&vr| input_name(vr))
-                .collect();
+            let deps = v.depends_on.iter().map(|d| d.to_string()).collect();
             (v.name.to_string(), deps)
         })
         .collect();
