@@ -379,9 +379,32 @@ impl Model for PlantFmu {
             .lab
             .as_mut()
             .ok_or_else(|| StepError::Error("not initialised".into()))?;
-        lab.set_time(t);
-        lab.step(&self.inputs, h).map_err(StepError::Error)?;
-        lab.set_time(t + h);
+        // A step over several sensor or force samples is taken sample by sample, with the commands
+        // held, so that noise and force are sampled at each of their instants.
+        let periods = [
+            self.params.noise_sample_time_s,
+            self.params.force_sample_time_s,
+        ];
+        let end = t + h;
+        let mut now = t;
+        loop {
+            let next_sample = periods
+                .iter()
+                .map(|&p| ((now / p + 1e-9).floor() + 1.0) * p)
+                .fold(f64::INFINITY, f64::min);
+            let to = if next_sample < end - 1e-9 * h {
+                next_sample
+            } else {
+                end
+            };
+            lab.set_time(now);
+            lab.step(&self.inputs, to - now).map_err(StepError::Error)?;
+            now = to;
+            if to == end {
+                break;
+            }
+        }
+        lab.set_time(end);
         if !lab.state_is_finite() {
             return Err(StepError::Error(format!(
                 "the plant's state became non-finite at t = {} s (commands u_1 = {} mm, u_2 = {} mm)",

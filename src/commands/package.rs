@@ -4,6 +4,7 @@
 //! container descriptions (`<system>-container.json`).
 
 use anyhow::{Context, Result, bail};
+use marths_fmi2::{Causality, Model, Type, Variable};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use zip::write::SimpleFileOptions;
@@ -23,6 +24,15 @@ pub fn model_description(model_identifier: &str) -> Result<String> {
         }
         other => bail!("unknown FMU '{other}' (known: {FMUS:?})"),
     })
+}
+
+/// The variables of one of [`FMUS`].
+fn variables(model_identifier: &str) -> &'static [Variable] {
+    match model_identifier {
+        "marths_controller" => marths_controller_model::fmu::ControllerFmu::table().variables(),
+        "marths_plant" => marths_plant_model::fmu::PlantFmu::table().variables(),
+        _ => marths_structure_model::fmu::StructureFmu::table().variables(),
+    }
 }
 
 /// `documentation/index.html` of one of [`FMUS`].

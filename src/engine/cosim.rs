@@ -38,6 +38,10 @@ struct Link {
     src_pos: usize,
     dst: usize,
     dst_pos: usize,
+    /// The source's step count when the value was last set: a new sample of the source is set
+    /// even when its value repeats (an FMU may tell a held input from a new sample by whether it
+    /// was set, as the controller's extrapolation does).
+    sent_at_source_step: Option<u64>,
 }
 
 struct Node {
@@ -256,6 +260,7 @@ impl System {
             nodes[di].in_vrs.push(dv.vr);
             nodes[di].in_vals.push(0.0);
             links.push(Link {
+                sent_at_source_step: None,
                 src: si,
                 src_pos,
                 dst: di,
@@ -433,11 +438,15 @@ impl System {
         if links.is_empty() {
             return Ok(());
         }
-        // Jacobi sets every connected input at every point, as libcosim, Ecos and FMU containers do
-        // (an FMU may tell a held input from a new sample by whether it was set).
+        // Jacobi sets every connected input at every point, as libcosim, Ecos and FMU containers do;
+        // dependency order sets them when a value changed or its source took a new sample (an FMU
+        // may tell a held input from a new sample by whether it was set).
         let mut changed = !self.nodes[i].inputs_sent || self.algorithm == Algorithm::Jacobi;
         for &li in links {
-            let l = self.links[li];
+            let l = &mut self.links[li];
+            let source_step = self.nodes[l.src].steps;
+            changed |= l.sent_at_source_step != Some(source_step);
+            l.sent_at_source_step = Some(source_step);
             let v = self.nodes[l.src].out[l.src_pos];
             let slot = &mut self.nodes[l.dst].in_vals[l.dst_pos];
             changed |= slot.to_bits() != v.to_bits();
