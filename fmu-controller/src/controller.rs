@@ -301,6 +301,10 @@ impl Controller {
 
     /// Index of the target sample that the current controller sample belongs to.
     fn target_index(&self) -> u64 {
+        if self.params.target_sample_time_s == 0.0 {
+            // Targets at the controller's own rate: every sample is a new target sample.
+            return self.steps;
+        }
         let ratio = self.params.target_sample_time() / self.params.sample_time_s;
         ((self.steps as f64) / ratio + 1e-9).floor() as u64
     }

@@ -171,9 +171,9 @@ pub struct Laboratory {
     outputs: LabOutputs,
     /// The sensor-noise generator of `params.noise_seed`.
     noise_source: NoiseSource,
-    /// Bits of (time, inputs) that `outputs` was evaluated for; cleared when the state changes at the
-    /// same time (a step, a restore). A new time alone changes the key.
-    evaluated: Option<[u64; 3]>,
+    /// Bits of the time that `outputs` were evaluated for (all but the voltages, which depend on
+    /// the inputs alone); cleared when the state changes at the same time (a step, a restore).
+    evaluated: Option<u64>,
 }
 
 impl Laboratory {
@@ -290,16 +290,18 @@ impl Laboratory {
 
     /// Outputs at the current time for `inputs` (no state change).
     pub fn evaluate(&mut self, inputs: &LabInputs) -> LabOutputs {
-        // Repeated evaluations of the same point (a host reading outputs, then stepping) are free.
-        let key = [
-            self.time_s.to_bits(),
-            inputs.u[0].to_bits(),
-            inputs.u[1].to_bits(),
-        ];
-        if self.evaluated == Some(key) {
-            return self.outputs;
-        }
         self.u.copy_from_slice(&inputs.u);
+        // Repeated evaluations of the same point (a host reading outputs, then stepping, or reading
+        // the voltages again after setting the commands) only redo what depends on the commands.
+        if self.evaluated != Some(self.time_s.to_bits()) {
+            self.evaluate_state();
+        }
+        self.outputs.v = COMMAND_VOLTAGE.volts(inputs.u);
+        self.outputs
+    }
+
+    /// The outputs that depend on the state and the time only (all but the voltages).
+    fn evaluate_state(&mut self) {
         self.y.gemv(1.0, &self.plant.c, &self.x, 0.0);
         let y = &self.y;
         let noise = if self.params.noise && self.params.noise_std_mm > 0.0 {
@@ -343,10 +345,9 @@ impl Laboratory {
             x_est_mm: 1000.0 * x_m,
             theta_est_rad: theta,
             force,
-            v: COMMAND_VOLTAGE.volts(inputs.u),
+            v: self.outputs.v,
         };
-        self.evaluated = Some(key);
-        self.outputs
+        self.evaluated = Some(self.time_s.to_bits());
     }
 
     pub fn outputs(&self) -> LabOutputs {

@@ -177,10 +177,8 @@ impl StructureFmu {
         match &run.record {
             Some(rec) => {
                 let mut hint = run.record_hint.get();
-                let a = rec.accel_at_hinted(
-                    run.t0 + run.structure.state().steps as f64 * self.dt_s,
-                    &mut hint,
-                );
+                let a = rec
+                    .accel_at_hinted(run.t0 + run.structure.steps() as f64 * self.dt_s, &mut hint);
                 run.record_hint.set(hint);
                 self.scale * a
             }
@@ -346,7 +344,7 @@ impl Model for StructureFmu {
             return Err(StepError::Error(format!(
                 "the frame's state became non-finite at step {} (inputs ag = {ag} m/s2, f_x = {} N, \
                  m_j7 = {} N.m, m_j6 = {} N.m)",
-                run.structure.state().steps,
+                run.structure.steps(),
                 force.f_x,
                 force.m_j7,
                 force.m_j6
@@ -369,9 +367,9 @@ impl Model for StructureFmu {
             w.write_f64(run.t0);
             w.write_u64(s.steps);
             w.write_f64(s.ag_mps2);
-            w.write_f64s(s.u.as_slice());
-            w.write_f64s(s.v.as_slice());
-            w.write_f64s(s.a.as_slice());
+            w.write_f64s(s.q.as_slice());
+            w.write_f64s(s.qd.as_slice());
+            w.write_f64s(s.qdd.as_slice());
         }
     }
 
@@ -411,9 +409,9 @@ impl Model for StructureFmu {
             };
             let mut structure = Structure::new(kind, self.dt_s);
             let state = crate::State {
-                u: u.into(),
-                v: v.into(),
-                a: a.into(),
+                q: u.into(),
+                qd: v.into(),
+                qdd: a.into(),
                 steps,
                 ag_mps2: ag,
             };

@@ -2,16 +2,19 @@
 //!
 //! - [`Frame`]: M, C, K of the reference frame or of the numerical substructure (docs/benchmark.md "Reference
 //!   structure", "Partition"), and its modes;
-//! - [`Newmark`]: the average acceleration rule with the effective stiffness factorised once;
+//! - [`ModalNewmark`]: the average acceleration rule in modal coordinates, the step the structure
+//!   takes; [`Newmark`]: the same rule on the equations (the textbook reference it is tested against);
 //! - [`Structure`]: the frame stepped at the communication points, with the interface outputs of
 //!   interfaces.md (x, theta, x2, theta2, x3, theta3, actuator targets) and the timing convention documented
 //!   in [`structure`].
 
 pub mod frame;
+pub mod modal;
 pub mod newmark;
 pub mod structure;
 
 pub use frame::{Frame, FrameKind, Modes};
+pub use modal::ModalNewmark;
 pub use newmark::{Newmark, NewmarkConstants};
-pub use structure::{Outputs, State, StateError, Structure};
+pub use structure::{EquationState, Outputs, State, StateError, Structure};
 pub mod fmu;

@@ -8,10 +8,11 @@
 //! step). The state before the first step is rest, so the outputs at t_0 are computed from rest and
 //! ag(t_0), F(t_0).
 //!
-//! [`Structure::evaluate`] computes the outputs at t_n without committing (one precomputed O(n^2) product;
-//! repeated calls with unchanged inputs reuse the solution), so a wrapper can answer output requests after
-//! each change of inputs. [`Structure::step`] evaluates (or reuses the evaluation) and commits U_n, V_n, A_n:
-//! the next evaluation is then for t_n+1. After the step for t_n, `state().steps` = n + 1.
+//! [`Structure::evaluate`] computes the outputs at t_n without committing (the step in modal coordinates,
+//! [`crate::modal`]; repeated calls with unchanged inputs reuse the solution), so a wrapper can answer
+//! output requests after each change of inputs. [`Structure::step`] evaluates (or reuses the evaluation)
+//! and commits U_n, V_n, A_n: the next evaluation is then for t_n+1. After the step for t_n, `steps()` =
+//! n + 1.
 //!
 //! # Force convention
 //! The load of step n is P_n = -F_n - M Gamma ag_n (the package's `R = ... - F - M Ag`), i.e.
@@ -24,7 +25,8 @@ use nalgebra::DVector;
 use thiserror::Error;
 
 use crate::frame::{Frame, FrameKind};
-use crate::newmark::{Newmark, NewmarkConstants};
+use crate::modal::ModalNewmark;
+use crate::newmark::NewmarkConstants;
 
 /// The outputs at one communication point (interfaces.md marths_structure).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -47,15 +49,16 @@ pub struct Outputs {
     pub ag_applied_mps2: f64,
 }
 
-/// The committed state: what an FMU must save to restore a run (besides its inputs).
+/// The committed state in modal coordinates ([`crate::modal`]): what an FMU must save to restore a
+/// run bit for bit (besides its inputs).
 #[derive(Debug, Clone, PartialEq)]
 pub struct State {
-    /// Displacements U of the last committed step, 29 entries (m, rad).
-    pub u: DVector<f64>,
-    /// Velocities V, 29 entries (m/s, rad/s).
-    pub v: DVector<f64>,
-    /// Accelerations A, 29 entries (m/s^2, rad/s^2; immaterial on the massless equations).
-    pub a: DVector<f64>,
+    /// Modal displacements q of the last committed step, 29 entries.
+    pub q: DVector<f64>,
+    /// Modal velocities q'.
+    pub qd: DVector<f64>,
+    /// Modal accelerations q''.
+    pub qdd: DVector<f64>,
     /// Number of committed steps.
     pub steps: u64,
     /// Ground acceleration of the last committed step, m/s^2 (reported by [`Structure::outputs`]).
@@ -65,13 +68,25 @@ pub struct State {
 impl State {
     fn rest(n: usize) -> Self {
         Self {
-            u: DVector::zeros(n),
-            v: DVector::zeros(n),
-            a: DVector::zeros(n),
+            q: DVector::zeros(n),
+            qd: DVector::zeros(n),
+            qdd: DVector::zeros(n),
             steps: 0,
             ag_mps2: 0.0,
         }
     }
+}
+
+/// The committed state in the frame's equations: displacements U (m, rad), velocities V and
+/// accelerations A (immaterial on the massless equations), 29 entries each.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EquationState {
+    /// U.
+    pub u: DVector<f64>,
+    /// V.
+    pub v: DVector<f64>,
+    /// A.
+    pub a: DVector<f64>,
 }
 
 /// A state that does not fit the structure.
@@ -80,7 +95,7 @@ pub enum StateError {
     /// A vector has the wrong length.
     #[error("state vector {name} has {found} entries, the frame has {expected} equations")]
     Length {
-        /// `u`, `v` or `a`.
+        /// `q`, `qd`, `qdd` (or `u`, `v`, `a`).
         name: &'static str,
         /// The frame's number of equations (29).
         expected: usize,
@@ -95,14 +110,24 @@ pub enum StateError {
 pub struct Structure {
     kind: FrameKind,
     dt_s: f64,
-    newmark: Newmark,
+    newmark: ModalNewmark,
     coupler: Coupler,
     state: State,
-    /// U_n of the last evaluation.
-    trial_u: DVector<f64>,
-    /// The inputs (bit patterns of ag, f_x, m_j7, m_j6) that `trial_u` was solved for, if still valid.
+    /// q_n of the last evaluation.
+    trial_q: DVector<f64>,
+    /// The inputs (bit patterns of ag, f_x, m_j7, m_j6) that `trial_q` was solved for, if still valid.
     trial_inputs: Option<[u64; 4]>,
 }
+
+/// The output equations, in the order of [`ModalNewmark::outputs`].
+const OUTPUT_EQUATIONS: [usize; 6] = [
+    dof::STOREY_1_X,
+    dof::JOINT_7_ROTATION,
+    dof::STOREY_2_X,
+    dof::JOINT_12_ROTATION,
+    dof::STOREY_3_X,
+    dof::JOINT_16_ROTATION,
+];
 
 impl Structure {
     /// The frame of `kind` at rest, with time step `dt_s` (the benchmark: 1/1024 s).
@@ -127,20 +152,24 @@ impl Structure {
                 .map(unit),
             );
         }
-        let newmark = Newmark::with_loads(
-            frame.m,
-            frame.c,
+        let rayleigh = marths_benchmark::Rayleigh::benchmark();
+        let newmark = ModalNewmark::new(
+            &frame.m,
+            &frame.c,
             &frame.k,
+            (rayleigh.a0_per_s, rayleigh.a1_s),
             NewmarkConstants::average_acceleration(dt_s),
             &loads,
-        );
+            &OUTPUT_EQUATIONS,
+        )
+        .expect("the benchmark's frames have a modal form");
         Self {
             kind,
             dt_s,
             newmark,
             coupler: Coupler::benchmark(),
             state: State::rest(n),
-            trial_u: DVector::zeros(n),
+            trial_q: DVector::zeros(n),
             trial_inputs: None,
         }
     }
@@ -159,10 +188,10 @@ impl Structure {
     /// without committing (see the module's timing notes). The reference ignores `force`.
     pub fn evaluate(&mut self, ag_mps2: f64, force: InterfaceForce) -> Outputs {
         self.solve(ag_mps2, force);
-        self.outputs_of(&self.trial_u, ag_mps2)
+        self.outputs_of(&self.trial_q, ag_mps2)
     }
 
-    /// U_n for the inputs into `trial_u` (reused while the inputs are unchanged).
+    /// q_n for the inputs into `trial_q` (reused while the inputs are unchanged).
     fn solve(&mut self, ag_mps2: f64, force: InterfaceForce) {
         let force = match self.kind {
             FrameKind::Reference => InterfaceForce::ZERO,
@@ -170,13 +199,19 @@ impl Structure {
         };
         let key = [ag_mps2, force.f_x, force.m_j7, force.m_j6].map(f64::to_bits);
         if self.trial_inputs != Some(key) {
-            let State { u, v, a, .. } = &self.state;
+            let State { q, qd, qdd, .. } = &self.state;
             let p = [-ag_mps2, -force.f_x, -force.m_j7, -force.m_j6];
             let p = match self.kind {
                 FrameKind::Reference => &p[..1],
                 FrameKind::Substructure => &p[..],
             };
-            self.newmark.step_into(u, v, a, p, &mut self.trial_u);
+            self.newmark.solve_into(
+                q.as_slice(),
+                qd.as_slice(),
+                qdd.as_slice(),
+                p,
+                self.trial_q.as_mut_slice(),
+            );
             self.trial_inputs = Some(key);
         }
     }
@@ -186,13 +221,18 @@ impl Structure {
     pub fn commit(&mut self, ag_mps2: f64, force: InterfaceForce) {
         self.solve(ag_mps2, force);
         let State {
-            u,
-            v,
-            a,
+            q,
+            qd,
+            qdd,
             steps,
             ag_mps2: ag,
         } = &mut self.state;
-        self.newmark.constants().advance(u, v, a, &self.trial_u);
+        self.newmark.advance(
+            q.as_mut_slice(),
+            qd.as_mut_slice(),
+            qdd.as_mut_slice(),
+            self.trial_q.as_slice(),
+        );
         *steps += 1;
         *ag = ag_mps2;
         self.trial_inputs = None;
@@ -208,19 +248,19 @@ impl Structure {
 
     /// The outputs of the last committed step (all zero at rest).
     pub fn outputs(&self) -> Outputs {
-        self.outputs_of(&self.state.u, self.state.ag_mps2)
+        self.outputs_of(&self.state.q, self.state.ag_mps2)
     }
 
     /// Back to rest, step count 0 (in place, no allocation).
     pub fn reset(&mut self) {
         let State {
-            u,
-            v,
-            a,
+            q,
+            qd,
+            qdd,
             steps,
             ag_mps2,
         } = &mut self.state;
-        for x in [u, v, a] {
+        for x in [q, qd, qdd] {
             x.fill(0.0);
         }
         *steps = 0;
@@ -228,24 +268,66 @@ impl Structure {
         self.trial_inputs = None;
     }
 
-    /// The committed state.
-    /// Whether the committed state (U, V, A) is finite.
+    /// Whether the committed state (U, V, A) is finite: one sum per vector (an infinity or NaN
+    /// anywhere makes it non-finite), cheap enough for every step.
     pub fn state_is_finite(&self) -> bool {
         let s = &self.state;
-        s.u.iter()
-            .chain(s.v.iter())
-            .chain(s.a.iter())
-            .all(|x| x.is_finite())
+        let sum = |x: &DVector<f64>| x.as_slice().iter().sum::<f64>();
+        (sum(&s.q) + sum(&s.qd) + sum(&s.qdd)).is_finite()
     }
 
+    /// The committed state (modal coordinates).
     pub fn state(&self) -> &State {
         &self.state
     }
 
+    /// Number of committed steps.
+    pub fn steps(&self) -> u64 {
+        self.state.steps
+    }
+
+    /// The committed state in the frame's equations (allocates).
+    pub fn equation_state(&self) -> EquationState {
+        let s = &self.state;
+        EquationState {
+            u: self.newmark.to_equations(&s.q),
+            v: self.newmark.to_equations(&s.qd),
+            a: self.newmark.to_equations(&s.qdd),
+        }
+    }
+
+    /// Sets the committed state from the frame's equations (an initial condition; allocates), with
+    /// `steps` committed steps. Round trips through modal coordinates: use [`Structure::set_state`]
+    /// with a saved [`State`] to restore a run bit for bit.
+    pub fn set_equation_state(
+        &mut self,
+        state: &EquationState,
+        steps: u64,
+    ) -> Result<(), StateError> {
+        let n = self.state.q.len();
+        for (name, vector) in [("u", &state.u), ("v", &state.v), ("a", &state.a)] {
+            if vector.len() != n {
+                return Err(StateError::Length {
+                    name,
+                    expected: n,
+                    found: vector.len(),
+                });
+            }
+        }
+        let modal = State {
+            q: self.newmark.to_modes(&state.u),
+            qd: self.newmark.to_modes(&state.v),
+            qdd: self.newmark.to_modes(&state.a),
+            steps,
+            ag_mps2: self.state.ag_mps2,
+        };
+        self.set_state(&modal)
+    }
+
     /// Restores a committed state (e.g. deserialised from an FMU state). Copies into the existing buffers.
     pub fn set_state(&mut self, state: &State) -> Result<(), StateError> {
-        let expected = self.state.u.len();
-        for (name, vector) in [("u", &state.u), ("v", &state.v), ("a", &state.a)] {
+        let expected = self.state.q.len();
+        for (name, vector) in [("q", &state.q), ("qd", &state.qd), ("qdd", &state.qdd)] {
             if vector.len() != expected {
                 return Err(StateError::Length {
                     name,
@@ -254,26 +336,27 @@ impl Structure {
                 });
             }
         }
-        self.state.u.copy_from(&state.u);
-        self.state.v.copy_from(&state.v);
-        self.state.a.copy_from(&state.a);
+        self.state.q.copy_from(&state.q);
+        self.state.qd.copy_from(&state.qd);
+        self.state.qdd.copy_from(&state.qdd);
         self.state.steps = state.steps;
         self.state.ag_mps2 = state.ag_mps2;
         self.trial_inputs = None;
         Ok(())
     }
 
-    fn outputs_of(&self, u: &DVector<f64>, ag_mps2: f64) -> Outputs {
-        let x_m = u[dof::STOREY_1_X];
-        let theta_rad = -u[dof::JOINT_7_ROTATION];
+    fn outputs_of(&self, q: &DVector<f64>, ag_mps2: f64) -> Outputs {
+        let u = self.newmark.outputs(q.as_slice());
+        let x_m = u[0];
+        let theta_rad = -u[1];
         Outputs {
             x_target_mm: self.coupler.actuator_targets_mm(x_m, theta_rad),
             x_mm: 1000.0 * x_m,
             theta_rad,
-            x2_m: u[dof::STOREY_2_X],
-            theta2_rad: u[dof::JOINT_12_ROTATION],
-            x3_m: u[dof::STOREY_3_X],
-            theta3_rad: u[dof::JOINT_16_ROTATION],
+            x2_m: u[2],
+            theta2_rad: u[3],
+            x3_m: u[4],
+            theta3_rad: u[5],
             ag_applied_mps2: ag_mps2,
         }
     }

@@ -5,7 +5,7 @@
 use marths_benchmark::{
     Coupler, DEFAULT_INTENSITY, DT_S, IdealPs, InterfaceForce, Rayleigh, Record, Specimen, dof,
 };
-use marths_structure_model::{Frame, FrameKind, Outputs, State, Structure};
+use marths_structure_model::{EquationState, Frame, FrameKind, Outputs, State, Structure};
 use nalgebra::{DVector, Vector3};
 
 fn el_centro() -> Vec<f64> {
@@ -58,15 +58,13 @@ fn free_vibration_in_the_first_mode_matches_the_modal_analysis() {
     // Start in mode 1 with U27 = 1 mm, V = 0, A = -omega1^2 U (equilibrium, C V = 0).
     let phi = modes.shapes.column(0);
     let u: DVector<f64> = phi * (1e-3 / phi[dof::STOREY_1_X]);
-    let state = State {
+    let state = EquationState {
         a: &u * -(omega1 * omega1),
         v: DVector::zeros(29),
         u,
-        steps: 0,
-        ag_mps2: 0.0,
     };
     let mut s = Structure::new(FrameKind::Reference, DT_S);
-    s.set_state(&state).unwrap();
+    s.set_equation_state(&state, 0).unwrap();
     let n = 6 * 1024;
     let x: Vec<f64> = (0..n)
         .map(|_| s.step(0.0, InterfaceForce::ZERO).x_mm)
@@ -111,7 +109,12 @@ fn free_vibration_in_the_first_mode_matches_the_modal_analysis() {
 
 /// The ideal PS's restoring force along [27, 29, 21] from the frame state: KP u + CP v + MP (a + ag) on x.
 /// `absolute_inertia` = false takes the inertia of the relative acceleration only.
-fn ideal_ps_force(ps: &IdealPs, state: &State, ag: f64, absolute_inertia: bool) -> InterfaceForce {
+fn ideal_ps_force(
+    ps: &IdealPs,
+    state: &EquationState,
+    ag: f64,
+    absolute_inertia: bool,
+) -> InterfaceForce {
     let pick = |x: &DVector<f64>| Vector3::from_fn(|i, _| x[dof::IDEAL_PS[i]]);
     let mut f = ps.k * pick(&state.u) + ps.c * pick(&state.v);
     f[0] += ps.mass_x_kg * (state.a[dof::STOREY_1_X] + if absolute_inertia { ag } else { 0.0 });
@@ -140,14 +143,17 @@ fn partition_mismatch(absolute_inertia: bool) -> (f64, f64) {
     let (mut diff, mut size) = ([0.0_f64; 2], [0.0_f64; 2]);
     for &a in &ag {
         reference.step(a, InterfaceForce::ZERO);
+        let reference_state = reference.equation_state();
         ns.step(
             a,
-            ideal_ps_force(&ps, reference.state(), a, absolute_inertia),
+            ideal_ps_force(&ps, &reference_state, a, absolute_inertia),
         );
+        let ns_u = ns.equation_state().u;
+        let reference_u = reference.equation_state().u;
         for (class, dofs) in [&translations[..], &rotations[..]].into_iter().enumerate() {
             for &i in dofs {
-                diff[class] = diff[class].max((ns.state().u[i] - reference.state().u[i]).abs());
-                size[class] = size[class].max(reference.state().u[i].abs());
+                diff[class] = diff[class].max((ns_u[i] - reference_u[i]).abs());
+                size[class] = size[class].max(reference_u[i].abs());
             }
         }
     }
@@ -311,7 +317,7 @@ fn runs_are_deterministic_and_restorable() {
     );
 
     let bad = State {
-        u: DVector::zeros(28),
+        q: DVector::zeros(28),
         ..saved
     };
     assert!(restored.set_state(&bad).is_err());

@@ -66,6 +66,16 @@ struct Node {
     steps: u64,
 }
 
+/// The outputs of a node re-read after its late inputs are set.
+#[derive(Debug, Default)]
+struct Refresh {
+    /// Positions in the node's outputs.
+    positions: Vec<usize>,
+    /// Their value references, and a buffer for their values.
+    vrs: Vec<u32>,
+    values: Vec<f64>,
+}
+
 /// A system ready to run.
 pub struct System {
     // Field order matters: instances are freed before their FMU imports.
@@ -77,8 +87,9 @@ pub struct System {
     /// it publishes) and those set just before stepping.
     early_links: Vec<Vec<usize>>,
     late_links: Vec<Vec<usize>>,
-    /// Nodes with outputs that depend directly on late inputs: re-read after those are set.
-    refresh: Vec<bool>,
+    /// For each node, the positions (in its outputs) of the outputs that depend directly on its
+    /// late inputs: re-read after those are set (only those).
+    refresh: Vec<Refresh>,
     pub dt: f64,
     pub t0: f64,
     algorithm: Algorithm,
@@ -284,20 +295,37 @@ impl System {
                 late_links[l.dst].push(li);
             }
         }
-        let refresh: Vec<bool> = (0..nodes.len())
+        let refresh: Vec<Refresh> = (0..nodes.len())
             .map(|i| {
                 let f = &fmus[nodes[i].fmu];
-                late_links[i].iter().any(|&li: &usize| {
-                    let vr = nodes[i].in_vrs[links[li].dst_pos];
-                    let dv = f
-                        .variables
-                        .iter()
-                        .position(|v| v.vr == vr && v.causality == Causality::Input)
-                        .expect("known");
-                    f.variables
-                        .iter()
-                        .any(|o| o.causality == Causality::Output && o.depends_on.contains(&dv))
-                })
+                let late_inputs: Vec<usize> = late_links[i]
+                    .iter()
+                    .map(|&li| {
+                        let vr = nodes[i].in_vrs[links[li].dst_pos];
+                        f.variables
+                            .iter()
+                            .position(|v| v.vr == vr && v.causality == Causality::Input)
+                            .expect("known")
+                    })
+                    .collect();
+                let positions: Vec<usize> = nodes[i]
+                    .out_vrs
+                    .iter()
+                    .enumerate()
+                    .filter(|&(_, &vr)| {
+                        f.variables.iter().any(|o| {
+                            o.vr == vr
+                                && o.causality == Causality::Output
+                                && late_inputs.iter().any(|d| o.depends_on.contains(d))
+                        })
+                    })
+                    .map(|(p, _)| p)
+                    .collect();
+                Refresh {
+                    vrs: positions.iter().map(|&p| nodes[i].out_vrs[p]).collect(),
+                    values: vec![0.0; positions.len()],
+                    positions,
+                }
             })
             .collect();
         let mut sys = System {
@@ -479,6 +507,27 @@ impl System {
         Ok(())
     }
 
+    /// Re-reads the outputs of node `i` that depend on its late inputs (after those were set).
+    fn refresh_outputs(&mut self, i: usize, tick: u32) -> Result<()> {
+        let n = &mut self.nodes[i];
+        let r = &mut self.refresh[i];
+        n.slave.get_reals(&r.vrs, &mut r.values)?;
+        for (&p, &v) in r.positions.iter().zip(&r.values) {
+            n.out[p] = v;
+        }
+        if let Some(j) = r.values.iter().position(|v| !v.is_finite()) {
+            let t = self.t0
+                + (self.macro_steps as f64 + tick as f64 / self.max_substeps as f64) * self.dt;
+            bail!(
+                "{}.{} became {} at t = {t} s: the loop is unstable (stopped there)",
+                n.name,
+                n.out_names[r.positions[j]],
+                r.values[j]
+            );
+        }
+        Ok(())
+    }
+
     /// Publishes the outputs of the instances due at `tick` (in order, Gauss-Seidel).
     fn propagate(&mut self, tick: u32) -> Result<()> {
         for k in 0..self.order.len() {
@@ -495,12 +544,12 @@ impl System {
         if self.algorithm == Algorithm::GaussSeidel {
             for k in 0..self.order.len() {
                 let i = self.order[k];
-                if self.refresh[i] && self.due(i, tick) {
+                if !self.refresh[i].positions.is_empty() && self.due(i, tick) {
                     let links = std::mem::take(&mut self.late_links[i]);
                     let r = self.set_inputs(i, &links);
                     self.late_links[i] = links;
                     r?;
-                    self.read_outputs(i, tick)?;
+                    self.refresh_outputs(i, tick)?;
                 }
             }
         }

@@ -12,32 +12,47 @@ pub struct Coupler {
     pub dv_m: f64,
     /// Attachment angles alpha_1 = -25.4633 deg, alpha_2 = +25.4633 deg, in rad.
     pub alpha_rad: [f64; 2],
+    /// cos(alpha_i) and 2 dv sin(alpha_2), computed once (the kinematics run at every point).
+    cos_alpha: [f64; 2],
+    two_dv_sin_alpha2: f64,
 }
 
 impl Coupler {
     /// The benchmark's coupler (`coupler` in `benchmark_constants.json`).
     pub fn benchmark() -> Self {
-        Self {
-            dv_m: data::number("/coupler/dv"),
-            alpha_rad: [
+        Self::new(
+            data::number("/coupler/dv"),
+            [
                 data::number("/coupler/alpha1_deg").to_radians(),
                 data::number("/coupler/alpha2_deg").to_radians(),
             ],
+        )
+    }
+
+    /// A coupler of lever `dv_m` (m) and attachment angles `alpha_rad`.
+    pub fn new(dv_m: f64, alpha_rad: [f64; 2]) -> Self {
+        Self {
+            dv_m,
+            alpha_rad,
+            cos_alpha: alpha_rad.map(f64::cos),
+            two_dv_sin_alpha2: 2.0 * dv_m * alpha_rad[1].sin(),
         }
     }
 
     /// Frame -> actuator targets: x_t,i = 1000 (x + dv (cos(theta + alpha_i) - cos alpha_i)), mm, for the
     /// interface displacement `x_m` (m) and rotation `theta_rad` (rad). Linearised: x_t,1,2 = x +- 0.127 theta.
     pub fn actuator_targets_mm(&self, x_m: f64, theta_rad: f64) -> [f64; 2] {
-        self.alpha_rad
-            .map(|alpha| 1000.0 * (x_m + self.dv_m * ((theta_rad + alpha).cos() - alpha.cos())))
+        std::array::from_fn(|i| {
+            let alpha = self.alpha_rad[i];
+            1000.0 * (x_m + self.dv_m * ((theta_rad + alpha).cos() - self.cos_alpha[i]))
+        })
     }
 
     /// The largest difference of the two actuator displacements that the coupler can take, mm:
     /// |x1 - x2| = 2 dv sin(alpha_2) |sin theta| (254.0 mm at theta = 90 degrees). Beyond it
     /// [`Coupler::interface_from_actuators`] has no solution (NaN).
     pub fn stroke_difference_limit_mm(&self) -> f64 {
-        2000.0 * self.dv_m * self.alpha_rad[1].sin()
+        1000.0 * self.two_dv_sin_alpha2
     }
 
     /// Actuators -> frame: from the actuator displacements (mm), the interface (x in m, theta in rad):
@@ -49,11 +64,10 @@ impl Coupler {
     /// far below the sensor noise (0.0124 mm).
     pub fn interface_from_actuators(&self, x_mm: [f64; 2]) -> (f64, f64) {
         let [x1, x2] = x_mm.map(|v| v / 1000.0);
-        let [alpha1, alpha2] = self.alpha_rad;
-        let s = (x1 - x2) / (2.0 * self.dv_m * alpha2.sin());
+        let s = (x1 - x2) / self.two_dv_sin_alpha2;
         let theta = s.asin();
         (
-            x1 - self.dv_m * ((alpha1 + theta).cos() - alpha1.cos()),
+            x1 - self.dv_m * ((self.alpha_rad[0] + theta).cos() - self.cos_alpha[0]),
             theta,
         )
     }

@@ -342,8 +342,8 @@ impl<M: Model> Instance<M> {
         for (&vr, value) in vrs.iter().zip(values.iter_mut()) {
             let (v, access) = table.lookup(vr, BaseType::Real)?;
             let x = match access {
-                Access::Output(pick) => match outputs {
-                    Some(o) => pick(&o),
+                Access::Output(pick) => match &outputs {
+                    Some(o) => pick(o),
                     None => {
                         // The evaluation serves every output: its message names what failed.
                         let o = self.model.evaluate()?;
@@ -434,9 +434,12 @@ impl<M: Model> Instance<M> {
         let mut parameters = false;
         for (&vr, &value) in vrs.iter().zip(values) {
             let (v, _) = table.lookup(vr, base)?;
-            v.check_settable(self.session.state)?;
+            // Inputs are settable in every state that allows fmi2Set* at all.
+            if v.causality != Causality::Input {
+                v.check_settable(self.session.state)?;
+                parameters |= v.causality == Causality::Parameter;
+            }
             check(v, value)?;
-            parameters |= v.causality == Causality::Parameter;
         }
         for (&vr, &value) in vrs.iter().zip(values) {
             let (v, access) = table.lookup(vr, base)?;

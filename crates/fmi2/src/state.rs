@@ -81,16 +81,28 @@ const STEPPED: &[State] = &[StepComplete, StepFailed, Terminated];
 pub(crate) struct Rule {
     pub function: &'static str,
     pub allowed: &'static [State],
+    /// `allowed` as a bit set of state codes (checked on every call).
+    mask: u64,
 }
 
 impl Rule {
     const fn new(function: &'static str, allowed: &'static [State]) -> Rule {
-        Rule { function, allowed }
+        let mut mask = 0;
+        let mut i = 0;
+        while i < allowed.len() {
+            mask |= 1 << allowed[i].code();
+            i += 1;
+        }
+        Rule {
+            function,
+            allowed,
+            mask,
+        }
     }
 
     /// `Err` with a message naming the function, the state and the allowed states.
     pub(crate) fn check(&self, state: State) -> Result<(), String> {
-        if self.allowed.contains(&state) {
+        if self.mask & (1 << state.code()) != 0 {
             return Ok(());
         }
         let allowed: Vec<String> = self.allowed.iter().map(State::to_string).collect();

@@ -295,6 +295,7 @@ impl<M: 'static, O: 'static> Table<M, O> {
 
     /// The variable `vr` and its accessor, which must be read and written with `base`'s
     /// functions.
+    #[inline]
     pub(crate) fn lookup(
         &self,
         vr: ValueReference,

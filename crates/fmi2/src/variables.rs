@@ -524,6 +524,7 @@ impl Variable {
     }
 
     /// Rejects NaN, infinities and values outside `[min, max]`.
+    #[inline]
     pub(crate) fn check_real(&self, value: f64) -> Result<(), String> {
         if !value.is_finite() {
             return Err(format!(
