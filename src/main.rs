@@ -32,6 +32,9 @@ enum Command {
     /// 600-trial robustness study (Fig. 14), in the lab and paper configurations; writes a
     /// Markdown report with figures and CSV tables.
     Reproduce(commands::reproduce::ReproduceArgs),
+    /// Run a robustness study from a study file (TOML), whole or as shard K of N, resumable;
+    /// `marths campaign merge` checks and summarises the folders of all shards.
+    Campaign(commands::campaign::CampaignArgs),
     /// Search LQG weights whose Table 1 numbers come closest to the paper's LQG (the benchmark's
     /// own weights are not public): prints the best candidates.
     TuneLqg(commands::tune::TuneArgs),
@@ -53,6 +56,7 @@ fn main() -> Result<()> {
         Command::Metrics(args) => commands::metrics::main(args),
         Command::TuneLqg(args) => commands::tune::main(args),
         Command::Reproduce(args) => commands::reproduce::main(args),
+        Command::Campaign(args) => commands::campaign::main(args),
         Command::Bench(args) => commands::bench::main(args),
         Command::Realtime(args) => commands::realtime::main(args),
         Command::Package(args) => commands::package::main(args),

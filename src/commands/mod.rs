@@ -1,6 +1,7 @@
 //! One module per `marths` subcommand.
 
 pub mod bench;
+pub mod campaign;
 pub mod design;
 pub mod metrics;
 pub mod package;

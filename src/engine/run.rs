@@ -8,6 +8,7 @@ use anyhow::{Context, Result, bail};
 use std::collections::HashMap;
 use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex, OnceLock};
 
 /// Controller modes (the controller FMU's `mode`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -282,6 +283,136 @@ pub fn system_options(spec: &RunSpec) -> SystemOptions {
 pub fn benchmark_metrics(rec: &Recording) -> Result<Metrics> {
     Metrics::compute(&signals_from_columns(
         &rec.columns(),
+        "plant",
+        "ns",
+        "ref",
+        marths_benchmark::FS_HZ,
+    )?)
+}
+
+/// A system split in two: the system without one instance, and that instance alone.
+pub struct SplitSystem {
+    pub rest: (SystemDescription, SystemOptions),
+    pub alone: (SystemDescription, SystemOptions),
+}
+
+/// Splits instance `name` off a system when no connection starts or ends at it (its outputs then
+/// depend on its own parameters only, as the benchmark's reference structure `ref`): the rest
+/// runs without it and the instance can run once for many runs of the rest. Overrides and
+/// sub-steps go with their instance. `None` when the instance is absent or connected.
+pub fn split_off_instance(
+    desc: &SystemDescription,
+    opts: &SystemOptions,
+    name: &str,
+) -> Option<SplitSystem> {
+    let i = desc.components.iter().position(|c| c.name == name)?;
+    if desc
+        .connections
+        .iter()
+        .any(|c| c.start_element == name || c.end_element == name)
+    {
+        return None;
+    }
+    let mut rest = desc.clone();
+    let component = rest.components.remove(i);
+    let alone = SystemDescription {
+        name: format!("{} ({name} alone)", desc.name),
+        components: vec![component],
+        connections: Vec::new(),
+        start_time: desc.start_time,
+        stop_time: desc.stop_time,
+    };
+    let (mine, others): (Vec<_>, Vec<_>) =
+        opts.overrides.iter().cloned().partition(|o| o.0 == name);
+    let mut substeps = opts.substeps.clone();
+    let own_substeps = substeps.remove(name);
+    let rest_opts = SystemOptions {
+        overrides: others,
+        substeps,
+        ..opts.clone()
+    };
+    let alone_opts = SystemOptions {
+        overrides: mine,
+        substeps: own_substeps
+            .map(|n| HashMap::from([(name.to_string(), n)]))
+            .unwrap_or_default(),
+        ..opts.clone()
+    };
+    Some(SplitSystem {
+        rest: (rest, rest_opts),
+        alone: (alone, alone_opts),
+    })
+}
+
+/// A recording shared between threads once made (or the error that stopped it).
+type SharedRecording = Arc<OnceLock<Result<Arc<Recording>, String>>>;
+
+/// Recordings of an instance run alone, computed once per distinct set-up (description, options
+/// and number of points) and shared by every run that needs it, across threads.
+#[derive(Default)]
+pub struct RecordingCache {
+    runs: Mutex<HashMap<String, SharedRecording>>,
+    computed: std::sync::atomic::AtomicUsize,
+}
+
+impl RecordingCache {
+    /// The recording of `desc` run for `points` points: from the cache, or run now (other threads
+    /// asking for the same set-up meanwhile wait for this run).
+    pub fn get(
+        &self,
+        desc: &SystemDescription,
+        source: &FmuSource,
+        opts: &SystemOptions,
+        points: usize,
+    ) -> Result<Arc<Recording>> {
+        let key = format!(
+            "{:?}|{:?}|{:?}|{:?}|{:?}|{points}",
+            desc.components,
+            opts.overrides,
+            opts.substeps
+                .iter()
+                .collect::<std::collections::BTreeMap<_, _>>(),
+            opts.algorithm,
+            opts.dt
+        );
+        let slot = self
+            .runs
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .entry(key)
+            .or_default()
+            .clone();
+        slot.get_or_init(|| {
+            self.computed
+                .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            run_system(desc, source, opts, points, |_| {})
+                .map(Arc::new)
+                .map_err(|e| format!("{e:#}"))
+        })
+        .clone()
+        .map_err(|e| anyhow::anyhow!("{} alone: {e}", desc.name))
+    }
+
+    /// How many runs the cache made.
+    pub fn runs_made(&self) -> usize {
+        self.computed.load(std::sync::atomic::Ordering::Relaxed)
+    }
+}
+
+/// J1-J10 of a benchmark recording made without the reference structure, with the reference's
+/// outputs from its own recording (`ref.*` columns).
+pub fn benchmark_metrics_with_reference(rec: &Recording, reference: &Recording) -> Result<Metrics> {
+    if rec.time.len() != reference.time.len() {
+        bail!(
+            "the reference recording has {} points, the run {}",
+            reference.time.len(),
+            rec.time.len()
+        );
+    }
+    let mut cols = rec.columns();
+    cols.extend(reference.columns());
+    Metrics::compute(&signals_from_columns(
+        &cols,
         "plant",
         "ns",
         "ref",

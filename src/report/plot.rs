@@ -105,9 +105,26 @@ pub fn write_png(
     cols: usize,
     panels: &[Panel],
 ) -> Result<()> {
+    write_png_titled(path, width, height, rows, cols, None, panels)
+}
+
+/// [`write_png`] with an optional title over the whole figure.
+pub fn write_png_titled(
+    path: &Path,
+    width: u32,
+    height: u32,
+    rows: usize,
+    cols: usize,
+    title: Option<&str>,
+    panels: &[Panel],
+) -> Result<()> {
     ensure_font()?;
     let root = BitMapBackend::new(path, (width, height)).into_drawing_area();
     root.fill(&WHITE)?;
+    let root = match title {
+        Some(t) => root.titled(t, ("sans-serif", 22))?,
+        None => root,
+    };
     let areas = root.split_evenly((rows, cols));
     for (area, panel) in areas.iter().zip(panels) {
         let ((x0, x1), (y0, y1)) = bounds(panel)?;
@@ -250,4 +267,31 @@ pub fn write_run_figures(
     let p2 = dir.join("synchronisation_subspace.png");
     write_png(&p2, 1000, 480, 1, 2, &sync)?;
     Ok(vec![p1, p2])
+}
+
+/// The points of an empirical CDF: the finite values sorted, each at the fraction of values up to
+/// and including it (`(x_i, i / n)`, i = 1..n).
+pub fn cdf_points(values: &[f64]) -> Vec<(f64, f64)> {
+    let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
+    v.sort_by(f64::total_cmp);
+    let n = v.len() as f64;
+    v.iter()
+        .enumerate()
+        .map(|(i, x)| (*x, (i + 1) as f64 / n))
+        .collect()
+}
+
+/// Colours for curves, in order.
+pub const PALETTE: [RGBColor; 6] = [BLUE, ORANGE, GREEN, PURPLE, RED, GREY];
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cdf_points_are_sorted_fractions_of_the_finite_values() {
+        let p = cdf_points(&[3.0, f64::NAN, 1.0, 2.0, 2.0]);
+        assert_eq!(p, vec![(1.0, 0.25), (2.0, 0.5), (2.0, 0.75), (3.0, 1.0)]);
+        assert!(cdf_points(&[f64::NAN]).is_empty());
+    }
 }
