@@ -2,25 +2,36 @@
 //! with this project's numbers beside the paper's. Two configurations: "lab" (digital controller
 //! and plant at 1024 Hz) and "paper" (controller and plant at 16 x 1024 Hz, approximating the
 //! paper's continuous-time Simulink loop; the target stays at 1024 Hz).
+//!
+//! Each section computes and returns its results as data (and writes its CSV tables); the
+//! robustness study is `studies/paper.toml` run by the campaign engine ([`crate::commands::campaign`]).
+//! The report's words and figures come from [`crate::report::reproduce`].
 
+use crate::commands::campaign::merge::{self, Group, MetricStats};
+use crate::commands::campaign::runner::{self, RunOptions};
+use crate::commands::campaign::shard::{Status, TrialLine};
+use crate::commands::campaign::study::{Realisation, Shard, Study};
 use crate::commands::design::DesignReport;
 use crate::engine::metrics::{Metrics, TrackingMetrics, tracking_metrics};
 use crate::engine::run::{
-    ControllerMode, Recording, RunSpec, apply_spec, record_points, run_system, system_options,
+    ControllerMode, Recording, RunSpec, apply_spec, benchmark_metrics, record_points, run_system,
+    system_options, write_atomic,
 };
 use crate::engine::ssp::{FmuSource, SystemDescription};
-use crate::report::plot::{BLUE, GREEN, GREY, ORANGE, Panel, RED, Series, write_png};
-use anyhow::{Context, Result};
+use crate::report::reproduce as report;
+use anyhow::{Context, Result, bail};
 use marths_benchmark::plant_parameters::{PLANT_PARAMETER_NAMES, PlantParameters};
 use marths_plant_model::uncertainty::UncertaintyCoefficients;
 use rayon::prelude::*;
-use std::collections::{BTreeMap, HashSet};
 use std::fmt::Write as _;
-use std::io::{BufRead, Write};
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
+use std::time::Instant;
 
 pub const RECORDS: [&str; 3] = ["el-centro", "kobe", "morgan-hill"];
+
+/// The robustness study of the paper (`studies/paper.toml`), which `reproduce` runs (with its
+/// options applied).
+pub const PAPER_STUDY: &str = include_str!("../../studies/paper.toml");
 
 /// A configuration of the loop.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -51,10 +62,13 @@ pub const PAPER_TABLE1: [(&str, [[f64; 2]; 3]); 3] = [
     ("RCHP", [[-0.9766, 0.0], [2.9809, 1.5226], [2.0221, 0.9317]]),
 ];
 
-/// The paper's Table 2 nominal values: J7 [x, theta], J8 [x2, theta2, x3, theta3], J9, J10.
+/// The paper's noise-free RCHP actuator 2 J2 and J3 (%), its "as low as" values.
+pub const PAPER_NOISE_FREE_RCHP_A2: (f64, f64) = (0.0949, 0.1438);
+
 /// One row of the paper's Table 2: J7 (x, theta), J8 (x2, theta2, x3, theta3), J9 (x, theta), J10 (same as J8).
 pub type PaperTable2Row = ([f64; 2], [f64; 4], [f64; 2], [f64; 4]);
 
+/// The paper's Table 2 nominal values for a record and controller.
 pub fn paper_table2(record: &str, controller: &str) -> Option<PaperTable2Row> {
     Some(match (record, controller) {
         ("el-centro", "LQG") => (
@@ -114,11 +128,40 @@ pub fn paper_rchp_sd(record: &str) -> Option<[f64; 12]> {
     })
 }
 
+/// The J7-J10 columns of the robustness study's Table 2.
+pub const TABLE2_KEYS: [&str; 12] = [
+    "J7_x",
+    "J7_theta",
+    "J8_x2",
+    "J8_theta2",
+    "J8_x3",
+    "J8_theta3",
+    "J9_x",
+    "J9_theta",
+    "J10_x2",
+    "J10_theta2",
+    "J10_x3",
+    "J10_theta3",
+];
+
+/// The local criteria whose maxima the robustness study reports.
+pub const MAX_KEYS: [&str; 8] = [
+    "J2_1", "J2_2", "J3_1", "J3_2", "J5_x", "J5_theta", "J6_x", "J6_theta",
+];
+
+/// The tracking criteria of Fig. 14.
+pub const FIG14_KEYS: [&str; 4] = ["J2_1", "J2_2", "J3_1", "J3_2"];
+
+/// The controllers of the nominal runs and the robustness study, in the report's order.
+const STUDY_CONTROLLERS: [(&str, ControllerMode); 2] =
+    [("RCHP", ControllerMode::Rchp), ("LQG", ControllerMode::Lqg)];
+
 /// Options of `marths reproduce`.
 #[derive(Debug, Clone)]
 pub struct ReproduceOptions {
     pub out: PathBuf,
     pub dist: PathBuf,
+    /// Uncertain plants per record and controller (at least 1).
     pub trials: usize,
     pub configs: Vec<Config>,
     pub threads: usize,
@@ -130,6 +173,167 @@ pub struct ReproduceOptions {
     /// Skip the sensitivity study (one-SD perturbations of each uncertain root, lab configuration).
     pub no_sensitivity: bool,
 }
+
+// ---- what the sections compute ----
+
+/// Section 1: the design.
+pub struct DesignSection {
+    /// The design report's text.
+    pub text: String,
+    /// Its figures, as file names under `design/`.
+    pub figures: Vec<String>,
+    /// The designed extrapolation horizons (s), actuator 1 and 2.
+    pub tau: Vec<f64>,
+}
+
+/// One run of Table 1.
+pub struct Table1Row {
+    pub controller: String,
+    pub noise: bool,
+    pub metrics: TrackingMetrics,
+}
+
+/// Table 1 in one configuration.
+pub struct Table1 {
+    pub config: Config,
+    pub rows: Vec<Table1Row>,
+    /// Fig. 10's file name.
+    pub figure: String,
+}
+
+/// The nominal runs of one configuration (Table 2's nominal rows, Fig. 11-13).
+pub struct Nominal {
+    pub config: Config,
+    /// `(record, controller, J1-J10)` in the order of [`RECORDS`] x RCHP, LQG.
+    pub runs: Vec<(String, String, Metrics)>,
+    /// Fig. 11's files: `(alt text, path relative to the report)`.
+    pub fig11: Vec<(String, String)>,
+    pub fig12: String,
+    pub fig13: String,
+}
+
+impl Nominal {
+    /// J1-J10 of a record and controller.
+    pub fn metrics(&self, record: &str, controller: &str) -> Option<&Metrics> {
+        self.runs
+            .iter()
+            .find(|(r, c, _)| r == record && c == controller)
+            .map(|(_, _, m)| m)
+    }
+}
+
+/// One run of the theta investigation (section 4).
+pub struct ThetaRun {
+    pub config: Config,
+    pub run: String,
+    pub metrics: Metrics,
+}
+
+/// A record and controller of the robustness study.
+pub struct CampaignGroup {
+    pub record: String,
+    pub controller: String,
+    /// The nominal run's J1-J10 (when the nominal runs of this configuration exist).
+    pub nominal: Option<Metrics>,
+    pub stats: Group,
+}
+
+/// Our RCHP standard deviations against the paper's SD column (J7, J8, J10).
+pub struct SdComparison {
+    /// The largest RCHP SD: value, criterion, record.
+    pub sd_max: (f64, String, String),
+    /// Range of our SD / the paper's SD.
+    pub ratio: (f64, f64),
+    /// Largest |our SD - paper's SD| and |our SD/mean - paper's SD|.
+    pub sd_diff: f64,
+    pub cv_diff: f64,
+}
+
+/// The robustness study in one configuration (section 5).
+pub struct CampaignSection {
+    pub config: Config,
+    pub trials_per_group: usize,
+    pub groups: Vec<CampaignGroup>,
+    /// Keys of this configuration's failed trials.
+    pub failed: Vec<String>,
+    pub sd: Option<SdComparison>,
+    /// Fig. 14's file name.
+    pub figure: String,
+}
+
+/// The run of the whole robustness study.
+pub struct CampaignRun {
+    pub study: String,
+    pub hash: String,
+    /// The campaign folder, relative to the report.
+    pub folder: String,
+    /// Trials run by this invocation and its wall time (s).
+    pub ran: usize,
+    pub wall_s: f64,
+    pub vary_noise: bool,
+    pub sections: Vec<CampaignSection>,
+}
+
+/// One row of the sensitivity table.
+pub struct SensitivityRow {
+    pub kind: &'static str,
+    pub label: String,
+    /// The changed parameter's nominal and perturbed values (empty for the base run).
+    pub nominal: Vec<f64>,
+    pub perturbed: Vec<f64>,
+    /// Values (base run, RSS, campaign SD) or changes from the base run (roots, horizons).
+    pub values: Vec<f64>,
+}
+
+/// What the sensitivity numbers say about J8_x2.
+pub struct SensitivityFindings {
+    /// The three roots that move J8_x2 most: name and change.
+    pub dominant: Vec<(String, f64)>,
+    /// Their share of the sum of squares (%).
+    pub share_pct: f64,
+    pub rss: f64,
+    /// `(RSS / SD, SD, trials, RSS / SD range over the columns)` against the lab campaign.
+    pub campaign: Option<(f64, f64, usize, (f64, f64))>,
+    /// Each horizon's change of its own actuator's J2, and of J8_x2.
+    pub own_j2: Vec<f64>,
+    pub on_j8: Vec<f64>,
+    /// The largest horizon change of J8_x2 against the largest root change (%).
+    pub horizon_share_pct: f64,
+    /// The largest change over the four J8 columns: horizons, roots.
+    pub horizon_j8_max: f64,
+    pub root_j8_max: f64,
+    /// `(base J8_x2, paper's, horizon change needed (ms))` to close the gap through a horizon.
+    pub gap: Option<(f64, f64, f64)>,
+    /// Whether the horizons move J8 far less (< 25 %) than the roots.
+    pub delay_not_the_cause: bool,
+}
+
+/// Section 6: the sensitivity to each uncertain root.
+pub struct Sensitivity {
+    pub keys: Vec<&'static str>,
+    pub rows: Vec<SensitivityRow>,
+    pub runs: usize,
+    pub wall_s: f64,
+    pub step_ms: f64,
+    pub vary_noise: bool,
+    pub findings: SensitivityFindings,
+}
+
+/// Everything the report shows.
+pub struct Reproduction {
+    pub design: DesignSection,
+    pub table1: Vec<Table1>,
+    /// `(substeps, J1-J3)` of the noise-free RCHP tracking run.
+    pub convergence: Vec<(u32, TrackingMetrics)>,
+    pub nominal: Vec<Nominal>,
+    pub theta: Vec<ThetaRun>,
+    pub campaign: Option<CampaignRun>,
+    pub sensitivity: Option<Sensitivity>,
+    pub elapsed_s: f64,
+    pub threads: usize,
+}
+
+// ---- running ----
 
 fn load(dist: &Path, name: &str) -> Result<(SystemDescription, FmuSource)> {
     SystemDescription::load(&dist.join(name)).with_context(|| {
@@ -155,140 +359,99 @@ fn run_one(desc: &SystemDescription, source: &FmuSource, spec: &RunSpec) -> Resu
     })
 }
 
-fn fmt_diff(ours: f64, paper: f64) -> String {
-    if paper.is_finite() {
-        format!("{ours:.4} | {paper:.4} | {:+.4}", ours - paper)
-    } else {
-        format!("{ours:.4} | - | -")
-    }
-}
-
-/// One finished robustness trial.
-#[derive(Debug, Clone)]
-struct Trial {
-    key: String,
-    config: String,
-    record: String,
-    controller: String,
-    seed: i32,
-    metrics: Vec<(String, f64)>,
-}
-
-impl Trial {
-    fn to_line(&self) -> String {
-        let m: serde_json::Map<String, serde_json::Value> = self
-            .metrics
-            .iter()
-            .map(|(k, v)| (k.clone(), serde_json::json!(v)))
-            .collect();
-        serde_json::json!({"key": self.key, "config": self.config, "record": self.record, "controller": self.controller, "seed": self.seed, "metrics": m}).to_string()
-    }
-
-    fn from_line(line: &str) -> Option<Self> {
-        let v: serde_json::Value = serde_json::from_str(line).ok()?;
-        let metrics = v["metrics"]
-            .as_object()?
-            .iter()
-            .map(|(k, x)| (k.clone(), x.as_f64().unwrap_or(f64::NAN)))
-            .collect();
-        Some(Trial {
-            key: v["key"].as_str()?.into(),
-            config: v["config"].as_str()?.into(),
-            record: v["record"].as_str()?.into(),
-            controller: v["controller"].as_str()?.into(),
-            seed: v["seed"].as_i64()? as i32,
-            metrics,
-        })
-    }
-}
-
-fn mean_sd(v: &[f64]) -> (f64, f64) {
-    let n = v.len() as f64;
-    let m = v.iter().sum::<f64>() / n;
-    let sd = if v.len() > 1 {
-        (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
-    } else {
-        f64::NAN
-    };
-    (m, sd)
+fn kobe_tracking(
+    desc: &SystemDescription,
+    src: &FmuSource,
+    spec: &RunSpec,
+) -> Result<(TrackingMetrics, Recording)> {
+    let rec = run_one(desc, src, spec)?;
+    let m = tracking_metrics(&rec.columns(), "target", "plant", marths_benchmark::FS_HZ)?;
+    Ok((m, rec))
 }
 
 /// Runs the whole study and writes `out/report.md` with its figures and CSV tables.
 pub fn reproduce(opts: &ReproduceOptions, mut log: impl FnMut(&str)) -> Result<PathBuf> {
-    let started = std::time::Instant::now();
+    let started = Instant::now();
     std::fs::create_dir_all(&opts.out)
         .with_context(|| format!("creating {}", opts.out.display()))?;
-    let mut md = String::new();
-    writeln!(
-        md,
-        "# marths: reproduction of Xie et al. (2025), RCHP on the maRTHS benchmark\n"
-    )?;
-    writeln!(
-        md,
-        "Generated by `marths reproduce`. Every number below was computed by this run through the three FMUs (dist/), except the paper's, quoted from its Tables 1-2 and section 4. Configurations: **lab** = controller and plant at 1024 Hz (a digital controller as in a laboratory); **paper** = controller and plant at 16 x 1024 Hz with the target at 1024 Hz (approximates the paper's continuous-time Simulink loop).\n"
-    )?;
-
-    // Design (section 4).
     log("design");
+    let design = design(opts)?;
+    let tracking = load(&opts.dist, "tracking.ssp")?;
+    let bench = load(&opts.dist, "benchmark.ssp")?;
+    let table1 = table1(opts, &tracking, &mut log)?;
+    log("table 1, convergence of the noise-free RCHP loop");
+    let convergence = convergence(&tracking)?;
+    let nominal = nominal(opts, &bench, &mut log)?;
+    log("theta investigation");
+    let theta = theta(opts, &bench)?;
+    let campaign = if opts.no_campaign {
+        None
+    } else {
+        Some(campaign(opts, &nominal, &mut log)?)
+    };
+    let sensitivity = if !opts.no_sensitivity && opts.configs.contains(&LAB) {
+        log("sensitivity to the uncertain roots, lab");
+        let trials = lab_el_centro_rchp_trials(opts)?;
+        Some(sensitivity(opts, &bench, &design.tau, &trials)?)
+    } else {
+        None
+    };
+    let data = Reproduction {
+        design,
+        table1,
+        convergence,
+        nominal,
+        theta,
+        campaign,
+        sensitivity,
+        elapsed_s: started.elapsed().as_secs_f64(),
+        threads: opts.threads,
+    };
+    let path = opts.out.join("report.md");
+    write_atomic(&path, &report::render(&data)?)?;
+    Ok(path)
+}
+
+/// Section 1: the RCHP design, its figures and `design/design.json`.
+fn design(opts: &ReproduceOptions) -> Result<DesignSection> {
     let plant = marths_controller_model::design::benchmark_plant_ss();
     let design = DesignReport::new(&plant, &marths_control::rchp::RchpSpec::paper())?;
-    let figs = design.write_figures(&opts.out.join("design"))?;
-    writeln!(
-        md,
-        "## 1. Design (paper section 4)\n\n```\n{}```\n",
-        design.text()
-    )?;
-    for f in figs {
-        writeln!(
-            md,
-            "![{}](design/{})\n",
-            f.file_stem().unwrap().to_string_lossy(),
-            f.file_name().unwrap().to_string_lossy()
-        )?;
-    }
-    crate::engine::run::write_atomic(
-        &opts.out.join("design/design.json"),
+    let dir = opts.out.join("design");
+    let figures = design.write_figures(&dir)?;
+    write_atomic(
+        &dir.join("design.json"),
         &serde_json::to_string_pretty(&design.to_json())?,
     )?;
+    Ok(DesignSection {
+        text: design.text(),
+        figures: figures
+            .iter()
+            .map(|f| f.file_name().unwrap_or_default().to_string_lossy().into())
+            .collect(),
+        tau: design.design.tau.clone(),
+    })
+}
 
-    let (tracking_desc, tracking_src) = load(&opts.dist, "tracking.ssp")?;
-    let (bench_desc, bench_src) = load(&opts.dist, "benchmark.ssp")?;
-    let modes = [
-        ("LQG", ControllerMode::Lqg),
-        ("H-infinity", ControllerMode::Hinf),
-        ("RCHP", ControllerMode::Rchp),
+/// Section 2: Table 1 (Kobe-driven target, nominal plant) per configuration, Fig. 10 and
+/// `table1.csv`.
+fn table1(
+    opts: &ReproduceOptions,
+    (desc, src): &(SystemDescription, FmuSource),
+    log: &mut impl FnMut(&str),
+) -> Result<Vec<Table1>> {
+    let runs: Vec<(&str, bool, ControllerMode)> = vec![
+        ("LQG", true, ControllerMode::Lqg),
+        ("H-infinity", true, ControllerMode::Hinf),
+        ("RCHP", true, ControllerMode::Rchp),
+        ("RCHP", false, ControllerMode::Rchp),
     ];
-
-    // Table 1.
-    writeln!(
-        md,
-        "## 2. Table 1: tracking the Kobe-driven target (nominal plant)\n"
-    )?;
-    writeln!(
-        md,
-        "The target is the reference structure's actuator targets under Kobe x 0.4; controller and plant track it without force feedback. Columns: this project | paper | difference. J1 has the benchmark's one-sample resolution (0.9766 ms).\n"
-    )?;
-    let mut table1_csv = String::from("config,controller,noise,J1_1,J1_2,J2_1,J2_2,J3_1,J3_2\n");
+    let mut tables = Vec::new();
+    let mut csv = String::from("config,controller,noise,J1_1,J1_2,J2_1,J2_2,J3_1,J3_2\n");
     for cfg in &opts.configs {
         log(&format!("table 1, {}", cfg.name));
-        writeln!(md, "### {} configuration\n", cfg.name)?;
-        writeln!(
-            md,
-            "| controller | J1 a1 (ms) | J1 a2 (ms) | J2 a1 (%) | J2 a2 (%) | J3 a1 (%) | J3 a2 (%) |\n|---|---|---|---|---|---|---|"
-        )?;
-        let mut fig_series: Vec<(String, Recording)> = Vec::new();
-        let runs: Vec<(String, bool, ControllerMode)> = modes
-            .iter()
-            .map(|(l, m)| (l.to_string(), true, *m))
-            .chain(std::iter::once((
-                "RCHP".to_string(),
-                false,
-                ControllerMode::Rchp,
-            )))
-            .collect();
-        let results: Vec<Result<(String, bool, TrackingMetrics, Recording)>> = runs
+        let results: Vec<Result<(TrackingMetrics, Recording)>> = runs
             .par_iter()
-            .map(|(label, noise, mode)| {
+            .map(|(_, noise, mode)| {
                 let spec = RunSpec {
                     controller: *mode,
                     record: "kobe".into(),
@@ -296,121 +459,44 @@ pub fn reproduce(opts: &ReproduceOptions, mut log: impl FnMut(&str)) -> Result<P
                     substeps: cfg.substeps,
                     ..RunSpec::default()
                 };
-                let rec = run_one(&tracking_desc, &tracking_src, &spec)?;
-                let m =
-                    tracking_metrics(&rec.columns(), "target", "plant", marths_benchmark::FS_HZ)?;
-                Ok((label.clone(), *noise, m, rec))
+                kobe_tracking(desc, src, &spec)
             })
             .collect();
-        for r in results {
-            let (label, noise, m, rec) = r?;
-            let paper = PAPER_TABLE1
-                .iter()
-                .find(|(l, _)| *l == label)
-                .map(|(_, v)| *v);
-            let cell = |k: usize, a: usize| {
-                let ours = [m.j1_ms, m.j2, m.j3][k][a];
-                match (noise, paper) {
-                    (true, Some(p)) => fmt_diff(ours, p[k][a]).replace(" | ", " / "),
-                    _ => format!("{ours:.4}"),
-                }
-            };
-            let name = if noise {
-                label.clone()
-            } else {
-                format!("{label} (no noise)")
-            };
+        let mut rows = Vec::new();
+        let mut noisy: Vec<(String, Recording)> = Vec::new();
+        for ((label, noise, _), r) in runs.iter().zip(results) {
+            let (m, rec) = r?;
             writeln!(
-                md,
-                "| {name} | {} | {} | {} | {} | {} | {} |",
-                cell(0, 0),
-                cell(0, 1),
-                cell(1, 0),
-                cell(1, 1),
-                cell(2, 0),
-                cell(2, 1)
-            )?;
-            writeln!(
-                table1_csv,
+                csv,
                 "{},{label},{noise},{},{},{},{},{},{}",
                 cfg.name, m.j1_ms[0], m.j1_ms[1], m.j2[0], m.j2[1], m.j3[0], m.j3[1]
             )?;
-            if noise {
-                fig_series.push((label, rec));
-            }
-        }
-        writeln!(
-            md,
-            "\nCells: this project / paper / difference. Without noise the paper quotes RCHP actuator 2 J2 = 0.0949 % and J3 = 0.1438 % (\"as low as\").\n"
-        )?;
-        // Fig. 10: tracking time histories near the peak.
-        let mut panels = Vec::new();
-        for a in 1..=2 {
-            let (_, first) = &fig_series[0];
-            let xt = first
-                .column(&format!("target.x_target_{a}"))
-                .context("target column")?;
-            let pk = xt
-                .iter()
-                .enumerate()
-                .max_by(|x, y| x.1.abs().total_cmp(&y.1.abs()))
-                .map(|(i, _)| i)
-                .unwrap_or(0);
-            let (lo, hi) = (pk.saturating_sub(100), (pk + 100).min(xt.len()));
-            let t = &first.time;
-            let mut series = vec![Series::new(
-                "target",
-                t[lo..hi]
-                    .iter()
-                    .copied()
-                    .zip(xt[lo..hi].iter().copied())
-                    .collect(),
-                GREY,
-            )];
-            for ((label, rec), color) in fig_series.iter().zip([ORANGE, GREEN, BLUE]) {
-                let xm = rec
-                    .column(&format!("plant.x_meas_{a}"))
-                    .context("measured column")?;
-                series.push(Series::new(
-                    label.clone(),
-                    t[lo..hi]
-                        .iter()
-                        .copied()
-                        .zip(xm[lo..hi].iter().copied())
-                        .collect(),
-                    color,
-                ));
-            }
-            panels.push(Panel {
-                title: format!("Fig. 10 ({}): actuator {a} near its peak", cfg.name),
-                x_label: "time (s)".into(),
-                y_label: "displacement (mm)".into(),
-                log_x: false,
-                series,
+            rows.push(Table1Row {
+                controller: label.to_string(),
+                noise: *noise,
+                metrics: m,
             });
+            if *noise {
+                noisy.push((label.to_string(), rec));
+            }
         }
-        let f = format!("fig10_tracking_{}.png", cfg.name);
-        write_png(&opts.out.join(&f), 1200, 460, 1, 2, &panels)?;
-        writeln!(md, "![Fig. 10 {}]({f})\n", cfg.name)?;
+        let figure = format!("fig10_tracking_{}.png", cfg.name);
+        report::write_fig10(&opts.out.join(&figure), cfg.name, &noisy)?;
+        tables.push(Table1 {
+            config: *cfg,
+            rows,
+            figure,
+        });
     }
-    crate::engine::run::write_atomic(&opts.out.join("table1.csv"), &table1_csv)?;
-    // The noise-free RCHP numbers converge to the paper's as the loop approaches continuous time.
-    log("table 1, convergence of the noise-free RCHP loop");
-    writeln!(
-        md,
-        "### Noise-free RCHP against the loop's sample rate
-"
-    )?;
-    writeln!(
-        md,
-        "The paper quotes RCHP actuator 2 without noise as J2 = 0.0949 %, J3 = 0.1438 %. These small residuals are sensitive to how closely the simulated loop approaches the paper's continuous-time one; with controller and plant stepped `substeps` times per 1/1024 s (target still at 1024 Hz):\n"
-    )?;
-    writeln!(
-        md,
-        "| substeps | J2 a1 (%) | J2 a2 (%) | J3 a1 (%) | J3 a2 (%) | J2 a2 vs paper | J3 a2 vs paper |\n|---|---|---|---|---|---|---|"
-    )?;
-    let levels = [1u32, 4, 16, 32, 64];
-    let rows: Vec<Result<(u32, TrackingMetrics)>> = levels
+    write_atomic(&opts.out.join("table1.csv"), &csv)?;
+    Ok(tables)
+}
+
+/// The noise-free RCHP tracking run at 1, 4, 16, 32 and 64 substeps.
+fn convergence(
+    (desc, src): &(SystemDescription, FmuSource),
+) -> Result<Vec<(u32, TrackingMetrics)>> {
+    [1u32, 4, 16, 32, 64]
         .par_iter()
         .map(|&n| {
             let spec = RunSpec {
@@ -419,335 +505,142 @@ pub fn reproduce(opts: &ReproduceOptions, mut log: impl FnMut(&str)) -> Result<P
                 substeps: n,
                 ..RunSpec::default()
             };
-            let rec = run_one(&tracking_desc, &tracking_src, &spec)?;
-            Ok((
-                n,
-                tracking_metrics(&rec.columns(), "target", "plant", marths_benchmark::FS_HZ)?,
-            ))
+            Ok((n, kobe_tracking(desc, src, &spec)?.0))
         })
-        .collect();
-    for r in rows {
-        let (n, m) = r?;
-        writeln!(
-            md,
-            "| {n} | {:.4} | {:.4} | {:.4} | {:.4} | {:+.1} % | {:+.1} % |",
-            m.j2[0],
-            m.j2[1],
-            m.j3[0],
-            m.j3[1],
-            100.0 * (m.j2[1] / 0.0949 - 1.0),
-            100.0 * (m.j3[1] / 0.1438 - 1.0)
-        )?;
-    }
-    writeln!(
-        md,
-        "\nThe paper's values are the continuous-time limit: the 16-substep \"paper\" configuration is not yet converged for these small residuals (the noisy Table 1 numbers above are).\n"
-    )?;
+        .collect()
+}
 
-    // Nominal virtual RTHS (Fig. 11-13, Table 2 nominal rows).
-    writeln!(
-        md,
-        "## 3. Nominal virtual RTHS (Table 2 nominal rows, Fig. 11-13)\n"
-    )?;
-    let mut nominal_csv = String::from("config,record,controller");
+/// Section 3: the nominal virtual RTHS per configuration, Fig. 11-13 and `nominal.csv`.
+fn nominal(
+    opts: &ReproduceOptions,
+    (desc, src): &(SystemDescription, FmuSource),
+    log: &mut impl FnMut(&str),
+) -> Result<Vec<Nominal>> {
+    let mut csv = String::from("config,record,controller");
     for (k, _) in Metrics::named_keys() {
-        write!(nominal_csv, ",{k}")?;
+        write!(csv, ",{k}")?;
     }
-    nominal_csv.push('\n');
-    let mut nominal: BTreeMap<(String, String, String), Metrics> = BTreeMap::new();
+    csv.push('\n');
+    let jobs: Vec<(&str, &str, ControllerMode)> = RECORDS
+        .iter()
+        .flat_map(|r| STUDY_CONTROLLERS.map(|(label, mode)| (*r, label, mode)))
+        .collect();
+    let mut sections = Vec::new();
     for cfg in &opts.configs {
         log(&format!("nominal vRTHS, {}", cfg.name));
-        let jobs: Vec<(&str, &str, ControllerMode)> = RECORDS
-            .iter()
-            .flat_map(|r| {
-                [
-                    (*r, "RCHP", ControllerMode::Rchp),
-                    (*r, "LQG", ControllerMode::Lqg),
-                ]
-            })
-            .collect();
-        let results: Vec<Result<(String, String, Metrics, Recording)>> = jobs
+        let results: Vec<Result<(Metrics, Recording)>> = jobs
             .par_iter()
-            .map(|(record, label, mode)| {
+            .map(|(record, _, mode)| {
                 let spec = RunSpec {
                     controller: *mode,
                     record: record.to_string(),
                     substeps: cfg.substeps,
                     ..RunSpec::default()
                 };
-                let rec = run_one(&bench_desc, &bench_src, &spec)?;
-                let m = crate::engine::run::benchmark_metrics(&rec)?;
-                Ok((record.to_string(), label.to_string(), m, rec))
+                let rec = run_one(desc, src, &spec)?;
+                Ok((benchmark_metrics(&rec)?, rec))
             })
             .collect();
+        let mut runs = Vec::new();
         let mut recs: Vec<(String, String, Recording)> = Vec::new();
-        for r in results {
-            let (record, label, m, rec) = r?;
-            write!(nominal_csv, "{},{record},{label}", cfg.name)?;
+        for ((record, label, _), r) in jobs.iter().zip(results) {
+            let (m, rec) = r?;
+            write!(csv, "{},{record},{label}", cfg.name)?;
             for (_, v) in m.named() {
-                write!(nominal_csv, ",{v}")?;
+                write!(csv, ",{v}")?;
             }
-            nominal_csv.push('\n');
-            nominal.insert((cfg.name.to_string(), record.clone(), label.clone()), m);
-            recs.push((record, label, rec));
+            csv.push('\n');
+            runs.push((record.to_string(), label.to_string(), m));
+            recs.push((record.to_string(), label.to_string(), rec));
         }
-        writeln!(
-            md,
-            "### {} configuration: J7-J10 against the paper's Table 2 (this project / paper / difference, %)\n",
-            cfg.name
-        )?;
-        writeln!(
-            md,
-            "| record | controller | J7 x | J7 theta | J8 x2 | J8 theta2 | J8 x3 | J8 theta3 | J9 x | J9 theta | J10 x2 | J10 theta2 | J10 x3 | J10 theta3 |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
-        )?;
-        for record in RECORDS {
-            for label in ["RCHP", "LQG"] {
-                let m = nominal[&(cfg.name.to_string(), record.to_string(), label.to_string())];
-                let (p7, p8, p9, p10) = paper_table2(record, label).expect("paper values");
-                let ours: Vec<f64> =
-                    m.j7.iter()
-                        .chain(&m.j8)
-                        .chain(&m.j9)
-                        .chain(&m.j10)
-                        .copied()
-                        .collect();
-                let paper: Vec<f64> = p7
-                    .iter()
-                    .chain(&p8)
-                    .chain(&p9)
-                    .chain(&p10)
-                    .copied()
-                    .collect();
-                let cells: Vec<String> = ours
-                    .iter()
-                    .zip(&paper)
-                    .map(|(o, p)| format!("{o:.2} / {p:.2} / {:+.2}", o - p))
-                    .collect();
-                writeln!(md, "| {record} | {label} | {} |", cells.join(" | "))?;
-            }
-        }
-        writeln!(
-            md,
-            "\n| record | controller | J1 a1 | J1 a2 | J2 a1 | J2 a2 | J3 a1 | J3 a2 | J4 a1 | J4 a2 | J5 x | J5 theta | J6 x | J6 theta |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
-        )?;
-        for record in RECORDS {
-            for label in ["RCHP", "LQG"] {
-                let m = nominal[&(cfg.name.to_string(), record.to_string(), label.to_string())];
-                let v: Vec<String> = m
-                    .j1_ms
-                    .iter()
-                    .chain(&m.j2)
-                    .chain(&m.j3)
-                    .chain(&m.j4_ms)
-                    .chain(&m.j5)
-                    .chain(&m.j6)
-                    .map(|x| format!("{x:.3}"))
-                    .collect();
-                writeln!(md, "| {record} | {label} | {} |", v.join(" | "))?;
-            }
-        }
-        writeln!(md)?;
-        // Fig. 11: El Centro actuator histories, LQG and RCHP.
-        for label in ["LQG", "RCHP"] {
-            let (_, _, rec) = recs
-                .iter()
-                .find(|(r, l, _)| r == "el-centro" && l == label)
-                .expect("el-centro run");
-            let dir = opts
-                .out
-                .join(format!("fig11_{}_{}", cfg.name, label.to_lowercase()));
-            let figs = crate::report::plot::write_run_figures(
-                rec,
-                "ns",
-                &dir,
-                &format!("{label}, El Centro ({})", cfg.name),
-            )?;
-            for f in figs {
-                writeln!(
-                    md,
-                    "![{label} {}]({}/{})\n",
-                    cfg.name,
-                    dir.file_name().unwrap().to_string_lossy(),
-                    f.file_name().unwrap().to_string_lossy()
-                )?;
-            }
-        }
-        // Fig. 12: synchronisation subspace plots, all records, actuator 1 and 2.
-        let mut panels = Vec::new();
-        for record in RECORDS {
-            for a in 1..=2 {
-                let mut series = Vec::new();
-                let mut peak: f64 = 0.0;
-                for (label, color) in [("LQG", ORANGE), ("RCHP", BLUE)] {
-                    let (_, _, rec) = recs
-                        .iter()
-                        .find(|(r, l, _)| r == record && l == label)
-                        .expect("run");
-                    let xt = rec.column(&format!("ns.x_target_{a}")).context("target")?;
-                    let xm = rec
-                        .column(&format!("plant.x_meas_{a}"))
-                        .context("measured")?;
-                    peak = peak.max(xt.iter().fold(0.0, |m, v| m.max(v.abs())));
-                    series.push(Series::new(label, xt.into_iter().zip(xm).collect(), color));
-                }
-                series.push(
-                    Series::new("45 degrees", vec![(-peak, -peak), (peak, peak)], RED).dashed(),
-                );
-                panels.push(Panel {
-                    title: format!("{record}, actuator {a}"),
-                    x_label: "target (mm)".into(),
-                    y_label: "measured (mm)".into(),
-                    log_x: false,
-                    series,
-                });
-            }
-        }
-        let f = format!("fig12_synchronisation_{}.png", cfg.name);
-        write_png(&opts.out.join(&f), 1100, 1350, 3, 2, &panels)?;
-        writeln!(md, "![Fig. 12 {}]({f})\n", cfg.name)?;
-        // Fig. 13: the 24 metrics, LQG and RCHP, per record (lines with the metric index on x).
-        let mut panels = Vec::new();
-        for record in RECORDS {
-            let mut series = Vec::new();
-            for (label, color) in [("LQG", ORANGE), ("RCHP", BLUE)] {
-                let m = nominal[&(cfg.name.to_string(), record.to_string(), label.to_string())];
-                let pts: Vec<(f64, f64)> = m
-                    .named()
-                    .iter()
-                    .enumerate()
-                    .filter(|(_, (k, _))| !k.starts_with("J1_") && !k.starts_with("J4_"))
-                    .map(|(i, (_, v))| (i as f64, *v))
-                    .collect();
-                series.push(Series::new(
-                    format!("{label} (J2, J3, J5-J10; %)"),
-                    pts,
-                    color,
-                ));
-            }
-            panels.push(Panel {
-                title: format!("Fig. 13 ({}): {record}", cfg.name),
-                x_label: "criterion index (J2_1 ... J10_theta3)".into(),
-                y_label: "value (%)".into(),
-                log_x: false,
-                series,
-            });
-        }
-        let f = format!("fig13_metrics_{}.png", cfg.name);
-        write_png(&opts.out.join(&f), 1200, 1100, 3, 1, &panels)?;
-        writeln!(md, "![Fig. 13 {}]({f})\n", cfg.name)?;
+        let fig11 = report::write_fig11(&opts.out, cfg.name, &recs)?;
+        let fig12 = format!("fig12_synchronisation_{}.png", cfg.name);
+        report::write_fig12(&opts.out.join(&fig12), &recs)?;
+        let fig13 = format!("fig13_metrics_{}.png", cfg.name);
+        report::write_fig13(&opts.out.join(&fig13), cfg.name, &runs)?;
+        sections.push(Nominal {
+            config: *cfg,
+            runs,
+            fig11,
+            fig12,
+            fig13,
+        });
     }
-    crate::engine::run::write_atomic(&opts.out.join("nominal.csv"), &nominal_csv)?;
+    write_atomic(&opts.out.join("nominal.csv"), &csv)?;
+    Ok(sections)
+}
 
-    // The rotation's J7/J9: investigation.
-    writeln!(md, "## 4. Why J7 and J9 for theta differ from the paper\n")?;
-    log("theta investigation");
-    let mut inv = String::new();
-    writeln!(
-        inv,
-        "| configuration | run | J7 x | J7 theta | J9 x | J9 theta |\n|---|---|---|---|---|---|"
-    )?;
+/// Section 4: El Centro RCHP with noise, without noise, and with the Kalman estimator.
+fn theta(
+    opts: &ReproduceOptions,
+    (desc, src): &(SystemDescription, FmuSource),
+) -> Result<Vec<ThetaRun>> {
+    let mut out = Vec::new();
     for cfg in &opts.configs {
+        let base = RunSpec {
+            substeps: cfg.substeps,
+            ..RunSpec::default()
+        };
         let variants: Vec<(&str, RunSpec)> = vec![
-            (
-                "RCHP, noise (nominal run)",
-                RunSpec {
-                    substeps: cfg.substeps,
-                    ..RunSpec::default()
-                },
-            ),
+            ("RCHP, noise (nominal run)", base.clone()),
             (
                 "RCHP, no sensor noise",
                 RunSpec {
-                    substeps: cfg.substeps,
                     noise: false,
-                    ..RunSpec::default()
+                    ..base.clone()
                 },
             ),
             (
                 "RCHP, Kalman estimator for the interface",
                 RunSpec {
-                    substeps: cfg.substeps,
                     overrides: vec![("plant".into(), "estimator".into(), "1".into())],
-                    ..RunSpec::default()
+                    ..base.clone()
                 },
             ),
         ];
-        let rows: Vec<Result<(String, Metrics)>> = variants
+        let runs: Vec<Result<Metrics>> = variants
             .par_iter()
-            .map(|(label, spec)| {
-                let rec = run_one(&bench_desc, &bench_src, spec)?;
-                Ok((
-                    label.to_string(),
-                    crate::engine::run::benchmark_metrics(&rec)?,
-                ))
-            })
+            .map(|(_, spec)| benchmark_metrics(&run_one(desc, src, spec)?))
             .collect();
-        for r in rows {
-            let (label, m) = r?;
-            writeln!(
-                inv,
-                "| {} | {label} | {:.2} | {:.2} | {:.2} | {:.2} |",
-                cfg.name, m.j7[0], m.j7[1], m.j9[0], m.j9[1]
-            )?;
+        for ((label, _), m) in variants.iter().zip(runs) {
+            out.push(ThetaRun {
+                config: *cfg,
+                run: label.to_string(),
+                metrics: m?,
+            });
         }
     }
-    writeln!(
-        md,
-        "El Centro. The paper's RCHP values: J7 = 9.65 / 6.48, J9 = 7.91 / 5.56.\n\n{inv}"
-    )?;
-    writeln!(
-        md,
-        "The interface rotation is rebuilt from the difference of the two measured actuator displacements, theta = asin((x1 - x2) / (2 dv sin alpha2)), with 2 dv sin alpha2 = 0.254 m: each actuator's 0.0124 mm of sensor noise becomes sqrt(2) x 0.0124 / 254 = 6.9e-5 rad of rotation noise, about 0.7 % of El Centro's peak interface rotation (1.0e-2 rad), while x takes the mean-like combination and sees far less. The rows above separate the contributions: without noise J7 theta falls to the floor set by the specimen mismatch (the 5-DOF specimen differs from the ideal PS removed from the reference); with the plant's steady-state Kalman estimator the noise contribution shrinks. The paper does not say which estimate of the interface its J7/J9 use; the benchmark's Simulink model reconstructs it from the (Kalman-)estimated actuator displacements.\n"
-    )?;
-
-    // Robustness study.
-    let mut lab_trials: Option<Vec<Trial>> = None;
-    if !opts.no_campaign {
-        for cfg in &opts.configs {
-            let trials = campaign(
-                opts,
-                cfg,
-                &bench_desc,
-                &bench_src,
-                &nominal,
-                &mut md,
-                &mut log,
-            )?;
-            if *cfg == LAB {
-                lab_trials = Some(trials);
-            }
-        }
-    }
-    // Sensitivity to each uncertain root (lab configuration). It follows the lab campaign so that
-    // its SD can be compared; without a campaign in this run, an earlier run's trials are used.
-    if !opts.no_sensitivity && opts.configs.contains(&LAB) {
-        let trials = match lab_trials {
-            Some(t) => t,
-            None => load_trials(&campaign_dir(opts, &LAB).join("trials.jsonl"))?,
-        };
-        sensitivity(
-            opts,
-            &bench_desc,
-            &bench_src,
-            &design.design.tau,
-            &trials,
-            &mut md,
-            &mut log,
-        )?;
-    }
-    let elapsed = started.elapsed().as_secs_f64();
-    writeln!(
-        md,
-        "---\nThe whole study took {elapsed:.0} s of wall time on {} threads.\n",
-        opts.threads
-    )?;
-    let report = opts.out.join("report.md");
-    crate::engine::run::write_atomic(&report, &md)?;
-    Ok(report)
+    Ok(out)
 }
 
-/// The folder of a configuration's robustness study.
-fn campaign_dir(opts: &ReproduceOptions, cfg: &Config) -> PathBuf {
+/// The robustness study `reproduce` runs: `studies/paper.toml` with the options applied.
+pub fn robustness_study(opts: &ReproduceOptions) -> Result<Study> {
+    if opts.trials == 0 {
+        bail!("--trials 0: give at least one trial (or --no-campaign to skip the study)");
+    }
+    let study = Study::parse(PAPER_STUDY, "studies/paper.toml", Path::new("."))?;
+    study.modified(|d| {
+        d.plants.count = opts.trials as u32;
+        d.configs
+            .retain(|c| opts.configs.iter().any(|k| k.name == c.name));
+        if opts.vary_noise {
+            d.noise.realisation = Realisation::PerTrial;
+            d.noise.seed = 1000;
+        }
+    })
+}
+
+/// The campaign folder of the robustness study.
+fn campaign_folder(opts: &ReproduceOptions) -> &'static str {
+    if opts.vary_noise {
+        "campaign_varied_noise"
+    } else {
+        "campaign"
+    }
+}
+
+/// The folder of a configuration's `table2.csv`.
+fn table2_dir(opts: &ReproduceOptions, cfg: &Config) -> PathBuf {
     opts.out.join(if opts.vary_noise {
         format!("campaign_{}_varied_noise", cfg.name)
     } else {
@@ -755,327 +648,214 @@ fn campaign_dir(opts: &ReproduceOptions, cfg: &Config) -> PathBuf {
     })
 }
 
-/// The finished trials in a `trials.jsonl` (none when the file does not exist).
-fn load_trials(path: &Path) -> Result<Vec<Trial>> {
-    let mut done = Vec::new();
-    if let Ok(f) = std::fs::File::open(path) {
-        for line in std::io::BufReader::new(f).lines() {
-            if let Some(t) =
-                Trial::from_line(&line.with_context(|| format!("reading {}", path.display()))?)
-            {
-                done.push(t);
-            }
-        }
-    }
-    Ok(done)
-}
-
-/// The robustness study of one configuration (section 5); returns every finished trial.
+/// Section 5: the robustness study through the campaign engine (whole, resumable, merged into
+/// `campaign/summary/`), Table 2's statistics and Fig. 14 per configuration, `table2.csv`.
 fn campaign(
     opts: &ReproduceOptions,
-    cfg: &Config,
-    desc: &SystemDescription,
-    src: &FmuSource,
-    nominal: &BTreeMap<(String, String, String), Metrics>,
-    md: &mut String,
+    nominal: &[Nominal],
     log: &mut impl FnMut(&str),
-) -> Result<Vec<Trial>> {
-    let dir = campaign_dir(opts, cfg);
-    std::fs::create_dir_all(&dir)?;
-    let path = dir.join("trials.jsonl");
-    // Resume: keep every finished trial.
-    let mut done = load_trials(&path)?;
-    let have: HashSet<String> = done.iter().map(|t| t.key.clone()).collect();
-    let mut todo = Vec::new();
-    for record in RECORDS {
-        for (label, mode) in [("RCHP", ControllerMode::Rchp), ("LQG", ControllerMode::Lqg)] {
-            for seed in 0..opts.trials as i32 {
-                let key = format!("{}/{record}/{label}/{seed}", cfg.name);
-                if !have.contains(&key) {
-                    todo.push((key, record, label, mode, seed));
-                }
-            }
-        }
-    }
+) -> Result<CampaignRun> {
+    let study = robustness_study(opts)?;
+    let folder = campaign_folder(opts);
+    let dir = opts.out.join(folder);
     log(&format!(
-        "robustness study, {}: {} trials done, {} to run",
-        cfg.name,
-        done.len(),
-        todo.len()
+        "robustness study '{}' ({} trials) in {}",
+        study.name,
+        study.len(),
+        dir.display()
     ));
-    let file = Mutex::new(
-        std::fs::OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(&path)
-            .with_context(|| format!("opening {}", path.display()))?,
-    );
-    let finished = std::sync::atomic::AtomicUsize::new(0);
-    let total = todo.len();
-    let started = std::time::Instant::now();
-    let new: Vec<Result<Trial>> = todo
-        .par_iter()
-        .map(|(key, record, label, mode, seed)| {
-            let noise_seed = if opts.vary_noise {
-                1000 + *seed
-            } else {
-                RunSpec::default().noise_seed
-            };
-            let spec = RunSpec {
-                controller: *mode,
-                record: record.to_string(),
-                uncertain: true,
-                plant_seed: *seed,
-                noise_seed,
-                substeps: cfg.substeps,
-                ..RunSpec::default()
-            };
-            let rec = run_one(desc, src, &spec)?;
-            let m = crate::engine::run::benchmark_metrics(&rec)?;
-            let t = Trial {
-                key: key.clone(),
-                config: cfg.name.into(),
-                record: record.to_string(),
-                controller: label.to_string(),
-                seed: *seed,
-                metrics: m.named(),
-            };
-            let mut f = file.lock().unwrap_or_else(|e| e.into_inner());
-            writeln!(f, "{}", t.to_line())?;
-            f.flush()?;
-            let k = finished.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-            if k.is_multiple_of(50) || k == total {
-                eprintln!(
-                    "  {} trials of {total} ({:.0} s)",
-                    k,
-                    started.elapsed().as_secs_f64()
-                );
-            }
-            Ok(t)
-        })
-        .collect();
-    for t in new {
-        done.push(t?);
+    let summary = runner::run(
+        &study,
+        &RunOptions {
+            dir: dir.clone(),
+            shard: Shard::WHOLE,
+            threads: opts.threads,
+            quiet: false,
+            dist: opts.dist.clone(),
+            reference_cache: true,
+        },
+    )?;
+    log(&summary.line());
+    let collected = merge::collect(std::slice::from_ref(&dir))?;
+    merge::write_merged(&collected, &dir.join("summary"))?;
+    let groups = merge::groups(&collected);
+    let mut sections = Vec::new();
+    for cfg in &opts.configs {
+        sections.push(campaign_section(
+            opts,
+            cfg,
+            &collected.trials,
+            &groups,
+            nominal,
+        )?);
     }
-    let campaign_s = started.elapsed().as_secs_f64();
-    // Table 2: nominal / mean / SD.
-    writeln!(
-        md,
-        "## 5. Robustness study, {} configuration: {} uncertain-plant trials per record and controller\n",
-        cfg.name, opts.trials
-    )?;
-    let noise = if opts.vary_noise {
-        "its own sensor noise (noise seed = 1000 + trial number)"
-    } else {
-        "the same sensor-noise realisation (seed 123) as the nominal run, as the benchmark's fixed-seed noise block"
-    };
-    writeln!(
-        md,
-        "Each trial samples the benchmark's uncertainty model (plant seed = trial number) with {noise}. {} new trials ran in {campaign_s:.0} s (finished trials are kept in `{}/trials.jsonl`; an interrupted study resumes).\n",
-        total,
-        dir.file_name().unwrap_or_default().to_string_lossy()
-    )?;
-    let keys = [
-        "J7_x",
-        "J7_theta",
-        "J8_x2",
-        "J8_theta2",
-        "J8_x3",
-        "J8_theta3",
-        "J9_x",
-        "J9_theta",
-        "J10_x2",
-        "J10_theta2",
-        "J10_x3",
-        "J10_theta3",
-    ];
-    let mut csv = String::from("config,record,controller,metric,nominal,mean,sd,cv,min,max,n\n");
-    // RCHP J7, J8, J10 entries (J9 left out) beside the paper's SD column: (our SD, our SD/mean, paper).
-    let mut vs_paper: Vec<(f64, f64, f64)> = Vec::new();
-    // The largest RCHP SD: (SD, metric, record).
-    let mut largest_sd: Option<(f64, &str, &str)> = None;
-    writeln!(
-        md,
-        "| record | controller | row | {} |\n|---|---|---|{}",
-        keys.join(" | "),
-        "---|".repeat(keys.len())
-    )?;
-    for record in RECORDS {
-        for label in ["RCHP", "LQG"] {
-            let trials: Vec<&Trial> = done
-                .iter()
-                .filter(|t| t.record == record && t.controller == label && t.config == cfg.name)
-                .collect();
-            let nom = nominal.get(&(cfg.name.to_string(), record.to_string(), label.to_string()));
-            let paper_sd = if label == "RCHP" {
-                paper_rchp_sd(record)
-            } else {
-                None
-            };
-            let mut rows = [Vec::new(), Vec::new(), Vec::new(), Vec::new()];
-            for (i, &key) in keys.iter().enumerate() {
-                let v: Vec<f64> = trials
-                    .iter()
-                    .filter_map(|t| t.metrics.iter().find(|(k, _)| k == key).map(|(_, x)| *x))
-                    .collect();
-                let (m, sd) = mean_sd(&v);
-                let cv = sd / m;
-                let n = nom
-                    .map(|m| {
-                        m.named()
-                            .into_iter()
-                            .find(|(k, _)| k == key)
-                            .map(|(_, x)| x)
-                            .unwrap_or(f64::NAN)
-                    })
-                    .unwrap_or(f64::NAN);
-                let (lo, hi) = v
-                    .iter()
-                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
-                        (a.min(*x), b.max(*x))
-                    });
-                writeln!(
-                    csv,
-                    "{},{record},{label},{key},{n},{m},{sd},{cv},{lo},{hi},{}",
-                    cfg.name,
-                    v.len()
-                )?;
-                rows[0].push(format!("{n:.2}"));
-                rows[1].push(format!("{m:.2}"));
-                rows[2].push(format!("{sd:.3}"));
-                rows[3].push(format!("{cv:.3}"));
-                if label == "RCHP" && sd.is_finite() {
-                    if largest_sd.is_none_or(|(s, _, _)| sd > s) {
-                        largest_sd = Some((sd, key, record));
-                    }
-                    if let Some(p) = paper_sd
-                        && !key.starts_with("J9")
-                        && cv.is_finite()
-                    {
-                        vs_paper.push((sd, cv, p[i]));
-                    }
-                }
-            }
-            for (row, name) in rows.iter().zip(["nominal", "mean", "SD", "SD/mean"]) {
-                writeln!(md, "| {record} | {label} | {name} | {} |", row.join(" | "))?;
-            }
-            if label == "RCHP"
-                && let Some(p) = paper_rchp_sd(record)
-            {
-                writeln!(
-                    md,
-                    "| {record} | {label} | paper SD | {} |",
-                    p.iter()
-                        .map(|v| format!("{v:.3}"))
-                        .collect::<Vec<_>>()
-                        .join(" | ")
-                )?;
-            }
-        }
-    }
-    writeln!(
-        md,
-        "\nThe paper's RCHP standard deviations are at most 0.074 (LQG up to 1.344).\n"
-    )?;
-    writeln!(md, "{}\n", sd_definition_paragraph(largest_sd, &vs_paper))?;
-    // Tracking metrics: J2, J3 distributions vs the paper's bounds; Fig. 14.
-    writeln!(
-        md,
-        "| record | controller | max J2 a1 | max J2 a2 | max J3 a1 | max J3 a2 | max J5 x | max J5 theta | max J6 x | max J6 theta |\n|---|---|---|---|---|---|---|---|---|---|"
-    )?;
-    let mut panels = Vec::new();
-    for key in ["J2_1", "J2_2", "J3_1", "J3_2"] {
-        let mut series = Vec::new();
-        for (record, color) in RECORDS.iter().zip([BLUE, ORANGE, GREEN]) {
-            let mut v: Vec<f64> = done
-                .iter()
-                .filter(|t| t.record == *record && t.controller == "RCHP" && t.config == cfg.name)
-                .filter_map(|t| t.metrics.iter().find(|(k, _)| k == key).map(|(_, x)| *x))
-                .collect();
-            v.sort_by(f64::total_cmp);
-            let n = v.len() as f64;
-            series.push(Series::new(
-                format!("{record} CDF"),
-                v.iter()
-                    .enumerate()
-                    .map(|(i, x)| (*x, (i + 1) as f64 / n))
-                    .collect(),
-                color,
-            ));
-        }
-        let bound = if key.ends_with("_1") { 6.5 } else { 2.5 };
-        series.push(
-            Series::new(
-                format!("paper's bound {bound} %"),
-                vec![(bound, 0.0), (bound, 1.0)],
-                RED,
-            )
-            .dashed(),
-        );
-        panels.push(Panel {
-            title: format!("Fig. 14 ({}): RCHP {key}", cfg.name),
-            x_label: format!("{key} (%)"),
-            y_label: "cumulative fraction".into(),
-            log_x: false,
-            series,
-        });
-    }
-    for record in RECORDS {
-        for label in ["RCHP", "LQG"] {
-            let max = |key: &str| {
-                done.iter()
-                    .filter(|t| t.record == record && t.controller == label && t.config == cfg.name)
-                    .filter_map(|t| t.metrics.iter().find(|(k, _)| k == key).map(|(_, x)| *x))
-                    .fold(f64::NEG_INFINITY, f64::max)
-            };
-            let cells: Vec<String> = [
-                "J2_1", "J2_2", "J3_1", "J3_2", "J5_x", "J5_theta", "J6_x", "J6_theta",
-            ]
-            .iter()
-            .map(|k| format!("{:.3}", max(k)))
-            .collect();
-            writeln!(md, "| {record} | {label} | {} |", cells.join(" | "))?;
-        }
-    }
-    writeln!(
-        md,
-        "\nThe paper: RCHP J2, J3 < 6.5 % (actuator 1) and < 2.5 % (actuator 2); J5, J6 < 0.65 % (x) and < 3.1 % (theta).\n"
-    )?;
-    let f = format!("fig14_cdf_{}.png", cfg.name);
-    write_png(&opts.out.join(&f), 1100, 800, 2, 2, &panels)?;
-    writeln!(md, "![Fig. 14 {}]({f})\n", cfg.name)?;
-    crate::engine::run::write_atomic(&dir.join("table2.csv"), &csv)?;
-    Ok(done)
+    Ok(CampaignRun {
+        study: study.name.clone(),
+        hash: study.hash.clone(),
+        folder: folder.into(),
+        ran: summary.ran,
+        wall_s: summary.wall_s,
+        vary_noise: opts.vary_noise,
+        sections,
+    })
 }
 
-/// The paragraph after Table 2: our RCHP standard deviations against the paper's SD column, read
-/// as absolute standard deviations and as coefficients of variation (J7, J8, J10; J9 left out).
-fn sd_definition_paragraph(
-    largest_sd: Option<(f64, &str, &str)>,
-    vs_paper: &[(f64, f64, f64)],
-) -> String {
-    let fold = |v: &mut dyn Iterator<Item = f64>| {
+fn campaign_section(
+    opts: &ReproduceOptions,
+    cfg: &Config,
+    trials: &[TrialLine],
+    groups: &[Group],
+    nominal: &[Nominal],
+) -> Result<CampaignSection> {
+    let nominal = nominal.iter().find(|n| n.config == *cfg);
+    let mut out = Vec::new();
+    for record in RECORDS {
+        for (label, _) in STUDY_CONTROLLERS {
+            let g = groups
+                .iter()
+                .find(|g| g.config == cfg.name && g.record == record && g.controller == label)
+                .with_context(|| format!("the study has no group {}/{record}/{label}", cfg.name))?;
+            out.push(CampaignGroup {
+                record: record.into(),
+                controller: label.into(),
+                nominal: nominal.and_then(|n| n.metrics(record, label)).copied(),
+                stats: g.clone(),
+            });
+        }
+    }
+    let mut csv = String::from("config,record,controller,metric,nominal,mean,sd,cv,min,max,n\n");
+    for g in &out {
+        for key in TABLE2_KEYS {
+            let s = g.stats.stats(key).expect("every criterion");
+            let n = nominal_value(g.nominal.as_ref(), key);
+            writeln!(
+                csv,
+                "{},{},{},{key},{n},{},{},{},{},{},{}",
+                cfg.name, g.record, g.controller, s.mean, s.sd, s.cv, s.min, s.max, s.n
+            )?;
+        }
+    }
+    let dir = table2_dir(opts, cfg);
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    write_atomic(&dir.join("table2.csv"), &csv)?;
+    let failed = out
+        .iter()
+        .flat_map(|g| g.stats.ids.iter())
+        .filter(|&&i| trials[i].status == Status::Failed)
+        .map(|&i| trials[i].key.clone())
+        .collect();
+    let sd = sd_comparison(&out);
+    let figure = format!("fig14_cdf_{}.png", cfg.name);
+    let rchp: Vec<(String, Vec<Vec<f64>>)> = out
+        .iter()
+        .filter(|g| g.controller == "RCHP")
+        .map(|g| {
+            let values = FIG14_KEYS
+                .iter()
+                .map(|k| {
+                    g.stats
+                        .ids
+                        .iter()
+                        .map(|&i| &trials[i])
+                        .filter(|t| t.status == Status::Ok)
+                        .map(|t| t.metric(k))
+                        .collect()
+                })
+                .collect();
+            (g.record.clone(), values)
+        })
+        .collect();
+    report::write_fig14(&opts.out.join(&figure), cfg.name, &rchp)?;
+    Ok(CampaignSection {
+        config: *cfg,
+        trials_per_group: opts.trials,
+        groups: out,
+        failed,
+        sd,
+        figure,
+    })
+}
+
+/// A criterion of a nominal run (NaN without one).
+pub fn nominal_value(m: Option<&Metrics>, key: &str) -> f64 {
+    m.and_then(|m| m.named().into_iter().find(|(k, _)| k == key))
+        .map_or(f64::NAN, |(_, v)| v)
+}
+
+/// Our RCHP standard deviations against the paper's SD column, read as absolute standard
+/// deviations and as coefficients of variation (J7, J8, J10; J9 left out). `None` with fewer
+/// than two trials per group.
+fn sd_comparison(groups: &[CampaignGroup]) -> Option<SdComparison> {
+    let mut largest: Option<(f64, String, String)> = None;
+    let mut vs_paper: Vec<(f64, f64, f64)> = Vec::new();
+    for g in groups.iter().filter(|g| g.controller == "RCHP") {
+        let paper = paper_rchp_sd(&g.record);
+        for (i, key) in TABLE2_KEYS.iter().enumerate() {
+            let s: &MetricStats = g.stats.stats(key).expect("every criterion");
+            if !s.sd.is_finite() {
+                continue;
+            }
+            if largest.as_ref().is_none_or(|(v, _, _)| s.sd > *v) {
+                largest = Some((s.sd, key.to_string(), g.record.clone()));
+            }
+            if let Some(p) = paper
+                && !key.starts_with("J9")
+                && s.cv.is_finite()
+            {
+                vs_paper.push((s.sd, s.cv, p[i]));
+            }
+        }
+    }
+    let range = |v: &mut dyn Iterator<Item = f64>| {
         v.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
             (a.min(x), b.max(x))
         })
     };
-    let (ratio_lo, ratio_hi) = fold(
+    let ratio = range(
         &mut vs_paper
             .iter()
             .filter(|(_, _, p)| *p > 0.0)
             .map(|(sd, _, p)| sd / p),
     );
-    let (_, sd_diff) = fold(&mut vs_paper.iter().map(|(sd, _, p)| (sd - p).abs()));
-    let (_, cv_diff) = fold(&mut vs_paper.iter().map(|(_, cv, p)| (cv - p).abs()));
-    let Some((sd_max, key, record)) =
-        largest_sd.filter(|_| ratio_lo.is_finite() && cv_diff.is_finite())
-    else {
-        return "With fewer than two trials per record and controller there are no standard deviations to set beside the paper's.".into();
-    };
-    format!(
-        "The largest RCHP SD is {sd_max:.3} ({key}, {record}). Read as absolute standard deviations, ours are {ratio_lo:.1}-{ratio_hi:.1} times the paper's (J7, J8 and J10; differences up to {sd_diff:.3}); our coefficients of variation (SD/mean) agree with the paper's SD column for J7, J8 and J10 to within {cv_diff:.3}. The paper's LQG column (SD 1.096 for J7 x at a mean of 10.44) cannot be a coefficient of variation, so the paper's definition stays open."
-    )
+    let (_, sd_diff) = range(&mut vs_paper.iter().map(|(sd, _, p)| (sd - p).abs()));
+    let (_, cv_diff) = range(&mut vs_paper.iter().map(|(_, cv, p)| (cv - p).abs()));
+    let sd_max = largest.filter(|_| ratio.0.is_finite() && cv_diff.is_finite())?;
+    Some(SdComparison {
+        sd_max,
+        ratio,
+        sd_diff,
+        cv_diff,
+    })
 }
+
+/// The lab campaign's El Centro RCHP trials that ran, in ID order, from this run's campaign
+/// folder (none when it holds another study or nothing).
+fn lab_el_centro_rchp_trials(opts: &ReproduceOptions) -> Result<Vec<TrialLine>> {
+    let Ok(study) = robustness_study(opts) else {
+        return Ok(Vec::new());
+    };
+    let dir = opts.out.join(campaign_folder(opts));
+    let trials = match merge::read_trials(&dir, &study) {
+        Ok(t) => t,
+        Err(e) => {
+            eprintln!("sensitivity: no campaign trials to compare with ({e:#})");
+            return Ok(Vec::new());
+        }
+    };
+    Ok(trials
+        .into_iter()
+        .filter(|t| {
+            let trial = study.trial(t.id);
+            let d = &study.definition;
+            t.status == Status::Ok
+                && d.configs[trial.config].name == LAB.name
+                && d.records[trial.record].name == "el-centro"
+                && study.controller(&trial) == ControllerMode::Rchp
+        })
+        .collect())
+}
+
+// ---- section 6: sensitivity ----
 
 /// The global metrics of the sensitivity study.
 const SENSITIVITY_KEYS: [&str; 9] = [
@@ -1092,23 +872,6 @@ const SENSITIVITY_KEYS: [&str; 9] = [
 
 /// The change of the extrapolation horizons in the sensitivity study (s).
 const HORIZON_STEP_S: f64 = 1e-4;
-
-/// About 7 significant digits, without trailing zeros.
-fn fmt_g(v: f64) -> String {
-    if v == 0.0 || !v.is_finite() {
-        return format!("{v}");
-    }
-    let e = v.abs().log10().floor() as i32;
-    if !(-3..8).contains(&e) {
-        return format!("{v:.6e}");
-    }
-    let s = format!("{v:.*}", (6 - e).max(0) as usize);
-    if s.contains('.') {
-        s.trim_end_matches('0').trim_end_matches('.').to_string()
-    } else {
-        s
-    }
-}
 
 /// Rescales the numerator gains of `p` so that its four static gains are those of `nominal` (the
 /// benchmark's uncertainty model keeps the static gains).
@@ -1181,15 +944,6 @@ pub fn one_sd_root_perturbations(
     out
 }
 
-/// One run of the sensitivity study.
-struct SensitivityCase {
-    label: String,
-    /// The changed parameter's nominal and perturbed values (empty for the base run).
-    nominal: Vec<f64>,
-    perturbed: Vec<f64>,
-    overrides: Vec<(String, String, String)>,
-}
-
 /// Overrides setting all of instance `plant`'s plant parameters.
 fn plant_overrides(p: &PlantParameters) -> Vec<(String, String, String)> {
     PLANT_PARAMETER_NAMES
@@ -1205,12 +959,16 @@ fn plant_overrides(p: &PlantParameters) -> Vec<(String, String, String)> {
         .collect()
 }
 
-/// A root's or horizon's value for the report (`re ± im j` for a complex pair).
-fn fmt_root(v: &[f64]) -> String {
-    match v {
-        [re, im] => format!("{} ± {}j", fmt_g(*re), fmt_g(*im)),
-        _ => v.iter().map(|x| fmt_g(*x)).collect::<Vec<_>>().join(", "),
-    }
+/// One run of the sensitivity study.
+struct SensitivityCase {
+    label: String,
+    nominal: Vec<f64>,
+    perturbed: Vec<f64>,
+    overrides: Vec<(String, String, String)>,
+}
+
+fn max_abs(v: impl Iterator<Item = f64>) -> f64 {
+    v.map(f64::abs).fold(0.0, f64::max)
 }
 
 /// Section 6: the change of the global metrics when each uncertain root moves by +1 SD (lab
@@ -1218,15 +976,11 @@ fn fmt_root(v: &[f64]) -> String {
 /// SD, and the effect of a 0.1 ms longer extrapolation horizon; writes `sensitivity.csv`.
 fn sensitivity(
     opts: &ReproduceOptions,
-    desc: &SystemDescription,
-    src: &FmuSource,
+    (desc, src): &(SystemDescription, FmuSource),
     tau: &[f64],
-    trials: &[Trial],
-    md: &mut String,
-    log: &mut impl FnMut(&str),
-) -> Result<()> {
-    log("sensitivity to the uncertain roots, lab");
-    let started = std::time::Instant::now();
+    lab_trials: &[TrialLine],
+) -> Result<Sensitivity> {
+    let started = Instant::now();
     let nominal = PlantParameters::benchmark();
     let roots = one_sd_root_perturbations(&nominal, &UncertaintyCoefficients::benchmark());
     let base_overrides = plant_overrides(&nominal);
@@ -1272,7 +1026,7 @@ fn sensitivity(
                 overrides: case.overrides.clone(),
                 ..RunSpec::default()
             };
-            let m = crate::engine::run::benchmark_metrics(&run_one(desc, src, &spec)?)?.named();
+            let m = benchmark_metrics(&run_one(desc, src, &spec)?)?.named();
             Ok(SENSITIVITY_KEYS
                 .iter()
                 .map(|k| m.iter().find(|(n, _)| n == k).map_or(f64::NAN, |(_, v)| *v))
@@ -1280,157 +1034,69 @@ fn sensitivity(
         })
         .collect();
     let values: Vec<Vec<f64>> = results.into_iter().collect::<Result<_>>()?;
-    let base = &values[0];
-    let delta = |row: &Vec<f64>| -> Vec<f64> { row.iter().zip(base).map(|(v, b)| v - b).collect() };
+    let base = values[0].clone();
+    let delta =
+        |row: &Vec<f64>| -> Vec<f64> { row.iter().zip(&base).map(|(v, b)| v - b).collect() };
     let root_d: Vec<Vec<f64>> = values[1..=roots.len()].iter().map(delta).collect();
     let horizon_d: Vec<Vec<f64>> = values[roots.len() + 1..].iter().map(delta).collect();
     let k = SENSITIVITY_KEYS.len();
     let rss: Vec<f64> = (0..k)
         .map(|j| root_d.iter().map(|d| d[j] * d[j]).sum::<f64>().sqrt())
         .collect();
-    let camp: Vec<&Trial> = trials
-        .iter()
-        .filter(|t| t.config == LAB.name && t.record == "el-centro" && t.controller == "RCHP")
-        .collect();
-    let campaign_sd: Option<Vec<f64>> = (camp.len() > 1).then(|| {
+    let campaign_sd: Option<Vec<f64>> = (lab_trials.len() > 1).then(|| {
         SENSITIVITY_KEYS
             .iter()
             .map(|key| {
-                mean_sd(
-                    &camp
-                        .iter()
-                        .filter_map(|t| t.metrics.iter().find(|(n, _)| n == key).map(|(_, x)| *x))
-                        .collect::<Vec<_>>(),
-                )
-                .1
+                let v: Vec<f64> = lab_trials.iter().map(|t| t.metric(key)).collect();
+                MetricStats::of(&v).sd
             })
             .collect()
     });
-    let elapsed = started.elapsed().as_secs_f64();
+    let wall_s = started.elapsed().as_secs_f64();
 
-    // Report.
-    writeln!(
-        md,
-        "## 6. Sensitivity of the global metrics to each uncertain root\n"
-    )?;
-    writeln!(
-        md,
-        "Lab configuration, El Centro x {}, RCHP, no sensor noise, nominal plant set through the plant FMU's parameters. One run per uncertain root of the benchmark's uncertainty model, moved by +1 standard deviation (p -> p (1 + c)), with the numerator gains rescaled so that the four static gains stay nominal, as the uncertainty model does (the frame pole pair: real and imaginary parts both scaled). The first row is the base run; the others give the change from it (percentage points). The RSS of the root rows is the first-order prediction of the campaign's SD; the last rows lengthen each extrapolation horizon by {} ms from the designed delay. {} runs, {elapsed:.0} s; written to `sensitivity.csv`.\n",
-        marths_benchmark::DEFAULT_INTENSITY,
-        HORIZON_STEP_S * 1e3,
-        cases.len()
-    )?;
-    let mut csv = format!(
-        "kind,parameter,nominal,perturbed,{}\n",
-        SENSITIVITY_KEYS.join(",")
-    );
-    let csv_vals = |v: &[f64]| {
-        v.iter()
-            .map(|x| format!("{x:?}"))
-            .collect::<Vec<_>>()
-            .join(";")
-    };
-    let csv_row =
-        |csv: &mut String, kind: &str, label: &str, nom: &[f64], pert: &[f64], row: &[f64]| {
-            let cells: Vec<String> = row.iter().map(|x| format!("{x:?}")).collect();
-            let _ = writeln!(
-                csv,
-                "{kind},{label},{},{},{}",
-                csv_vals(nom),
-                csv_vals(pert),
-                cells.join(",")
-            );
-        };
-    writeln!(
-        md,
-        "| parameter | nominal | +1 SD | {} |\n|---|---|---|{}",
-        SENSITIVITY_KEYS.map(|k| format!("Δ{k}")).join(" | "),
-        "---|".repeat(k)
-    )?;
-    let signed = |row: &[f64]| {
-        row.iter()
-            .map(|x| format!("{x:+.4}"))
-            .collect::<Vec<_>>()
-            .join(" | ")
-    };
-    let plain = |row: &[f64]| {
-        row.iter()
-            .map(|x| format!("{x:.4}"))
-            .collect::<Vec<_>>()
-            .join(" | ")
-    };
-    writeln!(
-        md,
-        "| base run (values, not changes) | - | - | {} |",
-        plain(base)
-    )?;
-    csv_row(&mut csv, "base", "base run", &[], &[], base);
+    // The table (and sensitivity.csv), row by row.
+    let mut rows = vec![SensitivityRow {
+        kind: "base",
+        label: "base run".into(),
+        nominal: vec![],
+        perturbed: vec![],
+        values: base.clone(),
+    }];
     for (case, d) in cases[1..=roots.len()].iter().zip(&root_d) {
-        writeln!(
-            md,
-            "| {} | {} | {} | {} |",
-            case.label,
-            fmt_root(&case.nominal),
-            fmt_root(&case.perturbed),
-            signed(d)
-        )?;
-        csv_row(
-            &mut csv,
-            "root",
-            &case.label,
-            &case.nominal,
-            &case.perturbed,
-            d,
-        );
+        rows.push(SensitivityRow {
+            kind: "root",
+            label: case.label.clone(),
+            nominal: case.nominal.clone(),
+            perturbed: case.perturbed.clone(),
+            values: d.clone(),
+        });
     }
-    writeln!(
-        md,
-        "| RSS (first-order SD prediction) | | | {} |",
-        plain(&rss)
-    )?;
-    csv_row(
-        &mut csv,
-        "rss",
-        "RSS (first-order SD prediction)",
-        &[],
-        &[],
-        &rss,
-    );
+    rows.push(SensitivityRow {
+        kind: "rss",
+        label: "RSS (first-order SD prediction)".into(),
+        nominal: vec![],
+        perturbed: vec![],
+        values: rss.clone(),
+    });
     if let Some(sd) = &campaign_sd {
-        writeln!(
-            md,
-            "| campaign SD ({} lab trials) | | | {} |",
-            camp.len(),
-            plain(sd)
-        )?;
-        csv_row(
-            &mut csv,
-            "campaign_sd",
-            &format!("campaign SD ({} lab trials)", camp.len()),
-            &[],
-            &[],
-            sd,
-        );
+        rows.push(SensitivityRow {
+            kind: "campaign_sd",
+            label: format!("campaign SD ({} lab trials)", lab_trials.len()),
+            nominal: vec![],
+            perturbed: vec![],
+            values: sd.clone(),
+        });
     }
     for (case, d) in cases[roots.len() + 1..].iter().zip(&horizon_d) {
-        writeln!(
-            md,
-            "| {} | {} | {} | {} |",
-            case.label,
-            fmt_root(&case.nominal),
-            fmt_root(&case.perturbed),
-            signed(d)
-        )?;
-        csv_row(
-            &mut csv,
-            "horizon",
-            &case.label,
-            &case.nominal,
-            &case.perturbed,
-            d,
-        );
+        rows.push(SensitivityRow {
+            kind: "horizon",
+            label: case.label.clone(),
+            nominal: case.nominal.clone(),
+            perturbed: case.perturbed.clone(),
+            values: d.clone(),
+        });
     }
-    crate::engine::run::write_atomic(&opts.out.join("sensitivity.csv"), &csv)?;
+    write_atomic(&opts.out.join("sensitivity.csv"), &sensitivity_csv(&rows))?;
 
     // What the numbers say, for J8_x2.
     let j = SENSITIVITY_KEYS
@@ -1440,90 +1106,84 @@ fn sensitivity(
     let mut order: Vec<usize> = (0..roots.len()).collect();
     order.sort_by(|a, b| root_d[*b][j].abs().total_cmp(&root_d[*a][j].abs()));
     let top = &order[..3.min(order.len())];
-    let share = 100.0 * top.iter().map(|i| root_d[*i][j].powi(2)).sum::<f64>() / rss[j].powi(2);
-    let names: Vec<String> = top
-        .iter()
-        .map(|i| format!("{} ({:+.4})", roots[*i].name, root_d[*i][j]))
-        .collect();
-    write!(
-        md,
-        "\nJ8_x2 is dominated by {}: together they carry {share:.0} % of the sum of squares behind its RSS of {:.4}. ",
-        names.join(", "),
-        rss[j]
-    )?;
-    match &campaign_sd {
-        Some(sd) => {
-            let ratios: Vec<f64> = rss
-                .iter()
-                .zip(sd)
-                .map(|(r, s)| r / s)
-                .filter(|x| x.is_finite())
-                .collect();
-            let (lo, hi) = ratios
-                .iter()
-                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
-                    (a.min(*x), b.max(*x))
-                });
-            let noise = if opts.vary_noise {
-                "each trial has its own noise realisation"
-            } else {
-                "the trials share one noise realisation"
-            };
-            write!(
-                md,
-                "The first-order prediction is {:.2} times the lab campaign's SD of J8_x2 ({:.4}, {} trials; {noise}, while these runs are noise-free); over the nine columns RSS / campaign SD lies between {lo:.2} and {hi:.2}. ",
-                rss[j] / sd[j],
-                sd[j],
-                camp.len()
-            )?;
-        }
-        None => write!(
-            md,
-            "No lab campaign trials for El Centro / RCHP were available (two or more are needed), so the RSS is not set beside a campaign SD. "
-        )?,
-    }
-    // The horizons: their own actuator's J2 against J8.
-    let largest_root = root_d.iter().map(|d| d[j].abs()).fold(0.0, f64::max);
-    let largest_horizon = horizon_d.iter().map(|d| d[j].abs()).fold(0.0, f64::max);
+    let share_pct = 100.0 * top.iter().map(|i| root_d[*i][j].powi(2)).sum::<f64>() / rss[j].powi(2);
+    let campaign = campaign_sd.as_ref().map(|sd| {
+        let ratios: Vec<f64> = rss
+            .iter()
+            .zip(sd)
+            .map(|(r, s)| r / s)
+            .filter(|x| x.is_finite())
+            .collect();
+        let range = ratios
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+                (a.min(*x), b.max(*x))
+            });
+        (rss[j] / sd[j], sd[j], lab_trials.len(), range)
+    });
+    let largest_root = max_abs(root_d.iter().map(|d| d[j]));
+    let largest_horizon = max_abs(horizon_d.iter().map(|d| d[j]));
     let j8: Vec<usize> = (0..k)
         .filter(|i| SENSITIVITY_KEYS[*i].starts_with("J8"))
         .collect();
-    let j8_max = |rows: &[Vec<f64>]| {
-        rows.iter()
-            .flat_map(|d| j8.iter().map(|i| d[*i].abs()))
-            .fold(0.0, f64::max)
+    let j8_max = |rows: &[Vec<f64>]| max_abs(rows.iter().flat_map(|d| j8.iter().map(|i| d[*i])));
+    let gap = paper_table2("el-centro", "RCHP")
+        .filter(|_| largest_horizon > 0.0)
+        .map(|(_, p8, _, _)| {
+            let needed = (base[j] - p8[0]).abs() / largest_horizon * HORIZON_STEP_S * 1e3;
+            (base[j], p8[0], needed)
+        });
+    let findings = SensitivityFindings {
+        dominant: top
+            .iter()
+            .map(|i| (roots[*i].name.clone(), root_d[*i][j]))
+            .collect(),
+        share_pct,
+        rss: rss[j],
+        campaign,
+        own_j2: horizon_d.iter().enumerate().map(|(i, d)| d[i]).collect(),
+        on_j8: horizon_d.iter().map(|d| d[j]).collect(),
+        horizon_share_pct: 100.0 * largest_horizon / largest_root,
+        horizon_j8_max: j8_max(&horizon_d),
+        root_j8_max: j8_max(&root_d),
+        gap,
+        delay_not_the_cause: largest_horizon < 0.25 * largest_root,
     };
-    let own_j2: Vec<String> = horizon_d
-        .iter()
-        .enumerate()
-        .map(|(i, d)| format!("{:+.4} (pe_delay_{})", d[i], i + 1))
-        .collect();
-    let on_j8: Vec<String> = horizon_d.iter().map(|d| format!("{:+.4}", d[j])).collect();
-    write!(
-        md,
-        "Lengthening an extrapolation horizon by {} ms moves its own actuator's J2 by {}, but J8_x2 only by {} ({:.0} % of the largest single-root change; at most {:.4} over the four J8 columns, against {:.4} for the roots)",
-        HORIZON_STEP_S * 1e3,
-        own_j2.join(" and "),
-        on_j8.join(" and "),
-        100.0 * largest_horizon / largest_root,
-        j8_max(&horizon_d),
-        j8_max(&root_d)
-    )?;
-    if let Some((_, p8, _, _)) = paper_table2("el-centro", "RCHP")
-        && largest_horizon > 0.0
-    {
-        let needed = (base[j] - p8[0]).abs() / largest_horizon * HORIZON_STEP_S * 1e3;
-        write!(
-            md,
-            "; at this rate, closing the base run's gap to the paper's nominal J8_x2 ({:.4} against {:.2}) through a horizon alone would take about {needed:.1} ms",
-            base[j], p8[0]
-        )?;
+    Ok(Sensitivity {
+        keys: SENSITIVITY_KEYS.to_vec(),
+        rows,
+        runs: cases.len(),
+        wall_s,
+        step_ms: HORIZON_STEP_S * 1e3,
+        vary_noise: opts.vary_noise,
+        findings,
+    })
+}
+
+/// `sensitivity.csv`: kind, parameter, nominal and perturbed values (`;`-separated), the values.
+fn sensitivity_csv(rows: &[SensitivityRow]) -> String {
+    let mut csv = format!(
+        "kind,parameter,nominal,perturbed,{}\n",
+        SENSITIVITY_KEYS.join(",")
+    );
+    let join = |v: &[f64], sep: &str| {
+        v.iter()
+            .map(|x| format!("{x:?}"))
+            .collect::<Vec<_>>()
+            .join(sep)
+    };
+    for r in rows {
+        let _ = writeln!(
+            csv,
+            "{},{},{},{},{}",
+            r.kind,
+            r.label,
+            join(&r.nominal, ";"),
+            join(&r.perturbed, ";"),
+            join(&r.values, ",")
+        );
     }
-    if largest_horizon < 0.25 * largest_root {
-        write!(md, ". The residual delay is not what drives J8")?;
-    }
-    writeln!(md, ".\n")?;
-    Ok(())
+    csv
 }
 
 #[cfg(test)]
@@ -1577,12 +1237,58 @@ mod tests {
     }
 
     #[test]
-    fn fmt_g_keeps_seven_digits() {
-        assert_eq!(fmt_g(2165.2), "2165.2");
-        assert_eq!(fmt_g(-753.9822368615503), "-753.9822");
-        assert_eq!(fmt_g(19238000.0), "19238000");
-        assert_eq!(fmt_g(0.0044497), "0.0044497");
-        assert_eq!(fmt_g(1.0e9), "1.000000e9");
+    fn the_paper_study_is_what_the_old_campaign_ran() {
+        let opts = ReproduceOptions {
+            out: "unused".into(),
+            dist: "unused".into(),
+            trials: 200,
+            configs: vec![LAB, PAPER],
+            threads: 1,
+            no_campaign: false,
+            vary_noise: false,
+            no_sensitivity: false,
+        };
+        let s = robustness_study(&opts).unwrap();
+        assert_eq!(s.len(), 2400);
+        let d = &s.definition;
+        let configs: Vec<(&str, u32)> = d
+            .configs
+            .iter()
+            .map(|c| (c.name.as_str(), c.substeps))
+            .collect();
+        assert_eq!(configs, vec![(LAB.name, 1), (PAPER.name, PAPER.substeps)]);
+        // The keys of the trials before this engine: config/record/controller/seed, seeds 0..
+        assert_eq!(s.key(&s.trial(0)), "lab/el-centro/RCHP/0");
+        assert_eq!(s.key(&s.trial(399)), "lab/el-centro/LQG/199");
+        assert_eq!(s.key(&s.trial(2399)), "paper/morgan-hill/LQG/199");
+        let t = s.trial(1234);
+        let (spec, points) = s.run_spec(&t);
+        let old = RunSpec {
+            controller: ControllerMode::Lqg,
+            record: "kobe".into(),
+            uncertain: true,
+            plant_seed: 34,
+            substeps: PAPER.substeps,
+            ..RunSpec::default()
+        };
+        assert_eq!(s.key(&t), "paper/kobe/LQG/34");
+        assert_eq!(format!("{spec:?}"), format!("{old:?}"));
+        assert_eq!(
+            points,
+            record_points("kobe", marths_benchmark::DT_S).unwrap()
+        );
+        // --configs paper --trials 20 --vary-noise
+        let varied = robustness_study(&ReproduceOptions {
+            trials: 20,
+            configs: vec![PAPER],
+            vary_noise: true,
+            ..opts
+        })
+        .unwrap();
+        let t = varied.trial(7);
+        assert_eq!(varied.key(&t), "paper/el-centro/RCHP/7");
+        assert_eq!((t.plant_seed, t.noise_seed), (7, 1007));
+        assert_ne!(varied.hash, s.hash);
     }
 }
 
@@ -1623,9 +1329,9 @@ pub fn main(args: ReproduceArgs) -> Result<()> {
         .configs
         .iter()
         .map(|c| match c.as_str() {
-            "lab" => Ok(crate::commands::reproduce::LAB),
-            "paper" => Ok(crate::commands::reproduce::PAPER),
-            other => anyhow::bail!("unknown configuration '{other}' (lab, paper)"),
+            "lab" => Ok(LAB),
+            "paper" => Ok(PAPER),
+            other => bail!("unknown configuration '{other}' (lab, paper)"),
         })
         .collect::<Result<Vec<_>>>()?;
     let threads = args
@@ -1635,7 +1341,7 @@ pub fn main(args: ReproduceArgs) -> Result<()> {
         .num_threads(threads)
         .build_global()
         .ok();
-    let opts = crate::commands::reproduce::ReproduceOptions {
+    let opts = ReproduceOptions {
         out: args.out,
         dist: args.dist,
         trials: args.trials,
@@ -1645,8 +1351,12 @@ pub fn main(args: ReproduceArgs) -> Result<()> {
         vary_noise: args.vary_noise,
         no_sensitivity: args.no_sensitivity,
     };
-    let started = std::time::Instant::now();
-    let report = crate::commands::reproduce::reproduce(&opts, |m| {
+    if !opts.no_campaign {
+        // Check the options before the first run, not after minutes of them.
+        robustness_study(&opts)?;
+    }
+    let started = Instant::now();
+    let report = reproduce(&opts, |m| {
         eprintln!("[{:>6.1} s] {m}", started.elapsed().as_secs_f64())
     })?;
     println!("report: {}", report.display());

@@ -4,4 +4,5 @@
 
 pub mod campaign;
 pub mod plot;
+pub mod reproduce;
 pub mod template;
