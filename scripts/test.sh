@@ -13,4 +13,7 @@ cargo build --release --workspace --locked
 # Tests run in release mode: they reuse the release build above instead of compiling every
 # dependency a second time, and the simulations in them run at full speed.
 cargo test --release --workspace --locked
+# The Slurm workflow on a real one-node Slurm (installs slurm-wlm and munge; skipped, saying why,
+# where Slurm cannot run).
+MARTHS_BIN="$PWD/target/release/marths" MARTHS_DIST="$PWD/dist" bash scripts/slurm/test-slurm.sh
 MARTHS_BIN="$PWD/target/release/marths" MARTHS_DIST="$PWD/dist" .venv/bin/python -m pytest tests/python -q

@@ -530,8 +530,11 @@ impl Study {
     pub fn modified(&self, change: impl FnOnce(&mut Definition)) -> Result<Self> {
         let mut d = self.definition.clone();
         change(&mut d);
-        if d.records != self.definition.records {
-            bail!("study '{}': a modified study keeps its records", self.name);
+        if d.records != self.definition.records || d.duration_s != self.definition.duration_s {
+            bail!(
+                "study '{}': a modified study keeps its records and duration",
+                self.name
+            );
         }
         if d.configs.is_empty() || d.plants.count == 0 {
             bail!(
