@@ -45,12 +45,11 @@ fn scratch(name: &str) -> PathBuf {
 }
 
 fn marths(args: &[&str]) -> Output {
-    let out = Command::new(BIN)
+    Command::new(BIN)
         .args(args)
         .env("RUST_BACKTRACE", "0")
         .output()
-        .expect("marths runs");
-    out
+        .expect("marths runs")
 }
 
 fn ok(args: &[&str]) -> Output {

@@ -1261,7 +1261,7 @@ mod tests {
         assert_eq!(s.key(&s.trial(0)), "lab/el-centro/RCHP/0");
         assert_eq!(s.key(&s.trial(399)), "lab/el-centro/LQG/199");
         assert_eq!(s.key(&s.trial(2399)), "paper/morgan-hill/LQG/199");
-        let t = s.trial(1234);
+        let t = s.trial(1834);
         let (spec, points) = s.run_spec(&t);
         let old = RunSpec {
             controller: ControllerMode::Lqg,

@@ -81,8 +81,9 @@ impl RunSummary {
     }
 }
 
-/// Writes `study.json` into the folder, or checks that the one there is this study's.
-pub fn prepare_folder(study: &Study, dir: &Path) -> Result<()> {
+/// Writes `study.json` into the folder, or checks that the one there is this study's. `shard`
+/// keeps the temporary files of shards that start at once apart.
+pub fn prepare_folder(study: &Study, dir: &Path, shard: Shard) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let path = dir.join("study.json");
     match std::fs::read_to_string(&path) {
@@ -101,9 +102,17 @@ pub fn prepare_folder(study: &Study, dir: &Path) -> Result<()> {
             Ok(())
         }
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-            // Shards may start at once: each writes its own temporary file and renames it (the
-            // content is the same).
-            let tmp = dir.join(format!(".study.json.{}.partial", std::process::id()));
+            // Shards may start at once, on several machines: each writes its own temporary file
+            // and renames it (the content is the same).
+            let nanos = std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0, |d| d.subsec_nanos());
+            let tmp = dir.join(format!(
+                ".study.json.{}-of-{}.{}.{nanos}.partial",
+                shard.index,
+                shard.count,
+                std::process::id()
+            ));
             std::fs::write(&tmp, study.to_json()?)
                 .and_then(|_| std::fs::rename(&tmp, &path))
                 .with_context(|| format!("writing {}", path.display()))
@@ -296,7 +305,7 @@ pub fn run(study: &Study, opts: &RunOptions) -> Result<RunSummary> {
     let started = Instant::now();
     let (desc, source) = load_benchmark(&opts.dist)?;
     check_grid(study, &desc, &source)?;
-    prepare_folder(study, &opts.dir)?;
+    prepare_folder(study, &opts.dir, opts.shard)?;
     let (file, opened) = ShardFile::open(&opts.dir, study, opts.shard)?;
     if opened.torn_bytes > 0 {
         eprintln!(
