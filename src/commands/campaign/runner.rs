@@ -69,8 +69,13 @@ impl RunSummary {
         } else {
             String::new()
         };
+        let reference = match self.reference_runs {
+            0 => String::new(),
+            1 => ", 1 reference run".to_string(),
+            n => format!(", {n} reference runs"),
+        };
         format!(
-            "{}: {} trials in the shard, {} already done, {} run now ({} failed) in {:.1} s{rate}",
+            "{}: {} trials in the shard, {} already done, {} run now ({} failed) in {:.1} s{rate}{reference}",
             self.file.display(),
             self.shard_trials,
             self.already_done,
