@@ -321,6 +321,7 @@ pub fn split_off_instance(
         connections: Vec::new(),
         start_time: desc.start_time,
         stop_time: desc.stop_time,
+        step_size: desc.step_size,
     };
     let (mine, others): (Vec<_>, Vec<_>) =
         opts.overrides.iter().cloned().partition(|o| o.0 == name);
