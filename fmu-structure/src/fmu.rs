@@ -228,6 +228,16 @@ impl Model for StructureFmu {
     }
 
     fn instantiate(ctx: &Context) -> Result<Self, String> {
+        // The shipped records would silently come from the binary's copies: say so.
+        if let Some(dir) = ctx.resource_dir()
+            && !dir.join("ground_motions").is_dir()
+        {
+            ctx.log_warning(&format!(
+                "the resources folder {} has no ground_motions/ folder (a wrong fmuResourceLocation?): \
+                 the shipped records will be read from the copies built into this binary",
+                dir.display()
+            ));
+        }
         Ok(Self {
             reference_model: false,
             ground_motion: String::new(),
