@@ -1,6 +1,7 @@
 //! Packaging of the three FMUs (`marths package`): model description generated from each model's
-//! variable table, the cdylib as `binaries/linux64/<modelIdentifier>.so`, resources and a
-//! documentation page.
+//! variable table, every binary there is of the model (`binaries/linux64/<modelIdentifier>.so`,
+//! and `binaries/win64/<modelIdentifier>.dll` when scripts/win64/build.sh has built it), resources
+//! and a documentation page.
 
 use anyhow::{Context, Result, bail};
 use marths_fmi2::{Causality, Model, Type, Variable};
@@ -43,8 +44,8 @@ fn description(model_identifier: &str) -> &'static str {
     }
 }
 
-/// `documentation/index.html`: the variable table as a page.
-fn documentation(model_identifier: &str) -> String {
+/// `documentation/index.html`: the variable table as a page; `platforms` are those of `binaries/`.
+fn documentation(model_identifier: &str, platforms: &[&str]) -> String {
     let esc = |s: &str| {
         s.replace('&', "&amp;")
             .replace('<', "&lt;")
@@ -79,10 +80,11 @@ fn documentation(model_identifier: &str) -> String {
     }
     format!(
         "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>{id}</title></head><body>\n<h1>{id}</h1>\n<p>{desc}</p>\n\
-         <p>Part of marths (RCHP for multi-axial real-time hybrid simulation). FMI 2.0 Co-Simulation, linux64.</p>\n\
+         <p>Part of marths (RCHP for multi-axial real-time hybrid simulation). FMI 2.0 Co-Simulation, binaries for {platforms}.</p>\n\
          <table border=\"1\" cellpadding=\"3\"><tr><th>name</th><th>causality</th><th>type</th><th>start</th><th>unit</th><th>description</th></tr>\n{rows}</table>\n</body></html>\n",
         id = model_identifier,
-        desc = esc(description(model_identifier))
+        desc = esc(description(model_identifier)),
+        platforms = platforms.join(", ")
     )
 }
 
@@ -107,20 +109,84 @@ fn resources(model_identifier: &str, repo: &Path) -> Result<Vec<(String, Vec<u8>
     Ok(out)
 }
 
-/// Writes `<out>/<id>.fmu` from the shared library `<lib_dir>/lib<id>.so`.
-pub fn package_fmu(
-    model_identifier: &str,
-    lib_dir: &Path,
-    repo: &Path,
-    out: &Path,
-) -> Result<PathBuf> {
-    let so = lib_dir.join(format!("lib{model_identifier}.so"));
-    let binary = std::fs::read(&so).with_context(|| {
+/// Where the FMU binaries are: the linux64 shared libraries (`lib<id>.so`, required) and the
+/// win64 DLLs (`<id>.dll`; `None` packages linux64 only).
+#[derive(Debug, Clone)]
+pub struct BinaryDirs {
+    pub linux64: PathBuf,
+    pub win64: Option<PathBuf>,
+}
+
+/// One binary of an FMU: its platform (an FMI 2.0 `binaries/` folder name) and its bytes.
+struct Binary {
+    platform: &'static str,
+    /// `binaries/<platform>/<id>.<so|dll>` in the FMU.
+    entry: String,
+    bytes: Vec<u8>,
+}
+
+/// Reads every binary of `model_identifier` that `dirs` has. linux64 must be there. win64 is
+/// optional as a whole: a folder with the DLLs of some FMUs but not all, or with a DLL older
+/// than the linux64 library of the same FMU (built from an older source), is an error, so that
+/// an FMU never ships binaries of two different sources.
+fn binaries(model_identifier: &str, dirs: &BinaryDirs) -> Result<Vec<Binary>> {
+    let so = dirs.linux64.join(format!("lib{model_identifier}.so"));
+    let linux64 = std::fs::read(&so).with_context(|| {
         format!(
             "reading {} (build it first: cargo build --release --workspace)",
             so.display()
         )
     })?;
+    let mut out = vec![Binary {
+        platform: "linux64",
+        entry: format!("binaries/linux64/{model_identifier}.so"),
+        bytes: linux64,
+    }];
+    let Some(win64_dir) = &dirs.win64 else {
+        return Ok(out);
+    };
+    let dll_of = |id: &str| win64_dir.join(format!("{id}.dll"));
+    let dll = dll_of(model_identifier);
+    if !dll.exists() {
+        if let Some(other) = FMUS.iter().map(|id| dll_of(id)).find(|p| p.exists()) {
+            bail!(
+                "{} exists but {} does not: build all three win64 DLLs with `bash scripts/win64/build.sh` (or pass --no-win64)",
+                other.display(),
+                dll.display()
+            );
+        }
+        return Ok(out);
+    }
+    let modified = |p: &Path| {
+        std::fs::metadata(p)
+            .and_then(|m| m.modified())
+            .with_context(|| format!("reading the modification time of {}", p.display()))
+    };
+    if modified(&dll)? < modified(&so)? {
+        bail!(
+            "{} is older than {}: it was built from an older source. Rebuild the win64 DLLs with `bash scripts/win64/build.sh`, or pass --no-win64 to package linux64 only",
+            dll.display(),
+            so.display()
+        );
+    }
+    out.push(Binary {
+        platform: "win64",
+        entry: format!("binaries/win64/{model_identifier}.dll"),
+        bytes: std::fs::read(&dll).with_context(|| format!("reading {}", dll.display()))?,
+    });
+    Ok(out)
+}
+
+/// Writes `<out>/<id>.fmu` with every binary of the model that `dirs` has; returns its path and
+/// the platforms it has binaries for.
+pub fn package_fmu(
+    model_identifier: &str,
+    dirs: &BinaryDirs,
+    repo: &Path,
+    out: &Path,
+) -> Result<(PathBuf, Vec<&'static str>)> {
+    let binaries = binaries(model_identifier, dirs)?;
+    let platforms: Vec<&'static str> = binaries.iter().map(|b| b.platform).collect();
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let path = out.join(format!("{model_identifier}.fmu"));
     let tmp = out.join(format!(".{model_identifier}.fmu.partial"));
@@ -141,14 +207,12 @@ pub fn package_fmu(
             model_description(model_identifier)?.as_bytes(),
             0o644,
         )?;
-        add(
-            &format!("binaries/linux64/{model_identifier}.so"),
-            &binary,
-            0o755,
-        )?;
+        for binary in &binaries {
+            add(&binary.entry, &binary.bytes, 0o755)?;
+        }
         add(
             "documentation/index.html",
-            documentation(model_identifier).as_bytes(),
+            documentation(model_identifier, &platforms).as_bytes(),
             0o644,
         )?;
         for (name, bytes) in resources(model_identifier, repo)? {
@@ -158,7 +222,7 @@ pub fn package_fmu(
     }
     std::fs::rename(&tmp, &path)
         .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
-    Ok(path)
+    Ok((path, platforms))
 }
 
 /// Writes the generated model descriptions into `dir` (the checked-in `modelDescription/`).
@@ -177,10 +241,26 @@ pub fn write_model_descriptions(dir: &Path) -> Result<Vec<PathBuf>> {
 // ---- the command ----
 
 #[derive(clap::Args)]
+#[command(after_help = "\
+Each FMU gets every binary there is of it: binaries/linux64/<id>.so from --lib-dir (required), and \
+binaries/win64/<id>.dll from --win64-dir when that folder has the DLLs (build them with \
+`bash scripts/win64/build.sh`; see docs/platforms.md). The SSPs carry these FMUs. A win64 DLL \
+older than the linux64 library of the same FMU is refused as stale.")]
 pub struct PackageArgs {
     /// Folder of the built shared libraries (lib<modelIdentifier>.so).
     #[arg(long, default_value = "target/release")]
     lib_dir: PathBuf,
+    /// Folder of the win64 DLLs (<modelIdentifier>.dll), as scripts/win64/build.sh writes them;
+    /// when it has none, the FMUs are linux64 only.
+    #[arg(
+        long,
+        value_name = "DIR",
+        default_value = "target/x86_64-pc-windows-gnu/release"
+    )]
+    win64_dir: PathBuf,
+    /// Package the linux64 binaries only, even when --win64-dir has DLLs.
+    #[arg(long)]
+    no_win64: bool,
     /// Output folder for the .fmu files.
     #[arg(long, default_value = "dist")]
     out: PathBuf,
@@ -192,9 +272,23 @@ pub struct PackageArgs {
 /// `marths package`.
 pub fn main(args: PackageArgs) -> Result<()> {
     let repo = std::env::current_dir()?;
-    for id in crate::commands::package::FMUS {
-        let path = crate::commands::package::package_fmu(id, &args.lib_dir, &repo, &args.out)?;
-        println!("{}", path.display());
+    let dirs = BinaryDirs {
+        linux64: args.lib_dir.clone(),
+        win64: (!args.no_win64).then(|| args.win64_dir.clone()),
+    };
+    let mut with_win64 = true;
+    for id in FMUS {
+        let (path, platforms) = package_fmu(id, &dirs, &repo, &args.out)?;
+        println!("{} ({})", path.display(), platforms.join(", "));
+        with_win64 &= platforms.contains(&"win64");
+    }
+    if args.no_win64 {
+        eprintln!("note: the FMUs are linux64 only (--no-win64)");
+    } else if !with_win64 {
+        eprintln!(
+            "note: the FMUs are linux64 only: no win64 DLLs in {} (build them with `bash scripts/win64/build.sh`)",
+            args.win64_dir.display()
+        );
     }
     for (name, sys) in [
         (

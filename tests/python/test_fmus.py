@@ -354,7 +354,9 @@ def test_zip_layout(fmus, mds, kind):
         assert "modelDescription.xml" in names, names
         assert f"binaries/linux64/{ident}.so" in names, names
         assert "documentation/index.html" in names, names
-        assert not [n for n in names if n.startswith("binaries/") and n != f"binaries/linux64/{ident}.so"
+        # binaries/win64 is there when scripts/win64/build.sh ran (checked in test_windows.py)
+        platforms = {f"binaries/linux64/{ident}.so", f"binaries/win64/{ident}.dll"}
+        assert not [n for n in names if n.startswith("binaries/") and n not in platforms
                     and not n.endswith("/")], f"unexpected binaries: {names}"
         # the packaged model description is the one in the repository
         assert z.read("modelDescription.xml") == (REPO / "modelDescription" / f"{ident}.xml").read_bytes()
