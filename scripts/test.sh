@@ -9,8 +9,12 @@ export CARGO_TERM_COLOR=never
 cargo fmt --all --check
 cargo clippy --release --workspace --all-targets --locked -- -D warnings
 cargo build --release --workspace --locked
+# The FMUs' win64 DLLs, built twice to check that the bytes are the same, and the fmi2 unit tests
+# under wine (scripts/win64/build.sh; where this machine cannot host its build chroot, it prints
+# why and builds none).
+bash scripts/win64/build.sh --if-possible --check-reproducible --fmi2-tests-under-wine
 ./target/release/marths package --out dist
 # Tests run in release mode: they reuse the release build above instead of compiling every
 # dependency a second time, and the simulations in them run at full speed.
 cargo test --release --workspace --locked
-MARTHS_BIN="$PWD/target/release/marths" MARTHS_DIST="$PWD/dist" .venv/bin/python -m pytest tests/python -q
+MARTHS_BIN="$PWD/target/release/marths" MARTHS_DIST="$PWD/dist" .venv/bin/python -m pytest tests/python -q -rs
