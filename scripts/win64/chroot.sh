@@ -3,7 +3,7 @@
 # machine whose Rust toolchain has no Windows target (see docs/platforms.md).
 #
 #   bash scripts/win64/chroot.sh check     can this machine host it? (exit 0, or 2 and the reason)
-#   bash scripts/win64/chroot.sh ensure    create it once (about 4 min, 7 GB), or reuse it
+#   bash scripts/win64/chroot.sh ensure    create it once (about 4 min, 5 GB), or reuse it
 #   bash scripts/win64/chroot.sh run [--bind HOST_DIR CHROOT_DIR ro|rw]... -- COMMAND...
 #                                          run COMMAND inside (the chroot's /build/target and
 #                                          wine prefix persist; /tmp is fresh every time)
@@ -69,7 +69,7 @@ unfit_reason() {
     local free_kb
     free_kb=$(df -Pk "$dir" | awk 'NR == 2 { print $4 }')
     if [ "$free_kb" -lt $((MIN_FREE_GB * 1024 * 1024)) ]; then
-      echo "under $MIN_FREE_GB GB free on the disk of $dir ($((free_kb / 1024 / 1024)) GB): the chroot takes about 7 GB"
+      echo "under $MIN_FREE_GB GB free on the disk of $dir ($((free_kb / 1024 / 1024)) GB): the chroot and its build folders take about 6 GB"
       return
     fi
   fi

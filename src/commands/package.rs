@@ -146,17 +146,25 @@ fn binaries(model_identifier: &str, dirs: &BinaryDirs) -> Result<Vec<Binary>> {
         return Ok(out);
     };
     let dll_of = |id: &str| win64_dir.join(format!("{id}.dll"));
-    let dll = dll_of(model_identifier);
-    if !dll.exists() {
-        if let Some(other) = FMUS.iter().map(|id| dll_of(id)).find(|p| p.exists()) {
-            bail!(
-                "{} exists but {} does not: build all three win64 DLLs with `bash scripts/win64/build.sh` (or pass --no-win64)",
-                other.display(),
-                dll.display()
-            );
-        }
+    let (present, missing): (Vec<PathBuf>, Vec<PathBuf>) =
+        FMUS.iter().map(|id| dll_of(id)).partition(|p| p.exists());
+    if present.is_empty() {
         return Ok(out);
     }
+    if !missing.is_empty() {
+        let list = |ps: &[PathBuf]| {
+            ps.iter()
+                .map(|p| p.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        bail!(
+            "{} exist(s) but {} not: build all three win64 DLLs with `bash scripts/win64/build.sh` (or pass --no-win64)",
+            list(&present),
+            list(&missing)
+        );
+    }
+    let dll = dll_of(model_identifier);
     let modified = |p: &Path| {
         std::fs::metadata(p)
             .and_then(|m| m.modified())
@@ -307,4 +315,98 @@ pub fn main(args: PackageArgs) -> Result<()> {
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::time::{Duration, SystemTime};
+
+    /// A fresh folder with `lib<id>.so` for every FMU, written at `t0`.
+    fn libs(name: &str, t0: SystemTime) -> PathBuf {
+        let dir =
+            std::env::temp_dir().join(format!("marths-package-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(dir.join("win64")).unwrap();
+        for id in FMUS {
+            write(&dir.join(format!("lib{id}.so")), b"so", t0);
+        }
+        dir
+    }
+
+    fn write(path: &Path, bytes: &[u8], modified: SystemTime) {
+        std::fs::write(path, bytes).unwrap();
+        std::fs::File::options()
+            .write(true)
+            .open(path)
+            .unwrap()
+            .set_modified(modified)
+            .unwrap();
+    }
+
+    fn platforms(dir: &Path, win64: Option<PathBuf>) -> Result<Vec<&'static str>> {
+        let dirs = BinaryDirs {
+            linux64: dir.to_path_buf(),
+            win64,
+        };
+        Ok(binaries("marths_plant", &dirs)?
+            .iter()
+            .map(|b| b.platform)
+            .collect())
+    }
+
+    #[test]
+    fn every_platform_present_is_packaged() {
+        let t0 = SystemTime::now() - Duration::from_secs(100);
+        let dir = libs("all", t0);
+        let win64 = dir.join("win64");
+        assert_eq!(platforms(&dir, Some(win64.clone())).unwrap(), ["linux64"]);
+        for id in FMUS {
+            write(
+                &win64.join(format!("{id}.dll")),
+                b"MZ",
+                t0 + Duration::from_secs(10),
+            );
+        }
+        assert_eq!(
+            platforms(&dir, Some(win64.clone())).unwrap(),
+            ["linux64", "win64"]
+        );
+        let dirs = BinaryDirs {
+            linux64: dir.clone(),
+            win64: Some(win64),
+        };
+        let dll = binaries("marths_plant", &dirs).unwrap().remove(1);
+        assert_eq!(
+            (dll.entry.as_str(), dll.bytes.as_slice()),
+            ("binaries/win64/marths_plant.dll", &b"MZ"[..])
+        );
+        assert_eq!(platforms(&dir, None).unwrap(), ["linux64"]);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_partial_or_stale_set_of_dlls_is_refused() {
+        let t0 = SystemTime::now() - Duration::from_secs(100);
+        let dir = libs("partial", t0);
+        let win64 = dir.join("win64");
+        write(&win64.join("marths_controller.dll"), b"MZ", t0);
+        let e = platforms(&dir, Some(win64.clone()))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("marths_controller.dll exist(s)") && e.contains("marths_structure.dll"),
+            "{e}"
+        );
+        for id in FMUS {
+            write(
+                &win64.join(format!("{id}.dll")),
+                b"MZ",
+                t0 - Duration::from_secs(1),
+            );
+        }
+        let e = platforms(&dir, Some(win64)).unwrap_err().to_string();
+        assert!(e.contains("marths_plant.dll is older than"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }
