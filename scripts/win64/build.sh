@@ -36,7 +36,7 @@ for arg in "$@"; do
     --check-reproducible) reproducible=true ;;
     --fmi2-tests-under-wine) fmi2_tests=true ;;
     *)
-      sed -n '2,23p' "$0" | sed 's/^# \{0,1\}//' >&2
+      awk 'NR > 1 && /^#/ { sub(/^# ?/, ""); print; next } NR > 1 { exit }' "$0" >&2
       exit 2
       ;;
   esac

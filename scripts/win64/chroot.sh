@@ -8,6 +8,7 @@
 #                                          run COMMAND inside (the chroot's /build/target and
 #                                          wine prefix persist; /tmp is fresh every time)
 #   bash scripts/win64/chroot.sh path      print where it is
+#   bash scripts/win64/chroot.sh remove    delete it (the next `ensure` makes a new one)
 #
 # Where: $MARTHS_WIN64_CHROOT (default /var/cache/marths/win64-sid), outside any clone so that
 # every clone and worktree on the machine reuses it. Packages: scripts/win64/packages.txt, pinned;
@@ -214,8 +215,9 @@ case "$cmd" in
     with_lock in_root "$ROOT" "$@"
     ;;
   path) echo "$ROOT" ;;
+  remove) with_lock bash -c "$(declare -f say die safe_remove); safe_remove '$ROOT.partial'; safe_remove '$ROOT'" ;;
   *)
-    sed -n '2,18p' "$0" | sed 's/^# \{0,1\}//' >&2
+    awk 'NR > 1 && /^#/ { sub(/^# ?/, ""); print; next } NR > 1 { exit }' "$0" >&2
     exit 2
     ;;
 esac
