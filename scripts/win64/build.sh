@@ -152,18 +152,25 @@ fi
 
 if $fmi2_tests; then
   say "the unit tests of crates/fmi2 (resource URIs among them), built for Windows, under wine:"
-  # cargo prints the test executable's name (it has a hash); wine runs it.
+  # cargo prints the test executable's name (it has a hash); wine runs it. (Through a file, not
+  # `tee /dev/stderr`: that would truncate a log file that stderr is redirected to.)
   find_exe='sed -n "s/.*Executable unittests src\/lib.rs (\(.*\.exe\)).*/\1/p"'
   if [ "$route" = chroot ]; then
-    in_chroot_cargo "$OUT" 'exe=$(cargo test -Zbuild-std=std,panic_unwind --release --locked \
-        --target '"$TARGET"' --target-dir /build/target -p marths-fmi2 --lib --no-run 2>&1 |
-        tee /dev/stderr | '"$find_exe"')
+    in_chroot_cargo "$OUT" 'cargo test -Zbuild-std=std,panic_unwind --release --locked \
+        --target '"$TARGET"' --target-dir /build/target -p marths-fmi2 --lib --no-run 2>/tmp/build.log ||
+        { cat /tmp/build.log >&2; exit 1; }
+      cat /tmp/build.log >&2
+      exe=$('"$find_exe"' /tmp/build.log)
       [ -n "$exe" ] || { echo "cargo reported no test executable" >&2; exit 1; }
       cd /tmp && wine "$exe"'
   elif command -v wine >/dev/null; then
-    exe=$(CARGO_TARGET_X86_64_PC_WINDOWS_GNU_LINKER=x86_64-w64-mingw32-gcc \
-      cargo test --release --locked --target "$TARGET" -p marths-fmi2 --lib --no-run 2>&1 |
-      tee /dev/stderr | eval "$find_exe")
+    log="$(mktemp)"
+    CARGO_TARGET_X86_64_PC_WINDOWS_GNU_LINKER=x86_64-w64-mingw32-gcc \
+      cargo test --release --locked --target "$TARGET" -p marths-fmi2 --lib --no-run 2>"$log" ||
+      { cat "$log" >&2; exit 1; }
+    cat "$log" >&2
+    exe=$(eval "$find_exe" '"$log"')
+    rm -f "$log"
     [ -n "$exe" ] || { say "cargo reported no test executable"; exit 1; }
     wine "$exe"
   else
