@@ -1,6 +1,7 @@
 //! Packaging of the three FMUs (`marths package`): model description generated from each model's
-//! variable table, the cdylib as `binaries/linux64/<modelIdentifier>.so`, resources and a
-//! documentation page; then the two systems as SSP archives and as fmu-manipulation-toolbox
+//! variable table, every binary there is of the model (`binaries/linux64/<modelIdentifier>.so`,
+//! and `binaries/win64/<modelIdentifier>.dll` when scripts/win64/build.sh has built it), resources
+//! and a documentation page; then the two systems as SSP archives and as fmu-manipulation-toolbox
 //! container descriptions (`<system>-container.json`).
 
 use anyhow::{Context, Result, bail};
@@ -35,14 +36,16 @@ fn variables(model_identifier: &str) -> &'static [Variable] {
     }
 }
 
-/// `documentation/index.html` of one of [`FMUS`].
-fn documentation(model_identifier: &str) -> String {
+/// `documentation/index.html` of one of [`FMUS`]; `platforms` are those of its `binaries/`.
+fn documentation(model_identifier: &str, platforms: &[&str]) -> String {
     match model_identifier {
         "marths_controller" => {
-            marths_fmi2::documentation::<marths_controller_model::fmu::ControllerFmu>()
+            marths_fmi2::documentation::<marths_controller_model::fmu::ControllerFmu>(platforms)
         }
-        "marths_plant" => marths_fmi2::documentation::<marths_plant_model::fmu::PlantFmu>(),
-        _ => marths_fmi2::documentation::<marths_structure_model::fmu::StructureFmu>(),
+        "marths_plant" => {
+            marths_fmi2::documentation::<marths_plant_model::fmu::PlantFmu>(platforms)
+        }
+        _ => marths_fmi2::documentation::<marths_structure_model::fmu::StructureFmu>(platforms),
     }
 }
 
@@ -67,20 +70,92 @@ fn resources(model_identifier: &str, repo: &Path) -> Result<Vec<(String, Vec<u8>
     Ok(out)
 }
 
-/// Writes `<out>/<id>.fmu` from the shared library `<lib_dir>/lib<id>.so`.
-pub fn package_fmu(
-    model_identifier: &str,
-    lib_dir: &Path,
-    repo: &Path,
-    out: &Path,
-) -> Result<PathBuf> {
-    let so = lib_dir.join(format!("lib{model_identifier}.so"));
-    let binary = std::fs::read(&so).with_context(|| {
+/// Where the FMU binaries are: the linux64 shared libraries (`lib<id>.so`, required) and the
+/// win64 DLLs (`<id>.dll`; `None` packages linux64 only).
+#[derive(Debug, Clone)]
+pub struct BinaryDirs {
+    pub linux64: PathBuf,
+    pub win64: Option<PathBuf>,
+}
+
+/// One binary of an FMU: its platform (an FMI 2.0 `binaries/` folder name) and its bytes.
+struct Binary {
+    platform: &'static str,
+    /// `binaries/<platform>/<id>.<so|dll>` in the FMU.
+    entry: String,
+    bytes: Vec<u8>,
+}
+
+/// Reads every binary of `model_identifier` that `dirs` has. linux64 must be there. win64 is
+/// optional as a whole: a folder with the DLLs of some FMUs but not all, or with a DLL older
+/// than the linux64 library of the same FMU (built from an older source), is an error, so that
+/// an FMU never ships binaries of two different sources.
+fn binaries(model_identifier: &str, dirs: &BinaryDirs) -> Result<Vec<Binary>> {
+    let so = dirs.linux64.join(format!("lib{model_identifier}.so"));
+    let linux64 = std::fs::read(&so).with_context(|| {
         format!(
             "reading {} (build it first: cargo build --release --workspace)",
             so.display()
         )
     })?;
+    let mut out = vec![Binary {
+        platform: "linux64",
+        entry: format!("binaries/linux64/{model_identifier}.so"),
+        bytes: linux64,
+    }];
+    let Some(win64_dir) = &dirs.win64 else {
+        return Ok(out);
+    };
+    let dll_of = |id: &str| win64_dir.join(format!("{id}.dll"));
+    let (present, missing): (Vec<PathBuf>, Vec<PathBuf>) =
+        FMUS.iter().map(|id| dll_of(id)).partition(|p| p.exists());
+    if present.is_empty() {
+        return Ok(out);
+    }
+    if !missing.is_empty() {
+        let list = |ps: &[PathBuf]| {
+            ps.iter()
+                .map(|p| p.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        bail!(
+            "{} exist(s) but {} not: build all three win64 DLLs with `bash scripts/win64/build.sh` (or pass --no-win64)",
+            list(&present),
+            list(&missing)
+        );
+    }
+    let dll = dll_of(model_identifier);
+    let modified = |p: &Path| {
+        std::fs::metadata(p)
+            .and_then(|m| m.modified())
+            .with_context(|| format!("reading the modification time of {}", p.display()))
+    };
+    if modified(&dll)? < modified(&so)? {
+        bail!(
+            "{} is older than {}: it was built from an older source. Rebuild the win64 DLLs with `bash scripts/win64/build.sh`, or pass --no-win64 to package linux64 only",
+            dll.display(),
+            so.display()
+        );
+    }
+    out.push(Binary {
+        platform: "win64",
+        entry: format!("binaries/win64/{model_identifier}.dll"),
+        bytes: std::fs::read(&dll).with_context(|| format!("reading {}", dll.display()))?,
+    });
+    Ok(out)
+}
+
+/// Writes `<out>/<id>.fmu` with every binary of the model that `dirs` has; returns its path and
+/// the platforms it has binaries for.
+pub fn package_fmu(
+    model_identifier: &str,
+    dirs: &BinaryDirs,
+    repo: &Path,
+    out: &Path,
+) -> Result<(PathBuf, Vec<&'static str>)> {
+    let binaries = binaries(model_identifier, dirs)?;
+    let platforms: Vec<&'static str> = binaries.iter().map(|b| b.platform).collect();
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let path = out.join(format!("{model_identifier}.fmu"));
     let tmp = out.join(format!(".{model_identifier}.fmu.partial"));
@@ -101,14 +176,12 @@ pub fn package_fmu(
             model_description(model_identifier)?.as_bytes(),
             0o644,
         )?;
-        add(
-            &format!("binaries/linux64/{model_identifier}.so"),
-            &binary,
-            0o755,
-        )?;
+        for binary in &binaries {
+            add(&binary.entry, &binary.bytes, 0o755)?;
+        }
         add(
             "documentation/index.html",
-            documentation(model_identifier).as_bytes(),
+            documentation(model_identifier, &platforms).as_bytes(),
             0o644,
         )?;
         for (name, bytes) in resources(model_identifier, repo)? {
@@ -118,7 +191,7 @@ pub fn package_fmu(
     }
     std::fs::rename(&tmp, &path)
         .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
-    Ok(path)
+    Ok((path, platforms))
 }
 
 /// Writes the generated model descriptions into `dir` (the checked-in `modelDescription/`).
@@ -154,10 +227,26 @@ fn fmu_ports(file: &str) -> Result<crate::engine::ssp::FmuPorts> {
 // ---- the command ----
 
 #[derive(clap::Args)]
+#[command(after_help = "\
+Each FMU gets every binary there is of it: binaries/linux64/<id>.so from --lib-dir (required), and \
+binaries/win64/<id>.dll from --win64-dir when that folder has the DLLs (build them with \
+`bash scripts/win64/build.sh`; see docs/platforms.md). The SSPs carry these FMUs. A win64 DLL \
+older than the linux64 library of the same FMU is refused as stale.")]
 pub struct PackageArgs {
     /// Folder of the built shared libraries (lib<modelIdentifier>.so).
     #[arg(long, default_value = "target/release")]
     lib_dir: PathBuf,
+    /// Folder of the win64 DLLs (<modelIdentifier>.dll), as scripts/win64/build.sh writes them;
+    /// when it has none, the FMUs are linux64 only.
+    #[arg(
+        long,
+        value_name = "DIR",
+        default_value = "target/x86_64-pc-windows-gnu/release"
+    )]
+    win64_dir: PathBuf,
+    /// Package the linux64 binaries only, even when --win64-dir has DLLs.
+    #[arg(long)]
+    no_win64: bool,
     /// Output folder for the .fmu files.
     #[arg(long, default_value = "dist")]
     out: PathBuf,
@@ -169,9 +258,23 @@ pub struct PackageArgs {
 /// `marths package`.
 pub fn main(args: PackageArgs) -> Result<()> {
     let repo = std::env::current_dir()?;
-    for id in crate::commands::package::FMUS {
-        let path = crate::commands::package::package_fmu(id, &args.lib_dir, &repo, &args.out)?;
-        println!("{}", path.display());
+    let dirs = BinaryDirs {
+        linux64: args.lib_dir.clone(),
+        win64: (!args.no_win64).then(|| args.win64_dir.clone()),
+    };
+    let mut with_win64 = true;
+    for id in FMUS {
+        let (path, platforms) = package_fmu(id, &dirs, &repo, &args.out)?;
+        println!("{} ({})", path.display(), platforms.join(", "));
+        with_win64 &= platforms.contains(&"win64");
+    }
+    if args.no_win64 {
+        eprintln!("note: the FMUs are linux64 only (--no-win64)");
+    } else if !with_win64 {
+        eprintln!(
+            "note: the FMUs are linux64 only: no win64 DLLs in {} (build them with `bash scripts/win64/build.sh`)",
+            args.win64_dir.display()
+        );
     }
     for (name, sys) in [
         (
@@ -197,4 +300,98 @@ pub fn main(args: PackageArgs) -> Result<()> {
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::time::{Duration, SystemTime};
+
+    /// A fresh folder with `lib<id>.so` for every FMU, written at `t0`.
+    fn libs(name: &str, t0: SystemTime) -> PathBuf {
+        let dir =
+            std::env::temp_dir().join(format!("marths-package-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(dir.join("win64")).unwrap();
+        for id in FMUS {
+            write(&dir.join(format!("lib{id}.so")), b"so", t0);
+        }
+        dir
+    }
+
+    fn write(path: &Path, bytes: &[u8], modified: SystemTime) {
+        std::fs::write(path, bytes).unwrap();
+        std::fs::File::options()
+            .write(true)
+            .open(path)
+            .unwrap()
+            .set_modified(modified)
+            .unwrap();
+    }
+
+    fn platforms(dir: &Path, win64: Option<PathBuf>) -> Result<Vec<&'static str>> {
+        let dirs = BinaryDirs {
+            linux64: dir.to_path_buf(),
+            win64,
+        };
+        Ok(binaries("marths_plant", &dirs)?
+            .iter()
+            .map(|b| b.platform)
+            .collect())
+    }
+
+    #[test]
+    fn every_platform_present_is_packaged() {
+        let t0 = SystemTime::now() - Duration::from_secs(100);
+        let dir = libs("all", t0);
+        let win64 = dir.join("win64");
+        assert_eq!(platforms(&dir, Some(win64.clone())).unwrap(), ["linux64"]);
+        for id in FMUS {
+            write(
+                &win64.join(format!("{id}.dll")),
+                b"MZ",
+                t0 + Duration::from_secs(10),
+            );
+        }
+        assert_eq!(
+            platforms(&dir, Some(win64.clone())).unwrap(),
+            ["linux64", "win64"]
+        );
+        let dirs = BinaryDirs {
+            linux64: dir.clone(),
+            win64: Some(win64),
+        };
+        let dll = binaries("marths_plant", &dirs).unwrap().remove(1);
+        assert_eq!(
+            (dll.entry.as_str(), dll.bytes.as_slice()),
+            ("binaries/win64/marths_plant.dll", &b"MZ"[..])
+        );
+        assert_eq!(platforms(&dir, None).unwrap(), ["linux64"]);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_partial_or_stale_set_of_dlls_is_refused() {
+        let t0 = SystemTime::now() - Duration::from_secs(100);
+        let dir = libs("partial", t0);
+        let win64 = dir.join("win64");
+        write(&win64.join("marths_controller.dll"), b"MZ", t0);
+        let e = platforms(&dir, Some(win64.clone()))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("marths_controller.dll exist(s)") && e.contains("marths_structure.dll"),
+            "{e}"
+        );
+        for id in FMUS {
+            write(
+                &win64.join(format!("{id}.dll")),
+                b"MZ",
+                t0 - Duration::from_secs(1),
+            );
+        }
+        let e = platforms(&dir, Some(win64)).unwrap_err().to_string();
+        assert!(e.contains("marths_plant.dll is older than"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }

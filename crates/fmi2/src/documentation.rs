@@ -69,9 +69,10 @@ fn type_cells(v: &Variable) -> [String; 4] {
 }
 
 /// `documentation/index.html` of `M`: the model's name, description and version, its page
-/// fragment, the FMI facts a tool's user needs (co-simulation, step sizes, default experiment) and
-/// every variable with causality, type, start value, unit, range, meaning and direct dependencies.
-pub fn documentation<M: Model>() -> String {
+/// fragment, the FMI facts a tool's user needs (co-simulation, step sizes, default experiment, the
+/// `platforms` whose binaries the archive carries) and every variable with causality, type, start
+/// value, unit, range, meaning and direct dependencies.
+pub fn documentation<M: Model>(platforms: &[&str]) -> String {
     let info = M::model_info();
     let mut rows = String::new();
     for v in M::table().variables() {
@@ -112,12 +113,12 @@ pub fn documentation<M: Model>() -> String {
         format!("<p>{}</p>", escape(info.description)),
         format!(
             "<p>FMI 2.0 Co-Simulation, model identifier <code>{}</code>; {steps}. Default experiment: \
-             start {} s, stop {}, step {}. The binaries for each platform are in this archive's \
-             <code>binaries/</code> folder.</p>",
+             start {} s, stop {}, step {}. Binaries for {}.</p>",
             M::MODEL_IDENTIFIER,
             e.start_time,
             optional(e.stop_time),
-            optional(e.step_size)
+            optional(e.step_size),
+            platforms.join(", ")
         ),
     ];
     let table_head = "<tr><th>name</th><th>causality</th><th>variability</th><th>type</th>\
