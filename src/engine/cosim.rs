@@ -66,7 +66,8 @@ struct Node {
     steps: u64,
 }
 
-/// The outputs of a node re-read after its late inputs are set.
+/// A subset of a node's outputs, read with one call (the outputs re-read after the late inputs
+/// are set, or those read at sub-steps).
 #[derive(Debug, Default)]
 struct Refresh {
     /// Positions in the node's outputs.
@@ -90,6 +91,9 @@ pub struct System {
     /// For each node, the positions (in its outputs) of the outputs that depend directly on its
     /// late inputs: re-read after those are set (only those).
     refresh: Vec<Refresh>,
+    /// For each node, its outputs that feed other instances: all that is read between macro
+    /// points (sub-steps record nothing).
+    linked: Vec<Refresh>,
     pub dt: f64,
     pub t0: f64,
     algorithm: Algorithm,
@@ -328,9 +332,26 @@ impl System {
                 }
             })
             .collect();
+        let linked: Vec<Refresh> = (0..nodes.len())
+            .map(|i| {
+                let mut positions: Vec<usize> = links
+                    .iter()
+                    .filter(|l| l.src == i)
+                    .map(|l| l.src_pos)
+                    .collect();
+                positions.sort_unstable();
+                positions.dedup();
+                Refresh {
+                    vrs: positions.iter().map(|&p| nodes[i].out_vrs[p]).collect(),
+                    values: vec![0.0; positions.len()],
+                    positions,
+                }
+            })
+            .collect();
         let mut sys = System {
             nodes,
             links,
+            linked,
             order,
             early_links,
             late_links,
@@ -511,13 +532,51 @@ impl System {
     fn refresh_outputs(&mut self, i: usize, tick: u32) -> Result<()> {
         let n = &mut self.nodes[i];
         let r = &mut self.refresh[i];
+        Self::read_subset(
+            n,
+            r,
+            self.t0,
+            self.macro_steps,
+            tick,
+            self.max_substeps,
+            self.dt,
+        )
+    }
+
+    /// Reads the outputs of node `i` that feed other instances (at a sub-step).
+    fn read_linked_outputs(&mut self, i: usize, tick: u32) -> Result<()> {
+        let n = &mut self.nodes[i];
+        let r = &mut self.linked[i];
+        Self::read_subset(
+            n,
+            r,
+            self.t0,
+            self.macro_steps,
+            tick,
+            self.max_substeps,
+            self.dt,
+        )
+    }
+
+    /// Reads the outputs `r` of `n` and stops on a non-finite value, as [`Self::read_outputs`].
+    fn read_subset(
+        n: &mut Node,
+        r: &mut Refresh,
+        t0: f64,
+        macro_steps: u64,
+        tick: u32,
+        max_substeps: u32,
+        dt: f64,
+    ) -> Result<()> {
+        if r.vrs.is_empty() {
+            return Ok(());
+        }
         n.slave.get_reals(&r.vrs, &mut r.values)?;
         for (&p, &v) in r.positions.iter().zip(&r.values) {
             n.out[p] = v;
         }
         if let Some(j) = r.values.iter().position(|v| !v.is_finite()) {
-            let t = self.t0
-                + (self.macro_steps as f64 + tick as f64 / self.max_substeps as f64) * self.dt;
+            let t = t0 + (macro_steps as f64 + tick as f64 / max_substeps as f64) * dt;
             bail!(
                 "{}.{} became {} at t = {t} s: the loop is unstable (stopped there)",
                 n.name,
@@ -528,7 +587,9 @@ impl System {
         Ok(())
     }
 
-    /// Publishes the outputs of the instances due at `tick` (in order, Gauss-Seidel).
+    /// Publishes the outputs of the instances due at `tick` (in order, Gauss-Seidel): all of
+    /// them at a macro point (tick 0, where they are recorded), only those that feed other
+    /// instances at a sub-step.
     fn propagate(&mut self, tick: u32) -> Result<()> {
         for k in 0..self.order.len() {
             let i = self.order[k];
@@ -539,9 +600,13 @@ impl System {
             let r = self.set_inputs(i, &links);
             self.early_links[i] = links;
             r?;
-            self.read_outputs(i, tick)?;
+            if tick == 0 {
+                self.read_outputs(i, tick)?;
+            } else {
+                self.read_linked_outputs(i, tick)?;
+            }
         }
-        if self.algorithm == Algorithm::GaussSeidel {
+        if self.algorithm == Algorithm::GaussSeidel && tick == 0 {
             for k in 0..self.order.len() {
                 let i = self.order[k];
                 if !self.refresh[i].positions.is_empty() && self.due(i, tick) {

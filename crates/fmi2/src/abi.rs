@@ -38,6 +38,7 @@ fn panic_message(payload: &(dyn Any + Send)) -> &str {
         .unwrap_or("(no message)")
 }
 
+#[inline]
 fn check_pointer<T>(pointer: *const T, len: usize, what: &str) -> Result<(), String> {
     if pointer.is_null() {
         let length = if len == 1 {
@@ -63,11 +64,15 @@ fn check_pointer<T>(pointer: *const T, len: usize, what: &str) -> Result<(), Str
 ///
 /// # Safety
 /// A non-NULL `pointer` must be valid for reading `len` values.
+#[inline]
 unsafe fn slice<'a, T>(pointer: *const T, len: usize, what: &str) -> Result<&'a [T], String> {
     if len == 0 {
         return Ok(&[]);
     }
     check_pointer(pointer, len, what)?;
+    // SAFETY: check_pointer rejected NULL, misaligned pointers and byte lengths beyond isize::MAX;
+    // a non-NULL pointer is valid for `len` values by the caller's contract (FMI 2.0 section 2.1.7:
+    // arrays of the stated length)
     Ok(unsafe { std::slice::from_raw_parts(pointer, len) })
 }
 
@@ -75,11 +80,14 @@ unsafe fn slice<'a, T>(pointer: *const T, len: usize, what: &str) -> Result<&'a 
 ///
 /// # Safety
 /// A non-NULL `pointer` must be valid for writing `len` values.
+#[inline]
 unsafe fn slice_mut<'a, T>(pointer: *mut T, len: usize, what: &str) -> Result<&'a mut [T], String> {
     if len == 0 {
         return Ok(&mut []);
     }
     check_pointer(pointer, len, what)?;
+    // SAFETY: as in `slice`, for writing: the host's output arrays hold `len` values (FMI 2.0
+    // section 2.1.7)
     Ok(unsafe { std::slice::from_raw_parts_mut(pointer, len) })
 }
 
@@ -88,6 +96,7 @@ unsafe fn slice_mut<'a, T>(pointer: *mut T, len: usize, what: &str) -> Result<&'
 /// # Safety
 /// A non-NULL `pointer` must be valid for reading and writing a `T`.
 unsafe fn out<'a, T>(pointer: *mut T, what: &str) -> Result<&'a mut T, String> {
+    // SAFETY: an out-parameter of one value: the caller's contract as for `slice_mut` with length 1
     Ok(&mut unsafe { slice_mut(pointer, 1, what) }?[0])
 }
 
@@ -99,6 +108,8 @@ unsafe fn c_str<'a>(s: FmiString, what: &str) -> Result<&'a str, String> {
     if s.is_null() {
         return Err(format!("{what} is NULL"));
     }
+    // SAFETY: `s` is not NULL (checked above) and, by the caller's contract, a NUL-terminated
+    // string (FMI 2.0 section 2.1.2: fmi2String)
     unsafe { CStr::from_ptr(s) }
         .to_str()
         .map_err(|_| format!("{what} is not valid UTF-8"))
@@ -113,10 +124,14 @@ unsafe fn c_strs<'a>(
     len: usize,
     what: &str,
 ) -> Result<Vec<&'a str>, String> {
+    // SAFETY: `pointer` holds `len` strings by the caller's contract (fmi2SetDebugLogging's
+    // categories, fmi2SetString's values); slice and c_str check each
     let pointers = unsafe { slice(pointer, len, what) }?;
     pointers
         .iter()
         .enumerate()
+        // SAFETY: `pointer` holds `len` strings by the caller's contract (fmi2SetDebugLogging's
+        // categories, fmi2SetString's values); slice and c_str check each
         .map(|(i, &s)| unsafe { c_str(s, &format!("{what}[{i}]")) })
         .collect()
 }
@@ -126,11 +141,15 @@ unsafe fn c_strs<'a>(
 ///
 /// # Safety
 /// See the module docs.
+#[inline]
 unsafe fn dispatch<M: Model>(
     c: Component,
     rule: &Rule,
     body: impl FnOnce(&mut Instance<M>) -> Result<Status, String>,
 ) -> Status {
+    // SAFETY: `c` is NULL or a live component of this FMU used by one thread at a time (the FMI 2.0
+    // rule of section 2.1.2 that the caller keeps); instance_from checks NULL, alignment and the
+    // tag
     let Some(instance) = (unsafe { instance_from::<M>(c) }) else {
         return Status::Error;
     };
@@ -166,6 +185,9 @@ unsafe fn dispatch<M: Model>(
 /// # Safety
 /// See the module docs.
 unsafe fn unsupported<M: Model>(c: Component, rule: &Rule, why: &str) -> Status {
+    // SAFETY: the FMI 2.0 calling rule (section 2.1.2) that the caller keeps: `c` is NULL or a live
+    // component of this FMU used by one thread at a time; dispatch checks NULL and the component's
+    // tag before it is used
     unsafe { dispatch::<M>(c, rule, |_| Err(format!("not supported: {why}"))) }
 }
 
@@ -189,6 +211,9 @@ pub unsafe fn set_debug_logging<M: Model>(
     n_categories: usize,
     categories: *const FmiString,
 ) -> Status {
+    // SAFETY: the FMI 2.0 calling rules (section 2.1.5) that the caller keeps: `c` is NULL or a
+    // live component of this FMU, and `categories` is NULL or holds `n_categories` strings;
+    // dispatch and c_strs check them
     unsafe {
         dispatch::<M>(c, &state::SET_DEBUG_LOGGING, |instance| {
             let names = c_strs(categories, n_categories, "categories")?;
@@ -213,7 +238,12 @@ pub unsafe fn instantiate<M: Model>(
 ) -> Component {
     // Copied: the host may free its struct and strings after this call.
     let callbacks =
+        // SAFETY: `functions` is not NULL and aligned (checked on this line) and, by the FMI 2.0
+        // contract of fmi2Instantiate (section 2.1.5), points to an fmi2CallbackFunctions; it is
+        // copied, since the host may free it after the call
         (!functions.is_null() && functions.is_aligned()).then(|| unsafe { functions.read() });
+    // SAFETY: by the FMI 2.0 contract of fmi2Instantiate (section 2.1.5) instanceName is a
+    // NUL-terminated string or NULL (c_str checks NULL)
     let name = unsafe { c_str(instance_name, "instanceName") };
     let logger = Logger::host(
         callbacks.and_then(|c| c.logger),
@@ -230,6 +260,8 @@ pub unsafe fn instantiate<M: Model>(
             ));
         }
         let ours = guid::<M>().map_err(|e| e.to_string())?;
+        // SAFETY: fmuGUID is a NUL-terminated string or NULL (FMI 2.0 section 2.1.5; c_str checks
+        // NULL)
         let theirs = unsafe { c_str(fmu_guid, "fmuGUID") }?;
         if theirs != ours {
             return Err(format!(
@@ -241,6 +273,8 @@ pub unsafe fn instantiate<M: Model>(
         let resource_dir = if fmu_resource_location.is_null() {
             None
         } else {
+            // SAFETY: fmuResourceLocation is not NULL (checked above) and a NUL-terminated string
+            // (FMI 2.0 section 2.1.5)
             match unsafe { c_str(fmu_resource_location, "fmuResourceLocation") }
                 .and_then(resource_dir_from_uri)
             {
@@ -283,6 +317,9 @@ pub unsafe fn instantiate<M: Model>(
 /// # Safety
 /// See the module docs; `c` is invalid afterwards.
 pub unsafe fn free_instance<M: Model>(c: Component) {
+    // SAFETY: `c` is NULL or a live component of this FMU used by one thread at a time (the FMI 2.0
+    // rule of section 2.1.2 that the caller keeps); instance_from checks NULL, alignment and the
+    // tag
     let Some(instance) = (unsafe { instance_from::<M>(c) }) else {
         return;
     };
@@ -291,6 +328,9 @@ pub unsafe fn free_instance<M: Model>(c: Component) {
         .log_event(&format!("fmi2FreeInstance in state {}", instance.state()));
     instance.untag();
     // A panic in the model's Drop must not unwind into C; there is nobody left to tell.
+    // SAFETY: `c` is a live instance of this FMU (instance_from just checked its tag) that
+    // fmi2Instantiate made with Box::into_raw; FMI 2.0 (section 2.1.5) forbids any use of it after
+    // fmi2FreeInstance, so it is dropped once
     let _ = catch_unwind(|| drop(unsafe { Box::from_raw(c.cast::<Instance<M>>()) }));
 }
 
@@ -308,6 +348,9 @@ pub unsafe fn setup_experiment<M: Model>(
 ) -> Status {
     let tolerance = (tolerance_defined != FALSE).then_some(tolerance);
     let stop_time = (stop_time_defined != FALSE).then_some(stop_time);
+    // SAFETY: the FMI 2.0 calling rule (section 2.1.2) that the caller keeps: `c` is NULL or a live
+    // component of this FMU used by one thread at a time; dispatch checks NULL and the component's
+    // tag before it is used
     unsafe {
         dispatch::<M>(c, &state::SETUP_EXPERIMENT, |i| {
             i.setup_experiment(tolerance, start_time, stop_time)
@@ -320,6 +363,9 @@ pub unsafe fn setup_experiment<M: Model>(
 /// # Safety
 /// See the module docs.
 pub unsafe fn enter_initialization_mode<M: Model>(c: Component) -> Status {
+    // SAFETY: the FMI 2.0 calling rule (section 2.1.2) that the caller keeps: `c` is NULL or a live
+    // component of this FMU used by one thread at a time; dispatch checks NULL and the component's
+    // tag before it is used
     unsafe {
         dispatch::<M>(
             c,
@@ -334,6 +380,9 @@ pub unsafe fn enter_initialization_mode<M: Model>(c: Component) -> Status {
 /// # Safety
 /// See the module docs.
 pub unsafe fn exit_initialization_mode<M: Model>(c: Component) -> Status {
+    // SAFETY: the FMI 2.0 calling rule (section 2.1.2) that the caller keeps: `c` is NULL or a live
+    // component of this FMU used by one thread at a time; dispatch checks NULL and the component's
+    // tag before it is used
     unsafe {
         dispatch::<M>(
             c,
@@ -348,6 +397,9 @@ pub unsafe fn exit_initialization_mode<M: Model>(c: Component) -> Status {
 /// # Safety
 /// See the module docs.
 pub unsafe fn terminate<M: Model>(c: Component) -> Status {
+    // SAFETY: the FMI 2.0 calling rule (section 2.1.2) that the caller keeps: `c` is NULL or a live
+    // component of this FMU used by one thread at a time; dispatch checks NULL and the component's
+    // tag before it is used
     unsafe { dispatch::<M>(c, &state::TERMINATE, Instance::terminate) }
 }
 
@@ -356,6 +408,9 @@ pub unsafe fn terminate<M: Model>(c: Component) -> Status {
 /// # Safety
 /// See the module docs.
 pub unsafe fn reset<M: Model>(c: Component) -> Status {
+    // SAFETY: the FMI 2.0 calling rule (section 2.1.2) that the caller keeps: `c` is NULL or a live
+    // component of this FMU used by one thread at a time; dispatch checks NULL and the component's
+    // tag before it is used
     unsafe { dispatch::<M>(c, &state::RESET, Instance::reset) }
 }
 
@@ -369,6 +424,10 @@ pub unsafe fn get_real<M: Model>(
     nvr: usize,
     value: *mut f64,
 ) -> Status {
+    // SAFETY: the FMI 2.0 calling rules (section 2.1.7) that the caller keeps: `c` is NULL or a
+    // live component of this FMU used by one thread at a time, and `vr` and `value` are NULL or
+    // hold `nvr` elements; dispatch and slice check NULL, alignment and the component's tag before
+    // anything is read
     unsafe {
         dispatch::<M>(c, &state::GET_REAL, |i| {
             i.get_real(slice(vr, nvr, "vr")?, slice_mut(value, nvr, "value")?)
@@ -386,6 +445,10 @@ pub unsafe fn get_integer<M: Model>(
     nvr: usize,
     value: *mut Integer,
 ) -> Status {
+    // SAFETY: the FMI 2.0 calling rules (section 2.1.7) that the caller keeps: `c` is NULL or a
+    // live component of this FMU used by one thread at a time, and `vr` and `value` are NULL or
+    // hold `nvr` elements; dispatch and slice check NULL, alignment and the component's tag before
+    // anything is read
     unsafe {
         dispatch::<M>(c, &state::GET_INTEGER, |i| {
             i.get_integer(slice(vr, nvr, "vr")?, slice_mut(value, nvr, "value")?)
@@ -403,6 +466,10 @@ pub unsafe fn get_boolean<M: Model>(
     nvr: usize,
     value: *mut Boolean,
 ) -> Status {
+    // SAFETY: the FMI 2.0 calling rules (section 2.1.7) that the caller keeps: `c` is NULL or a
+    // live component of this FMU used by one thread at a time, and `vr` and `value` are NULL or
+    // hold `nvr` elements; dispatch and slice check NULL, alignment and the component's tag before
+    // anything is read
     unsafe {
         dispatch::<M>(c, &state::GET_BOOLEAN, |i| {
             i.get_boolean(slice(vr, nvr, "vr")?, slice_mut(value, nvr, "value")?)
@@ -420,6 +487,10 @@ pub unsafe fn get_string<M: Model>(
     nvr: usize,
     value: *mut FmiString,
 ) -> Status {
+    // SAFETY: the FMI 2.0 calling rules (section 2.1.7) that the caller keeps: `c` is NULL or a
+    // live component of this FMU used by one thread at a time, and `vr` and `value` are NULL or
+    // hold `nvr` elements; dispatch and slice check NULL, alignment and the component's tag before
+    // anything is read
     unsafe {
         dispatch::<M>(c, &state::GET_STRING, |i| {
             i.get_string(slice(vr, nvr, "vr")?, slice_mut(value, nvr, "value")?)
@@ -437,6 +508,10 @@ pub unsafe fn set_real<M: Model>(
     nvr: usize,
     value: *const f64,
 ) -> Status {
+    // SAFETY: the FMI 2.0 calling rules (section 2.1.7) that the caller keeps: `c` is NULL or a
+    // live component of this FMU used by one thread at a time, and `vr` and `value` are NULL or
+    // hold `nvr` elements; dispatch and slice check NULL, alignment and the component's tag before
+    // anything is read
     unsafe {
         dispatch::<M>(c, &state::SET_REAL, |i| {
             i.set_real(slice(vr, nvr, "vr")?, slice(value, nvr, "value")?)
@@ -454,6 +529,10 @@ pub unsafe fn set_integer<M: Model>(
     nvr: usize,
     value: *const Integer,
 ) -> Status {
+    // SAFETY: the FMI 2.0 calling rules (section 2.1.7) that the caller keeps: `c` is NULL or a
+    // live component of this FMU used by one thread at a time, and `vr` and `value` are NULL or
+    // hold `nvr` elements; dispatch and slice check NULL, alignment and the component's tag before
+    // anything is read
     unsafe {
         dispatch::<M>(c, &state::SET_INTEGER, |i| {
             i.set_integer(slice(vr, nvr, "vr")?, slice(value, nvr, "value")?)
@@ -471,6 +550,10 @@ pub unsafe fn set_boolean<M: Model>(
     nvr: usize,
     value: *const Boolean,
 ) -> Status {
+    // SAFETY: the FMI 2.0 calling rules (section 2.1.7) that the caller keeps: `c` is NULL or a
+    // live component of this FMU used by one thread at a time, and `vr` and `value` are NULL or
+    // hold `nvr` elements; dispatch and slice check NULL, alignment and the component's tag before
+    // anything is read
     unsafe {
         dispatch::<M>(c, &state::SET_BOOLEAN, |i| {
             i.set_boolean(slice(vr, nvr, "vr")?, slice(value, nvr, "value")?)
@@ -488,6 +571,10 @@ pub unsafe fn set_string<M: Model>(
     nvr: usize,
     value: *const FmiString,
 ) -> Status {
+    // SAFETY: the FMI 2.0 calling rules (section 2.1.7) that the caller keeps: `c` is NULL or a
+    // live component of this FMU used by one thread at a time, and `vr` and `value` are NULL or
+    // hold `nvr` elements; dispatch and slice check NULL, alignment and the component's tag before
+    // anything is read
     unsafe {
         dispatch::<M>(c, &state::SET_STRING, |i| {
             i.set_string(slice(vr, nvr, "vr")?, &c_strs(value, nvr, "value")?)
@@ -502,6 +589,10 @@ const NOT_A_STATE: &str = "the FMUstate is not one of this FMU's (or was freed)"
 /// # Safety
 /// See the module docs.
 pub unsafe fn get_fmu_state<M: Model>(c: Component, state: *mut FmuStatePointer) -> Status {
+    // SAFETY: the FMI 2.0 calling rules (section 2.1.8) that the caller keeps: `c` is NULL or a
+    // live component of this FMU, and `state` is NULL or points to an fmi2FMUstate (or an
+    // out-parameter for one); dispatch, out and snapshot_from check NULL, alignment and the tags
+    // before anything is read
     unsafe {
         dispatch::<M>(c, &state::GET_FMU_STATE, |instance| {
             let slot = out(state, "FMUstate")?;
@@ -520,6 +611,10 @@ pub unsafe fn get_fmu_state<M: Model>(c: Component, state: *mut FmuStatePointer)
 /// # Safety
 /// See the module docs.
 pub unsafe fn set_fmu_state<M: Model>(c: Component, state: FmuStatePointer) -> Status {
+    // SAFETY: the FMI 2.0 calling rules (section 2.1.8) that the caller keeps: `c` is NULL or a
+    // live component of this FMU, and `state` is NULL or points to an fmi2FMUstate (or an
+    // out-parameter for one); dispatch, out and snapshot_from check NULL, alignment and the tags
+    // before anything is read
     unsafe {
         dispatch::<M>(c, &state::SET_FMU_STATE, |instance| {
             instance.restore(snapshot_from::<M>(state).ok_or(NOT_A_STATE)?);
@@ -533,6 +628,10 @@ pub unsafe fn set_fmu_state<M: Model>(c: Component, state: FmuStatePointer) -> S
 /// # Safety
 /// See the module docs.
 pub unsafe fn free_fmu_state<M: Model>(c: Component, state: *mut FmuStatePointer) -> Status {
+    // SAFETY: the FMI 2.0 calling rules (section 2.1.8) that the caller keeps: `c` is NULL or a
+    // live component of this FMU, and `state` is NULL or points to an fmi2FMUstate (or an
+    // out-parameter for one); dispatch, out and snapshot_from check NULL, alignment and the tags
+    // before anything is read
     unsafe {
         dispatch::<M>(c, &state::FREE_FMU_STATE, |_| {
             let slot = out(state, "FMUstate")?;
@@ -555,6 +654,10 @@ pub unsafe fn serialized_fmu_state_size<M: Model>(
     state: FmuStatePointer,
     size: *mut usize,
 ) -> Status {
+    // SAFETY: the FMI 2.0 calling rules (section 2.1.8) that the caller keeps: `c` is NULL or a
+    // live component of this FMU, and `state` is NULL or points to an fmi2FMUstate (or an
+    // out-parameter for one); dispatch, out and snapshot_from check NULL, alignment and the tags
+    // before anything is read; `size` is one writable value
     unsafe {
         dispatch::<M>(c, &state::SERIALIZED_FMU_STATE_SIZE, |instance| {
             let snapshot = snapshot_from::<M>(state).ok_or(NOT_A_STATE)?;
@@ -574,6 +677,11 @@ pub unsafe fn serialize_fmu_state<M: Model>(
     serialized_state: *mut Byte,
     size: usize,
 ) -> Status {
+    // SAFETY: the FMI 2.0 calling rules (section 2.1.8) that the caller keeps: `c` is NULL or a
+    // live component of this FMU, and `state` is NULL or points to an fmi2FMUstate (or an
+    // out-parameter for one); dispatch, out and snapshot_from check NULL, alignment and the tags
+    // before anything is read; `serialized_state` is NULL or holds `size` writable bytes (section
+    // 2.1.8)
     unsafe {
         dispatch::<M>(c, &state::SERIALIZE_FMU_STATE, |instance| {
             let snapshot = snapshot_from::<M>(state).ok_or(NOT_A_STATE)?;
@@ -605,6 +713,9 @@ pub unsafe fn deserialize_fmu_state<M: Model>(
     size: usize,
     state: *mut FmuStatePointer,
 ) -> Status {
+    // SAFETY: the FMI 2.0 calling rules (section 2.1.8) that the caller keeps: `c` is NULL or a
+    // live component of this FMU, `serialized_state` is NULL or holds `size` bytes, and `state` is
+    // an out-parameter; dispatch, slice and out check them
     unsafe {
         dispatch::<M>(c, &state::DESERIALIZE_FMU_STATE, |instance| {
             let bytes = slice(serialized_state.cast::<u8>(), size, "serializedState")?;
@@ -633,6 +744,9 @@ pub unsafe fn get_directional_derivative<M: Model>(
     _dv_known: *const f64,
     _dv_unknown: *mut f64,
 ) -> Status {
+    // SAFETY: the FMI 2.0 calling rule (section 2.1.2) that the caller keeps: `c` is NULL or a live
+    // component of this FMU used by one thread at a time; dispatch checks NULL and the component's
+    // tag before it is used
     unsafe {
         unsupported::<M>(
             c,
@@ -653,6 +767,9 @@ pub unsafe fn set_real_input_derivatives<M: Model>(
     _order: *const Integer,
     _value: *const f64,
 ) -> Status {
+    // SAFETY: the FMI 2.0 calling rule (section 2.1.2) that the caller keeps: `c` is NULL or a live
+    // component of this FMU used by one thread at a time; dispatch checks NULL and the component's
+    // tag before it is used
     unsafe {
         unsupported::<M>(
             c,
@@ -673,6 +790,9 @@ pub unsafe fn get_real_output_derivatives<M: Model>(
     _order: *const Integer,
     _value: *mut f64,
 ) -> Status {
+    // SAFETY: the FMI 2.0 calling rule (section 2.1.2) that the caller keeps: `c` is NULL or a live
+    // component of this FMU used by one thread at a time; dispatch checks NULL and the component's
+    // tag before it is used
     unsafe {
         unsupported::<M>(
             c,
@@ -692,6 +812,9 @@ pub unsafe fn do_step<M: Model>(
     communication_step_size: f64,
     _no_set_fmu_state_prior_to_current_point: Boolean,
 ) -> Status {
+    // SAFETY: the FMI 2.0 calling rule (section 2.1.2) that the caller keeps: `c` is NULL or a live
+    // component of this FMU used by one thread at a time; dispatch checks NULL and the component's
+    // tag before it is used
     unsafe {
         dispatch::<M>(c, &state::DO_STEP, |i| {
             i.do_step(current_communication_point, communication_step_size)
@@ -706,6 +829,9 @@ const SYNCHRONOUS: &str = "fmi2DoStep runs synchronously and never returns fmi2P
 /// # Safety
 /// See the module docs.
 pub unsafe fn cancel_step<M: Model>(c: Component) -> Status {
+    // SAFETY: the FMI 2.0 calling rule (section 2.1.2) that the caller keeps: `c` is NULL or a live
+    // component of this FMU used by one thread at a time; dispatch checks NULL and the component's
+    // tag before it is used
     unsafe { unsupported::<M>(c, &state::CANCEL_STEP, SYNCHRONOUS) }
 }
 
@@ -725,6 +851,9 @@ fn kind_name(kind: c_int) -> String {
 /// See the module docs.
 pub unsafe fn get_status<M: Model>(c: Component, kind: c_int, _value: *mut Status) -> Status {
     let why = format!("{}: {SYNCHRONOUS}", kind_name(kind));
+    // SAFETY: the FMI 2.0 calling rule (section 2.1.2) that the caller keeps: `c` is NULL or a live
+    // component of this FMU used by one thread at a time; dispatch checks NULL and the component's
+    // tag before it is used
     unsafe { unsupported::<M>(c, &state::GET_STATUS, &why) }
 }
 
@@ -733,6 +862,10 @@ pub unsafe fn get_status<M: Model>(c: Component, kind: c_int, _value: *mut Statu
 /// # Safety
 /// See the module docs.
 pub unsafe fn get_real_status<M: Model>(c: Component, kind: c_int, value: *mut f64) -> Status {
+    // SAFETY: the FMI 2.0 calling rule (section 2.1.2) that the caller keeps: `c` is NULL or a live
+    // component of this FMU used by one thread at a time; dispatch checks NULL and the component's
+    // tag before it is used; the caller keeps the FMI 2.0 rule that `value` is NULL or points to
+    // one writable value (section 2.1.7 for the status functions); `out` checks NULL and alignment
     unsafe {
         dispatch::<M>(c, &state::GET_REAL_STATUS, |instance| match kind {
             status_kind::LAST_SUCCESSFUL_TIME => {
@@ -757,6 +890,9 @@ pub unsafe fn get_integer_status<M: Model>(
     _value: *mut Integer,
 ) -> Status {
     let why = format!("{}: FMI 2.0 defines no Integer status", kind_name(kind));
+    // SAFETY: the FMI 2.0 calling rule (section 2.1.2) that the caller keeps: `c` is NULL or a live
+    // component of this FMU used by one thread at a time; dispatch checks NULL and the component's
+    // tag before it is used
     unsafe { unsupported::<M>(c, &state::GET_INTEGER_STATUS, &why) }
 }
 
@@ -769,6 +905,10 @@ pub unsafe fn get_boolean_status<M: Model>(
     kind: c_int,
     value: *mut Boolean,
 ) -> Status {
+    // SAFETY: the FMI 2.0 calling rule (section 2.1.2) that the caller keeps: `c` is NULL or a live
+    // component of this FMU used by one thread at a time; dispatch checks NULL and the component's
+    // tag before it is used; the caller keeps the FMI 2.0 rule that `value` is NULL or points to
+    // one writable value (section 2.1.7 for the status functions); `out` checks NULL and alignment
     unsafe {
         dispatch::<M>(c, &state::GET_BOOLEAN_STATUS, |instance| match kind {
             status_kind::TERMINATED => {
@@ -793,5 +933,8 @@ pub unsafe fn get_string_status<M: Model>(
     _value: *mut FmiString,
 ) -> Status {
     let why = format!("{}: {SYNCHRONOUS}", kind_name(kind));
+    // SAFETY: the FMI 2.0 calling rule (section 2.1.2) that the caller keeps: `c` is NULL or a live
+    // component of this FMU used by one thread at a time; dispatch checks NULL and the component's
+    // tag before it is used
     unsafe { unsupported::<M>(c, &state::GET_STRING_STATUS, &why) }
 }

@@ -113,7 +113,7 @@ pub fn documentation<M: Model>(platforms: &[&str]) -> String {
         format!("<p>{}</p>", escape(info.description)),
         format!(
             "<p>FMI 2.0 Co-Simulation, model identifier <code>{}</code>; {steps}. Default experiment: \
-             start {} s, stop {}, step {}. Binaries for {}.</p>",
+             start {} s, stop {}, step {}; binaries for {}.</p>",
             M::MODEL_IDENTIFIER,
             e.start_time,
             optional(e.stop_time),

@@ -728,6 +728,9 @@ impl<M: Model> Instance<M> {
 /// # Safety
 /// A non-NULL, aligned `pointer` must point to at least `size_of::<Tag>()` readable bytes.
 unsafe fn tag_at<T>(pointer: *mut T) -> Option<Tag> {
+    // SAFETY: non-NULL and aligned (checked on this line); every pointer FMI 2.0 lets a host pass
+    // as an fmi2Component or fmi2FMUstate is one this layer returned, whose first field is a Tag,
+    // so the caller's contract (readable memory of at least a Tag) holds.
     (!pointer.is_null() && pointer.is_aligned()).then(|| unsafe { pointer.cast::<Tag>().read() })
 }
 
@@ -740,7 +743,10 @@ pub(crate) unsafe fn instance_from<'a, M: Model>(
     component: Component,
 ) -> Option<&'a mut Instance<M>> {
     let pointer = component.cast::<Instance<M>>();
+    // SAFETY: `component` is NULL or readable memory (the caller's contract, FMI 2.0 section 2.1.2).
     let tag = unsafe { tag_at(pointer) }?;
+    // SAFETY: the tag says this is a live Instance<M> (freed ones are untagged), and FMI 2.0 lets a
+    // host use a component from one thread at a time, so the exclusive borrow is the only one.
     (tag == Tag::new::<M>(Tag::INSTANCE)).then(|| unsafe { &mut *pointer })
 }
 
@@ -752,7 +758,10 @@ pub(crate) unsafe fn snapshot_from<'a, M: Model>(
     state: FmuStatePointer,
 ) -> Option<&'a mut Snapshot<M>> {
     let pointer = state.cast::<Snapshot<M>>();
+    // SAFETY: `state` is NULL or readable memory (the caller's contract, FMI 2.0 section 2.1.8).
     let tag = unsafe { tag_at(pointer) }?;
+    // SAFETY: the tag says this is a live Snapshot<M> that fmi2GetFMUstate made (freed ones are
+    // untagged); FMU states are used by the thread that uses their component.
     (tag == Tag::new::<M>(Tag::SNAPSHOT)).then(|| unsafe { &mut *pointer })
 }
 

@@ -186,496 +186,130 @@ macro_rules! export_fmi2 {
             $crate::abi::get_version()
         }
 
-        /// FMI 2.0 `fmi2SetDebugLogging`.
-        ///
-        /// # Safety
-        /// Call as the FMI 2.0 standard prescribes.
-        #[unsafe(no_mangle)]
-        #[allow(non_snake_case)]
-        pub unsafe extern "C" fn fmi2SetDebugLogging(
-            c: $crate::ffi::Component,
-            logging_on: $crate::ffi::Boolean,
-            n_categories: usize,
-            categories: *const $crate::ffi::FmiString,
-        ) -> $crate::ffi::Status {
-            unsafe {
-                $crate::abi::set_debug_logging::<$model>(c, logging_on, n_categories, categories)
+        /// The model that the FMI functions below serve.
+        type MarthsFmi2Model = $model;
+
+        #[doc(hidden)]
+        #[allow(unused_imports)]
+        pub use marths_fmi2_exports::*;
+
+        /// The 32 FMI functions that take a component or return one.
+        #[doc(hidden)]
+        mod marths_fmi2_exports {
+            use $crate::ffi::{
+                Boolean, Byte, CallbackFunctions, Component, FmiString, FmuStatePointer, Integer,
+                Status, ValueReference,
+            };
+
+            $crate::export_fmi2_functions! {
+            super::MarthsFmi2Model;
+            fmi2SetDebugLogging => set_debug_logging(
+                c: Component, logging_on: Boolean, n_categories: usize, categories: *const FmiString
+            ) -> Status;
+            fmi2Instantiate => instantiate(
+                instance_name: FmiString, fmu_type: ::std::ffi::c_int, fmu_guid: FmiString,
+                fmu_resource_location: FmiString, functions: *const CallbackFunctions,
+                visible: Boolean, logging_on: Boolean
+            ) -> Component;
+            fmi2FreeInstance => free_instance(c: Component) -> ();
+            fmi2SetupExperiment => setup_experiment(
+                c: Component, tolerance_defined: Boolean, tolerance: f64, start_time: f64,
+                stop_time_defined: Boolean, stop_time: f64
+            ) -> Status;
+            fmi2EnterInitializationMode => enter_initialization_mode(c: Component) -> Status;
+            fmi2ExitInitializationMode => exit_initialization_mode(c: Component) -> Status;
+            fmi2Terminate => terminate(c: Component) -> Status;
+            fmi2Reset => reset(c: Component) -> Status;
+            fmi2GetReal => get_real(
+                c: Component, vr: *const ValueReference, nvr: usize, value: *mut f64
+            ) -> Status;
+            fmi2GetInteger => get_integer(
+                c: Component, vr: *const ValueReference, nvr: usize, value: *mut Integer
+            ) -> Status;
+            fmi2GetBoolean => get_boolean(
+                c: Component, vr: *const ValueReference, nvr: usize, value: *mut Boolean
+            ) -> Status;
+            fmi2GetString => get_string(
+                c: Component, vr: *const ValueReference, nvr: usize, value: *mut FmiString
+            ) -> Status;
+            fmi2SetReal => set_real(
+                c: Component, vr: *const ValueReference, nvr: usize, value: *const f64
+            ) -> Status;
+            fmi2SetInteger => set_integer(
+                c: Component, vr: *const ValueReference, nvr: usize, value: *const Integer
+            ) -> Status;
+            fmi2SetBoolean => set_boolean(
+                c: Component, vr: *const ValueReference, nvr: usize, value: *const Boolean
+            ) -> Status;
+            fmi2SetString => set_string(
+                c: Component, vr: *const ValueReference, nvr: usize, value: *const FmiString
+            ) -> Status;
+            fmi2GetFMUstate => get_fmu_state(c: Component, state: *mut FmuStatePointer) -> Status;
+            fmi2SetFMUstate => set_fmu_state(c: Component, state: FmuStatePointer) -> Status;
+            fmi2FreeFMUstate => free_fmu_state(c: Component, state: *mut FmuStatePointer) -> Status;
+            fmi2SerializedFMUstateSize => serialized_fmu_state_size(
+                c: Component, state: FmuStatePointer, size: *mut usize
+            ) -> Status;
+            fmi2SerializeFMUstate => serialize_fmu_state(
+                c: Component, state: FmuStatePointer, serialized_state: *mut Byte, size: usize
+            ) -> Status;
+            fmi2DeSerializeFMUstate => deserialize_fmu_state(
+                c: Component, serialized_state: *const Byte, size: usize,
+                state: *mut FmuStatePointer
+            ) -> Status;
+            fmi2GetDirectionalDerivative => get_directional_derivative(
+                c: Component, v_unknown_ref: *const ValueReference, n_unknown: usize,
+                v_known_ref: *const ValueReference, n_known: usize, dv_known: *const f64,
+                dv_unknown: *mut f64
+            ) -> Status;
+            fmi2SetRealInputDerivatives => set_real_input_derivatives(
+                c: Component, vr: *const ValueReference, nvr: usize, order: *const Integer,
+                value: *const f64
+            ) -> Status;
+            fmi2GetRealOutputDerivatives => get_real_output_derivatives(
+                c: Component, vr: *const ValueReference, nvr: usize, order: *const Integer,
+                value: *mut f64
+            ) -> Status;
+            fmi2DoStep => do_step(
+                c: Component, current_communication_point: f64, communication_step_size: f64,
+                no_set_fmu_state_prior_to_current_point: Boolean
+            ) -> Status;
+            fmi2CancelStep => cancel_step(c: Component) -> Status;
+            fmi2GetStatus => get_status(c: Component, kind: ::std::ffi::c_int, value: *mut Status) -> Status;
+            fmi2GetRealStatus => get_real_status(c: Component, kind: ::std::ffi::c_int, value: *mut f64) -> Status;
+            fmi2GetIntegerStatus => get_integer_status(
+                c: Component, kind: ::std::ffi::c_int, value: *mut Integer
+            ) -> Status;
+            fmi2GetBooleanStatus => get_boolean_status(
+                c: Component, kind: ::std::ffi::c_int, value: *mut Boolean
+            ) -> Status;
+            fmi2GetStringStatus => get_string_status(
+                c: Component, kind: ::std::ffi::c_int, value: *mut FmiString
+            ) -> Status;
             }
         }
+    };
+}
 
-        /// FMI 2.0 `fmi2Instantiate`.
-        ///
-        /// # Safety
-        /// Call as the FMI 2.0 standard prescribes.
-        #[unsafe(no_mangle)]
-        #[allow(non_snake_case)]
-        pub unsafe extern "C" fn fmi2Instantiate(
-            instance_name: $crate::ffi::FmiString,
-            fmu_type: ::std::ffi::c_int,
-            fmu_guid: $crate::ffi::FmiString,
-            fmu_resource_location: $crate::ffi::FmiString,
-            functions: *const $crate::ffi::CallbackFunctions,
-            visible: $crate::ffi::Boolean,
-            logging_on: $crate::ffi::Boolean,
-        ) -> $crate::ffi::Component {
-            unsafe {
-                $crate::abi::instantiate::<$model>(
-                    instance_name,
-                    fmu_type,
-                    fmu_guid,
-                    fmu_resource_location,
-                    functions,
-                    visible,
-                    logging_on,
-                )
+/// The `unsafe extern "C"` FMI functions of [`export_fmi2!`], each a call of the [`abi`] function
+/// it names with the same arguments.
+#[doc(hidden)]
+#[macro_export]
+macro_rules! export_fmi2_functions {
+    ($model:ty; $($name:ident => $abi:ident ($($arg:ident: $ty:ty),* $(,)?) -> $ret:ty;)*) => {
+        $(
+            #[doc = concat!("FMI 2.0 `", stringify!($name), "`.")]
+            ///
+            /// # Safety
+            /// Call as the FMI 2.0 standard prescribes.
+            #[unsafe(no_mangle)]
+            #[allow(non_snake_case)]
+            pub unsafe extern "C" fn $name($($arg: $ty),*) -> $ret {
+                // SAFETY: this function's caller keeps the FMI 2.0 contract of `$name` (valid
+                // components, arrays of the stated lengths, NUL-terminated strings), which is
+                // exactly the contract of the abi function it is passed on to.
+                unsafe { $crate::abi::$abi::<$model>($($arg),*) }
             }
-        }
-
-        /// FMI 2.0 `fmi2FreeInstance`.
-        ///
-        /// # Safety
-        /// Call as the FMI 2.0 standard prescribes.
-        #[unsafe(no_mangle)]
-        #[allow(non_snake_case)]
-        pub unsafe extern "C" fn fmi2FreeInstance(c: $crate::ffi::Component) {
-            unsafe { $crate::abi::free_instance::<$model>(c) }
-        }
-
-        /// FMI 2.0 `fmi2SetupExperiment`.
-        ///
-        /// # Safety
-        /// Call as the FMI 2.0 standard prescribes.
-        #[unsafe(no_mangle)]
-        #[allow(non_snake_case)]
-        pub unsafe extern "C" fn fmi2SetupExperiment(
-            c: $crate::ffi::Component,
-            tolerance_defined: $crate::ffi::Boolean,
-            tolerance: f64,
-            start_time: f64,
-            stop_time_defined: $crate::ffi::Boolean,
-            stop_time: f64,
-        ) -> $crate::ffi::Status {
-            unsafe {
-                $crate::abi::setup_experiment::<$model>(
-                    c,
-                    tolerance_defined,
-                    tolerance,
-                    start_time,
-                    stop_time_defined,
-                    stop_time,
-                )
-            }
-        }
-
-        /// FMI 2.0 `fmi2EnterInitializationMode`.
-        ///
-        /// # Safety
-        /// Call as the FMI 2.0 standard prescribes.
-        #[unsafe(no_mangle)]
-        #[allow(non_snake_case)]
-        pub unsafe extern "C" fn fmi2EnterInitializationMode(
-            c: $crate::ffi::Component,
-        ) -> $crate::ffi::Status {
-            unsafe { $crate::abi::enter_initialization_mode::<$model>(c) }
-        }
-
-        /// FMI 2.0 `fmi2ExitInitializationMode`.
-        ///
-        /// # Safety
-        /// Call as the FMI 2.0 standard prescribes.
-        #[unsafe(no_mangle)]
-        #[allow(non_snake_case)]
-        pub unsafe extern "C" fn fmi2ExitInitializationMode(
-            c: $crate::ffi::Component,
-        ) -> $crate::ffi::Status {
-            unsafe { $crate::abi::exit_initialization_mode::<$model>(c) }
-        }
-
-        /// FMI 2.0 `fmi2Terminate`.
-        ///
-        /// # Safety
-        /// Call as the FMI 2.0 standard prescribes.
-        #[unsafe(no_mangle)]
-        #[allow(non_snake_case)]
-        pub unsafe extern "C" fn fmi2Terminate(c: $crate::ffi::Component) -> $crate::ffi::Status {
-            unsafe { $crate::abi::terminate::<$model>(c) }
-        }
-
-        /// FMI 2.0 `fmi2Reset`.
-        ///
-        /// # Safety
-        /// Call as the FMI 2.0 standard prescribes.
-        #[unsafe(no_mangle)]
-        #[allow(non_snake_case)]
-        pub unsafe extern "C" fn fmi2Reset(c: $crate::ffi::Component) -> $crate::ffi::Status {
-            unsafe { $crate::abi::reset::<$model>(c) }
-        }
-
-        /// FMI 2.0 `fmi2GetReal`.
-        ///
-        /// # Safety
-        /// Call as the FMI 2.0 standard prescribes.
-        #[unsafe(no_mangle)]
-        #[allow(non_snake_case)]
-        pub unsafe extern "C" fn fmi2GetReal(
-            c: $crate::ffi::Component,
-            vr: *const $crate::ffi::ValueReference,
-            nvr: usize,
-            value: *mut f64,
-        ) -> $crate::ffi::Status {
-            unsafe { $crate::abi::get_real::<$model>(c, vr, nvr, value) }
-        }
-
-        /// FMI 2.0 `fmi2GetInteger`.
-        ///
-        /// # Safety
-        /// Call as the FMI 2.0 standard prescribes.
-        #[unsafe(no_mangle)]
-        #[allow(non_snake_case)]
-        pub unsafe extern "C" fn fmi2GetInteger(
-            c: $crate::ffi::Component,
-            vr: *const $crate::ffi::ValueReference,
-            nvr: usize,
-            value: *mut $crate::ffi::Integer,
-        ) -> $crate::ffi::Status {
-            unsafe { $crate::abi::get_integer::<$model>(c, vr, nvr, value) }
-        }
-
-        /// FMI 2.0 `fmi2GetBoolean`.
-        ///
-        /// # Safety
-        /// Call as the FMI 2.0 standard prescribes.
-        #[unsafe(no_mangle)]
-        #[allow(non_snake_case)]
-        pub unsafe extern "C" fn fmi2GetBoolean(
-            c: $crate::ffi::Component,
-            vr: *const $crate::ffi::ValueReference,
-            nvr: usize,
-            value: *mut $crate::ffi::Boolean,
-        ) -> $crate::ffi::Status {
-            unsafe { $crate::abi::get_boolean::<$model>(c, vr, nvr, value) }
-        }
-
-        /// FMI 2.0 `fmi2GetString`.
-        ///
-        /// # Safety
-        /// Call as the FMI 2.0 standard prescribes.
-        #[unsafe(no_mangle)]
-        #[allow(non_snake_case)]
-        pub unsafe extern "C" fn fmi2GetString(
-            c: $crate::ffi::Component,
-            vr: *const $crate::ffi::ValueReference,
-            nvr: usize,
-            value: *mut $crate::ffi::FmiString,
-        ) -> $crate::ffi::Status {
-            unsafe { $crate::abi::get_string::<$model>(c, vr, nvr, value) }
-        }
-
-        /// FMI 2.0 `fmi2SetReal`.
-        ///
-        /// # Safety
-        /// Call as the FMI 2.0 standard prescribes.
-        #[unsafe(no_mangle)]
-        #[allow(non_snake_case)]
-        pub unsafe extern "C" fn fmi2SetReal(
-            c: $crate::ffi::Component,
-            vr: *const $crate::ffi::ValueReference,
-            nvr: usize,
-            value: *const f64,
-        ) -> $crate::ffi::Status {
-            unsafe { $crate::abi::set_real::<$model>(c, vr, nvr, value) }
-        }
-
-        /// FMI 2.0 `fmi2SetInteger`.
-        ///
-        /// # Safety
-        /// Call as the FMI 2.0 standard prescribes.
-        #[unsafe(no_mangle)]
-        #[allow(non_snake_case)]
-        pub unsafe extern "C" fn fmi2SetInteger(
-            c: $crate::ffi::Component,
-            vr: *const $crate::ffi::ValueReference,
-            nvr: usize,
-            value: *const $crate::ffi::Integer,
-        ) -> $crate::ffi::Status {
-            unsafe { $crate::abi::set_integer::<$model>(c, vr, nvr, value) }
-        }
-
-        /// FMI 2.0 `fmi2SetBoolean`.
-        ///
-        /// # Safety
-        /// Call as the FMI 2.0 standard prescribes.
-        #[unsafe(no_mangle)]
-        #[allow(non_snake_case)]
-        pub unsafe extern "C" fn fmi2SetBoolean(
-            c: $crate::ffi::Component,
-            vr: *const $crate::ffi::ValueReference,
-            nvr: usize,
-            value: *const $crate::ffi::Boolean,
-        ) -> $crate::ffi::Status {
-            unsafe { $crate::abi::set_boolean::<$model>(c, vr, nvr, value) }
-        }
-
-        /// FMI 2.0 `fmi2SetString`.
-        ///
-        /// # Safety
-        /// Call as the FMI 2.0 standard prescribes.
-        #[unsafe(no_mangle)]
-        #[allow(non_snake_case)]
-        pub unsafe extern "C" fn fmi2SetString(
-            c: $crate::ffi::Component,
-            vr: *const $crate::ffi::ValueReference,
-            nvr: usize,
-            value: *const $crate::ffi::FmiString,
-        ) -> $crate::ffi::Status {
-            unsafe { $crate::abi::set_string::<$model>(c, vr, nvr, value) }
-        }
-
-        /// FMI 2.0 `fmi2GetFMUstate`.
-        ///
-        /// # Safety
-        /// Call as the FMI 2.0 standard prescribes.
-        #[unsafe(no_mangle)]
-        #[allow(non_snake_case)]
-        pub unsafe extern "C" fn fmi2GetFMUstate(
-            c: $crate::ffi::Component,
-            state: *mut $crate::ffi::FmuStatePointer,
-        ) -> $crate::ffi::Status {
-            unsafe { $crate::abi::get_fmu_state::<$model>(c, state) }
-        }
-
-        /// FMI 2.0 `fmi2SetFMUstate`.
-        ///
-        /// # Safety
-        /// Call as the FMI 2.0 standard prescribes.
-        #[unsafe(no_mangle)]
-        #[allow(non_snake_case)]
-        pub unsafe extern "C" fn fmi2SetFMUstate(
-            c: $crate::ffi::Component,
-            state: $crate::ffi::FmuStatePointer,
-        ) -> $crate::ffi::Status {
-            unsafe { $crate::abi::set_fmu_state::<$model>(c, state) }
-        }
-
-        /// FMI 2.0 `fmi2FreeFMUstate`.
-        ///
-        /// # Safety
-        /// Call as the FMI 2.0 standard prescribes.
-        #[unsafe(no_mangle)]
-        #[allow(non_snake_case)]
-        pub unsafe extern "C" fn fmi2FreeFMUstate(
-            c: $crate::ffi::Component,
-            state: *mut $crate::ffi::FmuStatePointer,
-        ) -> $crate::ffi::Status {
-            unsafe { $crate::abi::free_fmu_state::<$model>(c, state) }
-        }
-
-        /// FMI 2.0 `fmi2SerializedFMUstateSize`.
-        ///
-        /// # Safety
-        /// Call as the FMI 2.0 standard prescribes.
-        #[unsafe(no_mangle)]
-        #[allow(non_snake_case)]
-        pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
-            c: $crate::ffi::Component,
-            state: $crate::ffi::FmuStatePointer,
-            size: *mut usize,
-        ) -> $crate::ffi::Status {
-            unsafe { $crate::abi::serialized_fmu_state_size::<$model>(c, state, size) }
-        }
-
-        /// FMI 2.0 `fmi2SerializeFMUstate`.
-        ///
-        /// # Safety
-        /// Call as the FMI 2.0 standard prescribes.
-        #[unsafe(no_mangle)]
-        #[allow(non_snake_case)]
-        pub unsafe extern "C" fn fmi2SerializeFMUstate(
-            c: $crate::ffi::Component,
-            state: $crate::ffi::FmuStatePointer,
-            serialized_state: *mut $crate::ffi::Byte,
-            size: usize,
-        ) -> $crate::ffi::Status {
-            unsafe { $crate::abi::serialize_fmu_state::<$model>(c, state, serialized_state, size) }
-        }
-
-        /// FMI 2.0 `fmi2DeSerializeFMUstate`.
-        ///
-        /// # Safety
-        /// Call as the FMI 2.0 standard prescribes.
-        #[unsafe(no_mangle)]
-        #[allow(non_snake_case)]
-        pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
-            c: $crate::ffi::Component,
-            serialized_state: *const $crate::ffi::Byte,
-            size: usize,
-            state: *mut $crate::ffi::FmuStatePointer,
-        ) -> $crate::ffi::Status {
-            unsafe {
-                $crate::abi::deserialize_fmu_state::<$model>(c, serialized_state, size, state)
-            }
-        }
-
-        /// FMI 2.0 `fmi2GetDirectionalDerivative` (not supported).
-        ///
-        /// # Safety
-        /// Call as the FMI 2.0 standard prescribes.
-        #[unsafe(no_mangle)]
-        #[allow(non_snake_case)]
-        pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
-            c: $crate::ffi::Component,
-            v_unknown_ref: *const $crate::ffi::ValueReference,
-            n_unknown: usize,
-            v_known_ref: *const $crate::ffi::ValueReference,
-            n_known: usize,
-            dv_known: *const f64,
-            dv_unknown: *mut f64,
-        ) -> $crate::ffi::Status {
-            unsafe {
-                $crate::abi::get_directional_derivative::<$model>(
-                    c,
-                    v_unknown_ref,
-                    n_unknown,
-                    v_known_ref,
-                    n_known,
-                    dv_known,
-                    dv_unknown,
-                )
-            }
-        }
-
-        /// FMI 2.0 `fmi2SetRealInputDerivatives` (not supported).
-        ///
-        /// # Safety
-        /// Call as the FMI 2.0 standard prescribes.
-        #[unsafe(no_mangle)]
-        #[allow(non_snake_case)]
-        pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
-            c: $crate::ffi::Component,
-            vr: *const $crate::ffi::ValueReference,
-            nvr: usize,
-            order: *const $crate::ffi::Integer,
-            value: *const f64,
-        ) -> $crate::ffi::Status {
-            unsafe { $crate::abi::set_real_input_derivatives::<$model>(c, vr, nvr, order, value) }
-        }
-
-        /// FMI 2.0 `fmi2GetRealOutputDerivatives` (not supported).
-        ///
-        /// # Safety
-        /// Call as the FMI 2.0 standard prescribes.
-        #[unsafe(no_mangle)]
-        #[allow(non_snake_case)]
-        pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
-            c: $crate::ffi::Component,
-            vr: *const $crate::ffi::ValueReference,
-            nvr: usize,
-            order: *const $crate::ffi::Integer,
-            value: *mut f64,
-        ) -> $crate::ffi::Status {
-            unsafe { $crate::abi::get_real_output_derivatives::<$model>(c, vr, nvr, order, value) }
-        }
-
-        /// FMI 2.0 `fmi2DoStep`.
-        ///
-        /// # Safety
-        /// Call as the FMI 2.0 standard prescribes.
-        #[unsafe(no_mangle)]
-        #[allow(non_snake_case)]
-        pub unsafe extern "C" fn fmi2DoStep(
-            c: $crate::ffi::Component,
-            current_communication_point: f64,
-            communication_step_size: f64,
-            no_set_fmu_state_prior_to_current_point: $crate::ffi::Boolean,
-        ) -> $crate::ffi::Status {
-            unsafe {
-                $crate::abi::do_step::<$model>(
-                    c,
-                    current_communication_point,
-                    communication_step_size,
-                    no_set_fmu_state_prior_to_current_point,
-                )
-            }
-        }
-
-        /// FMI 2.0 `fmi2CancelStep` (not supported).
-        ///
-        /// # Safety
-        /// Call as the FMI 2.0 standard prescribes.
-        #[unsafe(no_mangle)]
-        #[allow(non_snake_case)]
-        pub unsafe extern "C" fn fmi2CancelStep(c: $crate::ffi::Component) -> $crate::ffi::Status {
-            unsafe { $crate::abi::cancel_step::<$model>(c) }
-        }
-
-        /// FMI 2.0 `fmi2GetStatus` (not supported).
-        ///
-        /// # Safety
-        /// Call as the FMI 2.0 standard prescribes.
-        #[unsafe(no_mangle)]
-        #[allow(non_snake_case)]
-        pub unsafe extern "C" fn fmi2GetStatus(
-            c: $crate::ffi::Component,
-            kind: ::std::ffi::c_int,
-            value: *mut $crate::ffi::Status,
-        ) -> $crate::ffi::Status {
-            unsafe { $crate::abi::get_status::<$model>(c, kind, value) }
-        }
-
-        /// FMI 2.0 `fmi2GetRealStatus`.
-        ///
-        /// # Safety
-        /// Call as the FMI 2.0 standard prescribes.
-        #[unsafe(no_mangle)]
-        #[allow(non_snake_case)]
-        pub unsafe extern "C" fn fmi2GetRealStatus(
-            c: $crate::ffi::Component,
-            kind: ::std::ffi::c_int,
-            value: *mut f64,
-        ) -> $crate::ffi::Status {
-            unsafe { $crate::abi::get_real_status::<$model>(c, kind, value) }
-        }
-
-        /// FMI 2.0 `fmi2GetIntegerStatus` (not supported).
-        ///
-        /// # Safety
-        /// Call as the FMI 2.0 standard prescribes.
-        #[unsafe(no_mangle)]
-        #[allow(non_snake_case)]
-        pub unsafe extern "C" fn fmi2GetIntegerStatus(
-            c: $crate::ffi::Component,
-            kind: ::std::ffi::c_int,
-            value: *mut $crate::ffi::Integer,
-        ) -> $crate::ffi::Status {
-            unsafe { $crate::abi::get_integer_status::<$model>(c, kind, value) }
-        }
-
-        /// FMI 2.0 `fmi2GetBooleanStatus`.
-        ///
-        /// # Safety
-        /// Call as the FMI 2.0 standard prescribes.
-        #[unsafe(no_mangle)]
-        #[allow(non_snake_case)]
-        pub unsafe extern "C" fn fmi2GetBooleanStatus(
-            c: $crate::ffi::Component,
-            kind: ::std::ffi::c_int,
-            value: *mut $crate::ffi::Boolean,
-        ) -> $crate::ffi::Status {
-            unsafe { $crate::abi::get_boolean_status::<$model>(c, kind, value) }
-        }
-
-        /// FMI 2.0 `fmi2GetStringStatus` (not supported).
-        ///
-        /// # Safety
-        /// Call as the FMI 2.0 standard prescribes.
-        #[unsafe(no_mangle)]
-        #[allow(non_snake_case)]
-        pub unsafe extern "C" fn fmi2GetStringStatus(
-            c: $crate::ffi::Component,
-            kind: ::std::ffi::c_int,
-            value: *mut $crate::ffi::FmiString,
-        ) -> $crate::ffi::Status {
-            unsafe { $crate::abi::get_string_status::<$model>(c, kind, value) }
-        }
+        )*
     };
 }
