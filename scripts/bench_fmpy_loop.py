@@ -1,47 +1,26 @@
 #!/usr/bin/env python3
-"""Per-step cost of the benchmark system coupled in Python over fmpy (for `marths bench`, part (f)).
+"""The benchmark system under the generic SSP-driven Python master (for `marths bench`, peers).
 
-Drives the FMUs of an SSP archive (default dist/benchmark.ssp) with tests/python/oracle_master.py's
-PyMaster (fmpy.fmi2.FMU2Slave, the same coupling as the Rust master: Gauss-Seidel, 4 instances), with
-the CLI's default run settings (RCHP, nominal plant, noise on) and the given record, and times every
-communication point (PyMaster.step(): set inputs, fmi2DoStep x 4, output propagation) with
-time.perf_counter_ns(), from the first step, as the Rust bench times System::step. Recording the
-outputs is not timed (nor is it in the Rust measurement).
+The master is tests/python/oracle_master.py's PyMaster, used as it is: it reads the SSD and couples any
+system it describes through fmpy.fmi2.FMU2Slave (Gauss-Seidel in dependency order, as `marths run`; the
+plant's outputs are read again after its `u` is set, 13 FMI calls per point), with the SSD's parameters
+(the shipped settings: El Centro x 0.4, RCHP, nominal plant, noise on). It is generic, not tuned: per point
+it walks its node list, builds each input list from (source, position) pairs and looks instances up by name.
+For the loop a user writes by hand for this one system see scripts/bench_plain_fmpy.py.
 
-Prints one JSON object on stdout:
-  {"steps", "min_s", "mean_s", "median_s", "p99_s", "p999_s", "max_s", "calls_per_step",
-   "getreal_call_median_s", "python", "fmpy", "numpy"}
-After the timed loop it counts the FMI calls of one more step and times 20 000 getReal calls on the
-controller's 4 outputs (the importer's cost per call).
+Each PyMaster.step() is timed with time.perf_counter_ns, chained (one clock read per point); the outputs
+after the last point are every Real output (`marths run`'s, bit for bit).
 
-Usage: .venv/bin/python scripts/bench_fmpy_loop.py [--ssp dist/benchmark.ssp] [--record el-centro]
-       [--steps N | --duration S]
+Usage: .venv/bin/python scripts/bench_fmpy_loop.py [--ssp dist/benchmark.ssp] [--blocks 10]
+       [--block-points 1024] [--warmup 16]
 """
 from __future__ import annotations
 
-import argparse
-import json
-import math
 import platform
 import sys
 import time
-from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO / "tests" / "python"))
-
-import fmpy  # noqa: E402
-import numpy as np  # noqa: E402
-
-import oracle_master  # noqa: E402  (the colleague's fmpy master, used as it is)
-
-DT = oracle_master.DT
-
-
-def nearest_rank(sorted_ns: np.ndarray, q: float) -> float:
-    n = len(sorted_ns)
-    rank = min(max(math.ceil(q * n), 1), n)
-    return float(sorted_ns[rank - 1]) * 1e-9
+import bench_common as bc
 
 
 def count_calls(m) -> dict:
@@ -65,63 +44,37 @@ def count_calls(m) -> dict:
     return counts
 
 
-def time_get_real(node, repeats: int = 20000) -> np.ndarray:
-    """Per-call cost of fmpy's getReal on the controller's outputs (already evaluated: the
-    importer's own cost), each call timed."""
-    clock = time.perf_counter_ns
-    ns = np.empty(repeats, dtype=np.int64)
-    vrs = node.out_vrs
-    get = node.slave.getReal
-    for i in range(repeats):
-        t = clock()
-        get(vrs)
-        ns[i] = clock() - t
-    return ns
-
-
 def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--ssp", type=Path, default=REPO / "dist" / "benchmark.ssp")
-    ap.add_argument("--record", default="el-centro")
-    g = ap.add_mutually_exclusive_group()
-    g.add_argument("--steps", type=int, help="communication points to time (default: 10 s of record)")
-    g.add_argument("--duration", type=float, help="seconds of record to time")
-    args = ap.parse_args()
-    steps = args.steps if args.steps is not None else round((args.duration or 10.0) / DT)
-    if steps < 1:
-        ap.error("at least one step")
+    args = bc.parse_args(__doc__.splitlines()[0])
+    import fmpy
 
-    settings = oracle_master.RunSettings(record=args.record)
-    ns = np.empty(steps, dtype=np.int64)
+    # RunSettings() are the CLI's defaults, which are the shipped SSD's values: PyMaster applies them on top of
+    # the SSD; `marths bench` compares the outputs after the last point with the Rust master's on the SSD as is.
+    settings = bc.oracle_master.RunSettings()
     clock = time.perf_counter_ns
-    with oracle_master.PyMaster(args.ssp, settings) as m:
-        row = m.outputs()
-        for k in range(steps):
-            t = clock()
+    n_points = args.blocks * args.block_points
+    point_ns = [0] * n_points
+    block_ns = []
+    with bc.oracle_master.PyMaster(args.ssp, settings) as m:
+        for _ in range(args.warmup):
             m.step()
-            ns[k] = clock() - t
-            row = m.outputs()
-            if not all(math.isfinite(v) for v in row):
-                print(f"non-finite output at step {k + 1}", file=sys.stderr)
-                return 1
+        with bc.Timer() as timer:
+            j = 0
+            for _ in range(args.blocks):
+                t_block = t_prev = clock()
+                for _ in range(args.block_points):
+                    m.step()
+                    now = clock()
+                    point_ns[j] = now - t_prev
+                    t_prev = now
+                    j += 1
+                block_ns.append(t_prev - t_block)
+        final = dict(zip(m.names(), m.outputs()))
         calls = count_calls(m)
-        call_ns = time_get_real(m.by_name["controller"])
-    s = np.sort(ns)
-    print(json.dumps({
-        "steps": steps,
-        "min_s": float(s[0]) * 1e-9,
-        "mean_s": float(s.mean()) * 1e-9,
-        "median_s": nearest_rank(s, 0.5),
-        "p99_s": nearest_rank(s, 0.99),
-        "p999_s": nearest_rank(s, 0.999),
-        "max_s": float(s[-1]) * 1e-9,
-        "calls_per_step": calls,
-        "getreal_call_median_s": float(np.median(call_ns)) * 1e-9,
-        "python": platform.python_version(),
-        "fmpy": fmpy.__version__,
-        "numpy": np.__version__,
-    }))
-    return 0
+    tool = f"fmpy {fmpy.__version__}, Python {platform.python_version()}"
+    points = args.warmup + n_points
+    return bc.emit("generic-pymaster", tool, args, [args.block_points] * args.blocks, block_ns, point_ns, timer,
+                   points, final, {}, {"calls_per_point": calls})
 
 
 if __name__ == "__main__":
