@@ -8,7 +8,8 @@
 //!   criteria J1-J10 ([`engine::metrics`]).
 //! * [`commands`]: one module per subcommand of the `marths` binary; each computes with the
 //!   engine and hands its results, as data, to the report layer.
-//! * [`report`]: how results are written for people: figures ([`report::plot`]).
+//! * [`report`]: how results are written for people: figures ([`report::plot`]) and the
+//!   text of the bench and real-time reports ([`report::bench`]).
 
 pub mod commands;
 pub mod engine;
