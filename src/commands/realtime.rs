@@ -109,6 +109,18 @@ pub fn load_average_1m() -> f64 {
         .unwrap_or(f64::NAN)
 }
 
+/// CPU time the hypervisor gave to other guests while this machine's CPUs wanted to run ("steal",
+/// /proc/stat, all CPUs together), ms since boot; `None` where not reported.
+pub fn steal_ms() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/stat").ok()?;
+    let line = stat.lines().find(|l| l.starts_with("cpu "))?;
+    // cpu user nice system idle iowait irq softirq steal ...
+    let ticks: u64 = line.split_whitespace().nth(8)?.parse().ok()?;
+    // SAFETY: sysconf only reads its argument.
+    let per_s = unsafe { libc::sysconf(libc::_SC_CLK_TCK) };
+    (per_s > 0).then(|| ticks as f64 * 1000.0 / per_s as f64)
+}
+
 /// The samples of one paced run, before statistics (so that segments can be pooled).
 #[derive(Debug, Clone, PartialEq)]
 pub struct PacedRun {
@@ -589,6 +601,8 @@ pub struct ModeResult {
     pub report: RealtimeReport,
     /// Deadline misses per segment, in run order.
     pub segment_misses: Vec<usize>,
+    /// CPU time stolen by the hypervisor (all CPUs) during this mode's segments, ms.
+    pub steal_ms: Option<f64>,
 }
 
 /// A `marths realtime` session.
@@ -636,6 +650,7 @@ impl RealtimeSession {
                 })),
                 "report": m.report.to_json(),
                 "segment_misses": m.segment_misses,
+                "steal_ms": m.steal_ms,
             })).collect::<Vec<_>>(),
         })
     }
@@ -693,6 +708,7 @@ pub fn run_session(spec: &RealtimeSpec, mut warn: impl FnMut(&str)) -> Result<Re
     };
     let mut runs: Vec<Vec<PacedRun>> = vec![Vec::new(); modes.len()];
     let mut setups: Vec<Option<RtSetup>> = vec![None; modes.len()];
+    let mut steal: Vec<Option<f64>> = vec![Some(0.0); modes.len()];
     let mut done = 0usize;
     while done < spec.points {
         let n = segment.min(spec.points - done);
@@ -700,7 +716,12 @@ pub fn run_session(spec: &RealtimeSpec, mut warn: impl FnMut(&str)) -> Result<Re
             let mut sys = System::build(&desc, &source, &sys_opts)
                 .with_context(|| format!("system {}", spec.system.display()))?;
             let setup = with_options.then(|| apply_rt_options(&spec.options));
+            let steal_before = steal_ms();
             let run = run_paced(&mut sys, n, period, spec.spin, |_, _| Ok(()));
+            steal[m] = match (steal[m], steal_before, steal_ms()) {
+                (Some(sum), Some(a), Some(b)) => Some(sum + (b - a)),
+                _ => None,
+            };
             if let Some(s) = &setup {
                 restore_rt_options(s)?;
             }
@@ -716,11 +737,13 @@ pub fn run_session(spec: &RealtimeSpec, mut warn: impl FnMut(&str)) -> Result<Re
         .iter()
         .zip(runs)
         .zip(setups)
-        .map(|((&with_options, r), setup)| ModeResult {
+        .zip(steal)
+        .map(|(((&with_options, r), setup), steal_ms)| ModeResult {
             with_options,
             setup,
             report: RealtimeReport::from_runs(&r),
             segment_misses: r.iter().map(|s| s.misses).collect(),
+            steal_ms,
         })
         .collect();
     Ok(RealtimeSession {

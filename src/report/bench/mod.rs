@@ -276,7 +276,12 @@ fn peers_text(p: &PeersReport, call_cost: Option<&CallCost>) -> Result<String> {
 }
 
 /// One row of a paced-run table.
-fn realtime_row(mode: &str, r: &RealtimeReport, segments: Option<&[usize]>) -> Context {
+fn realtime_row(
+    mode: &str,
+    r: &RealtimeReport,
+    segments: Option<&[usize]>,
+    steal_ms: Option<f64>,
+) -> Context {
     let l = &r.latency;
     let s = &r.start_lateness;
     Context::new()
@@ -294,6 +299,10 @@ fn realtime_row(mode: &str, r: &RealtimeReport, segments: Option<&[usize]>) -> C
         .text(
             "segments",
             segments.map_or_else(|| "-".into(), |v| list(v.iter().map(|m| m.to_string()))),
+        )
+        .text(
+            "steal",
+            steal_ms.map_or_else(|| "-".into(), |v| format!("{v:.0}")),
         )
 }
 
@@ -321,7 +330,7 @@ pub fn bench_text(r: &BenchReport) -> Result<String> {
     let realtime = match &r.realtime {
         Some(rt) => Some(Context::new().text(
             "realtime_table",
-            realtime_table(vec![realtime_row("default scheduling", rt, None)])?,
+            realtime_table(vec![realtime_row("default scheduling", rt, None, None)])?,
         )),
         None => None,
     };
@@ -457,7 +466,7 @@ pub fn realtime_text(s: &RealtimeSession) -> Result<String> {
         .iter()
         .map(|m| {
             let segments = s.compare.then_some(m.segment_misses.as_slice());
-            realtime_row(label(m.with_options), &m.report, segments)
+            realtime_row(label(m.with_options), &m.report, segments, m.steal_ms)
         })
         .collect();
     let setups = s
@@ -528,11 +537,11 @@ mod tests {
             wall_s: 0.003,
             final_lag_s: 0.001,
         }]);
-        let t = realtime_table(vec![realtime_row("m", &r, Some(&[1]))]).unwrap();
+        let t = realtime_table(vec![realtime_row("m", &r, Some(&[1]), Some(12.0))]).unwrap();
         let row = t.lines().nth(2).unwrap();
         assert_eq!(
             row,
-            "| m | 3 | 0.0 | 1 (33.333 %) | 1 | 20.0, 2000, 2000, 2000 | 0.200, 1990, 1990 | 1 |"
+            "| m | 3 | 0.0 | 1 (33.333 %) | 1 | 20.0, 2000, 2000, 2000 | 0.200, 1990, 1990 | 1 | 12 |"
         );
     }
 }
