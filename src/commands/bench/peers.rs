@@ -377,7 +377,7 @@ fn output_with_timeout(mut cmd: Command, timeout: Duration) -> std::result::Resu
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
-        .map_err(|e| format!("cannot start {cmd:?}: {e}"))?;
+        .map_err(|e| format!("cannot start {}: {e}", cmd.get_program().to_string_lossy()))?;
     let drain = |mut r: Box<dyn Read + Send>| {
         std::thread::spawn(move || {
             let mut s = String::new();
@@ -520,7 +520,7 @@ fn script_round(
         .args(["--block-points", &opts.block_points.to_string()])
         .args(["--warmup", &opts.warmup.to_string()])
         .args(extra);
-    let out = output_with_timeout(cmd, PEER_TIMEOUT).map_err(|e| format!("{script} {e}"))?;
+    let out = output_with_timeout(cmd, PEER_TIMEOUT).map_err(|e| format!("{script}: {e}"))?;
     parse_round(id, &out).map_err(|e| format!("{script}: {e}"))
 }
 
