@@ -36,10 +36,12 @@ enum Command {
     /// own weights are not public): prints the best candidates.
     TuneLqg(commands::tune::TuneArgs),
     /// Measure: FMU call costs, one communication point, a full run, the controller synthesis,
-    /// campaign throughput on 1 and all cores, and the same FMUs driven by an fmpy loop.
+    /// campaign throughput on 1 and all cores, and the same system in the peers (a plain fmpy loop,
+    /// the generic Python master, libcosim, Ecos) beside the Rust master, with the ratios.
     Bench(commands::bench::BenchArgs),
     /// Run the benchmark system paced to the wall clock at 1024 Hz and report deadline misses and
-    /// the step-latency distribution.
+    /// the step-latency distribution, optionally with SCHED_FIFO, locked memory and CPU pinning
+    /// (and with --compare, with and without them in one run).
     Realtime(commands::realtime::RealtimeArgs),
     /// Package the three FMUs (marths_controller, marths_plant, marths_structure) into .fmu files.
     Package(commands::package::PackageArgs),
