@@ -19,7 +19,41 @@ use crate::engine::fmu::{Fmu, Slave, Value, VarType};
 use crate::engine::ssp::{FmuSource, SystemDescription};
 use anyhow::{Context, Result, anyhow, bail};
 use fmi::fmi2::schema::Causality;
+use std::cell::RefCell;
 use std::collections::HashMap;
+use std::rc::Rc;
+
+/// At most this many FMUs stay loaded per thread for later systems ([`System::build`]).
+const LOADED_FMUS_KEPT: usize = 16;
+
+thread_local! {
+    /// The FMUs this thread has loaded, by [`FmuSource::identity`]: a campaign builds thousands
+    /// of systems from the same archives, and unpacking and loading an FMU costs milliseconds.
+    /// Instances of one loaded FMU are independent (the FMUs keep no global state).
+    static LOADED: RefCell<Vec<(String, Rc<Fmu>)>> = const { RefCell::new(Vec::new()) };
+}
+
+/// The FMU at `source`, loaded now or earlier by this thread.
+fn load_fmu(source: &FmuSource, name: &str) -> Result<Rc<Fmu>> {
+    let identity = source.identity(name)?;
+    if let Some(fmu) = LOADED.with_borrow(|loaded| {
+        loaded
+            .iter()
+            .find(|(id, _)| *id == identity)
+            .map(|(_, f)| Rc::clone(f))
+    }) {
+        return Ok(fmu);
+    }
+    let (label, bytes) = source.read(name)?;
+    let fmu = Rc::new(Fmu::from_bytes(&label, bytes)?);
+    LOADED.with_borrow_mut(|loaded| {
+        if loaded.len() >= LOADED_FMUS_KEPT {
+            loaded.remove(0);
+        }
+        loaded.push((identity, Rc::clone(&fmu)));
+    });
+    Ok(fmu)
+}
 
 /// Coupling algorithm.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -100,7 +134,7 @@ pub struct System {
     max_substeps: u32,
     /// Macro points completed.
     macro_steps: u64,
-    fmus: Vec<Fmu>,
+    fmus: Vec<Rc<Fmu>>,
 }
 
 /// How to build a system.
@@ -139,17 +173,17 @@ impl System {
             bail!("communication step {} s must be finite and > 0", opts.dt);
         }
         // One import per distinct source.
-        let mut fmus: Vec<Fmu> = Vec::new();
+        let mut fmus: Vec<Rc<Fmu>> = Vec::new();
         let mut fmu_of_source: HashMap<String, usize> = HashMap::new();
         let mut nodes = Vec::new();
         for c in &desc.components {
             let fi = match fmu_of_source.get(&c.source) {
                 Some(&i) => i,
                 None => {
-                    let (label, bytes) = source
-                        .read(&c.source)
-                        .with_context(|| format!("component '{}'", c.name))?;
-                    fmus.push(Fmu::from_bytes(&label, bytes)?);
+                    fmus.push(
+                        load_fmu(source, &c.source)
+                            .with_context(|| format!("component '{}'", c.name))?,
+                    );
                     fmu_of_source.insert(c.source.clone(), fmus.len() - 1);
                     fmus.len() - 1
                 }
@@ -674,7 +708,7 @@ impl System {
 
 /// Topological order of the instances over the direct-feedthrough graph; an algebraic loop is
 /// reported with its cycle of variables.
-fn evaluation_order(nodes: &[Node], fmus: &[Fmu], links: &[Link]) -> Result<Vec<usize>> {
+fn evaluation_order(nodes: &[Node], fmus: &[Rc<Fmu>], links: &[Link]) -> Result<Vec<usize>> {
     // Variable-level graph: node = (instance, variable index). Edges: connection output -> input;
     // input -> every output of the same instance that depends on it.
     let mut ids: HashMap<(usize, usize), usize> = HashMap::new();

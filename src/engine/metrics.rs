@@ -82,28 +82,114 @@ pub fn normalised_peak_error(a: &[f64], b: &[f64]) -> f64 {
 }
 
 /// Lag (samples) maximising `c(m) = sum_n y(n + m) x(n)`, |m| <= max_lag: positive when `y` lags `x`
-/// (MATLAB's `xcorr(y, x)`, no mean removal, no normalisation). Ties go to the smallest |m|.
+/// (MATLAB's `xcorr(y, x)`, no mean removal, no normalisation). Ties go to the smallest |m|
+/// (and -m before m).
+///
+/// The result is that of evaluating every c(m) exactly ([`dot`]) and keeping the first maximum in
+/// the order 0, -1, 1, -2, 2, ... For long signals the lags are screened first: every c(m) is
+/// computed at once by FFT (error about 1e-14 of |x| |y|), and only the lags whose FFT value is
+/// within 1e-9 |x| |y| of the largest are evaluated exactly. A lag outside that window has an
+/// exact value below the maximum (the window is 1e4 times the FFT's error), so the answer is the
+/// same lag, at O(n log n) instead of O(n max_lag).
 pub fn xcorr_lag(x: &[f64], y: &[f64], max_lag: usize) -> i64 {
     let n = x.len().min(y.len());
-    let max_lag = max_lag.min(n.saturating_sub(1)) as i64;
-    let mut best = (f64::NEG_INFINITY, 0i64);
-    let mut lags: Vec<i64> = (0..=max_lag)
-        .flat_map(|m| if m == 0 { vec![0] } else { vec![-m, m] })
-        .collect();
-    lags.sort_by_key(|m| m.abs());
-    for m in lags {
-        let c = if m >= 0 {
+    let (x, y) = (&x[..n], &y[..n]);
+    let max_lag = max_lag.min(n.saturating_sub(1));
+    let exact = |m: i64| -> f64 {
+        if m >= 0 {
             let m = m as usize;
             dot(&x[..n - m], &y[m..n])
         } else {
             let m = (-m) as usize;
             dot(&x[m..n], &y[..n - m])
-        };
+        }
+    };
+    let order = |m: i64| -> [i64; 2] { [-m, m] };
+    let lags = std::iter::once(0).chain((1..=max_lag as i64).flat_map(order));
+    const SCREEN_ABOVE: usize = 1 << 21;
+    const MAX_CANDIDATES: usize = 64;
+    if n * (2 * max_lag + 1) >= SCREEN_ABOVE {
+        let approx = fft_correlation(x, y, max_lag);
+        let at = |m: i64| approx[m.rem_euclid(approx.len() as i64) as usize];
+        let largest = lags.clone().map(at).fold(f64::NEG_INFINITY, f64::max);
+        let window = 1e-9 * (dot(x, x) * dot(y, y)).sqrt();
+        let candidates: Vec<i64> = lags
+            .clone()
+            .filter(|&m| at(m) >= largest - window)
+            .collect();
+        if largest.is_finite() && candidates.len() <= MAX_CANDIDATES {
+            return first_maximum(candidates.into_iter(), exact);
+        }
+    }
+    first_maximum(lags, exact)
+}
+
+/// The first lag (in iteration order) with the largest `value`.
+fn first_maximum(lags: impl Iterator<Item = i64>, value: impl Fn(i64) -> f64) -> i64 {
+    let mut best = (f64::NEG_INFINITY, 0i64);
+    for m in lags {
+        let c = value(m);
         if c > best.0 {
             best = (c, m);
         }
     }
     best.1
+}
+
+/// c(m) = sum_n y(n + m) x(n) for |m| <= max_lag by FFT (index m, or len + m for m < 0), with
+/// zero padding so that no lag wraps around.
+fn fft_correlation(x: &[f64], y: &[f64], max_lag: usize) -> Vec<f64> {
+    let size = (x.len() + max_lag + 1).next_power_of_two();
+    let padded = |v: &[f64]| {
+        let mut out = vec![(0.0, 0.0); size];
+        for (o, &v) in out.iter_mut().zip(v) {
+            o.0 = v;
+        }
+        out
+    };
+    let (mut fx, mut fy) = (padded(x), padded(y));
+    fft(&mut fx, false);
+    fft(&mut fy, false);
+    // C = conj(X) Y  <->  c(m) = sum_n x(n) y(n + m)
+    for (a, b) in fx.iter_mut().zip(&fy) {
+        *a = (a.0 * b.0 + a.1 * b.1, a.0 * b.1 - a.1 * b.0);
+    }
+    fft(&mut fx, true);
+    fx.iter().map(|c| c.0 / size as f64).collect()
+}
+
+/// In-place radix-2 FFT of a power-of-two length (`inverse`: the unscaled inverse transform).
+fn fft(a: &mut [(f64, f64)], inverse: bool) {
+    let n = a.len();
+    debug_assert!(n.is_power_of_two());
+    let bits = n.trailing_zeros();
+    for i in 0..n {
+        let j = i.reverse_bits() >> (usize::BITS - bits);
+        if i < j {
+            a.swap(i, j);
+        }
+    }
+    let sign = if inverse { 1.0 } else { -1.0 };
+    let twiddles: Vec<(f64, f64)> = (0..n / 2)
+        .map(|k| {
+            let (s, c) = (sign * 2.0 * std::f64::consts::PI * k as f64 / n as f64).sin_cos();
+            (c, s)
+        })
+        .collect();
+    let mut len = 2;
+    while len <= n {
+        let stride = n / len;
+        for start in (0..n).step_by(len) {
+            for k in 0..len / 2 {
+                let w = twiddles[k * stride];
+                let (u, v) = (a[start + k], a[start + k + len / 2]);
+                let t = (v.0 * w.0 - v.1 * w.1, v.0 * w.1 + v.1 * w.0);
+                a[start + k] = (u.0 + t.0, u.1 + t.1);
+                a[start + k + len / 2] = (u.0 - t.0, u.1 - t.1);
+            }
+        }
+        len *= 2;
+    }
 }
 
 /// Sum of a[k] b[k] in eight interleaved partial sums (vectorisable; a fixed order, so the same
@@ -423,6 +509,56 @@ mod tests {
                 (dot(a, b) - plain).abs() <= 1e-12 * (1.0 + plain.abs()),
                 "length {len}"
             );
+        }
+    }
+
+    #[test]
+    fn the_fft_screen_finds_the_lag_of_the_exact_search() {
+        // Long signals (screened by FFT) against the exact search over every lag: broadband
+        // noise with delays both ways, a pure tone (a flat, periodic correlation), a constant
+        // (every lag nearly equal), zeros, and an El Centro-like chirp.
+        let mut state = 0x9E3779B97F4A7C15u64;
+        let mut noise = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let n = 5000;
+        let base: Vec<f64> = (0..n).map(|_| noise()).collect();
+        let mut shifted = |d: i64| -> Vec<f64> {
+            (0..n as i64)
+                .map(|k| base.get((k - d) as usize).copied().unwrap_or(0.0) + 0.01 * noise())
+                .collect()
+        };
+        let mut cases: Vec<(Vec<f64>, Vec<f64>)> = [-37i64, -1, 0, 2, 500]
+            .iter()
+            .map(|&d| (base.clone(), shifted(d)))
+            .collect();
+        let tone: Vec<f64> = (0..n).map(|k| (k as f64 * 0.05).sin()).collect();
+        cases.push((tone.clone(), tone.iter().map(|v| 0.9 * v).collect()));
+        cases.push((vec![1.0; n], vec![2.0; n]));
+        cases.push((vec![0.0; n], vec![0.0; n]));
+        let chirp: Vec<f64> = (0..n)
+            .map(|k| (1e-5 * (k * k) as f64).sin() * (-(k as f64) / 3000.0).exp())
+            .collect();
+        cases.push((
+            chirp.clone(),
+            chirp[3..].iter().chain([0.0; 3].iter()).copied().collect(),
+        ));
+        for (i, (x, y)) in cases.iter().enumerate() {
+            let exact = first_maximum(
+                std::iter::once(0).chain((1..=1024i64).flat_map(|m| [-m, m])),
+                |m| {
+                    if m >= 0 {
+                        dot(&x[..n - m as usize], &y[m as usize..])
+                    } else {
+                        dot(&x[(-m) as usize..], &y[..n - (-m) as usize])
+                    }
+                },
+            );
+            assert!(n * 2049 >= 1 << 21, "the case must be screened");
+            assert_eq!(xcorr_lag(x, y, 1024), exact, "case {i}");
         }
     }
 

@@ -78,6 +78,33 @@ pub enum FmuSource {
 }
 
 impl FmuSource {
+    /// What identifies the FMU at `source` without reading it whole: the archive entry's CRC-32
+    /// and size (from the zip directory), or the file's path, size and modification time. Two
+    /// sources with the same identity hold the same FMU, so a loaded one can serve both.
+    pub fn identity(&self, source: &str) -> Result<String> {
+        match self {
+            FmuSource::Folder(dir) => {
+                let p = dir.join(source);
+                let meta = std::fs::metadata(&p)
+                    .with_context(|| format!("component source {} cannot be read", p.display()))?;
+                let modified = meta
+                    .modified()
+                    .ok()
+                    .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
+                    .map_or(0, |d| d.as_nanos());
+                Ok(format!("{}|{}|{modified}", p.display(), meta.len()))
+            }
+            FmuSource::Archive { label, bytes } => {
+                let mut zip = zip::ZipArchive::new(Cursor::new(bytes))
+                    .map_err(|e| anyhow!("{label}: not a zip archive ({e})"))?;
+                let f = zip.by_name(source).map_err(|_| {
+                    anyhow!("{label}: has no entry '{source}' (a component's source)")
+                })?;
+                Ok(format!("{source}|{:08x}|{}", f.crc32(), f.size()))
+            }
+        }
+    }
+
     /// The bytes of the FMU at `source`, with a label for messages.
     pub fn read(&self, source: &str) -> Result<(String, Vec<u8>)> {
         match self {
