@@ -12,7 +12,7 @@ use marths_control::discretize::{Method, c2d};
 use marths_control::extrapolation::Extrapolator;
 use marths_control::lqg::{LqgWeights, lqg_tracker};
 use marths_control::rchp::{RchpDesign, RchpSpec, Weights};
-use marths_control::runtime::{CascadeRuntime, DiscreteBlock};
+use marths_control::runtime::StepRuntime;
 
 /// Controller mode (the FMU's `mode` enumeration).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -95,16 +95,31 @@ pub struct DesignSummary {
     pub eta: [f64; 2],
 }
 
-// One law per controller, built once at initialisation and never moved on the hot path: boxing
-// the large variant would only add an indirection to every sample.
-#[allow(clippy::large_enum_variant)]
+/// The control law, its discrete system stepped in modal coordinates where it has them
+/// ([`StepRuntime`]).
 #[derive(Debug, Clone, PartialEq)]
 enum Law {
     OpenLoop,
-    /// Loop-shaping controller on e = r - y.
-    LoopShaping(CascadeRuntime),
+    /// Loop-shaping controller on e = r - y: the cascade W2 -> Ks -> W1, negated, as one system.
+    LoopShaping(StepRuntime),
     /// LQG tracker on [r; y], outputs [u; y_hat].
-    Lqg(DiscreteBlock),
+    Lqg(StepRuntime),
+}
+
+impl Law {
+    fn runtime(&self) -> Option<&StepRuntime> {
+        match self {
+            Law::OpenLoop => None,
+            Law::LoopShaping(k) | Law::Lqg(k) => Some(k),
+        }
+    }
+
+    fn runtime_mut(&mut self) -> Option<&mut StepRuntime> {
+        match self {
+            Law::OpenLoop => None,
+            Law::LoopShaping(k) | Law::Lqg(k) => Some(k),
+        }
+    }
 }
 
 /// Inputs at one controller sample (mm).
@@ -237,15 +252,17 @@ impl Controller {
                 if p.mode == Mode::Rchp {
                     pe_coefficients = design.pe_coefficients.clone();
                 }
-                Law::LoopShaping(
-                    CascadeRuntime::new(&design.discrete.blocks, design.discrete.output_sign)
-                        .map_err(|e| e.to_string())?,
-                )
+                let mut cascade = design.discrete.blocks[0].clone();
+                for block in &design.discrete.blocks[1..] {
+                    cascade = cascade.series(block).map_err(|e| e.to_string())?;
+                }
+                let cascade = cascade.scale_output(design.discrete.output_sign);
+                Law::LoopShaping(StepRuntime::new(&cascade).map_err(|e| e.to_string())?)
             }
             Mode::Lqg => {
                 let gd = c2d(&plant, p.sample_time_s, Method::Zoh).map_err(|e| e.to_string())?;
                 let k = lqg_tracker(&gd, &p.lqg).map_err(|e| format!("LQG design: {e}"))?;
-                Law::Lqg(DiscreteBlock::new(&k).map_err(|e| e.to_string())?)
+                Law::Lqg(StepRuntime::new(&k).map_err(|e| e.to_string())?)
             }
         };
         if pe_coefficients.iter().flatten().any(|c| !c.is_finite())
@@ -306,6 +323,12 @@ impl Controller {
             return self.steps;
         }
         let ratio = self.params.target_sample_time() / self.params.sample_time_s;
+        let whole = ratio.round();
+        if whole >= 1.0 && (ratio - whole).abs() <= 1e-9 * ratio {
+            // A whole number of controller samples per target sample (the paper configuration's
+            // 16): the integer quotient, which the floor below equals there.
+            return self.steps / whole as u64;
+        }
         ((self.steps as f64) / ratio + 1e-9).floor() as u64
     }
 
@@ -414,15 +437,8 @@ impl Controller {
 
     /// Whether every number of the run-time state is finite (an unstable loop overflows).
     pub fn state_is_finite(&self) -> bool {
-        let blocks: &[DiscreteBlock] = match &self.law {
-            Law::OpenLoop => &[],
-            Law::LoopShaping(k) => k.blocks(),
-            Law::Lqg(k) => std::slice::from_ref(k),
-        };
         self.reference.iter().all(|x| x.is_finite())
-            && blocks
-                .iter()
-                .all(|b| b.state().iter().all(|x| x.is_finite()))
+            && self.law.runtime().is_none_or(StepRuntime::state_is_finite)
     }
 
     /// The run-time state as numbers (for FMU-state serialisation), restorable with
@@ -438,14 +454,8 @@ impl Controller {
             v.push(if primed { 1.0 } else { 0.0 });
             v.extend_from_slice(h);
         }
-        let blocks: &[DiscreteBlock] = match &self.law {
-            Law::OpenLoop => &[],
-            Law::LoopShaping(k) => k.blocks(),
-            Law::Lqg(k) => std::slice::from_ref(k),
-        };
-        for b in blocks {
-            v.extend_from_slice(b.state());
-            v.extend_from_slice(b.input());
+        if let Some(k) = self.law.runtime() {
+            v.extend(k.saved_state());
         }
         v.extend_from_slice(&self.inputs.x_target);
         v.extend_from_slice(&self.inputs.x_meas);
@@ -473,17 +483,10 @@ impl Controller {
             let s = take(n + 1)?;
             ex_states.push(s);
         }
-        let mut block_states = Vec::new();
-        {
-            let blocks: &[DiscreteBlock] = match &self.law {
-                Law::OpenLoop => &[],
-                Law::LoopShaping(k) => k.blocks(),
-                Law::Lqg(k) => std::slice::from_ref(k),
-            };
-            for b in blocks {
-                block_states.push((take(b.state().len())?, take(b.ninputs())?));
-            }
-        }
+        let law_state = match self.law.runtime() {
+            Some(k) => take(k.saved_len())?,
+            None => Vec::new(),
+        };
         let tail = take(8)?;
         self.steps = head[0] as u64;
         self.last_target_index = if head[1] < 0.0 {
@@ -495,13 +498,8 @@ impl Controller {
         for (ex, s) in self.extrapolators.iter_mut().zip(&ex_states) {
             ex.set_history(&s[1..], s[0] != 0.0);
         }
-        let blocks: &mut [DiscreteBlock] = match &mut self.law {
-            Law::OpenLoop => &mut [],
-            Law::LoopShaping(k) => k.blocks_mut(),
-            Law::Lqg(k) => std::slice::from_mut(k),
-        };
-        for (b, (x, u)) in blocks.iter_mut().zip(&block_states) {
-            b.set_state(x, u).map_err(|e| e.to_string())?;
+        if let Some(k) = self.law.runtime_mut() {
+            k.restore(&law_state).map_err(|e| e.to_string())?;
         }
         self.inputs = ControllerInputs {
             x_target: [tail[0], tail[1]],
@@ -517,10 +515,8 @@ impl Controller {
 
     /// Back to the state right after the design.
     pub fn reset(&mut self) {
-        match &mut self.law {
-            Law::OpenLoop => {}
-            Law::LoopShaping(k) => k.reset(),
-            Law::Lqg(k) => k.reset(),
+        if let Some(k) = self.law.runtime_mut() {
+            k.reset();
         }
         self.extrapolators.iter_mut().for_each(Extrapolator::reset);
         self.last_target_index = None;

@@ -15,7 +15,7 @@ use crate::model::{
 use crate::model_description::fnv1a_128;
 use crate::serialization::{StateReader, StateWriter};
 use crate::state::State;
-use crate::table::Access;
+use crate::table::{Access, Table};
 use crate::variables::{BaseType, Causality, Type, Variable};
 
 /// Relative tolerance on `currentCommunicationPoint` and on step sizes: masters that add `t += h`
@@ -68,6 +68,9 @@ pub(crate) struct Session {
     model_time: f64,
     /// Samples taken since t0 ([`StepSizes::Samples`]): the model's time is t0 + samples T.
     samples: u64,
+    /// The last (host step, sample time) and what the model made of it (the number of samples,
+    /// or the snapped step): hosts keep their step, so the rule runs once.
+    last_step: Option<(u64, u64, StepPlan)>,
     experiment: Experiment,
     /// The last `fmi2DoStep` returned Discard: `fmi2Terminated` is true.
     discarded: bool,
@@ -80,6 +83,7 @@ impl Session {
             time: 0.0,
             model_time: 0.0,
             samples: 0,
+            last_step: None,
             experiment: Experiment::default(),
             discarded: false,
         }
@@ -90,6 +94,15 @@ impl Session {
         self.model_time = t0;
         self.samples = 0;
     }
+}
+
+/// What a host's step becomes for the model (see [`StepSizes`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum StepPlan {
+    /// n samples ([`StepSizes::Samples`]); `None`: not a whole number of samples.
+    Samples(Option<u64>),
+    /// One step of this size ([`StepSizes::Any`]).
+    Step(f64),
 }
 
 /// `h` as a whole number of samples of `period`, if it is one within the rounding of an
@@ -171,6 +184,8 @@ fn fresh_model<M: Model>(ctx: &Context) -> Result<M, String> {
 pub(crate) struct Instance<M: Model> {
     tag: Tag,
     guid: String,
+    /// `M::table()`, kept to spare the lazy static's check on every call.
+    table: &'static Table<M, M::Outputs>,
     pub(crate) ctx: Context,
     pub(crate) session: Session,
     model: M,
@@ -192,6 +207,7 @@ impl<M: Model> Instance<M> {
         Ok(Instance {
             tag: Tag::new::<M>(Tag::INSTANCE),
             guid,
+            table: M::table(),
             ctx,
             session: Session::new(),
             model,
@@ -337,7 +353,7 @@ impl<M: Model> Instance<M> {
         vrs: &[ValueReference],
         values: &mut [f64],
     ) -> Result<Status, String> {
-        let table = M::table();
+        let table = self.table;
         let mut outputs: Option<M::Outputs> = None;
         for (&vr, value) in vrs.iter().zip(values.iter_mut()) {
             let (v, access) = table.lookup(vr, BaseType::Real)?;
@@ -372,7 +388,7 @@ impl<M: Model> Instance<M> {
         values: &mut [i32],
     ) -> Result<Status, String> {
         for (&vr, value) in vrs.iter().zip(values) {
-            let (v, access) = M::table().lookup(vr, BaseType::Integer)?;
+            let (v, access) = self.table.lookup(vr, BaseType::Integer)?;
             let Access::Integer { get, .. } = access else {
                 unreachable!("lookup checked the base type")
             };
@@ -387,7 +403,7 @@ impl<M: Model> Instance<M> {
         values: &mut [Boolean],
     ) -> Result<Status, String> {
         for (&vr, value) in vrs.iter().zip(values) {
-            let (v, access) = M::table().lookup(vr, BaseType::Boolean)?;
+            let (v, access) = self.table.lookup(vr, BaseType::Boolean)?;
             let Access::Boolean { get, .. } = access else {
                 unreachable!("lookup checked the base type")
             };
@@ -405,7 +421,7 @@ impl<M: Model> Instance<M> {
     ) -> Result<Status, String> {
         self.strings.clear();
         for &vr in vrs {
-            let (v, access) = M::table().lookup(vr, BaseType::String)?;
+            let (v, access) = self.table.lookup(vr, BaseType::String)?;
             let Access::String { get, .. } = access else {
                 unreachable!("lookup checked the base type")
             };
@@ -430,7 +446,7 @@ impl<M: Model> Instance<M> {
         check: impl Fn(&Variable, T) -> Result<(), String>,
         set: impl Fn(&Access<M, M::Outputs>, &mut M, T) -> Result<(), String>,
     ) -> Result<Status, String> {
-        let table = M::table();
+        let table = self.table;
         let mut parameters = false;
         for (&vr, &value) in vrs.iter().zip(values) {
             let (v, _) = table.lookup(vr, base)?;
@@ -549,9 +565,22 @@ impl<M: Model> Instance<M> {
             seconds: period,
             parameter,
         } = self.model.sample_time();
-        let result = match M::model_info().steps {
-            StepSizes::Samples => {
-                let n = whole_samples(h, period).ok_or_else(|| {
+        let steps = M::model_info().steps;
+        let key = (h.to_bits(), period.to_bits());
+        let plan = match self.session.last_step {
+            Some((kh, kp, plan)) if (kh, kp) == key => plan,
+            _ => {
+                let plan = match steps {
+                    StepSizes::Samples => StepPlan::Samples(whole_samples(h, period)),
+                    StepSizes::Any => StepPlan::Step(snapped_step(h, period)),
+                };
+                self.session.last_step = Some((key.0, key.1, plan));
+                plan
+            }
+        };
+        let result = match plan {
+            StepPlan::Samples(n) => {
+                let n = n.ok_or_else(|| {
                     format!(
                         "communicationStepSize {h} s is not a whole number of the model's sample time \
                          {parameter} = {period} s (the model is discretised for that period: step by {period} s \
@@ -571,8 +600,7 @@ impl<M: Model> Instance<M> {
                 }
                 result
             }
-            StepSizes::Any => {
-                let h_model = snapped_step(h, period);
+            StepPlan::Step(h_model) => {
                 let result = self
                     .model
                     .do_step(self.session.model_time, h_model, &self.ctx);
@@ -711,6 +739,7 @@ impl<M: Model> Instance<M> {
                 time,
                 model_time,
                 samples,
+                last_step: None,
                 experiment: Experiment {
                     start_time,
                     stop_time,
