@@ -28,18 +28,37 @@ pub enum Estimator {
 /// The laboratory's parameters.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LabParams {
+    /// Simulate a plant sampled from the benchmark's uncertainty model (seeded by `plant_seed`)
+    /// instead of the nominal one (FMU parameter `uncertain`; docs/benchmark.md "Uncertainty").
     pub uncertain: bool,
+    /// Seed of the ChaCha20 generator that draws the nine standard normals of the sampled plant
+    /// (FMU parameter `plant_seed`; `marths reproduce` gives trial n the seed n).
     pub plant_seed: u64,
+    /// Add sensor noise to the measured displacements (FMU parameter `noise`).
     pub noise: bool,
+    /// Seed of the sensor noise: sample j is a pure function of (seed, j), see
+    /// [`noise_sample`](crate::uncertainty::noise_sample) (FMU parameter `noise_seed`; the
+    /// benchmark's nominal run uses 123).
     pub noise_seed: u64,
+    /// Standard deviation of one noise sample per actuator (mm): the benchmark's
+    /// sqrt(1.5e-7 mm^2 s / dt) = 0.0123935 mm (FMU parameter `noise_std`; docs/benchmark.md
+    /// "Sensor noise").
     pub noise_std_mm: f64,
+    /// Period of the noise samples (s), each held until the next; the benchmark's dt = 1/1024 s
+    /// (FMU parameter `noise_sample_time`). Also the step size the plant is first discretised for.
     pub noise_sample_time_s: f64,
+    /// How `x_act_est` (and so the interface estimate) is formed from the measurements (FMU
+    /// parameter `estimator`).
     pub estimator: Estimator,
     /// Process-noise intensity on the command for the Kalman estimator (mm^2).
     pub estimator_q: f64,
     /// Period of the specimen's backward differences (s); the force is held in between.
     pub force_sample_time_s: f64,
+    /// The nominal plant's zero-pole-gain data (the FMU's `plant_*` parameters); the benchmark's
+    /// identified plant by default (docs/benchmark.md "Control plant").
     pub nominal: PlantParameters,
+    /// Relative standard deviations of the perturbation of zeros and poles when `uncertain` (the
+    /// FMU's `unc_*` parameters).
     pub uncertainty: UncertaintyCoefficients,
 }
 
@@ -65,6 +84,7 @@ impl Default for LabParams {
 /// Inputs (mm).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct LabInputs {
+    /// The actuator commands u_1, u_2 (mm), held over the next step.
     pub u: [f64; 2],
 }
 
@@ -75,8 +95,9 @@ pub struct LabOutputs {
     pub x_meas: [f64; 2],
     /// Estimated actuator displacements, mm.
     pub x_act_est: [f64; 2],
-    /// Interface displacement (mm) and rotation (rad) from the estimate.
+    /// Interface displacement (mm) that the coupler kinematics rebuild from the estimate.
     pub x_est_mm: f64,
+    /// Interface rotation (rad, counter-clockwise positive) rebuilt from the estimate.
     pub theta_est_rad: f64,
     /// Specimen force and moments in the NS sign convention (N, N m).
     pub force: InterfaceForce,
@@ -177,6 +198,10 @@ pub struct Laboratory {
 }
 
 impl Laboratory {
+    /// Builds the laboratory at rest (plant state zero, time 0) for `params`: validates them,
+    /// samples the plant when `uncertain`, realises and discretises it with a zero-order hold,
+    /// designs the Kalman estimator if chosen, and evaluates the outputs for zero commands. `Err`
+    /// says which parameter is out of range or why the plant is unusable.
     pub fn new(params: &LabParams) -> Result<Self, String> {
         let p = params;
         for (name, v, max) in [
@@ -262,6 +287,7 @@ impl Laboratory {
         Ok(lab)
     }
 
+    /// The parameters the laboratory was built with.
     pub fn params(&self) -> &LabParams {
         &self.params
     }
@@ -271,10 +297,13 @@ impl Laboratory {
         &self.plant_params
     }
 
+    /// The continuous state-space realisation of the simulated plant (commands in mm to actuator
+    /// displacements in mm).
     pub fn plant(&self) -> &StateSpace {
         &self.plant
     }
 
+    /// The time of the current communication point (s).
     pub fn time(&self) -> f64 {
         self.time_s
     }
@@ -350,6 +379,7 @@ impl Laboratory {
         self.evaluated = Some(self.time_s.to_bits());
     }
 
+    /// The outputs of the last [`Laboratory::evaluate`] (no recomputation).
     pub fn outputs(&self) -> LabOutputs {
         self.outputs
     }

@@ -24,6 +24,8 @@ pub struct UncertaintyCoefficients {
 }
 
 impl UncertaintyCoefficients {
+    /// The benchmark's coefficients (`fcn_build_uncert_plant.m`: 5.5 %, 6 %, 3 %, 5 %), taken from
+    /// [`marths_benchmark::PLANT_UNCERTAINTY`].
     pub fn benchmark() -> Self {
         let u = marths_benchmark::PLANT_UNCERTAINTY;
         Self {
@@ -34,6 +36,8 @@ impl UncertaintyCoefficients {
         }
     }
 
+    /// `Err` naming the FMU parameter (`unc_h1_zeros`, ...) whose coefficient is not finite or not
+    /// in [0, 0.5).
     pub fn validate(&self) -> Result<(), String> {
         for (name, v) in [
             ("unc_h1_zeros", self.h1_zeros),
@@ -100,6 +104,8 @@ impl PartialEq for NoiseSource {
 }
 
 impl NoiseSource {
+    /// A source for `seed`, positioned nowhere yet (the first [`sample`](Self::sample) positions
+    /// it).
     pub fn new(seed: u64) -> Self {
         Self {
             seed,

@@ -27,6 +27,9 @@ pub struct Extrapolator {
 }
 
 impl Extrapolator {
+    /// An extrapolator of polynomial order `order` (3 in RCHP, paper eq. 17) predicting `eta`
+    /// samples ahead (eta = delay / target sample time, dimensionless, may be fractional); the
+    /// history is empty until the first [`push`](Self::push).
     pub fn new(order: usize, eta: f64) -> Self {
         Self {
             coeffs: lagrange_coefficients(order, eta),
@@ -35,6 +38,8 @@ impl Extrapolator {
         }
     }
 
+    /// The Lagrange coefficients `c_0 ..= c_order` it applies, newest sample first (see
+    /// [`lagrange_coefficients`]).
     pub fn coefficients(&self) -> &[f64] {
         &self.coeffs
     }
@@ -73,6 +78,7 @@ impl Extrapolator {
         self.primed = primed;
     }
 
+    /// Forgets the history (back to the state of [`new`](Self::new): the next push fills it again).
     pub fn reset(&mut self) {
         self.history.iter_mut().for_each(|h| *h = 0.0);
         self.primed = false;

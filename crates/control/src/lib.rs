@@ -36,27 +36,53 @@ pub type C64 = nalgebra::Complex<f64>;
 /// Everything that can go wrong in a design.
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
 pub enum ControlError {
+    /// Matrices or systems whose sizes do not fit together (the text names the operation and the
+    /// sizes), or an empty input where at least one element is needed.
     #[error("dimension mismatch: {0}")]
     Dimension(String),
+    /// A matrix that had to be inverted or factorised is singular to working precision; the text
+    /// names the operation.
     #[error("singular matrix in {0}")]
     Singular(&'static str),
+    /// An iteration (matrix sign function, doubling, QR/SVD) stopped at its iteration limit, or
+    /// diverged to non-finite values, before its relative change fell below the tolerance.
     #[error(
         "{what} did not converge in {iterations} iterations (last relative change {change:.3e})"
     )]
     NoConvergence {
+        /// The iteration that failed, e.g. `"lyap sign iteration"` or `"balreal SVD"`.
         what: &'static str,
+        /// Iterations performed (the limit).
         iterations: usize,
+        /// Relative change of the iterate in the last iteration (1-norm, dimensionless; NaN where
+        /// the method has no such measure).
         change: f64,
     },
+    /// A Riccati equation without a usable stabilising solution: no candidate could be formed
+    /// (the Hamiltonian sign function or the subspace solve failed) or it leaves a relative
+    /// residual above the tolerance.
     #[error(
         "{what}: no stabilising solution (relative residual {residual:.3e}); the problem is ill-posed, \
          e.g. an uncontrollable/unobservable mode on the imaginary axis"
     )]
-    NoStabilisingSolution { what: &'static str, residual: f64 },
+    NoStabilisingSolution {
+        /// The equation, `"continuous Riccati equation"` or `"discrete Riccati equation"`.
+        what: &'static str,
+        /// Relative residual of the candidate solution in the Frobenius norm (see
+        /// [`riccati::care_residual`] and [`riccati::dare_residual`]); NaN when no candidate could
+        /// be formed.
+        residual: f64,
+    },
+    /// A system that must be stable (for a Lyapunov equation, a balanced realisation or a closed
+    /// loop) has an eigenvalue in the closed right half plane (continuous) or on or outside the
+    /// unit circle (discrete); the text names the system.
     #[error("{0} is unstable")]
     Unstable(String),
+    /// A parameter outside its domain (a negative sample time, a zero order, a non-finite
+    /// weight...); the text says which and why.
     #[error("invalid parameter: {0}")]
     InvalidParameter(String),
 }
 
+/// The result of every fallible computation in this crate.
 pub type Result<T> = std::result::Result<T, ControlError>;

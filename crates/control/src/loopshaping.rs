@@ -16,11 +16,15 @@ pub struct NcfSynthesis {
     pub gamma_min: f64,
     /// The gamma at which the controller was built (`factor * gamma_min`).
     pub gamma: f64,
-    /// Stabilising solutions of the control and filter Riccati equations.
+    /// Stabilising solution X of the control Riccati equation
+    /// `Ar'X + X Ar - X B S^-1 B' X + C' R^-1 C = 0` (paper eq. 10), n x n for the n states of `Gs`.
     pub x: Mat,
+    /// Stabilising solution Z of the filter Riccati equation
+    /// `Ar Z + Z Ar' - Z C' R^-1 C Z + B S^-1 B' = 0` (paper eq. 11), n x n.
     pub z: Mat,
-    /// Their relative residuals.
+    /// Relative residual of `x` in its equation (see [`crate::riccati::care_residual`]).
     pub residual_x: f64,
+    /// Relative residual of `z` in its equation (see [`crate::riccati::care_residual`]).
     pub residual_z: f64,
     /// Central controller for POSITIVE feedback `u_s = Ks y_s` (S&P eq. 9.67).
     pub ks: StateSpace,
@@ -99,11 +103,19 @@ fn sym(m: &Mat) -> Mat {
 /// A complete loop-shaping design: plant, weights, shaped plant, synthesis and final controller.
 #[derive(Debug, Clone)]
 pub struct LoopShapingDesign {
+    /// The design plant G (continuous; for the benchmark the nominal 2 x 2 actuator plant, from
+    /// commands in mm to displacements in mm).
     pub plant: StateSpace,
+    /// Pre-compensator W1, between the controller and the plant (paper eq. 18; for the benchmark
+    /// `diag((22.5 s + 520)/(s + 0.01), (2.8 s + 400)/(s + 0.01))`).
     pub w1: StateSpace,
+    /// Post-compensator W2, after the plant output (paper eq. 19; for the benchmark
+    /// `diag((0.057 s + 1)/(0.04 s + 1), (0.0425 s + 1)/(0.028 s + 1))`).
     pub w2: StateSpace,
     /// `Gs = W2 G W1` (signal flow W1 -> G -> W2).
     pub shaped: StateSpace,
+    /// The robust stabilisation of `shaped`: gamma_min, gamma, the Riccati solutions and the
+    /// central controller `Ks`.
     pub synthesis: NcfSynthesis,
     /// Final negative-feedback controller `K = -(W1 Ks W2)` for `u = K (r - y)`.
     pub controller: StateSpace,
@@ -172,7 +184,11 @@ impl LoopShapingDesign {
 /// A chain of discrete systems applied in order, with a final output sign.
 #[derive(Debug, Clone)]
 pub struct DiscreteCascade {
+    /// The discrete blocks, the first one fed by the cascade's input and the last one producing
+    /// its output (for [`LoopShapingDesign::discretise`]: W2, Ks, W1), all at one sample time.
     pub blocks: Vec<StateSpace>,
+    /// Factor applied to the last block's output: -1 for the loop-shaping controller
+    /// `K = -(W1 Ks W2)`, +1 for a plain chain.
     pub output_sign: f64,
 }
 

@@ -61,6 +61,7 @@ impl Weights {
         Ok(())
     }
 
+    /// W1 as one continuous diagonal state-space system, one state per channel.
     pub fn w1_ss(&self) -> Result<StateSpace> {
         diagonal_first_order(
             &self
@@ -71,6 +72,7 @@ impl Weights {
         )
     }
 
+    /// W2 as one continuous diagonal state-space system.
     pub fn w2_ss(&self) -> Result<StateSpace> {
         diagonal_first_order(
             &self
@@ -85,6 +87,7 @@ impl Weights {
 /// What to design.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RchpSpec {
+    /// The loop-shaping weights W1, W2, one channel per plant input.
     pub weights: Weights,
     /// gamma = gamma_factor * gamma_min (the paper's 2.2489 is 1.1 * 2.0445).
     pub gamma_factor: f64,
@@ -124,21 +127,32 @@ impl RchpSpec {
 /// Delay statistics of one channel over the band (s).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DelayStats {
+    /// Mean of -phase(H_ii(j w)) / w over the grid points of the band (s); for the closed loop,
+    /// the extrapolation horizon unless `pe_delay` sets one.
     pub mean: f64,
+    /// Smallest delay on the grid (s).
     pub min: f64,
+    /// Largest delay on the grid (s).
     pub max: f64,
 }
 
 /// The complete RCHP design.
 #[derive(Debug, Clone)]
 pub struct RchpDesign {
+    /// The specification it was designed from.
     pub spec: RchpSpec,
+    /// The continuous loop-shaping design: plant, weights, shaped plant, gamma and `K`.
     pub loop_shaping: LoopShapingDesign,
+    /// The controller discretised at `spec.dt` with `spec.method`, as the cascade W2 -> Ks -> W1
+    /// with output sign -1 (see [`LoopShapingDesign::discretise`]).
     pub discrete: DiscreteCascade,
     /// Closed-loop delay -phase(T_ii)/w over the band, per channel.
     pub closed_loop_delay: Vec<DelayStats>,
-    /// Extrapolation horizon per channel (s) and eta = tau / target_dt.
+    /// Extrapolation horizon tau per channel (s): `spec.pe_delay` where set, else the mean
+    /// closed-loop delay.
     pub tau: Vec<f64>,
+    /// Extrapolation horizon per channel in target samples, eta = tau / target_dt (dimensionless;
+    /// paper eq. 17).
     pub eta: Vec<f64>,
     /// Extrapolation coefficients on d_i, d_{i-1}, ..., per channel.
     pub pe_coefficients: Vec<Vec<f64>>,

@@ -12,8 +12,12 @@ use crate::{C64, ControlError, Mat, Result};
 /// `H(s) = gain * prod(s - z_i) / prod(s - p_i)`, real-rational (complex roots in conjugate pairs).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Zpk {
+    /// Zeros z_i (rad/s for a continuous system), complex ones in conjugate pairs.
     pub zeros: Vec<C64>,
+    /// Poles p_i (rad/s), complex ones in conjugate pairs.
     pub poles: Vec<C64>,
+    /// Leading coefficient of the numerator (not the static gain: for the benchmark's H11,
+    /// 2165.2 against H11(0) = 0.86381; docs/benchmark.md "Control plant").
     pub gain: f64,
 }
 
@@ -21,6 +25,8 @@ pub struct Zpk {
 const REAL_TOL: f64 = 1e-10;
 
 impl Zpk {
+    /// From zeros, poles and the numerator's leading coefficient, taken as given (no check that
+    /// complex roots come in conjugate pairs; [`Zpk::to_ss`] checks that).
     pub fn new(zeros: Vec<C64>, poles: Vec<C64>, gain: f64) -> Self {
         Self { zeros, poles, gain }
     }
