@@ -17,10 +17,18 @@ pub const SETTLING_WINDOW_S: f64 = 1.5;
 
 /// The design and everything the report shows.
 pub struct DesignReport {
+    /// The RCHP design: loop shaping, discrete controller, closed-loop delays and extrapolation.
     pub design: RchpDesign,
+    /// Delay statistics of the plant's diagonal without control, over the same band (s; for the
+    /// benchmark 17.3-63.4 ms and 10.5-24.7 ms, docs/benchmark.md "Delay and extrapolation").
     pub open_loop_delay: Vec<DelayStats>,
+    /// 2 % settling time of each diagonal step response of the continuous closed loop `T` (s;
+    /// `None` if it does not settle within [`SETTLING_WINDOW_S`]).
     pub settling_controlled: Vec<Option<f64>>,
+    /// 2 % settling time of each diagonal step response of the plant alone (s; `None` as above).
     pub settling_open_loop: Vec<Option<f64>>,
+    /// Static gain H_ii(0) of each diagonal entry of the plant (mm/mm; 0.864 and 0.926 for the
+    /// benchmark).
     pub open_loop_steady_state: Vec<f64>,
     /// `T = (I + GK)^-1 GK` with the controller discretised (Tustin) and the plant by zero-order
     /// hold, at the controller's sample time.
@@ -28,6 +36,8 @@ pub struct DesignReport {
 }
 
 impl DesignReport {
+    /// Designs the controller for `plant` with `spec` and computes what the report shows; `Err`
+    /// when the design fails or the sampled closed loop is unstable.
     pub fn new(plant: &StateSpace, spec: &RchpSpec) -> Result<Self> {
         let design = RchpDesign::new(plant, spec).context("RCHP design failed")?;
         let t = design.loop_shaping.complementary_sensitivity()?;
@@ -340,6 +350,7 @@ pub fn ss_json(sys: &StateSpace) -> Value {
 
 // ---- the command ----
 
+/// The arguments of `marths design`.
 #[derive(clap::Args)]
 pub struct DesignArgs {
     /// Write the full design (matrices included) as JSON to this file.

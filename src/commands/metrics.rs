@@ -3,6 +3,7 @@
 use anyhow::{Context, Result};
 use std::path::PathBuf;
 
+/// The arguments of `marths metrics`.
 #[derive(clap::Args)]
 pub struct MetricsArgs {
     /// Results CSV.

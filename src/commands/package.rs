@@ -74,7 +74,10 @@ fn resources(model_identifier: &str, repo: &Path) -> Result<Vec<(String, Vec<u8>
 /// win64 DLLs (`<id>.dll`; `None` packages linux64 only).
 #[derive(Debug, Clone)]
 pub struct BinaryDirs {
+    /// Folder of the linux64 shared libraries `lib<id>.so` (cargo's `target/release`).
     pub linux64: PathBuf,
+    /// Folder of the win64 DLLs `<id>.dll`: all three must be there, none older than its linux64
+    /// library, or none at all (then linux64 only); `None` packages linux64 only.
     pub win64: Option<PathBuf>,
 }
 
@@ -226,6 +229,7 @@ fn fmu_ports(file: &str) -> Result<crate::engine::ssp::FmuPorts> {
 
 // ---- the command ----
 
+/// The arguments of `marths package`.
 #[derive(clap::Args)]
 #[command(after_help = "\
 Each FMU gets every binary there is of it: binaries/linux64/<id>.so from --lib-dir (required), and \

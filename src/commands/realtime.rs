@@ -45,12 +45,19 @@ pub const DEFAULT_SEGMENT_S: f64 = 10.0;
 /// Order statistics of a set of durations (seconds). Percentiles are nearest-rank.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Stats {
+    /// Number of durations.
     pub n: usize,
+    /// Shortest duration (s).
     pub min_s: f64,
+    /// Mean duration (s).
     pub mean_s: f64,
+    /// Median, the nearest-rank 50th percentile (s).
     pub median_s: f64,
+    /// Nearest-rank 99th percentile (s).
     pub p99_s: f64,
+    /// Nearest-rank 99.9th percentile (s).
     pub p999_s: f64,
+    /// Longest duration (s).
     pub max_s: f64,
 }
 
@@ -124,13 +131,18 @@ pub fn steal_ms() -> Option<f64> {
 /// The samples of one paced run, before statistics (so that segments can be pooled).
 #[derive(Debug, Clone, PartialEq)]
 pub struct PacedRun {
+    /// The release period (ns): 976,563 ns for the benchmark's 1/1024 s, rounded to whole ns.
     pub period_ns: u64,
+    /// Busy-wait window before each release (s): the thread sleeps until this long before the
+    /// release, then spins.
     pub spin_s: f64,
     /// Step completion - release, per step.
     pub latency_ns: Vec<u64>,
     /// Step start - release, per step.
     pub start_lateness_ns: Vec<u64>,
+    /// Steps completed after their deadline (release + period).
     pub misses: usize,
+    /// Longest run of consecutive misses.
     pub max_consecutive_misses: usize,
     /// Wall time from the first release to the last completion.
     pub wall_s: f64,
@@ -143,6 +155,7 @@ pub struct PacedRun {
 pub struct RealtimeReport {
     /// Steps taken.
     pub points: usize,
+    /// The release period (s).
     pub period_s: f64,
     /// Busy-wait window before each release.
     pub spin_s: f64,
@@ -331,6 +344,7 @@ impl RtOptions {
 /// What one facility came to.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum RtOutcome {
+    /// Not asked for.
     NotRequested,
     /// In effect; what the system says (e.g. the policy read back).
     Applied(String),
@@ -348,8 +362,11 @@ impl RtOutcome {
 /// The outcome of [`apply_rt_options`] for each facility, and what to restore.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct RtSetup {
+    /// What became of `SCHED_FIFO`.
     pub fifo: RtOutcome,
+    /// What became of `mlockall`.
     pub lock_memory: RtOutcome,
+    /// What became of the CPU pinning.
     pub cpu: RtOutcome,
     /// The thread's CPUs before pinning (restored by [`restore_rt_options`]).
     previous_cpus: Vec<usize>,
@@ -578,14 +595,21 @@ pub fn restore_rt_options(setup: &RtSetup) -> Result<()> {
 /// What to run.
 #[derive(Debug, Clone)]
 pub struct RealtimeSpec {
+    /// The system to run: an `.ssp` archive or an `.ssd` file.
     pub system: PathBuf,
+    /// The run's settings (record, controller, seeds, sub-steps...), applied to the system as
+    /// `marths run` applies them.
     pub run: RunSpec,
     /// Paced steps per mode.
     pub points: usize,
+    /// Busy-wait window before each release (the thread sleeps until then).
     pub spin: Duration,
+    /// The operating system's real-time facilities to ask for.
     pub options: RtOptions,
     /// Run without the options too, alternating segments of `segment_points`.
     pub compare: bool,
+    /// Paced steps per segment of a `--compare` run (clamped to the record's length); unused
+    /// without `compare`.
     pub segment_points: usize,
     /// Go on (and say so) when an option is refused.
     pub best_effort: bool,
@@ -598,6 +622,7 @@ pub struct ModeResult {
     pub with_options: bool,
     /// What the options came to in the first segment of this mode (`None`: without options).
     pub setup: Option<RtSetup>,
+    /// The steps of this mode's segments pooled: misses and the latency distributions.
     pub report: RealtimeReport,
     /// Deadline misses per segment, in run order.
     pub segment_misses: Vec<usize>,
@@ -608,14 +633,25 @@ pub struct ModeResult {
 /// A `marths realtime` session.
 #[derive(Debug, Clone)]
 pub struct RealtimeSession {
+    /// The system's path as given.
     pub system: String,
+    /// The ground-motion record (a built-in name or a CSV path).
     pub record: String,
+    /// The real-time facilities asked for.
     pub options: RtOptions,
+    /// Whether the session alternated segments without and with the options.
     pub compare: bool,
+    /// Paced steps per segment as run: with `compare`, the spec's clamped to the record's length;
+    /// without, all steps in one segment.
     pub segment_points: usize,
+    /// The 1-minute load average before the first segment (`/proc/loadavg`; NaN where unreadable).
     pub load_average_1m_start: f64,
+    /// The 1-minute load average after the last segment.
     pub load_average_1m_end: f64,
+    /// The CPUs the calling thread could run on at the start (empty where they cannot be read).
     pub cpus: Vec<usize>,
+    /// One result per mode: without the options, then with them (one of the two without
+    /// `--compare`).
     pub modes: Vec<ModeResult>,
 }
 
@@ -761,6 +797,7 @@ pub fn run_session(spec: &RealtimeSpec, mut warn: impl FnMut(&str)) -> Result<Re
 
 // ---- the command ----
 
+/// The arguments of `marths realtime`.
 #[derive(clap::Args)]
 pub struct RealtimeArgs {
     /// Seconds of paced steps (per mode with --compare). Past the record's end the structures

@@ -27,6 +27,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+/// The benchmark's three ground motions, by their built-in names, in the report's order.
 pub const RECORDS: [&str; 3] = ["el-centro", "kobe", "morgan-hill"];
 
 /// The robustness study of the paper (`studies/paper.toml`), which `reproduce` runs (with its
@@ -36,14 +37,19 @@ pub const PAPER_STUDY: &str = include_str!("../../studies/paper.toml");
 /// A configuration of the loop.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Config {
+    /// The name that labels it in tables, file names and `--configs` (`lab`, `paper`).
     pub name: &'static str,
+    /// Controller and plant steps per 1/1024 s (the structures and the target stay at 1024 Hz).
     pub substeps: u32,
 }
 
+/// "lab": the digital controller and the plant at 1024 Hz, as in a laboratory.
 pub const LAB: Config = Config {
     name: "lab",
     substeps: 1,
 };
+/// "paper": controller and plant at 16 x 1024 Hz, which approaches the paper's continuous loop
+/// (docs/benchmark.md "How the loop is simulated").
 pub const PAPER: Config = Config {
     name: "paper",
     substeps: 16,
@@ -159,11 +165,15 @@ const STUDY_CONTROLLERS: [(&str, ControllerMode); 2] =
 /// Options of `marths reproduce`.
 #[derive(Debug, Clone)]
 pub struct ReproduceOptions {
+    /// The report folder: report.md, its figures and CSV tables, the campaign folder.
     pub out: PathBuf,
+    /// The folder with the packaged FMUs and the systems `benchmark.ssp` and `tracking.ssp`.
     pub dist: PathBuf,
     /// Uncertain plants per record and controller (at least 1).
     pub trials: usize,
+    /// The configurations to run, in order ([`LAB`], [`PAPER`] or both).
     pub configs: Vec<Config>,
+    /// Worker threads for the parallel runs and the robustness study.
     pub threads: usize,
     /// Skip the robustness study.
     pub no_campaign: bool,
@@ -188,14 +198,19 @@ pub struct DesignSection {
 
 /// One run of Table 1.
 pub struct Table1Row {
+    /// The controller's label (`LQG`, `H-infinity`, `RCHP`).
     pub controller: String,
+    /// Whether the sensor noise was on (Table 1's rows have it; the extra RCHP row is without).
     pub noise: bool,
+    /// J1-J3 of the run.
     pub metrics: TrackingMetrics,
 }
 
 /// Table 1 in one configuration.
 pub struct Table1 {
+    /// The configuration.
     pub config: Config,
+    /// LQG, H-infinity and RCHP with noise, then RCHP without noise.
     pub rows: Vec<Table1Row>,
     /// Fig. 10's file name.
     pub figure: String,
@@ -203,12 +218,15 @@ pub struct Table1 {
 
 /// The nominal runs of one configuration (Table 2's nominal rows, Fig. 11-13).
 pub struct Nominal {
+    /// The configuration.
     pub config: Config,
     /// `(record, controller, J1-J10)` in the order of [`RECORDS`] x RCHP, LQG.
     pub runs: Vec<(String, String, Metrics)>,
     /// Fig. 11's files: `(alt text, path relative to the report)`.
     pub fig11: Vec<(String, String)>,
+    /// Fig. 12's file name (synchronisation subspace plots), relative to the report.
     pub fig12: String,
+    /// Fig. 13's file name (J1-J10 of the nominal runs), relative to the report.
     pub fig13: String,
 }
 
@@ -224,17 +242,23 @@ impl Nominal {
 
 /// One run of the theta investigation (section 4).
 pub struct ThetaRun {
+    /// The configuration.
     pub config: Config,
+    /// What was varied, e.g. `"RCHP, no sensor noise"`.
     pub run: String,
+    /// J1-J10 of the run.
     pub metrics: Metrics,
 }
 
 /// A record and controller of the robustness study.
 pub struct CampaignGroup {
+    /// The record's built-in name.
     pub record: String,
+    /// The controller's label (`RCHP`, `LQG`).
     pub controller: String,
     /// The nominal run's J1-J10 (when the nominal runs of this configuration exist).
     pub nominal: Option<Metrics>,
+    /// Statistics of every criterion over the group's trials.
     pub stats: Group,
 }
 
@@ -244,18 +268,26 @@ pub struct SdComparison {
     pub sd_max: (f64, String, String),
     /// Range of our SD / the paper's SD.
     pub ratio: (f64, f64),
-    /// Largest |our SD - paper's SD| and |our SD/mean - paper's SD|.
+    /// Largest |our SD - paper's SD|, reading the paper's SD column as absolute standard
+    /// deviations (percentage points).
     pub sd_diff: f64,
+    /// Largest |our SD/mean - paper's SD|, reading the paper's SD column as coefficients of
+    /// variation.
     pub cv_diff: f64,
 }
 
 /// The robustness study in one configuration (section 5).
 pub struct CampaignSection {
+    /// The configuration.
     pub config: Config,
+    /// Uncertain plants per record and controller (`--trials`).
     pub trials_per_group: usize,
+    /// The groups in the order of [`RECORDS`] x RCHP, LQG.
     pub groups: Vec<CampaignGroup>,
     /// Keys of this configuration's failed trials.
     pub failed: Vec<String>,
+    /// The comparison of RCHP's standard deviations with the paper's (`None` when there is
+    /// nothing to compare, e.g. with fewer than two trials per group).
     pub sd: Option<SdComparison>,
     /// Fig. 14's file name.
     pub figure: String,
@@ -263,23 +295,33 @@ pub struct CampaignSection {
 
 /// The run of the whole robustness study.
 pub struct CampaignRun {
+    /// The study's name (from `studies/paper.toml`).
     pub study: String,
+    /// The study's hash (first 16 hexadecimal digits of the SHA-256 of its definition), which names
+    /// the trials a campaign folder belongs to.
     pub hash: String,
     /// The campaign folder, relative to the report.
     pub folder: String,
-    /// Trials run by this invocation and its wall time (s).
+    /// Trials run by this invocation (a rerun skips those already in the folder).
     pub ran: usize,
+    /// Wall time of this invocation's trials (s).
     pub wall_s: f64,
+    /// Whether every trial had its own noise seed (`--vary-noise`).
     pub vary_noise: bool,
+    /// One section per configuration, in the order of the options.
     pub sections: Vec<CampaignSection>,
 }
 
 /// One row of the sensitivity table.
 pub struct SensitivityRow {
+    /// What the row is: `base`, `root`, `rss`, `campaign_sd` or `horizon`.
     pub kind: &'static str,
+    /// The row's label in the table, e.g. `"h1_zero_1 (c = 5.5 %)"`.
     pub label: String,
-    /// The changed parameter's nominal and perturbed values (empty for the base run).
+    /// The changed parameter's nominal value (rad/s for a root, `[re, im]` for the frame pole
+    /// pair, s for a horizon; empty for the rows that change nothing).
     pub nominal: Vec<f64>,
+    /// The changed parameter's perturbed value (as `nominal`).
     pub perturbed: Vec<f64>,
     /// Values (base run, RSS, campaign SD) or changes from the base run (roots, horizons).
     pub values: Vec<f64>,
@@ -291,16 +333,20 @@ pub struct SensitivityFindings {
     pub dominant: Vec<(String, f64)>,
     /// Their share of the sum of squares (%).
     pub share_pct: f64,
+    /// The first-order prediction of J8_x2's standard deviation: the root sum of squares of its
+    /// changes over the nine roots (percentage points).
     pub rss: f64,
     /// `(RSS / SD, SD, trials, RSS / SD range over the columns)` against the lab campaign.
     pub campaign: Option<(f64, f64, usize, (f64, f64))>,
-    /// Each horizon's change of its own actuator's J2, and of J8_x2.
+    /// Per horizon (actuator 1, 2): the change of its own actuator's J2 (percentage points).
     pub own_j2: Vec<f64>,
+    /// Per horizon: the change of J8_x2 (percentage points).
     pub on_j8: Vec<f64>,
     /// The largest horizon change of J8_x2 against the largest root change (%).
     pub horizon_share_pct: f64,
-    /// The largest change over the four J8 columns: horizons, roots.
+    /// The largest change of the four J8 columns that a horizon makes (percentage points).
     pub horizon_j8_max: f64,
+    /// The largest change of the four J8 columns that a root makes (percentage points).
     pub root_j8_max: f64,
     /// `(base J8_x2, paper's, horizon change needed (ms))` to close the gap through a horizon.
     pub gap: Option<(f64, f64, f64)>,
@@ -310,26 +356,42 @@ pub struct SensitivityFindings {
 
 /// Section 6: the sensitivity to each uncertain root.
 pub struct Sensitivity {
+    /// The criteria of the table's columns (J2_1, J2_2, J7_x, J7_theta, the four J8, J10_x2).
     pub keys: Vec<&'static str>,
+    /// The table: base run, one row per root, RSS, campaign SD (if there are trials), the horizons.
     pub rows: Vec<SensitivityRow>,
+    /// Runs simulated (base, roots, horizons).
     pub runs: usize,
+    /// Wall time of those runs (s).
     pub wall_s: f64,
+    /// The change of the extrapolation horizons (ms; 0.1).
     pub step_ms: f64,
+    /// Whether the campaign it is compared with gave each trial its own noise seed.
     pub vary_noise: bool,
+    /// What the numbers say about J8_x2.
     pub findings: SensitivityFindings,
 }
 
 /// Everything the report shows.
 pub struct Reproduction {
+    /// Section 1: the design.
     pub design: DesignSection,
+    /// Section 2: Table 1, one per configuration.
     pub table1: Vec<Table1>,
     /// `(substeps, J1-J3)` of the noise-free RCHP tracking run.
     pub convergence: Vec<(u32, TrackingMetrics)>,
+    /// Section 3: the nominal runs, one per configuration.
     pub nominal: Vec<Nominal>,
+    /// Section 4: the theta investigation, three runs per configuration.
     pub theta: Vec<ThetaRun>,
+    /// Section 5: the robustness study (`None` with `--no-campaign`).
     pub campaign: Option<CampaignRun>,
+    /// Section 6: the sensitivity study (`None` with `--no-sensitivity` or without the lab
+    /// configuration).
     pub sensitivity: Option<Sensitivity>,
+    /// Wall time of the whole reproduction (s).
     pub elapsed_s: f64,
+    /// Worker threads used.
     pub threads: usize,
 }
 
@@ -894,8 +956,9 @@ pub struct RootPerturbation {
     pub name: String,
     /// Relative standard deviation `c` (the root `p` becomes `p (1 + c)`).
     pub c: f64,
-    /// The root's nominal and perturbed values (`[re, im]` for the frame pole pair).
+    /// The root's nominal value (rad/s; `[re, im]` for the frame pole pair).
     pub nominal: Vec<f64>,
+    /// The root's perturbed value `nominal (1 + c)` (as `nominal`).
     pub perturbed: Vec<f64>,
     /// The perturbed plant, static gains nominal.
     pub plant: PlantParameters,
@@ -1294,6 +1357,7 @@ mod tests {
 
 // ---- the command ----
 
+/// The arguments of `marths reproduce`.
 #[derive(clap::Args)]
 pub struct ReproduceArgs {
     /// Report folder.

@@ -5,6 +5,7 @@ use crate::engine::run::{ControllerMode, RunSpec};
 use anyhow::{Context, Result};
 use std::path::PathBuf;
 
+/// The arguments of `marths run`.
 #[derive(clap::Args)]
 pub struct RunArgs {
     /// System to run: an .ssp archive or an .ssd file (default: the benchmark system in dist/).

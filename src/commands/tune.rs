@@ -102,8 +102,13 @@ pub fn distance(j: &[[f64; 2]; 3], dt: f64) -> f64 {
 /// One candidate of the search with its Table 1 numbers.
 #[derive(Debug, Clone)]
 pub struct Candidate {
+    /// The LQG weights of this candidate (the grid's integral weight, command weight and
+    /// feedforward fraction; the others as in `LqgWeights::default`).
     pub weights: LqgWeights,
+    /// Its Table 1 numbers: `[J1 (ms), J2 (%), J3 (%)]`, each for actuators 1 and 2 (the layout of
+    /// [`PAPER_LQG`]).
     pub metrics: [[f64; 2]; 3],
+    /// Its [`distance`] to the paper's LQG row (dimensionless; smaller is closer).
     pub distance: f64,
 }
 
@@ -146,6 +151,7 @@ pub fn search(target: &[Vec<f64>; 2], dt: f64, substeps: u32) -> Vec<Candidate> 
 
 // ---- the command ----
 
+/// The arguments of `marths tune-lqg`.
 #[derive(clap::Args)]
 pub struct TuneArgs {
     /// Controller and plant steps per 1/1024 s (16: the paper's configuration).

@@ -128,7 +128,9 @@ pub struct System {
     /// For each node, its outputs that feed other instances: all that is read between macro
     /// points (sub-steps record nothing).
     linked: Vec<Refresh>,
+    /// Macro communication step (s), from [`SystemOptions::dt`].
     pub dt: f64,
+    /// Start time (s), the system's `DefaultExperiment@startTime`.
     pub t0: f64,
     algorithm: Algorithm,
     max_substeps: u32,
@@ -142,6 +144,7 @@ pub struct System {
 pub struct SystemOptions {
     /// Macro communication step (s).
     pub dt: f64,
+    /// How the instances are coupled at each communication point.
     pub algorithm: Algorithm,
     /// Steps per macro step, by instance name (default 1).
     pub substeps: HashMap<String, u32>,

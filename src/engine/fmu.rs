@@ -13,14 +13,20 @@ use std::sync::{Mutex, OnceLock};
 /// The value type of a variable.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum VarType {
+    /// `fmi2Real`, a 64-bit float.
     Real,
+    /// `fmi2Integer`, a 32-bit signed integer.
     Integer,
+    /// `fmi2Boolean`.
     Boolean,
+    /// `fmi2String`, a NUL-terminated UTF-8 string.
     String,
+    /// An enumeration, read and written as `fmi2Integer` (the item's value).
     Enumeration,
 }
 
 impl VarType {
+    /// The type's element name in modelDescription.xml (`"Real"`, `"Integer"`, ...), for messages.
     pub fn as_str(self) -> &'static str {
         match self {
             VarType::Real => "Real",
@@ -35,9 +41,13 @@ impl VarType {
 /// What the master needs to know of one scalar variable.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FmuVariable {
+    /// The variable's name in modelDescription.xml (e.g. `x_meas_1`).
     pub name: String,
+    /// Its value reference, the number that the FMI get and set functions take.
     pub vr: u32,
+    /// Its value type.
     pub ty: VarType,
+    /// Its causality (parameter, input, output, local, ...), which decides what the master may set.
     pub causality: Causality,
     /// Output only: indices (into `variables`) of the inputs it depends on directly.
     pub depends_on: Vec<usize>,
@@ -45,9 +55,15 @@ pub struct FmuVariable {
 
 /// A loaded FMU: its import (the unpacked archive and the library) and its variables.
 pub struct Fmu {
+    /// How messages name the FMU: the archive's path, or the label given to [`Fmu::from_bytes`].
     pub label: String,
+    /// The co-simulation model identifier, also the binary's file name
+    /// (`binaries/linux64/<model_identifier>.so`).
     pub model_identifier: String,
+    /// The GUID of modelDescription.xml, which the binary checks at instantiation.
     pub guid: String,
+    /// Every scalar variable, in the order of modelDescription.xml (index i here is the FMI
+    /// index i + 1).
     pub variables: Vec<FmuVariable>,
     by_name: HashMap<String, usize>,
     import: Fmi2Import,
@@ -220,10 +236,12 @@ impl Fmu {
         })
     }
 
+    /// The variable named `name`, if the FMU has one.
     pub fn variable(&self, name: &str) -> Option<&FmuVariable> {
         self.by_name.get(name).map(|&i| &self.variables[i])
     }
 
+    /// The index into [`Fmu::variables`] of the variable named `name`, if the FMU has one.
     pub fn variable_index(&self, name: &str) -> Option<usize> {
         self.by_name.get(name).copied()
     }
@@ -246,9 +264,13 @@ impl Fmu {
 /// A parameter value to set.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Value {
+    /// A Real.
     Real(f64),
+    /// An Integer, or an Enumeration's item value.
     Integer(i32),
+    /// A Boolean.
     Boolean(bool),
+    /// A String.
     String(String),
 }
 
@@ -285,6 +307,8 @@ impl Value {
         }
     }
 
+    /// The FMI type this value carries (`"Real"`, `"Integer"`, `"Boolean"`, `"String"`), for
+    /// messages.
     pub fn type_name(&self) -> &'static str {
         match self {
             Value::Real(_) => "Real",
@@ -297,6 +321,8 @@ impl Value {
 
 /// One co-simulation instance.
 pub struct Slave {
+    /// The instance name given to `fmi2Instantiate` (the SSP component name, e.g. `plant`); errors
+    /// and the FMU's log messages are reported under it.
     pub name: String,
     instance: InstanceCS,
 }
@@ -306,26 +332,32 @@ impl Slave {
         r.map_err(|e| with_messages(&self.name, format!("{}: {what} returned {e}", self.name)))
     }
 
+    /// `fmi2SetupExperiment` without a tolerance, with start time `start` (s) and, if given, stop
+    /// time `stop` (s).
     pub fn setup_experiment(&mut self, start: f64, stop: Option<f64>) -> Result<()> {
         let r = self.instance.setup_experiment(None, start, stop);
         self.check(r, "fmi2SetupExperiment").map(|_| ())
     }
 
+    /// `fmi2EnterInitializationMode`.
     pub fn enter_initialization_mode(&mut self) -> Result<()> {
         let r = self.instance.enter_initialization_mode();
         self.check(r, "fmi2EnterInitializationMode").map(|_| ())
     }
 
+    /// `fmi2ExitInitializationMode`.
     pub fn exit_initialization_mode(&mut self) -> Result<()> {
         let r = self.instance.exit_initialization_mode();
         self.check(r, "fmi2ExitInitializationMode").map(|_| ())
     }
 
+    /// `fmi2Terminate`.
     pub fn terminate(&mut self) -> Result<()> {
         let r = self.instance.terminate();
         self.check(r, "fmi2Terminate").map(|_| ())
     }
 
+    /// `fmi2Reset`: back to the state after instantiation (parameters at their start values).
     pub fn reset(&mut self) -> Result<()> {
         let r = self.instance.reset();
         self.check(r, "fmi2Reset").map(|_| ())

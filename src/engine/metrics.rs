@@ -22,6 +22,8 @@ pub const MAX_LAG_SAMPLES: usize = 1024;
 /// The recorded signals the criteria need (all of equal length, sampled at `fs_hz`).
 #[derive(Debug, Clone, Default)]
 pub struct Signals {
+    /// Sampling frequency of every signal (Hz; the benchmark's 1024); converts J1 and J4 from
+    /// samples to ms.
     pub fs_hz: f64,
     /// Actuator targets (mm), from the numerical substructure.
     pub x_target: [Vec<f64>; 2],
@@ -29,29 +31,42 @@ pub struct Signals {
     pub x_meas: [Vec<f64>; 2],
     /// Estimated actuator displacements (mm).
     pub x_act_est: [Vec<f64>; 2],
-    /// Interface [x (mm), theta (rad)]: estimated from the measurements, NS, reference.
+    /// Interface [x (mm), theta (rad)] rebuilt by the coupler kinematics from the estimated
+    /// actuator displacements (the plant's `x_est`, `theta_est`).
     pub interface_est: [Vec<f64>; 2],
+    /// Interface [x (mm), theta (rad)] of the numerical substructure (the NS's `x`, `theta`).
     pub interface_ns: [Vec<f64>; 2],
+    /// Interface [x (mm), theta (rad)] of the reference structure (its `x`, `theta`).
     pub interface_ref: [Vec<f64>; 2],
-    /// Storeys 2 and 3 [x2, theta2, x3, theta3]: NS and reference.
+    /// Storeys 2 and 3 [x2 (m), theta2 (rad), x3 (m), theta3 (rad)] of the numerical substructure.
     pub storeys_ns: [Vec<f64>; 4],
+    /// Storeys 2 and 3 [x2 (m), theta2 (rad), x3 (m), theta3 (rad)] of the reference structure.
     pub storeys_ref: [Vec<f64>; 4],
 }
 
 /// J1-J10.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Metrics {
+    /// J1 per actuator (ms): the lag of the largest cross-correlation of the measured displacement
+    /// with the target, positive when the measurement lags, in steps of 1000/fs.
     pub j1_ms: [f64; 2],
+    /// J2 per actuator (%): `100 std(x_meas - x_target) / std(x_target)`.
     pub j2: [f64; 2],
+    /// J3 per actuator (%): `100 max|x_meas - x_target| / max|x_target|`.
     pub j3: [f64; 2],
+    /// J4 per actuator (ms): J1 for the estimated actuator displacement.
     pub j4_ms: [f64; 2],
-    /// [x, theta]
+    /// J5 for [x, theta] (%): `100 std(est - ns) / std(ns)` of the interface.
     pub j5: [f64; 2],
+    /// J6 for [x, theta] (%): `100 max|est - ns| / max|ns|` of the interface.
     pub j6: [f64; 2],
+    /// J7 for [x, theta] (%): `100 std(est - ref) / std(ref)` of the interface.
     pub j7: [f64; 2],
+    /// J9 for [x, theta] (%): `100 max|est - ref| / max|ref|` of the interface.
     pub j9: [f64; 2],
-    /// [x2, theta2, x3, theta3]
+    /// J8 for [x2, theta2, x3, theta3] (%): `100 std(ns - ref) / std(ref)` of storeys 2 and 3.
     pub j8: [f64; 4],
+    /// J10 for [x2, theta2, x3, theta3] (%): `100 max|ns - ref| / max|ref|` of storeys 2 and 3.
     pub j10: [f64; 4],
 }
 
@@ -85,7 +100,7 @@ pub fn normalised_peak_error(a: &[f64], b: &[f64]) -> f64 {
 /// (MATLAB's `xcorr(y, x)`, no mean removal, no normalisation). Ties go to the smallest |m|
 /// (and -m before m).
 ///
-/// The result is that of evaluating every c(m) exactly ([`dot`]) and keeping the first maximum in
+/// The result is that of evaluating every c(m) exactly (`dot`) and keeping the first maximum in
 /// the order 0, -1, 1, -2, 2, ... For long signals the lags are screened first: every c(m) is
 /// computed at once by FFT (error about 1e-14 of |x| |y|), and only the lags whose FFT value is
 /// within 1e-9 |x| |y| of the largest are evaluated exactly. A lag outside that window has an
@@ -233,6 +248,8 @@ pub fn delay_ms(target: &[f64], measured: &[f64], fs_hz: f64) -> f64 {
 }
 
 impl Metrics {
+    /// J1-J10 of `s` (docs/benchmark.md "Evaluation criteria"). `Err` when a signal has fewer
+    /// than 3 samples, the lengths differ, or a value is NaN or infinite (a diverged run).
     pub fn compute(s: &Signals) -> Result<Self> {
         let n = s.x_target[0].len();
         let all: Vec<&Vec<f64>> = s
@@ -331,6 +348,8 @@ impl Metrics {
         v
     }
 
+    /// A JSON object of [`named`](Self::named): `{"J1_1": ..., ..., "J10_theta3": ...}` (the
+    /// content of a run's metrics.json).
     pub fn to_json(&self) -> Value {
         let mut m = serde_json::Map::new();
         for (k, v) in self.named() {
@@ -604,11 +623,17 @@ mod tests {
 /// J1-J3 of a tracking run (paper Table 1): target from the instance `target`, measurement from `plant`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrackingMetrics {
+    /// J1 per actuator (ms), as [`Metrics::j1_ms`].
     pub j1_ms: [f64; 2],
+    /// J2 per actuator (%), as [`Metrics::j2`].
     pub j2: [f64; 2],
+    /// J3 per actuator (%), as [`Metrics::j3`].
     pub j3: [f64; 2],
 }
 
+/// J1-J3 of the recorded columns `cols` (`instance.variable`): the targets `x_target_1/2` of
+/// instance `target` against the measurements `x_meas_1/2` of instance `plant`, sampled at `fs_hz`
+/// (Hz). `Err` names a missing column.
 pub fn tracking_metrics(
     cols: &HashMap<String, Vec<f64>>,
     target: &str,
@@ -636,10 +661,12 @@ pub fn tracking_metrics(
 }
 
 impl TrackingMetrics {
+    /// A JSON object `{"J1_1": ..., "J1_2": ..., ..., "J3_2": ...}`.
     pub fn to_json(&self) -> Value {
         json!({"J1_1": self.j1_ms[0], "J1_2": self.j1_ms[1], "J2_1": self.j2[0], "J2_2": self.j2[1], "J3_1": self.j3[0], "J3_2": self.j3[1]})
     }
 
+    /// A fixed-width table of J1-J3, one column per actuator.
     pub fn table(&self) -> String {
         format!(
             "  criterion               actuator 1   actuator 2\n  J1 delay (ms)           {:>10.4}   {:>10.4}\n  J2 RMS error (%)        {:>10.4}   {:>10.4}\n  J3 peak error (%)       {:>10.4}   {:>10.4}\n",

@@ -10,7 +10,12 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex, OnceLock};
 
-/// Controller modes (the controller FMU's `mode`).
+/// Controller modes (the controller FMU's `mode`, see [`ControllerMode::fmi_value`]):
+///
+/// * `OpenLoop` (`mode` = 0): the command is the target itself, u = x_target, without feedback;
+/// * `Hinf` (1): H-infinity loop shaping alone, without extrapolation;
+/// * `Rchp` (2): RCHP, H-infinity loop shaping with polynomial extrapolation of the targets;
+/// * `Lqg` (3): the reconstructed LQG tracker, the benchmark's baseline.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum ControllerMode {
     OpenLoop,
@@ -20,6 +25,7 @@ pub enum ControllerMode {
 }
 
 impl ControllerMode {
+    /// The value of the controller FMU's Integer parameter `mode` that selects this mode.
     pub fn fmi_value(self) -> i32 {
         match self {
             ControllerMode::OpenLoop => 0,
@@ -28,6 +34,7 @@ impl ControllerMode {
             ControllerMode::Lqg => 3,
         }
     }
+    /// The name reports and tables give the mode (`"RCHP"`, `"H-infinity"`, ...).
     pub fn label(self) -> &'static str {
         match self {
             ControllerMode::OpenLoop => "open loop",
@@ -41,17 +48,26 @@ impl ControllerMode {
 /// Everything that defines one run.
 #[derive(Debug, Clone)]
 pub struct RunSpec {
+    /// The controller mode, set as the controller FMU's `mode`.
     pub controller: ControllerMode,
     /// Ground motion: "el-centro", "kobe", "morgan-hill" or a CSV path.
     pub record: String,
+    /// Intensity factor applied to the ground-motion record (dimensionless; the benchmark's 0.4,
+    /// not a PGA in g), set as `ground_motion_scale` of `ns`, `ref` and `target`.
     pub scale: f64,
+    /// Simulate a sampled uncertain plant (the plant FMU's `uncertain`) instead of the nominal one.
     pub uncertain: bool,
+    /// Seed of the sampled plant (the plant FMU's `plant_seed`).
     pub plant_seed: i32,
+    /// Sensor noise on (the plant FMU's `noise`).
     pub noise: bool,
+    /// Seed of the sensor noise (the plant FMU's `noise_seed`; the benchmark's nominal run uses
+    /// 123).
     pub noise_seed: i32,
     /// Controller and plant steps per 1/1024 s (1: the digital controller at 1024 Hz; 16: the
     /// paper's continuous-time loop, approximated).
     pub substeps: u32,
+    /// How the instances are coupled at each communication point.
     pub algorithm: Algorithm,
     /// Stop time (s); `None`: the record's end.
     pub duration: Option<f64>,
@@ -80,13 +96,17 @@ impl Default for RunSpec {
 /// The recorded outputs of a run, sampled at every macro point.
 #[derive(Debug, Clone)]
 pub struct Recording {
+    /// Column names, `instance.variable` for every Real output, in recording order.
     pub names: Vec<String>,
+    /// The time of each recorded communication point (s), from the start time in steps of the
+    /// system's step size.
     pub time: Vec<f64>,
     /// Row-major: `data[k * names.len() + j]`.
     pub data: Vec<f64>,
 }
 
 impl Recording {
+    /// The recorded values of the column `name` (one per entry of `time`), if it was recorded.
     pub fn column(&self, name: &str) -> Option<Vec<f64>> {
         let j = self.names.iter().position(|n| n == name)?;
         let w = self.names.len();
@@ -99,6 +119,7 @@ impl Recording {
         )
     }
 
+    /// Every column by name (copies; for [`signals_from_columns`]).
     pub fn columns(&self) -> HashMap<String, Vec<f64>> {
         self.names
             .iter()
@@ -292,7 +313,9 @@ pub fn benchmark_metrics(rec: &Recording) -> Result<Metrics> {
 
 /// A system split in two: the system without one instance, and that instance alone.
 pub struct SplitSystem {
+    /// The system without the instance, with the options that concern the remaining instances.
     pub rest: (SystemDescription, SystemOptions),
+    /// The instance alone (no connections), with its own overrides and sub-steps.
     pub alone: (SystemDescription, SystemOptions),
 }
 

@@ -27,6 +27,7 @@ use std::path::{Path, PathBuf};
 /// One FMU instance of the system.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Component {
+    /// The component's `name`, also the FMU instance name (e.g. `plant`, `ns`, `ref`).
     pub name: String,
     /// `source`: path of the FMU relative to the .ssd (or inside the .ssp).
     pub source: String,
@@ -39,17 +40,25 @@ pub struct Component {
 /// `startElement.startConnector -> endElement.endConnector`.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Connection {
+    /// The component whose output the connection reads.
     pub start_element: String,
+    /// That component's output variable.
     pub start_connector: String,
+    /// The component whose input the connection sets.
     pub end_element: String,
+    /// That component's input variable.
     pub end_connector: String,
 }
 
 /// A flat system of FMUs.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SystemDescription {
+    /// The `name` of the `ssd:System` (written on the root element too), shown in messages and
+    /// reports.
     pub name: String,
+    /// Its FMU instances, in document order.
     pub components: Vec<Component>,
+    /// Its connections from outputs to inputs, in document order.
     pub connections: Vec<Connection>,
     /// `DefaultExperiment@startTime`, s.
     pub start_time: f64,
@@ -74,7 +83,12 @@ pub enum FmuSource {
     /// The folder of an `.ssd` file.
     Folder(PathBuf),
     /// An `.ssp` archive's bytes.
-    Archive { label: String, bytes: Vec<u8> },
+    Archive {
+        /// How messages name the archive (its path).
+        label: String,
+        /// The whole archive, read into memory; the FMUs are entries under `resources/`.
+        bytes: Vec<u8>,
+    },
 }
 
 impl FmuSource {
@@ -652,6 +666,7 @@ pub fn write_ssp(sys: &SystemDescription, fmu_dir: &Path, out: &Path) -> Result<
 /// depends on directly (`ModelStructure/Outputs`).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct FmuPorts {
+    /// Each Real output's name with the names of the inputs it depends on directly.
     pub real_outputs: Vec<(String, Vec<String>)>,
 }
 

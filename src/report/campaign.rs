@@ -36,6 +36,8 @@ const MAX_FAILURES_LISTED: usize = 50;
 /// A figure written next to the report.
 #[derive(Debug, Clone)]
 pub struct Figure {
+    /// The caption above the figure, also its entry in the report (configuration, controller, grid
+    /// point and which criteria).
     pub title: String,
     /// File name in the output folder.
     pub file: String,

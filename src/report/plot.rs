@@ -31,13 +31,18 @@ fn ensure_font() -> Result<()> {
 
 /// One curve.
 pub struct Series {
+    /// The legend entry.
     pub label: String,
+    /// The (x, y) points in drawing order, in the panel's units; non-finite points are skipped.
     pub points: Vec<(f64, f64)>,
+    /// The line colour.
     pub color: RGBColor,
+    /// Drawn dashed (6 px on, 4 px off) instead of solid.
     pub dashed: bool,
 }
 
 impl Series {
+    /// A solid curve named `label` through `points` in `color`.
     pub fn new(label: impl Into<String>, points: Vec<(f64, f64)>, color: RGBColor) -> Self {
         Self {
             label: label.into(),
@@ -46,6 +51,7 @@ impl Series {
             dashed: false,
         }
     }
+    /// The same curve, drawn dashed.
     pub fn dashed(mut self) -> Self {
         self.dashed = true;
         self
@@ -54,18 +60,29 @@ impl Series {
 
 /// One panel of a figure.
 pub struct Panel {
+    /// The caption above the panel.
     pub title: String,
+    /// The x-axis description, with its unit (e.g. `"time (s)"`).
     pub x_label: String,
+    /// The y-axis description, with its unit.
     pub y_label: String,
+    /// Logarithmic x axis (frequency plots); the axis range then ignores points with x <= 0.
     pub log_x: bool,
+    /// The curves, drawn in order (later ones on top) and listed in the legend.
     pub series: Vec<Series>,
 }
 
+/// Blue (31, 119, 180), matplotlib's `tab:blue`: the first curve.
 pub const BLUE: RGBColor = RGBColor(31, 119, 180);
+/// Orange (255, 127, 14), matplotlib's `tab:orange`.
 pub const ORANGE: RGBColor = RGBColor(255, 127, 14);
+/// Green (44, 160, 44), matplotlib's `tab:green`.
 pub const GREEN: RGBColor = RGBColor(44, 160, 44);
+/// Red (214, 39, 40), matplotlib's `tab:red`.
 pub const RED: RGBColor = RGBColor(214, 39, 40);
+/// Purple (148, 103, 189), matplotlib's `tab:purple`.
 pub const PURPLE: RGBColor = RGBColor(148, 103, 189);
+/// Grey (110, 110, 110): targets and other references (the plant without control).
 pub const GREY: RGBColor = RGBColor(110, 110, 110);
 
 fn bounds(panel: &Panel) -> Result<((f64, f64), (f64, f64))> {

@@ -20,8 +20,11 @@ use std::collections::BTreeMap;
 /// A value in a [`Context`].
 #[derive(Debug, Clone)]
 pub enum Value {
+    /// Text for `{{name}}`, inserted as it is.
     Text(String),
+    /// A flag: `{{#name}}` renders its body when true, `{{^name}}` when false.
     Flag(bool),
+    /// A list: `{{#name}}` renders its body once per item, `{{^name}}` when it is empty.
     List(Vec<Context>),
 }
 
@@ -32,6 +35,7 @@ pub struct Context {
 }
 
 impl Context {
+    /// An empty context.
     pub fn new() -> Self {
         Self::default()
     }

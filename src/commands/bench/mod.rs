@@ -151,6 +151,7 @@ impl BenchOptions {
 /// A target of issue 14 and where the run stands.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Target {
+    /// Which target.
     pub kind: TargetKind,
     /// What was measured (seconds for the lab point, a ratio otherwise); `Err`: why not.
     pub measured: std::result::Result<f64, String>,
@@ -195,18 +196,30 @@ pub struct CallCost {
 /// Everything measured.
 #[derive(Debug, Clone)]
 pub struct BenchReport {
+    /// The machine the numbers were taken on (CPU, cores, kernel, clock source, load, timer cost).
     pub machine: Machine,
+    /// The ground motion of (b)-(e) and (g).
     pub record: String,
+    /// (a): the FMI call costs of each instance alone.
     pub fmus: Vec<FmuCost>,
+    /// (b): one communication point of the whole system, against the budget.
     pub step: StepBench,
+    /// (c): full record runs end to end.
     pub end_to_end: EndToEnd,
+    /// (d): the controller synthesis at initialisation.
     pub design: DesignBench,
+    /// (e): campaign throughput on 1 thread and on all cores.
     pub campaign: CampaignBench,
     /// `Err`: why (f) was not measured.
     pub peers: std::result::Result<PeersReport, String>,
+    /// The targets (lab point, plain fmpy ratio, libcosim ratio) and where the run stands.
     pub targets: Vec<Target>,
+    /// The plain fmpy loop's FMI calls at fmpy's and the Rust master's cost per call (`None` when
+    /// (f) did not measure them).
     pub call_cost: Option<CallCost>,
+    /// (g): the paced real-time run (`None`: skipped).
     pub realtime: Option<RealtimeReport>,
+    /// Wall time of the whole bench (s).
     pub wall_s: f64,
 }
 
@@ -436,6 +449,7 @@ pub fn run_bench(opts: &BenchOptions) -> Result<BenchReport> {
 
 // ---- the command ----
 
+/// The arguments of `marths bench`.
 #[derive(clap::Args)]
 pub struct BenchArgs {
     /// A short smoke-test configuration (5 s records, fewer repeats, one 4 s round of peers).

@@ -19,9 +19,14 @@ use std::time::Instant;
 /// The machine and its state when the bench ran.
 #[derive(Debug, Clone)]
 pub struct Machine {
+    /// The CPU's `model name` in /proc/cpuinfo (`unknown` where absent).
     pub cpu_model: String,
+    /// Logical CPUs this process may use (`available_parallelism`).
     pub logical_cpus: usize,
+    /// The kernel release (/proc/sys/kernel/osrelease).
     pub kernel: String,
+    /// The kernel's current clock source (`tsc`, `kvm-clock`, ...), which sets the cost of reading
+    /// the time.
     pub clocksource: String,
     /// 1-minute load average at the start (other users' builds show here).
     pub load_average_1m: f64,
@@ -34,14 +39,20 @@ pub struct Machine {
 /// (a) One instance alone.
 #[derive(Debug, Clone)]
 pub struct FmuCost {
+    /// The instance's name in the system (`controller`, `plant`, `ns`, `ref`).
     pub instance: String,
+    /// Its FMU's model identifier.
     pub model_identifier: String,
+    /// Real outputs read by each `fmi2GetReal`.
     pub n_outputs: usize,
+    /// Real inputs set by each `fmi2SetReal`.
     pub n_inputs: usize,
+    /// One `fmi2DoStep` of 1/1024 s, each call timed.
     pub do_step: Stats,
     /// Median over blocks of 100 back-to-back `fmi2DoStep` calls of the block mean (no timer
     /// overhead per call).
     pub do_step_batched_mean_s: f64,
+    /// One `fmi2GetReal` of all Real outputs right after the step (the outputs evaluated then).
     pub get_outputs: Stats,
     /// The same `fmi2GetReal` again right after (outputs already evaluated): the per-call and
     /// per-variable cost of the FMI layer alone.
@@ -55,12 +66,15 @@ pub struct FmuCost {
 pub struct StepBench {
     /// Steps per run (record points - 1).
     pub steps_per_run: usize,
+    /// Full record runs timed.
     pub runs: usize,
     /// Pooled over all runs.
     pub step: Stats,
     /// Median of each run.
     pub run_medians_s: Vec<f64>,
+    /// The median is within [`BUDGET_MEDIAN_S`] (1/100 of the step).
     pub median_ok: bool,
+    /// The 99.9th percentile is within [`BUDGET_P999_S`] (1/20 of the step).
     pub p999_ok: bool,
     /// The median is at most [`LAB_POINT_TARGET_S`].
     pub lab_point_ok: bool,
@@ -69,6 +83,7 @@ pub struct StepBench {
 /// (c) Whole runs.
 #[derive(Debug, Clone)]
 pub struct EndToEnd {
+    /// Communication points recorded per run (t = 0 included).
     pub points: usize,
     /// `System::build` alone (load FMUs, instantiate, initialise incl. the controller design).
     pub build: Stats,
@@ -81,28 +96,38 @@ pub struct EndToEnd {
 /// (d) Controller synthesis.
 #[derive(Debug, Clone)]
 pub struct DesignBench {
+    /// One controller synthesis with the default parameters.
     pub design: Stats,
+    /// The median is below [`DESIGN_TARGET_S`].
     pub ok: bool,
 }
 
 /// (e) Campaign throughput.
 #[derive(Debug, Clone)]
 pub struct CampaignBench {
+    /// Trials per campaign.
     pub trials: usize,
+    /// Communication points of each trial.
     pub points_per_trial: usize,
+    /// Threads of the parallel campaigns.
     pub threads: usize,
-    /// Wall time of each campaign on 1 thread, and on `threads` threads.
+    /// Wall time of each campaign on 1 thread (s).
     pub serial_s: Vec<f64>,
+    /// Wall time of each campaign on `threads` threads (s).
     pub parallel_s: Vec<f64>,
+    /// Trials per second on 1 thread, at the median.
     pub serial_trials_per_s: f64,
+    /// Trials per second on `threads` threads, at the median.
     pub parallel_trials_per_s: f64,
     /// median serial time / median parallel time.
     pub speedup: f64,
+    /// The speed-up reaches [`SPEEDUP_TARGET`].
     pub ok: bool,
-    /// CPU time (user + system, all threads of the process) of each campaign: equal CPU time on 1
-    /// and N threads with a speed-up below N means the cores were not ours (a shared machine),
-    /// more CPU time on N threads means contention in the work itself.
+    /// CPU time (user + system, all threads of the process) of each campaign on 1 thread (s):
+    /// equal CPU time on 1 and N threads with a speed-up below N means the cores were not ours (a
+    /// shared machine), more CPU time on N threads means contention in the work itself.
     pub serial_cpu_s: Vec<f64>,
+    /// CPU time of each campaign on `threads` threads (s), as `serial_cpu_s`.
     pub parallel_cpu_s: Vec<f64>,
     /// Both thread counts gave identical J1-J10 for every trial.
     pub deterministic: bool,

@@ -40,13 +40,21 @@ pub const FINAL_RTOL: f64 = 1e-9;
 /// One contender.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 pub enum PeerId {
+    /// The Rust master in dependency order (Gauss-Seidel), as `marths run`.
     RustGaussSeidel,
+    /// The Rust master with every connection one step late (Jacobi), as `marths run --jacobi`.
     RustJacobi,
+    /// The loop a user writes by hand for this system with fmpy (`scripts/bench_plain_fmpy.py`).
     PlainFmpy,
+    /// The generic SSP-driven Python master of the tests on fmpy (`scripts/bench_fmpy_loop.py`).
     GenericPyMaster,
+    /// libcosim through libcosimpy, recording nothing (`scripts/bench_libcosim.py`).
     Libcosim,
+    /// libcosim with a time-series observer of every Real output (`bench_libcosim.py --observer`).
     LibcosimObserver,
+    /// Ecos (ecospy's `ecos simulate`) without its CSV (`scripts/bench_ecos.py --no-csv`).
     Ecos,
+    /// Ecos writing every variable at every point to its CSV (`scripts/bench_ecos.py`).
     EcosCsv,
 }
 
@@ -155,15 +163,19 @@ pub struct PeerOptions {
 /// One run of one peer.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PeerRound {
+    /// Points of each timed block, in run order (Ecos' blocks are its own 10 % intervals).
     pub block_points: Vec<usize>,
+    /// Wall time of each timed block (ns).
     pub block_ns: Vec<u64>,
     /// Each timed point (chained), where the loop is ours.
     pub point_ns: Option<Vec<u64>>,
+    /// Wall time of all timed blocks (s).
     pub timed_wall_s: f64,
     /// Process CPU time over the timed points (all threads), where measured.
     pub timed_cpu_s: Option<f64>,
     /// Points from the initial one after which `final_values` were read.
     pub final_points: usize,
+    /// The outputs after the last point, `(instance.variable, value)`.
     pub final_values: Vec<(String, f64)>,
     /// Outputs the peer hands over but that are not comparable, with the reason.
     pub not_compared: Vec<(String, String)>,
@@ -186,11 +198,14 @@ pub struct FinalCheck {
     pub final_points: Vec<usize>,
     /// Outputs compared per round.
     pub compared: usize,
+    /// Outputs the peer hands over that are not comparable, with the reason.
     pub not_compared: Vec<(String, String)>,
-    /// The largest deviation over all rounds and outputs (absolute; relative to the larger
-    /// magnitude) and where the relative one is (empty: every output equal).
+    /// The largest absolute deviation over all rounds and outputs.
     pub max_abs_dev: f64,
+    /// The largest deviation over all rounds and outputs relative to the larger magnitude of the
+    /// two values.
     pub max_rel_dev: f64,
+    /// The output of `max_rel_dev` (empty: every output equal).
     pub worst: String,
     /// The tolerance: relative `FINAL_RTOL`, or half a unit of the printed last decimal.
     pub decimals: Option<u32>,
@@ -208,7 +223,9 @@ impl FinalCheck {
 /// A peer's measurements over all rounds.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PeerMeasure {
+    /// The tool and its version.
     pub tool: String,
+    /// Rounds it ran.
     pub rounds: usize,
     /// Timed points per round.
     pub points_per_round: usize,
@@ -222,21 +239,27 @@ pub struct PeerMeasure {
     pub cpu_per_wall: Option<f64>,
     /// `Err`: why the outputs were not compared.
     pub check: std::result::Result<FinalCheck, String>,
+    /// FMI calls per point, by function, where the script counts them.
     pub calls_per_point: Vec<(String, usize)>,
+    /// fmpy's `getReal` of the controller's outputs, median per call (s; the plain loop only).
     pub getreal_call_s: Option<f64>,
 }
 
 /// A peer's row: numbers, or why there are none.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PeerResult {
+    /// The peer.
     pub id: PeerId,
+    /// Its measurements, or why there are none (the peer could not start, failed or timed out).
     pub outcome: std::result::Result<PeerMeasure, String>,
 }
 
 /// A peer's cost over a Rust master mode's (same statistic, same run).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Ratio {
+    /// The peer whose cost is the numerator.
     pub peer: PeerId,
+    /// The Rust master mode of the same coupling, the denominator.
     pub rust: PeerId,
     /// Median block mean over median block mean.
     pub block: f64,
@@ -247,13 +270,19 @@ pub struct Ratio {
 /// Everything the peers part measured.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PeersReport {
+    /// Rounds run (each peer once per round).
     pub rounds: usize,
+    /// Timed blocks per peer and round.
     pub blocks: usize,
+    /// Points per timed block.
     pub block_points: usize,
+    /// Untimed points before the first block.
     pub warmup: usize,
     /// The shipped system's settings the peers ran with (`instance.parameter`, value).
     pub settings: Vec<(String, String)>,
+    /// Every peer's row, in the order of [`PeerId::ALL`].
     pub peers: Vec<PeerResult>,
+    /// Each peer's cost over its Rust counterpart's.
     pub ratios: Vec<Ratio>,
 }
 

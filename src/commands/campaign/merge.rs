@@ -12,7 +12,9 @@ use std::path::{Path, PathBuf};
 /// The trials of one study, one per ID, in ID order.
 #[derive(Debug)]
 pub struct Collected {
+    /// The study the folders hold (from their `study.json`).
     pub study: Study,
+    /// Every trial's line, exactly one per ID: `trials[id]`.
     pub trials: Vec<TrialLine>,
 }
 
@@ -188,13 +190,17 @@ pub fn read_trials(dir: &Path, study: &Study) -> Result<Vec<TrialLine>> {
 /// Statistics of one criterion over a group's trials (those that ran).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MetricStats {
+    /// Number of values (the trials that ran).
     pub n: usize,
+    /// Their mean (ms for J1/J4, % for the others; NaN without values).
     pub mean: f64,
     /// Sample standard deviation (N - 1); NaN for fewer than two values.
     pub sd: f64,
     /// `sd / mean`.
     pub cv: f64,
+    /// The smallest value (NaN without values).
     pub min: f64,
+    /// The largest value (NaN without values).
     pub max: f64,
 }
 
@@ -232,13 +238,17 @@ impl MetricStats {
 /// One summary group: the trials that differ only in their plant.
 #[derive(Debug, Clone)]
 pub struct Group {
+    /// The configuration's name.
     pub config: String,
+    /// The record's name as in the study file.
     pub record: String,
+    /// The controller's label (`RCHP`, `LQG`, `H-infinity`, `open loop`).
     pub controller: String,
     /// `(INSTANCE.VARIABLE, value)` of the grid.
     pub grid: Vec<(String, String)>,
     /// IDs of its trials.
     pub ids: Vec<usize>,
+    /// How many of its trials failed (they are left out of the statistics).
     pub failed: usize,
     /// Every criterion, in the benchmark's order (J1_1 ... J10_theta3).
     pub metrics: Vec<(String, MetricStats)>,

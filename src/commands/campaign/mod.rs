@@ -12,6 +12,7 @@ use clap::{Args, Subcommand};
 use std::path::PathBuf;
 use study::{Shard, Study};
 
+/// The arguments of `marths campaign`: a run of a study, or `merge`.
 #[derive(Args)]
 #[command(
     args_conflicts_with_subcommands = true,

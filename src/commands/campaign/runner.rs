@@ -27,6 +27,7 @@ pub const REFERENCE_INSTANCE: &str = "ref";
 pub struct RunOptions {
     /// The campaign folder.
     pub dir: PathBuf,
+    /// The shard to run (`Shard::WHOLE` for the whole study).
     pub shard: Shard,
     /// Worker threads.
     pub threads: usize,
@@ -43,17 +44,21 @@ pub struct RunOptions {
 pub struct RunSummary {
     /// The shard's file.
     pub file: PathBuf,
-    /// Trials of the shard, and those already in its file before this run.
+    /// Trials of the shard.
     pub shard_trials: usize,
+    /// Trials already in the shard's file before this run (skipped).
     pub already_done: usize,
-    /// Trials run now, and how many of them failed.
+    /// Trials run now.
     pub ran: usize,
+    /// How many of those failed.
     pub failed: usize,
     /// Bytes of a torn last line dropped from the file.
     pub torn_bytes: usize,
     /// Reference runs made (once per record and set-up with the cache).
     pub reference_runs: usize,
+    /// Wall time of this run (s).
     pub wall_s: f64,
+    /// Worker threads used.
     pub threads: usize,
 }
 

@@ -14,7 +14,10 @@ use std::sync::Mutex;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Status {
+    /// It ran to the end; its line has the metrics (`"ok"`).
     Ok,
+    /// It stopped with an error (an FMU refused a value, the loop became unstable...); its line has
+    /// the error (`"failed"`).
     Failed,
 }
 
@@ -26,10 +29,13 @@ pub struct TrialLine {
     pub id: usize,
     /// Its readable key (`config/record/controller[/grid]/plant seed`).
     pub key: String,
+    /// The study's name.
     pub study: String,
+    /// The study's hash: a line of another study is refused.
     pub study_hash: String,
     /// Its parameters (config, record, controller, plant and noise seeds, grid settings).
     pub params: serde_json::Value,
+    /// How it ended.
     pub status: Status,
     /// J1-J10 by name (`null` for a value that is not a number), for a trial that ran; read back
     /// bit for bit.
@@ -75,6 +81,7 @@ impl TrialLine {
 /// What opening a trial file found.
 #[derive(Debug, Default)]
 pub struct Opened {
+    /// The finished trials found, in file order.
     pub lines: Vec<TrialLine>,
     /// Bytes of a torn last line that was dropped.
     pub torn_bytes: usize,
@@ -140,6 +147,7 @@ pub fn parse_lines(
 
 /// The trial file of one shard, open for appending.
 pub struct ShardFile {
+    /// The file: `trials.jsonl`, or `trials.K-of-N.jsonl` for shard K of N.
     pub path: PathBuf,
     file: Mutex<std::fs::File>,
 }

@@ -87,8 +87,10 @@ struct GridFile {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum AlgorithmName {
+    /// `gauss-seidel`: outputs propagated in dependency order at each point (the default).
     #[default]
     GaussSeidel,
+    /// `jacobi`: every instance steps on the previous point's values.
     Jacobi,
 }
 
@@ -116,6 +118,7 @@ pub struct StudyConfig {
     pub name: String,
     /// Controller and plant steps per 1/1024 s.
     pub substeps: u32,
+    /// The coupling algorithm.
     pub algorithm: AlgorithmName,
 }
 
@@ -126,7 +129,9 @@ pub struct Plants {
     /// Sample the benchmark's uncertainty model (`false`: the nominal plant in every trial).
     #[serde(default = "yes")]
     pub uncertain: bool,
+    /// Plants per group (at least 1): the seeds `first_seed .. first_seed + count`.
     pub count: u32,
+    /// The first plant seed (the plant FMU's `plant_seed`; default 0).
     #[serde(default)]
     pub first_seed: i32,
 }
@@ -150,10 +155,14 @@ pub enum Realisation {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Noise {
+    /// Sensor noise on (default).
     #[serde(default = "yes")]
     pub enabled: bool,
+    /// One realisation for every trial, or one per plant.
     #[serde(default)]
     pub realisation: Realisation,
+    /// The noise seed (the plant FMU's `noise_seed`; default 123, the benchmark's), to which
+    /// [`Realisation::PerTrial`] adds the plant seed.
     #[serde(default = "default_noise_seed")]
     pub seed: i32,
 }
@@ -178,6 +187,7 @@ impl Default for Noise {
 pub struct GridAxis {
     /// `INSTANCE.VARIABLE`.
     pub set: String,
+    /// The values it takes, as `--set` text, in the file's order.
     pub values: Vec<String>,
 }
 
@@ -219,24 +229,34 @@ fn exact_optional_number<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Optio
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Definition {
+    /// The ground motions, in the file's order.
     pub records: Vec<StudyRecord>,
+    /// Intensity factor applied to every record (dimensionless; default 0.4, the benchmark's).
     #[serde(deserialize_with = "exact_number")]
     pub scale: f64,
+    /// Stop time of every trial (s; `None`: each record's end).
     #[serde(deserialize_with = "exact_optional_number")]
     pub duration_s: Option<f64>,
     /// Controller names as in the study file (`rchp`, `lqg`, `hinf`, `open-loop`).
     pub controllers: Vec<String>,
+    /// The loop configurations, in the file's order.
     pub configs: Vec<StudyConfig>,
+    /// The plants of each group.
     pub plants: Plants,
+    /// The sensor noise.
     pub noise: Noise,
+    /// The parameter grid, one axis per swept parameter (empty: one grid point).
     pub grid: Vec<GridAxis>,
 }
 
 /// A study, checked, with its hash.
 #[derive(Debug, Clone)]
 pub struct Study {
+    /// The study's `name` (in reports and `study.json`; not part of the hash).
     pub name: String,
+    /// The study's `description` (not part of the hash; may be empty).
     pub description: String,
+    /// What defines the trials.
     pub definition: Definition,
     /// The first 16 hexadecimal digits of the SHA-256 of the definition's JSON.
     pub hash: String,
@@ -262,13 +282,19 @@ struct StudyJson {
 /// One trial of a study.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Trial {
+    /// The trial's ID: its position in the study's enumeration.
     pub id: usize,
+    /// Index into [`Definition::configs`].
     pub config: usize,
+    /// Index into [`Definition::records`].
     pub record: usize,
+    /// Index into [`Definition::controllers`].
     pub controller: usize,
     /// Index of the value of each grid axis.
     pub grid: Vec<usize>,
+    /// The plant FMU's `plant_seed` for this trial.
     pub plant_seed: i32,
+    /// The plant FMU's `noise_seed` for this trial.
     pub noise_seed: i32,
 }
 
@@ -723,11 +749,14 @@ impl Study {
 /// `K/N` (0-based shard K of N).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Shard {
+    /// K: this shard's number, 0 ..= N - 1.
     pub index: usize,
+    /// N: the number of shards (at least 1).
     pub count: usize,
 }
 
 impl Shard {
+    /// The whole study as one shard, `0/1`.
     pub const WHOLE: Shard = Shard { index: 0, count: 1 };
 
     /// Whether trial `id` belongs to this shard (IDs dealt round-robin).
