@@ -90,20 +90,26 @@ fn bump_c() {
 
 struct CountingAllocator;
 
+// SAFETY: every method forwards to `System` with the caller's arguments unchanged, so the
+// allocator keeps `System`'s guarantees; counting touches thread-locals only and never allocates.
 unsafe impl GlobalAlloc for CountingAllocator {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
         bump_rust();
+        // SAFETY: the caller keeps `GlobalAlloc::alloc`'s contract, which is `System`'s.
         unsafe { std::alloc::System.alloc(layout) }
     }
     unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
         bump_rust();
+        // SAFETY: the caller keeps `GlobalAlloc::alloc_zeroed`'s contract, which is `System`'s.
         unsafe { std::alloc::System.alloc_zeroed(layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
         bump_rust();
+        // SAFETY: the caller keeps `GlobalAlloc::realloc`'s contract, which is `System`'s.
         unsafe { std::alloc::System.realloc(ptr, layout, new_size) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: the caller keeps `GlobalAlloc::dealloc`'s contract, which is `System`'s.
         unsafe { std::alloc::System.dealloc(ptr, layout) }
     }
 }
@@ -138,46 +144,65 @@ unsafe extern "C" {
     fn mallinfo2() -> Mallinfo2;
 }
 
+/// C `malloc`, interposed for the whole process: counts the call (see `bump_c`), then returns
+/// glibc's `__libc_malloc(size)`.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn malloc(size: usize) -> *mut c_void {
     bump_c();
+    // SAFETY: the caller keeps C's `malloc` contract, which is glibc's `__libc_malloc`'s.
     unsafe { __libc_malloc(size) }
 }
 
+/// C `calloc`, interposed: counts the call, then returns glibc's `__libc_calloc(n, size)`.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn calloc(n: usize, size: usize) -> *mut c_void {
     bump_c();
+    // SAFETY: the caller keeps C's `calloc` contract, which is glibc's `__libc_calloc`'s.
     unsafe { __libc_calloc(n, size) }
 }
 
+/// C `realloc`, interposed: counts the call (a resize may allocate), then returns glibc's
+/// `__libc_realloc(ptr, size)`.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn realloc(ptr: *mut c_void, size: usize) -> *mut c_void {
     bump_c();
+    // SAFETY: the caller keeps C's `realloc` contract, which is glibc's `__libc_realloc`'s.
     unsafe { __libc_realloc(ptr, size) }
 }
 
+/// C `memalign`, interposed: counts the call, then returns glibc's `__libc_memalign(align, size)`.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn memalign(align: usize, size: usize) -> *mut c_void {
     bump_c();
+    // SAFETY: the caller keeps C's `memalign` contract, which is glibc's `__libc_memalign`'s.
     unsafe { __libc_memalign(align, size) }
 }
 
+/// C11 `aligned_alloc`, interposed: counts the call, then returns glibc's
+/// `__libc_memalign(align, size)`.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn aligned_alloc(align: usize, size: usize) -> *mut c_void {
     bump_c();
+    // SAFETY: the caller keeps C11's `aligned_alloc` contract (a power-of-two alignment), which
+    // meets glibc's `__libc_memalign`'s.
     unsafe { __libc_memalign(align, size) }
 }
 
+/// POSIX `posix_memalign`, interposed: counts the call and, for a valid alignment (a power of two,
+/// at least the size of a pointer; else EINVAL = 22), stores glibc's
+/// `__libc_memalign(align, size)` in `*out` (ENOMEM = 12 when that fails).
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn posix_memalign(out: *mut *mut c_void, align: usize, size: usize) -> i32 {
     bump_c();
     if align < std::mem::size_of::<usize>() || !align.is_power_of_two() {
         return 22; // EINVAL
     }
+    // SAFETY: the alignment was checked above; glibc's memalign has no other precondition.
     let p = unsafe { __libc_memalign(align, size) };
     if p.is_null() && size != 0 {
         return 12; // ENOMEM
     }
+    // SAFETY: POSIX requires `out` to point to writable storage for one pointer.
     unsafe { *out = p };
     0
 }
@@ -197,6 +222,7 @@ fn count<T>(f: impl FnOnce() -> T) -> (u64, u64, T) {
 }
 
 fn in_use_bytes() -> usize {
+    // SAFETY: mallinfo2 takes no arguments and only reads the allocator's statistics.
     let m = unsafe { mallinfo2() };
     m.uordblks + m.hblkhd
 }

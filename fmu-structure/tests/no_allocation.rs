@@ -13,14 +13,18 @@ thread_local! {
     static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
 }
 
+// SAFETY: both methods forward to `System` with the caller's arguments unchanged; counting touches
+// thread-locals only and never allocates.
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
         if WATCHING.with(Cell::get) {
             ALLOCATIONS.with(|n| n.set(n.get() + 1));
         }
+        // SAFETY: the caller keeps `GlobalAlloc::alloc`'s contract, which is `System`'s.
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: the caller keeps `GlobalAlloc::dealloc`'s contract, which is `System`'s.
         unsafe { System.dealloc(ptr, layout) }
     }
 }

@@ -113,9 +113,10 @@ fn read_all<M: Model>(
             Type::String { start } => {
                 let mut x: [FmiString; 1] = [std::ptr::null()];
                 let result = instance.get_string(&vr, &mut x);
-                // SAFETY: get_string pointed x[0] at a CString the instance holds until the next call.
                 result.map(|_| {
                     start.is_none_or(|s| {
+                        // SAFETY: get_string pointed x[0] at a CString the instance holds until
+                        // the next call.
                         unsafe { std::ffi::CStr::from_ptr(x[0]) }.to_bytes() == s.as_bytes()
                     })
                 })

@@ -175,7 +175,8 @@ pub enum Type {
     Real {
         /// `start`
         start: Option<f64>,
-        /// `unit`, a name from the unit table ([`units::UNITS`] or [`ModelInfo::extra_units`]).
+        /// `unit`, a name from the unit table ([`crate::units::UNITS`] or
+        /// [`ModelInfo::extra_units`](crate::ModelInfo::extra_units))..
         unit: Option<&'static str>,
         /// `min`: smaller values are rejected by `fmi2SetReal`.
         min: Option<f64>,
