@@ -17,6 +17,11 @@ use std::sync::{Arc, Mutex, OnceLock};
 /// * `Rchp` (2): RCHP, H-infinity loop shaping with polynomial extrapolation of the targets;
 /// * `Lqg` (3): the reconstructed LQG tracker, the benchmark's baseline.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+#[expect(
+    missing_docs,
+    reason = "clap turns a variant's doc comment into `--help` text (and the whole `marths run \
+              --help` page into its long layout); the modes are documented above instead"
+)]
 pub enum ControllerMode {
     OpenLoop,
     Hinf,

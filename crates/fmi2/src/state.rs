@@ -8,7 +8,7 @@ use std::fmt;
 /// `stepInProgress` and `stepCanceled` of the standard are never entered: `fmi2DoStep` runs
 /// synchronously and never returns `fmi2Pending`, so `fmi2CancelStep` has nothing to cancel.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum State {
+pub(crate) enum State {
     /// After `fmi2Instantiate` or `fmi2Reset`.
     Instantiated,
     /// Between `fmi2EnterInitializationMode` and `fmi2ExitInitializationMode`.

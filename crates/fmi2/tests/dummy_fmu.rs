@@ -13,6 +13,11 @@
 //! `extern "C" fn` with six parameters, transmuted to the variadic pointer type, receives it.
 //! That is what [`test_logger`] is; it also records the format so the tests can check it is "%s".
 
+// This harness is an FMU importer: it calls the exported C functions directly, each with a
+// component it instantiated and buffers of the stated lengths, as the FMI 2.0 standard requires.
+// A `// SAFETY:` line on each of those calls would repeat this sentence.
+#![allow(clippy::undocumented_unsafe_blocks)]
+
 use std::ffi::{CStr, CString, c_char, c_void};
 use std::ptr::{null, null_mut};
 use std::sync::{LazyLock, Mutex};

@@ -22,6 +22,11 @@
 //! docs/reliability.md for the long run. The logger trick (a non-variadic 6-argument function as
 //! the variadic logger) is explained in dummy_fmu.rs.
 
+// This harness is an FMU importer: it calls the exported C functions directly, each with a
+// component it instantiated and buffers of the stated lengths, as the FMI 2.0 standard requires.
+// A `// SAFETY:` line on each of those calls would repeat this sentence.
+#![allow(clippy::undocumented_unsafe_blocks)]
+
 use std::ffi::{CStr, CString, c_char, c_void};
 use std::ptr::{null, null_mut};
 use std::sync::{LazyLock, Mutex, Once};
