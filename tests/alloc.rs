@@ -342,7 +342,9 @@ fn communication_points_do_not_allocate() {
     let fmu_side = c.saturating_sub(rust);
     assert!(
         rust == 0 && c == 0,
-        "{MEASURED_STEPS} System::step calls allocated: {rust} times in the master/fmi crate ({:.2} per step), {c} times process-wide ({fmu_side} not from this binary's Rust code, i.e. inside the FMUs or libc: {:.2} per step)\n{}",
+        "{MEASURED_STEPS} System::step calls allocated: {rust} times in the master/fmi crate \
+         ({:.2} per step), {c} times process-wide ({fmu_side} not from this binary's Rust code, \
+         i.e. inside the FMUs or libc: {:.2} per step)\n{}",
         rust as f64 / MEASURED_STEPS as f64,
         fmu_side as f64 / MEASURED_STEPS as f64,
         allocation_sites()

@@ -306,7 +306,7 @@ fn instances_of_one_loaded_library_on_different_threads_match_sequential_runs() 
         "u_2",
     ]
     .map(|n| v(&controller, n));
-    let dt = 1.0 / 1024.0;
+    let dt = marths_benchmark::DT_S;
     // plant and controller in a loop: controller(target, x_meas) -> u -> plant -> x_meas
     let run = |seed: i32| -> Vec<u64> {
         let mut p = plant.instantiate(&format!("plant-{seed}")).unwrap();

@@ -29,6 +29,7 @@ pub enum Mode {
 }
 
 impl Mode {
+    /// The mode of the FMU's Integer parameter `mode` (0-3), `None` for any other value.
     pub fn from_i32(v: i32) -> Option<Self> {
         Some(match v {
             0 => Self::OpenLoop,
@@ -43,17 +44,23 @@ impl Mode {
 /// Everything the controller is built from (the FMU's parameters).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ControllerParams {
+    /// The control law.
     pub mode: Mode,
+    /// The loop-shaping weights W1, W2 (the paper's by default).
     pub weights: Weights,
+    /// gamma = gamma_factor x gamma_min (1.1 in the paper).
     pub gamma_factor: f64,
+    /// Order of the polynomial extrapolation (RCHP; 0 switches it off).
     pub pe_order: usize,
     /// Extrapolation horizons (s); 0 = the designed loop's own delay.
     pub pe_delay_s: [f64; 2],
+    /// Band over which the closed loop's delay is averaged to give the horizons tau (rad/s).
     pub delay_band_rad_s: f64,
     /// The controller's own sample time (its doStep size), s.
     pub sample_time_s: f64,
     /// Period of the target samples the extrapolation works on, s; 0 = `sample_time_s`.
     pub target_sample_time_s: f64,
+    /// Weights of the LQG tracker (mode LQG).
     pub lqg: LqgWeights,
     /// The design plant.
     pub plant: PlantParameters,
@@ -68,7 +75,7 @@ impl Default for ControllerParams {
             pe_order: 3,
             pe_delay_s: [0.0, 0.0],
             delay_band_rad_s: 100.0,
-            sample_time_s: 1.0 / 1024.0,
+            sample_time_s: marths_benchmark::DT_S,
             target_sample_time_s: 0.0,
             lqg: LqgWeights::default(),
             plant: PlantParameters::benchmark(),
@@ -77,6 +84,7 @@ impl Default for ControllerParams {
 }
 
 impl ControllerParams {
+    /// The period of the target samples, s (`target_sample_time_s`, or the controller's own).
     pub fn target_sample_time(&self) -> f64 {
         if self.target_sample_time_s > 0.0 {
             self.target_sample_time_s
@@ -89,9 +97,13 @@ impl ControllerParams {
 /// The design's results (the FMU's calculated parameters); zero where a mode has no such quantity.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct DesignSummary {
+    /// The smallest achievable stability margin's inverse, gamma_min.
     pub gamma_min: f64,
+    /// The gamma the controller is synthesised for.
     pub gamma: f64,
+    /// The closed loop's mean delay per actuator within the delay band, s.
     pub tau_s: [f64; 2],
+    /// The extrapolation horizon per actuator in target samples (tau / target sample time).
     pub eta: [f64; 2],
 }
 
@@ -125,14 +137,19 @@ impl Law {
 /// Inputs at one controller sample (mm).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct ControllerInputs {
+    /// The actuators' target displacements from the numerical substructure.
     pub x_target: [f64; 2],
+    /// The measured actuator displacements.
     pub x_meas: [f64; 2],
 }
 
 /// Outputs at one controller sample (mm).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct ControllerOutputs {
+    /// The actuator commands (mm).
     pub u: [f64; 2],
+    /// The controller's estimate of the actuator displacements (the LQG's Kalman estimate, the
+    /// measurement otherwise).
     pub x_hat: [f64; 2],
     /// The reference the feedback tracks: the extrapolated target (RCHP), else the target.
     pub reference: [f64; 2],
@@ -300,10 +317,12 @@ impl Controller {
         })
     }
 
+    /// The parameters the controller was designed from.
     pub fn params(&self) -> &ControllerParams {
         &self.params
     }
 
+    /// The design's results.
     pub fn summary(&self) -> &DesignSummary {
         &self.summary
     }
@@ -431,6 +450,7 @@ impl Controller {
         self.steps += 1;
     }
 
+    /// Samples committed since the design (or the last reset).
     pub fn steps(&self) -> u64 {
         self.steps
     }
@@ -593,7 +613,7 @@ mod tests {
         // Controller at dt/4 with targets every dt: the extrapolation sees one sample per 4 steps.
         let params = ControllerParams {
             sample_time_s: 1.0 / 4096.0,
-            target_sample_time_s: 1.0 / 1024.0,
+            target_sample_time_s: marths_benchmark::DT_S,
             ..Default::default()
         };
         let mut c = Controller::design(&params).unwrap();

@@ -555,7 +555,7 @@ mod tests {
             let mut u = [0.0; 2];
             u[input] = 1.0;
             for _ in 0..4096 {
-                lab.step(&LabInputs { u }, 1.0 / 1024.0).unwrap();
+                lab.step(&LabInputs { u }, marths_benchmark::DT_S).unwrap();
             }
             let y = lab.evaluate(&LabInputs { u }).x_meas;
             for i in 0..2 {
@@ -572,7 +572,8 @@ mod tests {
         for _ in 0..n {
             let y = lab.evaluate(&LabInputs::default()).x_meas;
             s += y[0] * y[0] + y[1] * y[1];
-            lab.step(&LabInputs::default(), 1.0 / 1024.0).unwrap();
+            lab.step(&LabInputs::default(), marths_benchmark::DT_S)
+                .unwrap();
         }
         let std = (s / (2.0 * n as f64)).sqrt();
         // 40,000 samples: the standard error of the std is 0.35 %; tolerance 2 %.
@@ -606,15 +607,15 @@ mod tests {
                 u: [(k as f64 * 0.05).sin(), 0.3],
             };
             for k in 0..100 {
-                a.step(&u(k), 1.0 / 1024.0).unwrap();
+                a.step(&u(k), marths_benchmark::DT_S).unwrap();
             }
             let saved = a.save_state();
             let mut b = Laboratory::new(&params).unwrap();
             b.restore_state(&saved).unwrap();
             for k in 100..150 {
                 assert_eq!(a.evaluate(&u(k)), b.evaluate(&u(k)));
-                a.step(&u(k), 1.0 / 1024.0).unwrap();
-                b.step(&u(k), 1.0 / 1024.0).unwrap();
+                a.step(&u(k), marths_benchmark::DT_S).unwrap();
+                b.step(&u(k), marths_benchmark::DT_S).unwrap();
             }
         }
     }
@@ -639,7 +640,7 @@ mod tests {
                     e_est += (out.x_act_est[i] - truth[i]).powi(2);
                 }
             }
-            lab.step(&inp, 1.0 / 1024.0).unwrap();
+            lab.step(&inp, marths_benchmark::DT_S).unwrap();
         }
         assert!(
             e_est < 0.8 * e_meas,

@@ -168,7 +168,7 @@ mod tests {
 
     #[test]
     fn constants_are_the_packages() {
-        let dt = 1.0 / 1024.0;
+        let dt = marths_benchmark::DT_S;
         let k = NewmarkConstants::average_acceleration(dt);
         assert_eq!((k.a0, k.a1, k.a2), (4.0 / (dt * dt), 2.0 / dt, 4.0 / dt));
         assert_eq!((k.a3, k.a4, k.a5), (1.0, 1.0, 0.0));

@@ -363,7 +363,7 @@ pub struct DesignArgs {
     #[arg(long, default_value_t = 1.1)]
     gamma_factor: f64,
     /// Controller sample time in seconds.
-    #[arg(long, default_value_t = 1.0 / 1024.0)]
+    #[arg(long, default_value_t = marths_benchmark::DT_S)]
     dt: f64,
     /// Controller discretisation.
     #[arg(long, value_enum, default_value_t = Discretisation::Tustin)]
@@ -381,10 +381,8 @@ enum Discretisation {
 
 /// `marths design`.
 pub fn main(args: DesignArgs) -> Result<()> {
-    let mut spec = RchpSpec::paper();
+    let mut spec = RchpSpec::paper(args.dt);
     spec.gamma_factor = args.gamma_factor;
-    spec.dt = args.dt;
-    spec.target_dt = args.dt;
     spec.method = match args.method {
         Discretisation::Tustin => Method::Tustin,
         Discretisation::Zoh => Method::Zoh,

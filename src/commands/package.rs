@@ -136,7 +136,8 @@ fn binaries(model_identifier: &str, dirs: &BinaryDirs) -> Result<Vec<Binary>> {
     };
     if modified(&dll)? < modified(&so)? {
         bail!(
-            "{} is older than {}: it was built from an older source. Rebuild the win64 DLLs with `bash scripts/win64/build.sh`, or pass --no-win64 to package linux64 only",
+            "{} is older than {}: it was built from an older source. Rebuild the win64 DLLs \
+             with `bash scripts/win64/build.sh`, or pass --no-win64 to package linux64 only",
             dll.display(),
             so.display()
         );

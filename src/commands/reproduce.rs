@@ -477,7 +477,10 @@ pub fn reproduce(opts: &ReproduceOptions, mut log: impl FnMut(&str)) -> Result<P
 /// Section 1: the RCHP design, its figures and `design/design.json`.
 fn design(opts: &ReproduceOptions) -> Result<DesignSection> {
     let plant = marths_controller_model::design::benchmark_plant_ss();
-    let design = DesignReport::new(&plant, &marths_control::rchp::RchpSpec::paper())?;
+    let design = DesignReport::new(
+        &plant,
+        &marths_control::rchp::RchpSpec::paper(marths_benchmark::DT_S),
+    )?;
     let dir = opts.out.join("design");
     let figures = design.write_figures(&dir)?;
     write_atomic(

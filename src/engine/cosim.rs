@@ -155,7 +155,7 @@ pub struct SystemOptions {
 impl Default for SystemOptions {
     fn default() -> Self {
         Self {
-            dt: 1.0 / 1024.0,
+            dt: marths_benchmark::DT_S,
             algorithm: Algorithm::GaussSeidel,
             substeps: HashMap::new(),
             overrides: Vec::new(),

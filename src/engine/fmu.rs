@@ -248,12 +248,19 @@ impl Fmu {
 
     /// Instantiates a co-simulation slave named `name`.
     pub fn instantiate(&self, name: &str) -> Result<Slave> {
-        let instance = self.import.instantiate_cs(name, false, false).map_err(|e| {
-            with_messages(
-                name,
-                format!("instantiating '{name}' from {} failed ({e}; a GUID mismatch between modelDescription.xml and the binary is reported this way)", self.label),
-            )
-        })?;
+        let instance = self
+            .import
+            .instantiate_cs(name, false, false)
+            .map_err(|e| {
+                with_messages(
+                    name,
+                    format!(
+                        "instantiating '{name}' from {} failed ({e}; a GUID mismatch between \
+                     modelDescription.xml and the binary is reported this way)",
+                        self.label
+                    ),
+                )
+            })?;
         Ok(Slave {
             name: name.to_string(),
             instance,

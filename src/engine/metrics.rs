@@ -669,7 +669,12 @@ impl TrackingMetrics {
     /// A fixed-width table of J1-J3, one column per actuator.
     pub fn table(&self) -> String {
         format!(
-            "  criterion               actuator 1   actuator 2\n  J1 delay (ms)           {:>10.4}   {:>10.4}\n  J2 RMS error (%)        {:>10.4}   {:>10.4}\n  J3 peak error (%)       {:>10.4}   {:>10.4}\n",
+            concat!(
+                "  criterion               actuator 1   actuator 2\n",
+                "  J1 delay (ms)           {:>10.4}   {:>10.4}\n",
+                "  J2 RMS error (%)        {:>10.4}   {:>10.4}\n",
+                "  J3 peak error (%)       {:>10.4}   {:>10.4}\n",
+            ),
             self.j1_ms[0], self.j1_ms[1], self.j2[0], self.j2[1], self.j3[0], self.j3[1]
         )
     }

@@ -299,7 +299,15 @@ impl SystemDescription {
                         }),
                         "DefaultExperiment" => {
                             let num = |k: &str| -> Result<Option<f64>> {
-                                attr(e, k, label, pos)?.map(|s| s.trim().parse::<f64>().map_err(|_| anyhow!("{label}: byte {pos}: DefaultExperiment@{k} = '{s}' is not a number"))).transpose()
+                                let not_a_number = |s: &str| {
+                                    anyhow!(
+                                        "{label}: byte {pos}: DefaultExperiment@{k} = '{s}' \
+                                         is not a number"
+                                    )
+                                };
+                                attr(e, k, label, pos)?
+                                    .map(|s| s.trim().parse::<f64>().map_err(|_| not_a_number(&s)))
+                                    .transpose()
                             };
                             sys.start_time = num("startTime")?.unwrap_or(0.0);
                             sys.stop_time = num("stopTime")?;
@@ -817,7 +825,7 @@ mod tests {
     fn writes_what_libcosim_ecos_and_pyssp_read() {
         let sys = benchmark_system("el-centro");
         assert_eq!(sys.stop_time, Some(41.18), "El Centro ends at 41.18 s");
-        assert_eq!(sys.step_size, Some(1.0 / 1024.0));
+        assert_eq!(sys.step_size, Some(marths_benchmark::DT_S));
         let xml = sys.to_xml().unwrap();
         // One parameter-set name for Ecos' --parameterSet, on every component that has parameters.
         let sets = xml.matches("<ssv:ParameterSet ").count();
@@ -852,7 +860,7 @@ mod tests {
     fn step_size_annotation_is_read_and_checked() {
         let xml = benchmark_system("el-centro").to_xml().unwrap();
         let back = SystemDescription::parse(&xml, "t.ssd").unwrap();
-        assert_eq!(back.step_size, Some(1.0 / 1024.0));
+        assert_eq!(back.step_size, Some(marths_benchmark::DT_S));
         let bad = xml.replace("baseStepSize=\"0.0009765625\"", "baseStepSize=\"-1\"");
         let e = SystemDescription::parse(&bad, "t.ssd")
             .unwrap_err()
@@ -913,7 +921,7 @@ mod tests {
             serde_json::json!(["plant.fmu", "ns.fmu", "controller.fmu", "ref.fmu"])
         );
         assert_eq!(doc["path"]["ref.fmu"], "marths_structure.fmu");
-        assert_eq!(doc["step_size"], 1.0 / 1024.0);
+        assert_eq!(doc["step_size"], marths_benchmark::DT_S);
         assert_eq!(doc["link"].as_array().unwrap().len(), sys.connections.len());
         let outputs: Vec<String> = doc["output"]
             .as_array()

@@ -448,7 +448,7 @@ mod tests {
         for name in ["el-centro", "kobe", "morgan-hill"] {
             let r = Record::builtin(name).expect("builtin record");
             let mut hint = 0;
-            let dt = 1.0 / 1024.0;
+            let dt = crate::DT_S;
             // Forward along the run, then jumps back and beyond both ends.
             let times = (0..r.n_samples(dt) + 10)
                 .map(|k| k as f64 * dt)

@@ -11,7 +11,7 @@
 //! * [`lqg`]: LQR, steady-state Kalman estimator, LQG tracker with integral action.
 //! * [`extrapolation`]: polynomial (Lagrange) extrapolation of any order.
 //! * [`rchp`]: the RCHP design (loop shaping + per-channel extrapolation horizon from the closed-loop delay).
-//! * [`runtime`]: allocation-free execution of discrete systems and cascades.
+//! * [`runtime`]: allocation-free execution of discrete systems (dense, and in real modal coordinates).
 
 pub mod analysis;
 pub mod discretize;

@@ -108,17 +108,18 @@ pub struct RchpSpec {
 }
 
 impl RchpSpec {
-    /// The paper's design at 1024 Hz.
-    pub fn paper() -> Self {
+    /// The paper's design for a controller and target sampled every `dt` seconds (the paper and
+    /// the benchmark: 1/1024 s, `marths_benchmark::DT_S`).
+    pub fn paper(dt: f64) -> Self {
         Self {
             weights: Weights::paper(),
             gamma_factor: 1.1,
             delay_band: 100.0,
             delay_points: 1000,
-            dt: 1.0 / 1024.0,
+            dt,
             method: Method::Tustin,
             pe_order: 3,
-            target_dt: 1.0 / 1024.0,
+            target_dt: dt,
             pe_delay: vec![None, None],
         }
     }
@@ -274,6 +275,9 @@ pub fn diagonal_settling_times(sys: &StateSpace, t_end: f64, h: f64) -> Result<V
 mod tests {
     use super::*;
     use crate::zpk::tf_matrix_to_ss;
+
+    /// The benchmark's step (this crate cannot depend on `marths-benchmark`, which depends on it).
+    const DT: f64 = 1.0 / 1024.0;
     use crate::{C64, ControlError, Mat, Zpk};
 
     /// The benchmark's nominal plant (Condori Uribe et al. 2023; docs/benchmark.md "Control plant").
@@ -299,7 +303,7 @@ mod tests {
     fn paper_design_numbers() {
         let plant = benchmark_plant();
         assert_eq!(plant.nstates(), 8);
-        let d = RchpDesign::new(&plant, &RchpSpec::paper()).unwrap();
+        let d = RchpDesign::new(&plant, &RchpSpec::paper(DT)).unwrap();
         let syn = &d.loop_shaping.synthesis;
         // Paper sec. 4.1.1: gamma = 2.2489; gamma_min = gamma / 1.1 = 2.0445 (tolerance 5e-4).
         assert!(
@@ -329,7 +333,7 @@ mod tests {
         // Paper sec. 4.1.1 (Fig. 7): 2 % settling 0.00878 s / 0.0121 s controlled, 0.238 s / 0.135 s
         // uncontrolled; open-loop steady states 0.864 / 0.926 (each within 3 %).
         let plant = benchmark_plant();
-        let d = RchpDesign::new(&plant, &RchpSpec::paper()).unwrap();
+        let d = RchpDesign::new(&plant, &RchpSpec::paper(DT)).unwrap();
         let t = d.loop_shaping.complementary_sensitivity().unwrap();
         let ts_cl = diagonal_settling_times(&t, 0.5, 1e-5).unwrap();
         let ts_ol = diagonal_settling_times(&plant, 1.5, 1e-5).unwrap();
@@ -365,7 +369,7 @@ mod tests {
     #[test]
     fn paper_eta_from_rounded_delays() {
         // Paper sec. 4.2: tau = 4.4 ms and 5.45 ms give eta = 4.506 and 5.581 at dt = 1/1024 s.
-        let mut spec = RchpSpec::paper();
+        let mut spec = RchpSpec::paper(DT);
         spec.pe_delay = vec![Some(4.4e-3), Some(5.45e-3)];
         let d = RchpDesign::new(&benchmark_plant(), &spec).unwrap();
         assert!(
@@ -382,7 +386,7 @@ mod tests {
 
     #[test]
     fn discrete_controller_matches_continuous_below_100_rad_s() {
-        let d = RchpDesign::new(&benchmark_plant(), &RchpSpec::paper()).unwrap();
+        let d = RchpDesign::new(&benchmark_plant(), &RchpSpec::paper(DT)).unwrap();
         let kd = d.discrete.to_state_space().unwrap();
         let kc = &d.loop_shaping.controller;
         for k in 1..=50 {
@@ -415,7 +419,7 @@ mod tests {
 
     #[test]
     fn unstable_weight_is_rejected_with_its_name() {
-        let mut spec = RchpSpec::paper();
+        let mut spec = RchpSpec::paper(DT);
         spec.weights.w1[1][2] = -0.01;
         let err = RchpDesign::new(&benchmark_plant(), &spec)
             .unwrap_err()
@@ -427,7 +431,7 @@ mod tests {
     fn lqg_tracker_on_the_benchmark_plant_is_stable() {
         use crate::discretize::{Method, c2d};
         use crate::lqg::{LqgWeights, lqg_tracker};
-        let gd = c2d(&benchmark_plant(), 1.0 / 1024.0, Method::Zoh).unwrap();
+        let gd = c2d(&benchmark_plant(), DT, Method::Zoh).unwrap();
         let k = lqg_tracker(&gd, &LqgWeights::default()).unwrap();
         // Closed loop: plant input u = K_u [r; y], measured y = C x.
         let (n, nk) = (gd.nstates(), k.nstates());

@@ -21,6 +21,7 @@ pub struct DiscreteBlock {
 }
 
 impl DiscreteBlock {
+    /// The runtime of the discrete system `sys` (at rest), with its matrices as they are.
     pub fn new(sys: &StateSpace) -> Result<Self> {
         if sys.dt.is_none() {
             return Err(ControlError::InvalidParameter(
@@ -40,6 +41,7 @@ impl DiscreteBlock {
         })
     }
 
+    /// Number of inputs.
     pub fn ninputs(&self) -> usize {
         self.u.len()
     }
@@ -64,6 +66,7 @@ impl DiscreteBlock {
         std::mem::swap(&mut self.x, &mut self.x_next);
     }
 
+    /// The committed state x.
     pub fn state(&self) -> &[f64] {
         self.x.as_slice()
     }
@@ -80,10 +83,12 @@ impl DiscreteBlock {
         Ok(())
     }
 
+    /// The input remembered from the last [`output`](Self::output) call.
     pub fn input(&self) -> &[f64] {
         self.u.as_slice()
     }
 
+    /// Back to rest: state, remembered input and output zero.
     pub fn reset(&mut self) {
         self.x.fill(0.0);
         self.u.fill(0.0);
@@ -91,70 +96,10 @@ impl DiscreteBlock {
     }
 }
 
-/// A chain of discrete blocks (the output of one drives the next) with an output sign.
-#[derive(Debug, Clone, PartialEq)]
-pub struct CascadeRuntime {
-    blocks: Vec<DiscreteBlock>,
-    sign: f64,
-    out: Vec<f64>,
-}
-
-impl CascadeRuntime {
-    pub fn new(blocks: &[StateSpace], sign: f64) -> Result<Self> {
-        let blocks: Vec<DiscreteBlock> = blocks
-            .iter()
-            .map(DiscreteBlock::new)
-            .collect::<Result<_>>()?;
-        let p = blocks
-            .last()
-            .ok_or_else(|| ControlError::Dimension("empty cascade".into()))?
-            .y
-            .len();
-        Ok(Self {
-            blocks,
-            sign,
-            out: vec![0.0; p],
-        })
-    }
-
-    /// Output of the chain for input `u` (no state change).
-    pub fn output(&mut self, u: &[f64]) -> &[f64] {
-        let (first, rest) = self.blocks.split_first_mut().expect("non-empty");
-        first.output(u);
-        let mut prev: &DiscreteBlock = first;
-        for blk in rest.iter_mut() {
-            blk.output(prev.last_output());
-            prev = blk;
-        }
-        for (o, y) in self.out.iter_mut().zip(prev.last_output()) {
-            *o = self.sign * y;
-        }
-        &self.out
-    }
-
-    /// Advances every block with the inputs of the last `output` call.
-    pub fn commit(&mut self) {
-        self.blocks.iter_mut().for_each(DiscreteBlock::commit);
-    }
-
-    pub fn blocks(&self) -> &[DiscreteBlock] {
-        &self.blocks
-    }
-
-    pub fn blocks_mut(&mut self) -> &mut [DiscreteBlock] {
-        &mut self.blocks
-    }
-
-    pub fn reset(&mut self) {
-        self.blocks.iter_mut().for_each(DiscreteBlock::reset);
-        self.out.fill(0.0);
-    }
-}
-
 /// A discrete system `y = C x + D u`, `x <- A x + B u` in real modal coordinates: A is
 /// block-diagonal with a 1x1 block per real eigenvalue and a 2x2 block [[s, w], [-w, s]] per
 /// complex pair s +- jw, so a step costs O(n (m + p)) instead of O(n^2). The same interface as
-/// [`DiscreteBlock`] and [`CascadeRuntime`] (`output`, then `commit`).
+/// [`DiscreteBlock`] (`output`, then `commit`).
 ///
 /// The modal basis comes from the real Schur form A = Q T Q^T (orthogonal Q) and the eigenvectors
 /// of T by back substitution; [`ModalRuntime::new`] checks the decomposition (residual
@@ -567,7 +512,8 @@ mod tests {
     use crate::discretize::{Method, c2d};
 
     #[test]
-    fn cascade_runtime_equals_series_simulation() {
+    fn discrete_block_equals_simulation() {
+        // output-then-commit reproduces the system's own simulation of a two-block series.
         let g1 = c2d(
             &crate::Zpk::real(&[-3.0], &[-1.0, -8.0], 4.0)
                 .to_ss()
@@ -585,12 +531,15 @@ mod tests {
         let series = g1.series(&g2).unwrap();
         let u: Vec<Vec<f64>> = (0..200).map(|k| vec![(k as f64 * 0.07).sin()]).collect();
         let expected = series.simulate(&u).unwrap();
-        let mut rt = CascadeRuntime::new(&[g1, g2], -1.0).unwrap();
+        let mut rt = DiscreteBlock::new(&series).unwrap();
         for (uk, yk) in u.iter().zip(&expected) {
             let y = rt.output(uk)[0];
-            assert!((y + yk[0]).abs() < 1e-12 * yk[0].abs().max(1.0));
+            assert!((y - yk[0]).abs() < 1e-12 * yk[0].abs().max(1.0));
             rt.commit();
         }
+        assert!(rt.state().iter().any(|&x| x != 0.0));
+        rt.reset();
+        assert!(rt.state().iter().all(|&x| x == 0.0));
     }
 
     #[test]

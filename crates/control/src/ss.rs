@@ -8,9 +8,13 @@ use nalgebra::DMatrix;
 /// A linear time-invariant system in state-space form.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StateSpace {
+    /// State matrix A (n x n).
     pub a: Mat,
+    /// Input matrix B (n x m).
     pub b: Mat,
+    /// Output matrix C (p x n).
     pub c: Mat,
+    /// Feedthrough matrix D (p x m).
     pub d: Mat,
     /// `None`: continuous time; `Some(dt)`: discrete time with sample time `dt` seconds.
     pub dt: Option<f64>,
@@ -71,12 +75,15 @@ impl StateSpace {
         self
     }
 
+    /// Number of states n.
     pub fn nstates(&self) -> usize {
         self.a.nrows()
     }
+    /// Number of inputs m.
     pub fn ninputs(&self) -> usize {
         self.b.ncols()
     }
+    /// Number of outputs p.
     pub fn noutputs(&self) -> usize {
         self.c.nrows()
     }
@@ -415,6 +422,7 @@ pub struct FrequencyEvaluator {
 }
 
 impl FrequencyEvaluator {
+    /// Reduces `sys` once; its responses are then evaluated point by point.
     pub fn new(sys: &StateSpace) -> Self {
         let c = |m: &Mat| m.map(|v| C64::new(v, 0.0));
         if sys.nstates() == 0 {
