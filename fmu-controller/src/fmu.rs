@@ -13,9 +13,10 @@
 
 use crate::controller::{Controller, ControllerInputs, ControllerOutputs, ControllerParams, Mode};
 use marths_benchmark::plant_parameters::{PLANT_PARAMETER_NAMES, PlantParameters};
+use marths_benchmark::{DEFAULT_STOP_TIME_S, DT_S};
 use marths_fmi2::{
-    Context, DefaultExperiment, Model, ModelInfo, SampleTime, StateReader, StateWriter, StepError,
-    StepSizes, Table, Type, Variable, store,
+    Context, DefaultExperiment, Model, SampleTime, StateReader, StateWriter, StepError, StepSizes,
+    Table, Type, Variable, model_info, store,
 };
 use std::sync::LazyLock;
 
@@ -110,9 +111,14 @@ fn lqg_parameters(d: &ControllerParams) -> [ParamAccess; 6] {
     ]
 }
 
+/// The model's page of `documentation/index.html` (what it models, how to connect it).
+const ABOUT: &str = include_str!("../doc/about.html");
+
 static TABLE: LazyLock<Table<ControllerFmu, ControllerOutputs>> = LazyLock::new(|| {
+    let run = DefaultExperiment::fixed_step(DEFAULT_STOP_TIME_S, DT_S);
+    let info = model_info!("marths_controller", StepSizes::Samples, ABOUT);
+    let mut t = Table::<ControllerFmu, ControllerOutputs>::new(info.with_default_experiment(run));
     let d = ControllerParams::default();
-    let mut t = Table::<ControllerFmu, ControllerOutputs>::new();
     t.integer(
         Variable::parameter("mode", Type::integer_in(d.mode as i32, 0, 3)).description(
             "control law: 0 open loop (u = x_target), 1 H-infinity loop shaping alone, \
@@ -423,26 +429,7 @@ impl ControllerFmu {
 }
 
 impl Model for ControllerFmu {
-    const MODEL_IDENTIFIER: &'static str = "marths_controller";
     type Outputs = ControllerOutputs;
-
-    fn model_info() -> ModelInfo {
-        ModelInfo {
-            model_name: "marths_controller",
-            description: "RCHP actuator controller (Xie et al. 2025): Glover-McFarlane H-infinity loop shaping \
-                          + polynomial extrapolation, with open-loop, H-infinity-only and LQG modes",
-            version: env!("CARGO_PKG_VERSION"),
-            default_experiment: DefaultExperiment {
-                start_time: 0.0,
-                stop_time: Some(marths_benchmark::DEFAULT_STOP_TIME_S),
-                tolerance: None,
-                step_size: Some(marths_benchmark::DT_S),
-            },
-            steps: StepSizes::Samples,
-            extra_units: &[],
-            documentation: include_str!("../doc/about.html"),
-        }
-    }
 
     fn table() -> &'static Table<Self, ControllerOutputs> {
         &TABLE

@@ -10,9 +10,10 @@
 use crate::laboratory::{Estimator, LabInputs, LabOutputs, LabParams, Laboratory};
 use crate::uncertainty::UncertaintyCoefficients;
 use marths_benchmark::plant_parameters::{PLANT_PARAMETER_NAMES, PlantParameters};
+use marths_benchmark::{DEFAULT_STOP_TIME_S, DT_S};
 use marths_fmi2::{
-    Context, DefaultExperiment, Experiment, Model, ModelInfo, SampleTime, StateReader, StateWriter,
-    StepError, StepSizes, Table, Type, Variable, store,
+    Context, DefaultExperiment, Experiment, Model, SampleTime, StateReader, StateWriter, StepError,
+    StepSizes, Table, Type, Variable, model_info, store,
 };
 use std::sync::LazyLock;
 
@@ -35,9 +36,14 @@ const ACTUAL_NAMES: [&str; 14] = [
     "actual_frame_pole_im",
 ];
 
+/// The model's page of `documentation/index.html` (what it models, how to connect it).
+const ABOUT: &str = include_str!("../doc/about.html");
+
 static TABLE: LazyLock<Table<PlantFmu, LabOutputs>> = LazyLock::new(|| {
+    let run = DefaultExperiment::fixed_step(DEFAULT_STOP_TIME_S, DT_S);
+    let info = model_info!("marths_plant", StepSizes::Any, ABOUT);
+    let mut t = Table::<PlantFmu, LabOutputs>::new(info.with_default_experiment(run));
     let d = LabParams::default();
-    let mut t = Table::<PlantFmu, LabOutputs>::new();
     t.boolean(
         Variable::parameter("uncertain", Type::boolean(d.uncertain)).description(
             "sample a perturbed plant (benchmark uncertainty model) instead of the nominal one",
@@ -305,27 +311,7 @@ impl PlantFmu {
 }
 
 impl Model for PlantFmu {
-    const MODEL_IDENTIFIER: &'static str = "marths_plant";
     type Outputs = LabOutputs;
-
-    fn model_info() -> ModelInfo {
-        ModelInfo {
-            model_name: "marths_plant",
-            description: "Virtual laboratory of the maRTHS benchmark: two servo-hydraulic actuators, coupler \
-                          and specimen (nominal or uncertain plant), sensor noise, interface reconstruction, \
-                          specimen restoring force",
-            version: env!("CARGO_PKG_VERSION"),
-            default_experiment: DefaultExperiment {
-                start_time: 0.0,
-                stop_time: Some(marths_benchmark::DEFAULT_STOP_TIME_S),
-                tolerance: None,
-                step_size: Some(marths_benchmark::DT_S),
-            },
-            steps: StepSizes::Any,
-            extra_units: &[],
-            documentation: include_str!("../doc/about.html"),
-        }
-    }
 
     fn table() -> &'static Table<Self, LabOutputs> {
         &TABLE

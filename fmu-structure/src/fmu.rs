@@ -5,18 +5,24 @@
 //! are now (held from the last point until the host sets them).
 
 use crate::{FrameKind, Outputs, Structure};
+use marths_benchmark::{DEFAULT_STOP_TIME_S, DT_S};
 use marths_benchmark::{InterfaceForce, Record};
 use marths_fmi2::{
-    Context, DefaultExperiment, Model, ModelInfo, SampleTime, StateReader, StateWriter, StepError,
-    StepSizes, Table, Type, Variable, store,
+    Context, DefaultExperiment, Model, SampleTime, StateReader, StateWriter, StepError, StepSizes,
+    Table, Type, Variable, model_info, store,
 };
 use std::sync::LazyLock;
 
 /// The inputs every output depends on directly (implicit Newmark).
 const INPUTS: &[&str] = &["ag", "f_x", "m_j7", "m_j6"];
 
+/// The model's page of `documentation/index.html` (what it models, how to connect it).
+const ABOUT: &str = include_str!("../doc/about.html");
+
 static TABLE: LazyLock<Table<StructureFmu, Outputs>> = LazyLock::new(|| {
-    let mut t = Table::<StructureFmu, Outputs>::new();
+    let run = DefaultExperiment::fixed_step(DEFAULT_STOP_TIME_S, DT_S);
+    let info = model_info!("marths_structure", StepSizes::Samples, ABOUT);
+    let mut t = Table::<StructureFmu, Outputs>::new(info.with_default_experiment(run));
     t.boolean(
         Variable::parameter("reference_model", Type::boolean(false)).description(
             "true: the whole reference frame (force inputs ignored); false: the numerical substructure",
@@ -263,26 +269,7 @@ impl StructureFmu {
 }
 
 impl Model for StructureFmu {
-    const MODEL_IDENTIFIER: &'static str = "marths_structure";
     type Outputs = Outputs;
-
-    fn model_info() -> ModelInfo {
-        ModelInfo {
-            model_name: "marths_structure",
-            description: "3-storey 3-bay steel frame of the maRTHS benchmark: numerical substructure or \
-                          whole reference structure, Newmark average acceleration",
-            version: env!("CARGO_PKG_VERSION"),
-            default_experiment: DefaultExperiment {
-                start_time: 0.0,
-                stop_time: Some(marths_benchmark::DEFAULT_STOP_TIME_S),
-                tolerance: None,
-                step_size: Some(marths_benchmark::DT_S),
-            },
-            steps: StepSizes::Samples,
-            extra_units: &[],
-            documentation: include_str!("../doc/about.html"),
-        }
-    }
 
     fn table() -> &'static Table<Self, Outputs> {
         &TABLE

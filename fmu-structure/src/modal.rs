@@ -389,42 +389,13 @@ mod tests {
     use super::*;
     use crate::frame::{Frame, FrameKind};
     use crate::newmark::Newmark;
-    use marths_benchmark::{DEFAULT_INTENSITY, DT_S, Rayleigh, Record, dof};
+    use marths_benchmark::{DEFAULT_INTENSITY, DT_S, Record};
 
-    const OUTPUTS: [usize; 6] = [
-        dof::STOREY_1_X,
-        dof::JOINT_7_ROTATION,
-        dof::STOREY_2_X,
-        dof::JOINT_12_ROTATION,
-        dof::STOREY_3_X,
-        dof::JOINT_16_ROTATION,
-    ];
+    use crate::structure::{OUTPUT_EQUATIONS as OUTPUTS, benchmark_step};
 
-    fn unit(n: usize, j: usize) -> DVector<f64> {
-        DVector::from_fn(n, |i, _| f64::from(u8::from(i == j)))
-    }
-
-    /// The frame's modal step with the ground load and the three interface forces.
-    fn modal(frame: &Frame) -> (ModalNewmark, Vec<DVector<f64>>) {
-        let n = frame.k.nrows();
-        let shapes = vec![
-            frame.ground_load_vector(),
-            unit(n, dof::STOREY_1_X),
-            unit(n, dof::JOINT_7_ROTATION),
-            unit(n, dof::JOINT_6_ROTATION),
-        ];
-        let r = Rayleigh::benchmark();
-        let m = ModalNewmark::new(
-            &frame.m,
-            &frame.c,
-            &frame.k,
-            (r.a0_per_s, r.a1_s),
-            NewmarkConstants::average_acceleration(DT_S),
-            &shapes,
-            &OUTPUTS,
-        )
-        .unwrap();
-        (m, shapes)
+    /// The frame's modal step with its load shapes (as [`crate::Structure`] builds it).
+    fn modal(frame: &Frame, kind: FrameKind) -> (ModalNewmark, Vec<DVector<f64>>) {
+        benchmark_step(frame, kind, DT_S)
     }
 
     #[test]
@@ -440,7 +411,7 @@ mod tests {
         for kind in [FrameKind::Reference, FrameKind::Substructure] {
             let frame = Frame::new(kind);
             let n = frame.k.nrows();
-            let (m, shapes) = modal(&frame);
+            let (m, shapes) = modal(&frame, kind);
             assert_eq!(
                 m.correction.is_some(),
                 kind == FrameKind::Substructure,
@@ -473,7 +444,7 @@ mod tests {
                     .zip(p)
                     .fold(DVector::zeros(n), |sum, (s, p)| sum + s * p);
                 let u_new = textbook.solve(&u, &v, &a, &load);
-                m.solve_into(&q, &qd, &qdd, &p, &mut q_new);
+                m.solve_into(&q, &qd, &qdd, &p[..shapes.len()], &mut q_new);
                 let y = m.outputs(&q_new);
                 for j in 0..6 {
                     diff[j] = diff[j].max((y[j] - u_new[OUTPUTS[j]]).abs());
@@ -496,7 +467,7 @@ mod tests {
     #[test]
     fn the_vector_and_the_portable_kernels_give_the_same_bits() {
         for kind in [FrameKind::Reference, FrameKind::Substructure] {
-            let (mut m, _) = modal(&Frame::new(kind));
+            let (mut m, shapes) = modal(&Frame::new(kind), kind);
             let n = m.modes();
             let state = |s: f64| {
                 (0..n)
@@ -507,7 +478,7 @@ mod tests {
             let p = [0.7, 1e4, -2e3, 3e3];
             let run = |m: &ModalNewmark| {
                 let mut q_new = vec![0.0; n];
-                m.solve_into(&q, &qd, &qdd, &p, &mut q_new);
+                m.solve_into(&q, &qd, &qdd, &p[..shapes.len()], &mut q_new);
                 let (mut q2, mut qd2, mut qdd2) = (q.clone(), qd.clone(), qdd.clone());
                 m.advance(&mut q2, &mut qd2, &mut qdd2, &q_new);
                 let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();

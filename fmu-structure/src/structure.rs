@@ -120,7 +120,7 @@ pub struct Structure {
 }
 
 /// The output equations, in the order of [`ModalNewmark::outputs`].
-const OUTPUT_EQUATIONS: [usize; 6] = [
+pub(crate) const OUTPUT_EQUATIONS: [usize; 6] = [
     dof::STOREY_1_X,
     dof::JOINT_7_ROTATION,
     dof::STOREY_2_X,
@@ -128,6 +128,39 @@ const OUTPUT_EQUATIONS: [usize; 6] = [
     dof::STOREY_3_X,
     dof::JOINT_16_ROTATION,
 ];
+
+/// The modal Newmark step of the benchmark's `frame` (Rayleigh damping of the benchmark, average
+/// acceleration at `dt_s`) with its load shapes: the ground load, and for the substructure the
+/// three interface forces; P_n = -M Gamma ag_n - e27 F27 - e21 F21 - e29 F29.
+pub(crate) fn benchmark_step(
+    frame: &Frame,
+    kind: FrameKind,
+    dt_s: f64,
+) -> (ModalNewmark, Vec<DVector<f64>>) {
+    let n = frame.k.nrows();
+    let unit = |j: usize| DVector::from_fn(n, |i, _| f64::from(u8::from(i == j)));
+    let mut loads = vec![frame.ground_load_vector()];
+    if kind == FrameKind::Substructure {
+        let interface = [
+            dof::STOREY_1_X,
+            dof::JOINT_7_ROTATION,
+            dof::JOINT_6_ROTATION,
+        ];
+        loads.extend(interface.map(unit));
+    }
+    let rayleigh = marths_benchmark::Rayleigh::benchmark();
+    let newmark = ModalNewmark::new(
+        &frame.m,
+        &frame.c,
+        &frame.k,
+        (rayleigh.a0_per_s, rayleigh.a1_s),
+        NewmarkConstants::average_acceleration(dt_s),
+        &loads,
+        &OUTPUT_EQUATIONS,
+    )
+    .expect("the benchmark's frames have a modal form");
+    (newmark, loads)
+}
 
 impl Structure {
     /// The frame of `kind` at rest, with time step `dt_s` (the benchmark: 1/1024 s).
@@ -138,31 +171,7 @@ impl Structure {
         );
         let frame = Frame::new(kind);
         let n = frame.k.nrows();
-        let ground_load = frame.ground_load_vector();
-        // Load shapes: P_n = -M Gamma ag_n - e27 F27 - e21 F21 - e29 F29 (the reference has no force).
-        let unit = |j: usize| DVector::from_fn(n, |i, _| f64::from(u8::from(i == j)));
-        let mut loads = vec![ground_load];
-        if kind == FrameKind::Substructure {
-            loads.extend(
-                [
-                    dof::STOREY_1_X,
-                    dof::JOINT_7_ROTATION,
-                    dof::JOINT_6_ROTATION,
-                ]
-                .map(unit),
-            );
-        }
-        let rayleigh = marths_benchmark::Rayleigh::benchmark();
-        let newmark = ModalNewmark::new(
-            &frame.m,
-            &frame.c,
-            &frame.k,
-            (rayleigh.a0_per_s, rayleigh.a1_s),
-            NewmarkConstants::average_acceleration(dt_s),
-            &loads,
-            &OUTPUT_EQUATIONS,
-        )
-        .expect("the benchmark's frames have a modal form");
+        let (newmark, _) = benchmark_step(&frame, kind, dt_s);
         Self {
             kind,
             dt_s,

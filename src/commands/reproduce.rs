@@ -135,20 +135,7 @@ pub fn paper_rchp_sd(record: &str) -> Option<[f64; 12]> {
 }
 
 /// The J7-J10 columns of the robustness study's Table 2.
-pub const TABLE2_KEYS: [&str; 12] = [
-    "J7_x",
-    "J7_theta",
-    "J8_x2",
-    "J8_theta2",
-    "J8_x3",
-    "J8_theta3",
-    "J9_x",
-    "J9_theta",
-    "J10_x2",
-    "J10_theta2",
-    "J10_x3",
-    "J10_theta3",
-];
+pub const TABLE2_KEYS: [&str; 12] = crate::engine::metrics::GLOBAL_KEYS;
 
 /// The local criteria whose maxima the robustness study reports.
 pub const MAX_KEYS: [&str; 8] = [
@@ -156,7 +143,7 @@ pub const MAX_KEYS: [&str; 8] = [
 ];
 
 /// The tracking criteria of Fig. 14.
-pub const FIG14_KEYS: [&str; 4] = ["J2_1", "J2_2", "J3_1", "J3_2"];
+pub const FIG14_KEYS: [&str; 4] = crate::engine::metrics::TRACKING_KEYS;
 
 /// The controllers of the nominal runs and the robustness study, in the report's order.
 const STUDY_CONTROLLERS: [(&str, ControllerMode); 2] =

@@ -111,6 +111,31 @@ struct Refresh {
     values: Vec<f64>,
 }
 
+/// The links into an instance whose inputs [`System::set_link_inputs`] sets.
+#[derive(Debug, Clone, Copy)]
+enum Links {
+    /// From instances evaluated before it: set before it publishes its outputs.
+    Early,
+    /// The others: set just before stepping.
+    Late,
+}
+
+/// Which outputs of an instance [`System::read_subset`] reads.
+#[derive(Debug, Clone, Copy)]
+enum Subset {
+    /// Those that depend directly on its late inputs: re-read after those were set.
+    DependingOnLateInputs,
+    /// Those that feed other instances: all that is read at a sub-step.
+    Linked,
+}
+
+/// The error of an output that became non-finite.
+fn unstable(instance: &str, variable: &str, value: f64, t: f64) -> anyhow::Error {
+    anyhow::anyhow!(
+        "{instance}.{variable} became {value} at t = {t} s: the loop is unstable (stopped there)"
+    )
+}
+
 /// A system ready to run.
 pub struct System {
     // Field order matters: instances are freed before their FMU imports.
@@ -477,10 +502,7 @@ impl System {
                 self.read_outputs(i, 0)?;
             }
             for i in 0..self.nodes.len() {
-                let links = std::mem::take(&mut self.late_links[i]);
-                let r = self.set_inputs(i, &links);
-                self.late_links[i] = links;
-                r?;
+                self.set_link_inputs(i, Links::Late)?;
             }
         }
         Ok(())
@@ -547,64 +569,46 @@ impl System {
         Ok(())
     }
 
+    /// Sets the inputs of node `i` that come through its early or its late links.
+    fn set_link_inputs(&mut self, i: usize, which: Links) -> Result<()> {
+        let links = match which {
+            Links::Early => &mut self.early_links[i],
+            Links::Late => &mut self.late_links[i],
+        };
+        let taken = std::mem::take(links);
+        let result = self.set_inputs(i, &taken);
+        match which {
+            Links::Early => self.early_links[i] = taken,
+            Links::Late => self.late_links[i] = taken,
+        }
+        result
+    }
+
+    /// The time `tick` sub-ticks into the current macro step, s.
+    fn time_at(&self, tick: u32) -> f64 {
+        self.t0 + (self.macro_steps as f64 + tick as f64 / self.max_substeps as f64) * self.dt
+    }
+
     /// Reads the outputs of node `i` and stops on a non-finite value (an unstable loop), naming
     /// the variable and the time (`tick` sub-ticks into the current macro step).
     fn read_outputs(&mut self, i: usize, tick: u32) -> Result<()> {
         let n = &mut self.nodes[i];
         n.slave.get_reals(&n.out_vrs, &mut n.out)?;
         if let Some(j) = n.out.iter().position(|v| !v.is_finite()) {
-            let t = self.t0
-                + (self.macro_steps as f64 + tick as f64 / self.max_substeps as f64) * self.dt;
-            bail!(
-                "{}.{} became {} at t = {t} s: the loop is unstable (stopped there)",
-                n.name,
-                n.out_names[j],
-                n.out[j]
-            );
+            let (name, var, value) = (n.name.clone(), n.out_names[j].clone(), n.out[j]);
+            return Err(unstable(&name, &var, value, self.time_at(tick)));
         }
         Ok(())
     }
 
-    /// Re-reads the outputs of node `i` that depend on its late inputs (after those were set).
-    fn refresh_outputs(&mut self, i: usize, tick: u32) -> Result<()> {
+    /// Reads the outputs of node `i` in `subset` and stops on a non-finite value, as
+    /// [`Self::read_outputs`].
+    fn read_subset(&mut self, i: usize, tick: u32, subset: Subset) -> Result<()> {
         let n = &mut self.nodes[i];
-        let r = &mut self.refresh[i];
-        Self::read_subset(
-            n,
-            r,
-            self.t0,
-            self.macro_steps,
-            tick,
-            self.max_substeps,
-            self.dt,
-        )
-    }
-
-    /// Reads the outputs of node `i` that feed other instances (at a sub-step).
-    fn read_linked_outputs(&mut self, i: usize, tick: u32) -> Result<()> {
-        let n = &mut self.nodes[i];
-        let r = &mut self.linked[i];
-        Self::read_subset(
-            n,
-            r,
-            self.t0,
-            self.macro_steps,
-            tick,
-            self.max_substeps,
-            self.dt,
-        )
-    }
-
-    /// Reads the outputs `r` of `n` and stops on a non-finite value, as [`Self::read_outputs`].
-    fn read_subset(
-        n: &mut Node,
-        r: &mut Refresh,
-        t0: f64,
-        macro_steps: u64,
-        tick: u32,
-        max_substeps: u32,
-        dt: f64,
-    ) -> Result<()> {
+        let r = match subset {
+            Subset::DependingOnLateInputs => &mut self.refresh[i],
+            Subset::Linked => &mut self.linked[i],
+        };
         if r.vrs.is_empty() {
             return Ok(());
         }
@@ -613,13 +617,12 @@ impl System {
             n.out[p] = v;
         }
         if let Some(j) = r.values.iter().position(|v| !v.is_finite()) {
-            let t = t0 + (macro_steps as f64 + tick as f64 / max_substeps as f64) * dt;
-            bail!(
-                "{}.{} became {} at t = {t} s: the loop is unstable (stopped there)",
-                n.name,
-                n.out_names[r.positions[j]],
-                r.values[j]
+            let (name, var, value) = (
+                n.name.clone(),
+                n.out_names[r.positions[j]].clone(),
+                r.values[j],
             );
+            return Err(unstable(&name, &var, value, self.time_at(tick)));
         }
         Ok(())
     }
@@ -633,25 +636,19 @@ impl System {
             if !self.due(i, tick) {
                 continue;
             }
-            let links = std::mem::take(&mut self.early_links[i]);
-            let r = self.set_inputs(i, &links);
-            self.early_links[i] = links;
-            r?;
+            self.set_link_inputs(i, Links::Early)?;
             if tick == 0 {
                 self.read_outputs(i, tick)?;
             } else {
-                self.read_linked_outputs(i, tick)?;
+                self.read_subset(i, tick, Subset::Linked)?;
             }
         }
         if self.algorithm == Algorithm::GaussSeidel && tick == 0 {
             for k in 0..self.order.len() {
                 let i = self.order[k];
                 if !self.refresh[i].positions.is_empty() && self.due(i, tick) {
-                    let links = std::mem::take(&mut self.late_links[i]);
-                    let r = self.set_inputs(i, &links);
-                    self.late_links[i] = links;
-                    r?;
-                    self.refresh_outputs(i, tick)?;
+                    self.set_link_inputs(i, Links::Late)?;
+                    self.read_subset(i, tick, Subset::DependingOnLateInputs)?;
                 }
             }
         }
@@ -669,10 +666,7 @@ impl System {
                 if !self.due(i, tick) {
                     continue;
                 }
-                let links = std::mem::take(&mut self.late_links[i]);
-                let r = self.set_inputs(i, &links);
-                self.late_links[i] = links;
-                r?;
+                self.set_link_inputs(i, Links::Late)?;
             }
             for k in 0..self.order.len() {
                 let i = self.order[k];

@@ -16,6 +16,26 @@ use serde_json::{Value, json};
 use std::collections::HashMap;
 use std::path::Path;
 
+/// The actuator-tracking criteria J2 and J3, per actuator, as named in `metrics.json`.
+pub const TRACKING_KEYS: [&str; 4] = ["J2_1", "J2_2", "J3_1", "J3_2"];
+
+/// The global criteria J7-J10 (interface against the reference, substructure against the
+/// reference), as named in `metrics.json`: the columns of the paper's Table 2.
+pub const GLOBAL_KEYS: [&str; 12] = [
+    "J7_x",
+    "J7_theta",
+    "J8_x2",
+    "J8_theta2",
+    "J8_x3",
+    "J8_theta3",
+    "J9_x",
+    "J9_theta",
+    "J10_x2",
+    "J10_theta2",
+    "J10_x3",
+    "J10_theta3",
+];
+
 /// Largest lag (samples) searched by the cross-correlation delay (1 s at 1024 Hz).
 pub const MAX_LAG_SAMPLES: usize = 1024;
 

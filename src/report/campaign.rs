@@ -13,22 +13,9 @@ use std::path::Path;
 pub(crate) const TEMPLATE: &str = include_str!("templates/campaign.md");
 
 /// The tracking criteria of the first figure.
-pub const TRACKING: [&str; 4] = ["J2_1", "J2_2", "J3_1", "J3_2"];
+pub const TRACKING: [&str; 4] = crate::engine::metrics::TRACKING_KEYS;
 /// The global criteria of the second figure.
-pub const GLOBAL: [&str; 12] = [
-    "J7_x",
-    "J7_theta",
-    "J8_x2",
-    "J8_theta2",
-    "J8_x3",
-    "J8_theta3",
-    "J9_x",
-    "J9_theta",
-    "J10_x2",
-    "J10_theta2",
-    "J10_x3",
-    "J10_theta3",
-];
+pub const GLOBAL: [&str; 12] = crate::engine::metrics::GLOBAL_KEYS;
 
 /// The most failed trials listed in the report (all are in `trials.csv`).
 const MAX_FAILURES_LISTED: usize = 50;

@@ -116,6 +116,24 @@ pub fn expm(a: &Mat) -> Mat {
     r
 }
 
+/// The Newton iteration's determinant scaling c = |det Z|^(-1/n) while it is far from convergence
+/// (relative change of the last step above 1e-2), 1 (plain Newton) near the end.
+fn determinant_scaling(z: &Mat, change: f64) -> f64 {
+    if change > 1e-2 {
+        let log_det: f64 = z
+            .clone()
+            .lu()
+            .u()
+            .diagonal()
+            .iter()
+            .map(|d| d.abs().ln())
+            .sum();
+        (-log_det / z.nrows() as f64).exp()
+    } else {
+        1.0
+    }
+}
+
 /// Matrix sign function by the Newton iteration with determinant scaling
 /// (Byers 1987; Higham, Functions of Matrices, 2008, sec. 5.5):
 /// `Z <- (c Z + (c Z)^-1) / 2`, `c = |det Z|^(-1/n)`.
@@ -128,19 +146,7 @@ pub fn sign(a: &Mat, what: &'static str) -> Result<Mat> {
         let lu = z.clone().lu();
         let zi = lu.try_inverse().ok_or(ControlError::Singular(what))?;
         // Determinant scaling while far from convergence; plain Newton near the end.
-        let c = if change > 1e-2 {
-            let log_det: f64 = z
-                .clone()
-                .lu()
-                .u()
-                .diagonal()
-                .iter()
-                .map(|d| d.abs().ln())
-                .sum();
-            (-log_det / n as f64).exp()
-        } else {
-            1.0
-        };
+        let c = determinant_scaling(&z, change);
         let next = (&z * c + &zi / c) * 0.5;
         change = norm1(&(&next - &z)) / norm1(&next).max(f64::MIN_POSITIVE);
         z = next;
@@ -182,19 +188,7 @@ pub fn lyap(a: &Mat, q: &Mat) -> Result<Mat> {
     let mut change = f64::INFINITY;
     for k in 0..100 {
         let ai = inv(&ak, "lyap (A has an eigenvalue at 0)")?;
-        let c = if change > 1e-2 {
-            let log_det: f64 = ak
-                .clone()
-                .lu()
-                .u()
-                .diagonal()
-                .iter()
-                .map(|d| d.abs().ln())
-                .sum();
-            (-log_det / n as f64).exp()
-        } else {
-            1.0
-        };
+        let c = determinant_scaling(&ak, change);
         let a_next = (&ak * c + &ai / c) * 0.5;
         let q_next = (&qk * c + &ai * &qk * ai.transpose() / c) * 0.5;
         change = norm1(&(&a_next - &ak)) / norm1(&a_next);

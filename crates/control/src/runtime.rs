@@ -511,17 +511,18 @@ mod tests {
     use super::*;
     use crate::discretize::{Method, c2d};
 
+    /// 4 (s + 3) / ((s + 1)(s + 8)), Tustin at 0.01 s.
+    fn second_order() -> StateSpace {
+        let g = crate::Zpk::real(&[-3.0], &[-1.0, -8.0], 4.0)
+            .to_ss()
+            .unwrap();
+        c2d(&g, 0.01, Method::Tustin).unwrap()
+    }
+
     #[test]
     fn discrete_block_equals_simulation() {
         // output-then-commit reproduces the system's own simulation of a two-block series.
-        let g1 = c2d(
-            &crate::Zpk::real(&[-3.0], &[-1.0, -8.0], 4.0)
-                .to_ss()
-                .unwrap(),
-            0.01,
-            Method::Tustin,
-        )
-        .unwrap();
+        let g1 = second_order();
         let g2 = c2d(
             &crate::Zpk::real(&[-20.0], &[-5.0], 2.0).to_ss().unwrap(),
             0.01,
@@ -589,14 +590,7 @@ mod tests {
     #[test]
     fn two_identical_uncoupled_channels_have_a_modal_form() {
         // diag(g, g): every eigenvalue twice, with independent eigenvectors.
-        let g = c2d(
-            &crate::Zpk::real(&[-3.0], &[-1.0, -8.0], 4.0)
-                .to_ss()
-                .unwrap(),
-            0.01,
-            Method::Tustin,
-        )
-        .unwrap();
+        let g = second_order();
         let sys = g.append(&g).unwrap();
         let u: Vec<Vec<f64>> = (0..300)
             .map(|k| vec![(k as f64 * 0.07).sin(), (k as f64 * 0.03).cos()])

@@ -368,28 +368,16 @@ mod tests {
     #[test]
     fn benchmark_entries_realise_exactly() {
         let fp = [C64::new(-314.159, 395.841), C64::new(-314.159, -395.841)];
-        let h11 = Zpk::new(
-            vec![C64::new(-753.982, 0.0), C64::new(-565.487, 0.0)],
-            vec![
-                C64::new(-16.6504, 0.0),
-                C64::new(-251.327, 0.0),
-                fp[0],
-                fp[1],
-            ],
-            2165.2,
-        );
-        check_fr(&h11, 1e-12);
-        let h12 = Zpk::new(
-            vec![C64::new(-18.8496, 0.0)],
-            vec![
-                C64::new(-21.9911, 0.0),
-                C64::new(-116.239, 0.0),
-                fp[0],
-                fp[1],
-            ],
-            4.5394e6,
-        );
-        check_fr(&h12, 1e-12);
+        // H11 and H12 of the benchmark plant: real zeros and poles plus the frame pole pair.
+        let entries: [(&[f64], &[f64], f64); 2] = [
+            (&[-753.982, -565.487], &[-16.6504, -251.327], 2165.2),
+            (&[-18.8496], &[-21.9911, -116.239], 4.5394e6),
+        ];
+        let real = |r: &[f64]| r.iter().map(|&x| C64::new(x, 0.0)).collect::<Vec<_>>();
+        for (zeros, poles, gain) in entries {
+            let poles = real(poles).into_iter().chain(fp).collect();
+            check_fr(&Zpk::new(real(zeros), poles, gain), 1e-12);
+        }
     }
 
     #[test]

@@ -256,7 +256,7 @@ pub unsafe fn instantiate<M: Model>(
         if fmu_type != CO_SIMULATION {
             return Err(format!(
                 "fmuType {fmu_type} is not supported: {} is a Co-Simulation FMU (fmuType {CO_SIMULATION})",
-                M::MODEL_IDENTIFIER
+                M::table().info().identifier
             ));
         }
         let ours = guid::<M>().map_err(|e| e.to_string())?;
@@ -267,7 +267,7 @@ pub unsafe fn instantiate<M: Model>(
             return Err(format!(
                 "GUID mismatch: the host passed {theirs}, but this binary of {} has {ours} \
                  (modelDescription.xml and binary come from different builds)",
-                M::MODEL_IDENTIFIER
+                M::table().info().identifier
             ));
         }
         let resource_dir = if fmu_resource_location.is_null() {

@@ -73,7 +73,7 @@ fn type_cells(v: &Variable) -> [String; 4] {
 /// `platforms` whose binaries the archive carries) and every variable with causality, type, start
 /// value, unit, range, meaning and direct dependencies.
 pub fn documentation<M: Model>(platforms: &[&str]) -> String {
-    let info = M::model_info();
+    let info = M::table().info();
     let mut rows = String::new();
     for v in M::table().variables() {
         let [ty, start, unit, range] = type_cells(v);
@@ -101,20 +101,20 @@ pub fn documentation<M: Model>(platforms: &[&str]) -> String {
     let head = [
         "<!DOCTYPE html>".to_string(),
         "<html><head><meta charset=\"utf-8\">".into(),
-        format!("<title>{}</title>", escape(info.model_name)),
+        format!("<title>{}</title>", escape(info.identifier)),
         "<style>body{font-family:sans-serif;max-width:75em} td,th{vertical-align:top}</style>"
             .into(),
         "</head><body>".into(),
         format!(
             "<h1>{} {}</h1>",
-            escape(info.model_name),
+            escape(info.identifier),
             escape(info.version)
         ),
         format!("<p>{}</p>", escape(info.description)),
         format!(
             "<p>FMI 2.0 Co-Simulation, model identifier <code>{}</code>; {steps}. Default experiment: \
              start {} s, stop {}, step {}; binaries for {}.</p>",
-            M::MODEL_IDENTIFIER,
+            M::table().info().identifier,
             e.start_time,
             optional(e.stop_time),
             optional(e.step_size),

@@ -12,7 +12,6 @@ use crate::logging::Category;
 use crate::model::{
     Context, Experiment, Model, STEP_TOLERANCE_S, SampleTime, StepError, StepSizes,
 };
-use crate::model_description::fnv1a_128;
 use crate::serialization::{StateReader, StateWriter};
 use crate::state::State;
 use crate::table::{Access, Table};
@@ -46,16 +45,9 @@ impl Tag {
     fn new<M: Model>(magic: u64) -> Tag {
         Tag {
             magic,
-            model: ModelHash::<M>::HASH,
+            model: M::table().identifier_hash(),
         }
     }
-}
-
-/// The model identifier's hash, computed at compile time (the tag is checked on every call).
-struct ModelHash<M>(std::marker::PhantomData<M>);
-
-impl<M: Model> ModelHash<M> {
-    const HASH: u64 = fnv1a_128(M::MODEL_IDENTIFIER.as_bytes()) as u64;
 }
 
 /// What the layer itself keeps of a run, saved with the model in an FMU state.
@@ -202,7 +194,7 @@ impl<M: Model> Instance<M> {
             .map_or_else(|| "none".to_owned(), |d| d.display().to_string());
         ctx.log_event(&format!(
             "fmi2Instantiate: {} {guid}, resources: {dir}",
-            M::MODEL_IDENTIFIER
+            M::table().info().identifier
         ));
         Ok(Instance {
             tag: Tag::new::<M>(Tag::INSTANCE),
@@ -565,7 +557,7 @@ impl<M: Model> Instance<M> {
             seconds: period,
             parameter,
         } = self.model.sample_time();
-        let steps = M::model_info().steps;
+        let steps = M::table().info().steps;
         let key = (h.to_bits(), period.to_bits());
         let plan = match self.session.last_step {
             Some((kh, kp, plan)) if (kh, kp) == key => plan,
@@ -672,7 +664,7 @@ impl<M: Model> Instance<M> {
         let mut w = StateWriter::new();
         w.write_raw(SERIALIZATION_MAGIC);
         w.write_u64(SERIALIZATION_FORMAT);
-        w.write_str(M::MODEL_IDENTIFIER);
+        w.write_str(M::table().info().identifier);
         w.write_str(&self.guid);
         let session = &snapshot.session;
         w.write_u64(session.state.code());
@@ -701,10 +693,10 @@ impl<M: Model> Instance<M> {
             ));
         }
         let model = r.read_string()?;
-        if model != M::MODEL_IDENTIFIER {
+        if model != M::table().info().identifier {
             return Err(format!(
                 "serialized FMU state belongs to FMU '{model}', not '{}'",
-                M::MODEL_IDENTIFIER
+                M::table().info().identifier
             ));
         }
         let guid = r.read_string()?;
@@ -828,7 +820,13 @@ mod tests {
             struct $name(Recorder);
 
             static $table: LazyLock<Table<$name, Outputs>> = LazyLock::new(|| {
-                let mut t = Table::<$name, Outputs>::new();
+                let info = crate::model_info!(stringify!($name), $steps, "")
+                    .with_description("records its steps")
+                    .with_default_experiment(DefaultExperiment {
+                        step_size: Some(0.25),
+                        ..DefaultExperiment::NONE
+                    });
+                let mut t = Table::<$name, Outputs>::new(info);
                 t.real(
                     Variable::parameter("period", Type::real(0.25).unit("s")),
                     |m| m.0.period_s,
@@ -850,24 +848,6 @@ mod tests {
             });
 
             impl Model for $name {
-                const MODEL_IDENTIFIER: &'static str = stringify!($name);
-                type Outputs = Outputs;
-                fn model_info() -> ModelInfo {
-                    ModelInfo {
-                        model_name: stringify!($name),
-                        description: "records its steps",
-                        version: "1",
-                        default_experiment: DefaultExperiment {
-                            start_time: 0.0,
-                            stop_time: None,
-                            tolerance: None,
-                            step_size: Some(0.25),
-                        },
-                        steps: $steps,
-                        extra_units: &[],
-                        documentation: "",
-                    }
-                }
                 fn table() -> &'static Table<Self, Outputs> {
                     &$table
                 }
@@ -972,12 +952,14 @@ mod tests {
         let times: Vec<f64> = i.model.0.steps.iter().map(|s| s.0).collect();
         assert_eq!(times, [0.0, dt, dt + dt / 16.0, dt + dt / 16.0 + 2e-3]);
         assert!(
-            Free::model_info()
+            Free::table()
+                .info()
                 .steps
                 .can_handle_variable_communication_step_size()
         );
         assert!(
-            !Sampled::model_info()
+            !Sampled::table()
+                .info()
                 .steps
                 .can_handle_variable_communication_step_size()
         );

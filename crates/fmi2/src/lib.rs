@@ -63,8 +63,8 @@
 //! ```
 //! use std::sync::LazyLock;
 //! use marths_fmi2::{
-//!     Context, DefaultExperiment, Model, ModelInfo, SampleTime, StateReader, StateWriter,
-//!     StepError, StepSizes, Table, Type, Variable,
+//!     Context, DefaultExperiment, Model, SampleTime, StateReader, StateWriter, StepError,
+//!     StepSizes, Table, Type, Variable, model_info,
 //! };
 //!
 //! /// x_{k+1} = x_k + h u_k
@@ -76,7 +76,10 @@
 //! pub struct Outputs { x: f64 }
 //!
 //! static TABLE: LazyLock<Table<Integrator, Outputs>> = LazyLock::new(|| {
-//!     let mut t = Table::<Integrator, Outputs>::new();
+//!     // The description and version come from the crate's Cargo.toml.
+//!     let info = model_info!("integrator", StepSizes::Any, "<p>x is the integral of u.</p>")
+//!         .with_default_experiment(DefaultExperiment::fixed_step(1.0, 0.01));
+//!     let mut t = Table::<Integrator, Outputs>::new(info);
 //!     t.real(
 //!         Variable::input("u", Type::real(0.0).unit("m/s")).description("rate"),
 //!         |m| m.u,
@@ -90,19 +93,7 @@
 //! });
 //!
 //! impl Model for Integrator {
-//!     const MODEL_IDENTIFIER: &'static str = "integrator";
 //!     type Outputs = Outputs;
-//!     fn model_info() -> ModelInfo {
-//!         ModelInfo {
-//!             model_name: "integrator",
-//!             description: "forward-Euler integrator",
-//!             version: "1.0",
-//!             default_experiment: DefaultExperiment { start_time: 0.0, stop_time: Some(1.0), tolerance: None, step_size: Some(0.01) },
-//!             steps: StepSizes::Any,
-//!             extra_units: &[],
-//!             documentation: "<p>x is the integral of u.</p>",
-//!         }
-//!     }
 //!     fn table() -> &'static Table<Self, Outputs> { &TABLE }
 //!     fn instantiate(_ctx: &Context) -> Result<Self, String> { Ok(Integrator { x: 0.0, u: 0.0 }) }
 //!     fn evaluate(&mut self) -> Result<Outputs, String> { Ok(Outputs { x: self.x }) }
@@ -125,7 +116,7 @@
 //! marths_fmi2::self_test::<Integrator>(Context::new("self-test", None)).unwrap();
 //! ```
 //!
-//! and its `cdylib` crate (`crate-type = ["cdylib"]`, library named after `MODEL_IDENTIFIER`),
+//! and its `cdylib` crate (`crate-type = ["cdylib"]`, library named after the model identifier),
 //! whose `lib.rs` is one line:
 //!
 //! ```ignore

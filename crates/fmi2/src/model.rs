@@ -21,11 +21,32 @@ pub struct DefaultExperiment {
     pub step_size: Option<f64>,
 }
 
-/// Model-level attributes of the model description.
+impl DefaultExperiment {
+    /// No default experiment beyond a start at 0 s.
+    pub const NONE: DefaultExperiment = DefaultExperiment {
+        start_time: 0.0,
+        stop_time: None,
+        tolerance: None,
+        step_size: None,
+    };
+
+    /// From 0 to `stop_time` in communication steps of `step_size` (no tolerance: co-simulation).
+    pub const fn fixed_step(stop_time: f64, step_size: f64) -> Self {
+        DefaultExperiment {
+            stop_time: Some(stop_time),
+            step_size: Some(step_size),
+            ..Self::NONE
+        }
+    }
+}
+
+/// Model-level attributes of the model description; a model's [`Table`] starts from them
+/// ([`Table::new`]), usually written with [`model_info!`](crate::model_info).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ModelInfo {
-    /// `modelName`
-    pub model_name: &'static str,
+    /// `modelIdentifier` (a C identifier, the name of the shared library in the FMU), also the
+    /// `modelName`.
+    pub identifier: &'static str,
     /// `description`
     pub description: &'static str,
     /// `version` of the model
@@ -40,6 +61,51 @@ pub struct ModelInfo {
     /// The model's part of `documentation/index.html` ([`crate::documentation`]), an HTML
     /// fragment: what it models and how to connect it.
     pub documentation: &'static str,
+}
+
+impl ModelInfo {
+    /// The same attributes with this default experiment.
+    pub const fn with_default_experiment(self, default_experiment: DefaultExperiment) -> Self {
+        ModelInfo {
+            default_experiment,
+            ..self
+        }
+    }
+
+    /// The same attributes with this description.
+    pub const fn with_description(self, description: &'static str) -> Self {
+        ModelInfo {
+            description,
+            ..self
+        }
+    }
+
+    /// The same attributes with these units beyond [`crate::units::UNITS`].
+    pub const fn with_units(self, extra_units: &'static [Unit]) -> Self {
+        ModelInfo {
+            extra_units,
+            ..self
+        }
+    }
+}
+
+/// The [`ModelInfo`] of the calling crate's model: `model_info!(identifier, steps, documentation)`
+/// takes the description and the version from the crate's manifest (`CARGO_PKG_DESCRIPTION`,
+/// `CARGO_PKG_VERSION`), with no default experiment and no extra units (see
+/// [`ModelInfo::with_default_experiment`], [`ModelInfo::with_units`], [`ModelInfo::with_description`]).
+#[macro_export]
+macro_rules! model_info {
+    ($identifier:expr, $steps:expr, $documentation:expr $(,)?) => {
+        $crate::ModelInfo {
+            identifier: $identifier,
+            description: env!("CARGO_PKG_DESCRIPTION"),
+            version: env!("CARGO_PKG_VERSION"),
+            default_experiment: $crate::DefaultExperiment::NONE,
+            steps: $steps,
+            extra_units: &[],
+            documentation: $documentation,
+        }
+    };
 }
 
 /// Half-width of the window within which a communication step counts as a whole number of samples,
@@ -187,17 +253,12 @@ impl Context {
 /// and then gets the outputs for the inputs still held from the last point. Per-sample state
 /// (histories, noise, estimators) advances in `do_step` only, never in [`Model::evaluate`].
 pub trait Model: Clone + Send + 'static {
-    /// `modelIdentifier`: a C identifier, the name of the shared library in the FMU.
-    const MODEL_IDENTIFIER: &'static str;
-
     /// The Real outputs of one evaluation, from which the table's [`crate::Table::output`]
     /// accessors pick.
     type Outputs: Copy;
 
-    /// Model name, description, version, default experiment, step sizes.
-    fn model_info() -> ModelInfo;
-
-    /// The variable table (a `LazyLock` static).
+    /// The variable table (a `LazyLock` static), which also holds the model's
+    /// [`ModelInfo`] (identifier, description, version, default experiment, step sizes).
     fn table() -> &'static Table<Self, Self::Outputs>;
 
     /// A new model. `Err` makes `fmi2Instantiate` return NULL after logging the message.

@@ -23,17 +23,16 @@ use crate::variables::{Causality, Enumeration, Initial, Type, Variable};
 /// Checks `M`'s table and model info: [`validate_table`] and the table's own [`crate::Table::problems`].
 pub fn validate<M: Model>() -> Result<(), TableError> {
     let table = M::table();
-    let mut problems =
-        match validate_table(M::MODEL_IDENTIFIER, &M::model_info(), table.variables()) {
-            Ok(()) => Vec::new(),
-            Err(e) => e.problems,
-        };
+    let mut problems = match validate_table(table.info(), table.variables()) {
+        Ok(()) => Vec::new(),
+        Err(e) => e.problems,
+    };
     problems.extend(table.problems());
     if problems.is_empty() {
         Ok(())
     } else {
         Err(TableError {
-            model_identifier: M::MODEL_IDENTIFIER,
+            model_identifier: table.info().identifier,
             problems,
         })
     }
@@ -121,12 +120,12 @@ fn write_xml<M: Model>(guid: &str) -> String {
 }
 
 fn write_document<M: Model, W: io::Write>(w: &mut Writer<W>, guid: &str) -> io::Result<()> {
-    let info = M::model_info();
+    let info = M::table().info();
     let variables = M::table().variables();
     w.write_event(Event::Decl(BytesDecl::new("1.0", Some("UTF-8"), None)))?;
     let mut root: Attributes = vec![
         ("fmiVersion", "2.0".into()),
-        ("modelName", info.model_name.into()),
+        ("modelName", info.identifier.into()),
         ("guid", guid.into()),
     ];
     if !info.description.is_empty() {
@@ -144,7 +143,7 @@ fn write_document<M: Model, W: io::Write>(w: &mut Writer<W>, guid: &str) -> io::
             w,
             "CoSimulation",
             &vec![
-                ("modelIdentifier", M::MODEL_IDENTIFIER.into()),
+                ("modelIdentifier", M::table().info().identifier.into()),
                 ("needsExecutionTool", "false".into()),
                 (
                     "canHandleVariableCommunicationStepSize",

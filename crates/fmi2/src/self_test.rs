@@ -57,7 +57,7 @@ pub fn self_test<M: Model>(ctx: Context) -> Result<(), Vec<String>> {
             false,
             &mut read_problems,
         );
-        let experiment = M::model_info().default_experiment;
+        let experiment = M::table().info().default_experiment;
         ok = step(
             "fmi2DoStep",
             instance.do_step(experiment.start_time, experiment.step_size.unwrap_or(1e-3)),

@@ -8,12 +8,12 @@
 //! `ModelVariables` and `ModelStructure` of the model description. Adding a variable is one entry.
 //!
 //! ```
-//! use marths_fmi2::{Table, Type, Variable};
+//! use marths_fmi2::{StepSizes, Table, Type, Variable, model_info};
 //!
 //! struct Gain { k: f64, u: f64 }
 //! struct Outputs { y: f64 }
 //!
-//! let mut table = Table::<Gain, Outputs>::new();
+//! let mut table = Table::<Gain, Outputs>::new(model_info!("gain", StepSizes::Any, ""));
 //! table
 //!     .real(
 //!         Variable::parameter("k", Type::real(2.0)).description("gain"),
@@ -33,6 +33,8 @@
 //! ```
 
 use crate::ffi::ValueReference;
+use crate::model::ModelInfo;
+use crate::model_description::fnv1a_128;
 use crate::variables::{BaseType, Causality, Variable};
 
 type Get<M, T> = Box<dyn Fn(&mut M) -> Result<T, String> + Send + Sync>;
@@ -88,9 +90,12 @@ impl<M, O> Access<M, O> {
     }
 }
 
-/// A model's variables and their accessors, with value references assigned by position. Build it
-/// once (a `LazyLock` static) and return it from [`crate::Model::table`].
+/// A model's attributes, variables and their accessors, with value references assigned by
+/// position. Build it once (a `LazyLock` static) and return it from [`crate::Model::table`].
 pub struct Table<M, O> {
+    info: ModelInfo,
+    /// A hash of the model identifier, which tags the model's instances.
+    identifier_hash: u64,
     variables: Vec<Variable>,
     access: Vec<Access<M, O>>,
 }
@@ -98,6 +103,7 @@ pub struct Table<M, O> {
 impl<M, O> std::fmt::Debug for Table<M, O> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Table")
+            .field("info", &self.info)
             .field("variables", &self.variables)
             .finish_non_exhaustive()
     }
@@ -114,20 +120,26 @@ fn boxed_get<M, T>(get: impl Fn(&M) -> T + Send + Sync + 'static) -> Get<M, T> {
     Box::new(move |m: &mut M| Ok(get(m)))
 }
 
-impl<M: 'static, O: 'static> Default for Table<M, O> {
-    fn default() -> Self {
-        Self::new()
-    }
-}
-
 impl<M: 'static, O: 'static> Table<M, O> {
-    /// An empty table; each method below appends one variable, whose value reference is its
-    /// position.
-    pub fn new() -> Self {
+    /// The table of a model with these attributes, without variables yet; each method below
+    /// appends one variable, whose value reference is its position.
+    pub fn new(info: ModelInfo) -> Self {
         Table {
+            info,
+            identifier_hash: fnv1a_128(info.identifier.as_bytes()) as u64,
             variables: Vec::new(),
             access: Vec::new(),
         }
+    }
+
+    /// The model's attributes.
+    pub fn info(&self) -> &ModelInfo {
+        &self.info
+    }
+
+    /// A hash of the model identifier.
+    pub(crate) fn identifier_hash(&self) -> u64 {
+        self.identifier_hash
     }
 
     fn push(&mut self, mut variable: Variable, access: Access<M, O>) -> &mut Self {

@@ -12,7 +12,7 @@ use crate::variables::{BaseType, Causality, Enumeration, Initial, Type, Variabil
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("invalid FMI variable table or model info of '{model_identifier}':\n  - {}", .problems.join("\n  - "))]
 pub struct TableError {
-    /// `Model::MODEL_IDENTIFIER`
+    /// `ModelInfo::identifier`
     pub model_identifier: &'static str,
     /// One sentence per problem.
     pub problems: Vec<String>,
@@ -21,13 +21,9 @@ pub struct TableError {
 /// Checks a model's table and info against the FMI 2.0 rules (see the module docs) and this
 /// layer's own (unique value references, declared units, outputs depending on inputs only, C
 /// identifier as model identifier, text without control characters).
-pub fn validate_table(
-    model_identifier: &'static str,
-    info: &ModelInfo,
-    variables: &[Variable],
-) -> Result<(), TableError> {
+pub fn validate_table(info: &ModelInfo, variables: &[Variable]) -> Result<(), TableError> {
     let mut problems = Vec::new();
-    check_info(model_identifier, info, &mut problems);
+    check_info(info, &mut problems);
     let mut names = HashSet::new();
     let mut references = HashSet::new();
     for v in variables {
@@ -48,7 +44,7 @@ pub fn validate_table(
         Ok(())
     } else {
         Err(TableError {
-            model_identifier,
+            model_identifier: info.identifier,
             problems,
         })
     }
@@ -60,7 +56,8 @@ fn check_text(what: &str, text: &str, problems: &mut Vec<String>) {
     }
 }
 
-fn check_info(model_identifier: &str, info: &ModelInfo, problems: &mut Vec<String>) {
+fn check_info(info: &ModelInfo, problems: &mut Vec<String>) {
+    let model_identifier = info.identifier;
     let mut chars = model_identifier.chars();
     let is_c_identifier = chars
         .next()
@@ -71,7 +68,6 @@ fn check_info(model_identifier: &str, info: &ModelInfo, problems: &mut Vec<Strin
             "model identifier {model_identifier:?} is not a C identifier"
         ));
     }
-    check_text("model name", info.model_name, problems);
     check_text("model description", info.description, problems);
     check_text("model version", info.version, problems);
     let experiment = &info.default_experiment;
