@@ -188,6 +188,11 @@ pub fn package_fmu(
             documentation(model_identifier, &platforms).as_bytes(),
             0o644,
         )?;
+        // Every FMU embeds data derived from the benchmark's MIT-licensed files (data/LICENSE).
+        let licence = repo.join("data/LICENSE");
+        let licence =
+            std::fs::read(&licence).with_context(|| format!("reading {}", licence.display()))?;
+        add("documentation/licenses/benchmark-data.txt", &licence, 0o644)?;
         for (name, bytes) in resources(model_identifier, repo)? {
             add(&format!("resources/{name}"), &bytes, 0o644)?;
         }

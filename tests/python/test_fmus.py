@@ -362,6 +362,8 @@ def test_zip_layout(fmus, mds, kind):
         assert "modelDescription.xml" in names, names
         assert f"binaries/linux64/{ident}.so" in names, names
         assert "documentation/index.html" in names, names
+        # the benchmark data's MIT notice goes with every FMU (each embeds data derived from it)
+        assert z.read("documentation/licenses/benchmark-data.txt") == (REPO / "data" / "LICENSE").read_bytes()
         # binaries/win64 is there when scripts/win64/build.sh ran (checked in test_windows.py)
         platforms = {f"binaries/linux64/{ident}.so", f"binaries/win64/{ident}.dll"}
         assert not [n for n in names if n.startswith("binaries/") and n not in platforms
