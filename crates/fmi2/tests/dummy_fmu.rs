@@ -1,90 +1,41 @@
 //! The export layer driven through its C ABI, as a C host would: a small dummy model is exported
 //! with `export_fmi2!` in this test binary, and the tests call the `fmi2*` functions directly.
 //!
-//! The model: y_{k+1} = a y_k + b u_k (held when `hold` is true), y_0 = `y_start`, outputs y,
-//! w = y + u (direct feedthrough of u), the number of steps and a summary string; dc_gain =
-//! b / (1 - a) is a calculated parameter; the enumeration `fault` makes the next step discard,
-//! fail or panic.
+//! The model (common/mod.rs's first-order system with a Real input gain b): y_{k+1} = a y_k + b u_k
+//! (held when `hold` is true), y_0 = `y_start`, outputs y, w = y + u (direct feedthrough of u), the
+//! number of steps and a summary string; dc_gain = b / (1 - a) is a calculated parameter; the
+//! enumeration `fault` makes the next step discard, fail or panic.
 //!
-//! The test logger: the FMI logger is C-variadic, and stable Rust cannot define a variadic
-//! function. The layer always calls it as `logger(env, name, status, category, "%s", message)`,
-//! and on x86_64 System V (and AArch64 Linux) a variadic call passes its first variadic argument
-//! exactly where a non-variadic sixth pointer argument is expected, so a non-variadic
-//! `extern "C" fn` with six parameters, transmuted to the variadic pointer type, receives it.
-//! That is what [`test_logger`] is; it also records the format so the tests can check it is "%s".
+//! The test logger (a non-variadic 6-argument function as the variadic FMI logger, which also
+//! records the format so the tests can check it is "%s") is explained in common/mod.rs.
 
 // This harness is an FMU importer: it calls the exported C functions directly, each with a
 // component it instantiated and buffers of the stated lengths, as the FMI 2.0 standard requires.
 // A `// SAFETY:` line on each of those calls would repeat this sentence.
 #![allow(clippy::undocumented_unsafe_blocks)]
 
-use std::ffi::{CStr, CString, c_char, c_void};
-use std::ptr::{null, null_mut};
-use std::sync::{LazyLock, Mutex};
+mod common;
 
+use std::ffi::{CStr, CString};
+use std::ptr::{null, null_mut};
+use std::sync::LazyLock;
+
+use common::{
+    Entry, FAULT_DISCARD, FAULT_ERROR, FAULT_NONE, FAULT_PANIC, FirstOrder, Log, Outputs, text,
+};
 use marths_fmi2::ffi::{
-    CallbackFunctions, CallbackLogger, Component, FALSE, FmiString, FmuStatePointer, Status, TRUE,
-    status_kind,
+    CallbackFunctions, Component, FALSE, FmiString, FmuStatePointer, Status, TRUE, status_kind,
 };
 use marths_fmi2::{
-    Context, DefaultExperiment, EnumItem, Enumeration, Model, ModelInfo, SampleTime, StateReader,
-    StateWriter, StepError, StepSizes, Table, Type, Variable,
+    Context, Model, ModelInfo, SampleTime, StateReader, StateWriter, StepError, Table, Type,
+    Variable, store,
 };
 
 // ---------------------------------------------------------------------------------------------
 // The dummy model
 
-const A: u32 = 0;
-const B: u32 = 1;
-const Y_START: u32 = 2;
-const LABEL: u32 = 3;
-const FAULT: u32 = 4;
-const U: u32 = 5;
-const HOLD: u32 = 6;
-const Y: u32 = 7;
-const W: u32 = 8;
-const STEPS: u32 = 9;
-const SUMMARY: u32 = 10;
-const DC_GAIN: u32 = 11;
-const RESOURCE_DIR: u32 = 12;
-
-const FAULT_NONE: i32 = 0;
-const FAULT_DISCARD: i32 = 1;
-const FAULT_ERROR: i32 = 2;
-const FAULT_PANIC: i32 = 3;
-
-static FAULT_TYPE: Enumeration = Enumeration {
-    name: "Fault",
-    description: "what the next step does",
-    items: &[
-        EnumItem {
-            name: "none",
-            value: FAULT_NONE,
-            description: "step normally",
-        },
-        EnumItem {
-            name: "discard",
-            value: FAULT_DISCARD,
-            description: "return Discard",
-        },
-        EnumItem {
-            name: "error",
-            value: FAULT_ERROR,
-            description: "return Error",
-        },
-        EnumItem {
-            name: "panic",
-            value: FAULT_PANIC,
-            description: "panic",
-        },
-    ],
-};
-
-/// What one evaluation of the dummy yields.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-struct DummyOutputs {
-    y: f64,
-    w: f64,
+common::value_references! {
+    A B Y_START LABEL FAULT U HOLD Y W STEPS SUMMARY DC_GAIN RESOURCE_DIR
 }
 
 /// The dummy's table for any model `M` that holds a [`Dummy`] (reached through `inner`), so that
@@ -93,27 +44,23 @@ fn dummy_table<M: 'static>(
     inner: fn(&M) -> &Dummy,
     inner_mut: fn(&mut M) -> &mut Dummy,
     b_read: fn(f64) -> f64,
-) -> Table<M, DummyOutputs> {
-    let mut t = Table::<M, DummyOutputs>::new();
+) -> Table<M, Outputs> {
+    let mut t = Table::<M, Outputs>::new();
     t.real(
         Variable::parameter("a", Type::real(0.5).min(-0.99).max(0.99))
             .tunable()
             .description("pole"),
-        move |m| inner(m).a,
-        move |m, x| {
-            inner_mut(m).a = x;
-            Ok(())
-        },
+        move |m| inner(m).first.a,
+        move |m, x| store(&mut inner_mut(m).first.a, x),
     )
     .real(
         Variable::parameter("b", Type::real(2.0)).description("input gain"),
-        move |m| b_read(inner(m).b),
+        move |m| b_read(inner(m).first.gain),
         move |m, x| {
             if x == 0.0 {
                 return Err("b = 0 disconnects the input; use b != 0".into());
             }
-            inner_mut(m).b = x;
-            Ok(())
+            store(&mut inner_mut(m).first.gain, x)
         },
     )
     .real(
@@ -122,43 +69,18 @@ fn dummy_table<M: 'static>(
         move |m, x| {
             let d = inner_mut(m);
             d.y_start = x;
-            d.y = x;
+            d.first.y = x;
             Ok(())
         },
-    )
-    .string(
-        Variable::parameter("label", Type::string("dummy")),
-        move |m| inner(m).label.clone(),
-        move |m, x| {
-            inner_mut(m).label = x.to_owned();
-            Ok(())
-        },
-    )
-    .integer(
-        Variable::parameter("fault", Type::enumeration(&FAULT_TYPE, FAULT_NONE)).tunable(),
-        move |m| inner(m).fault,
-        move |m, x| {
-            inner_mut(m).fault = x;
-            Ok(())
-        },
-    )
-    .real(
-        Variable::input("u", Type::real(0.0).unit("mm")),
-        move |m| inner(m).u,
-        move |m, x| {
-            inner_mut(m).u = x;
-            Ok(())
-        },
-    )
-    .boolean(
-        Variable::input("hold", Type::boolean(false)),
-        move |m| inner(m).hold,
-        move |m, x| {
-            inner_mut(m).hold = x;
-            Ok(())
-        },
-    )
-    .output(
+    );
+    common::declare_label_fault_and_inputs(
+        &mut t,
+        "dummy",
+        Some("mm"),
+        move |m| &inner(m).first,
+        move |m| &mut inner_mut(m).first,
+    );
+    t.output(
         Variable::output("y", Type::REAL.unit("mm")).description("state"),
         |o| o.y,
     )
@@ -169,17 +91,17 @@ fn dummy_table<M: 'static>(
         |o| o.w,
     )
     .integer_computed(Variable::output("steps", Type::INTEGER), move |m| {
-        Ok(inner(m).steps)
+        Ok(inner(m).first.steps)
     })
     .string_computed(Variable::output("summary", Type::STRING), move |m| {
-        let d = inner(m);
+        let d = &inner(m).first;
         Ok(format!("{}: {} steps", d.label, d.steps))
     })
     .real_computed(
         Variable::calculated_parameter("dc_gain", Type::REAL).tunable(),
         move |m| {
-            let d = inner(m);
-            Ok(d.b / (1.0 - d.a))
+            let d = &inner(m).first;
+            Ok(d.gain / (1.0 - d.a))
         },
     )
     .string_computed(
@@ -189,54 +111,29 @@ fn dummy_table<M: 'static>(
     t
 }
 
-static TABLE: LazyLock<Table<Dummy, DummyOutputs>> =
-    LazyLock::new(|| dummy_table(|d| d, |d| d, |b| b));
+static TABLE: LazyLock<Table<Dummy, Outputs>> = LazyLock::new(|| dummy_table(|d| d, |d| d, |b| b));
 
 #[derive(Clone, Debug, PartialEq)]
 struct Dummy {
-    a: f64,
-    b: f64,
+    /// a, the input gain b, label, fault, u, hold, y and the steps.
+    first: FirstOrder<f64>,
     y_start: f64,
-    label: String,
-    fault: i32,
-    u: f64,
-    hold: bool,
-    y: f64,
-    steps: i32,
     resource_dir: String,
-}
-
-impl Dummy {
-    fn outputs(&self) -> DummyOutputs {
-        DummyOutputs {
-            y: self.y,
-            w: self.y + self.u,
-        }
-    }
 }
 
 impl Model for Dummy {
     const MODEL_IDENTIFIER: &'static str = "dummy";
-    type Outputs = DummyOutputs;
+    type Outputs = Outputs;
 
     fn model_info() -> ModelInfo {
-        ModelInfo {
-            model_name: "dummy",
-            description: "discrete first-order system for testing the FMI layer",
-            version: "1.0",
-            default_experiment: DefaultExperiment {
-                start_time: 0.0,
-                stop_time: Some(10.0),
-                tolerance: None,
-                step_size: Some(0.1),
-            },
-            steps: StepSizes::Any,
-            extra_units: &[],
-            documentation: "",
-        }
+        common::model_info(
+            "dummy",
+            "discrete first-order system for testing the FMI layer",
+            Some(10.0),
+        )
     }
 
-    fn table() -> &'static Table<Self, DummyOutputs> {
+    fn table() -> &'static Table<Self, Outputs> {
         &TABLE
     }
 
@@ -246,76 +143,53 @@ impl Model for Dummy {
             .map(|d| d.display().to_string())
             .unwrap_or_default();
         // Deliberately not the table's start values: the layer sets those.
-        Ok(Dummy {
+        let first = FirstOrder {
             a: 0.0,
-            b: 0.0,
-            y_start: 0.0,
+            gain: 0.0,
             label: String::new(),
             fault: -1,
             u: 0.0,
             hold: true,
             y: 0.0,
             steps: 0,
+        };
+        Ok(Dummy {
+            first,
+            y_start: 0.0,
             resource_dir,
         })
     }
 
-    fn evaluate(&mut self) -> Result<DummyOutputs, String> {
-        Ok(self.outputs())
+    fn evaluate(&mut self) -> Result<Outputs, String> {
+        Ok(self.first.outputs())
     }
 
     fn sample_time(&self) -> SampleTime {
-        SampleTime {
-            seconds: 0.1,
-            parameter: "none",
-        }
+        common::SAMPLE_TIME
     }
 
     fn exit_initialization_mode(&mut self, ctx: &Context) -> Result<(), String> {
-        if self.label.is_empty() {
-            return Err("label must not be empty".into());
+        self.first.check_label()?;
+        let b = self.first.gain;
+        if b.abs() > 100.0 {
+            ctx.log_warning(&format!("b = {b} is unusually large (100% sure?)"));
         }
-        if self.b.abs() > 100.0 {
-            ctx.log_warning(&format!("b = {} is unusually large (100% sure?)", self.b));
-        }
-        self.y = self.y_start;
+        self.first.y = self.y_start;
         Ok(())
     }
 
     fn do_step(&mut self, _t: f64, _h: f64, _ctx: &Context) -> Result<(), StepError> {
-        match self.fault {
-            FAULT_DISCARD => return Err(StepError::Discard("fault = discard".into())),
-            FAULT_ERROR => return Err(StepError::Error("fault = error".into())),
-            FAULT_PANIC => panic!("fault = panic"),
-            _ => {}
-        }
-        if !self.hold {
-            self.y = self.a * self.y + self.b * self.u;
-        }
-        self.steps += 1;
-        Ok(())
+        self.first.do_step()
     }
 
     fn serialize(&self, w: &mut StateWriter) {
-        for x in [self.a, self.b, self.y_start, self.u, self.y] {
-            w.write_f64(x);
-        }
-        w.write_str(&self.label);
-        w.write_i32(self.fault);
-        w.write_bool(self.hold);
-        w.write_i32(self.steps);
+        self.first.serialize(w);
+        w.write_f64(self.y_start);
     }
 
     fn deserialize(&mut self, r: &mut StateReader<'_>) -> Result<(), String> {
-        self.a = r.read_f64()?;
-        self.b = r.read_f64()?;
+        self.first.deserialize(r)?;
         self.y_start = r.read_f64()?;
-        self.u = r.read_f64()?;
-        self.y = r.read_f64()?;
-        self.label = r.read_string()?;
-        self.fault = r.read_i32()?;
-        self.hold = r.read_bool()?;
-        self.steps = r.read_i32()?;
         Ok(())
     }
 }
@@ -324,57 +198,6 @@ marths_fmi2::export_fmi2!(Dummy);
 
 // ---------------------------------------------------------------------------------------------
 // A C-like host
-
-#[derive(Clone, Debug)]
-struct Entry {
-    instance: String,
-    status: Status,
-    category: String,
-    format: String,
-    message: String,
-}
-
-/// What the logger received; the host's `componentEnvironment` points to it.
-#[derive(Default)]
-struct Log(Mutex<Vec<Entry>>);
-
-unsafe fn text(s: *const c_char) -> String {
-    if s.is_null() {
-        "<NULL>".into()
-    } else {
-        unsafe { CStr::from_ptr(s) }.to_string_lossy().into_owned()
-    }
-}
-
-/// See the file's docs for why this non-variadic function can serve as the variadic logger.
-extern "C" fn test_logger(
-    env: *mut c_void,
-    instance: *const c_char,
-    status: Status,
-    category: *const c_char,
-    format: *const c_char,
-    message: *const c_char,
-) {
-    let log = unsafe { &*env.cast::<Log>() };
-    let entry = unsafe {
-        Entry {
-            instance: text(instance),
-            status,
-            category: text(category),
-            format: text(format),
-            message: text(message),
-        }
-    };
-    log.0.lock().unwrap().push(entry);
-}
-
-type SixArgumentLogger =
-    extern "C" fn(*mut c_void, *const c_char, Status, *const c_char, *const c_char, *const c_char);
-
-fn logger() -> CallbackLogger {
-    // SAFETY: see the file's docs.
-    unsafe { std::mem::transmute::<SixArgumentLogger, CallbackLogger>(test_logger) }
-}
 
 struct Host {
     log: Box<Log>,
@@ -388,13 +211,7 @@ impl Host {
     }
 
     fn callbacks(&self) -> CallbackFunctions {
-        CallbackFunctions {
-            logger: Some(logger()),
-            allocate_memory: None,
-            free_memory: None,
-            step_finished: None,
-            component_environment: (&*self.log as *const Log).cast_mut().cast(),
-        }
+        common::callbacks(&self.log)
     }
 
     /// Instantiates with a callback struct and strings that are freed right after the call, as
@@ -407,22 +224,7 @@ impl Host {
         resources: Option<&str>,
         logging_on: bool,
     ) -> Option<Fmu> {
-        let callbacks = Box::new(self.callbacks());
-        let name = CString::new(name).unwrap();
-        let guid = CString::new(guid).unwrap();
-        let resources = resources.map(|r| CString::new(r).unwrap());
-        let c = unsafe {
-            fmi2Instantiate(
-                name.as_ptr(),
-                fmu_type,
-                guid.as_ptr(),
-                resources.as_ref().map_or(null(), |r| r.as_ptr()),
-                &*callbacks,
-                FALSE,
-                if logging_on { TRUE } else { FALSE },
-            )
-        };
-        drop((callbacks, name, guid, resources));
+        let c = common::instantiate(&self.log, name, fmu_type, guid, resources, logging_on);
         (!c.is_null()).then_some(Fmu { c })
     }
 
@@ -437,8 +239,15 @@ impl Host {
         .expect("instantiated")
     }
 
+    /// An instance in StepComplete with the default experiment.
+    fn initialized(&self, name: &str) -> Fmu {
+        let fmu = self.instantiate(name);
+        fmu.initialize();
+        fmu
+    }
+
     fn take(&self) -> Vec<Entry> {
-        std::mem::take(&mut *self.log.0.lock().unwrap())
+        std::mem::take(&mut *self.log.entries())
     }
 
     /// Asserts that a message with `status` containing every one of `words` was logged since the
@@ -453,6 +262,13 @@ impl Host {
         );
     }
 
+    /// Asserts that `status` is Error and that an Error message containing every one of `words`
+    /// was logged since the last take, and clears the log.
+    fn assert_error(&self, status: Status, words: &[&str]) {
+        assert_eq!(status, Status::Error, "{words:?}");
+        self.assert_logged(Status::Error, words);
+    }
+
     /// Asserts that nothing with status Warning or worse was logged, and clears the log.
     fn assert_no_problem(&self) {
         let entries = self.take();
@@ -464,6 +280,9 @@ impl Host {
 fn guid() -> String {
     marths_fmi2::guid::<Dummy>().unwrap()
 }
+
+/// One of the fmi2Get* functions, for values of C type `T`.
+type Getter<T> = unsafe extern "C" fn(Component, *const u32, usize, *mut T) -> Status;
 
 /// An instance; freed on drop.
 struct Fmu {
@@ -507,39 +326,36 @@ impl Fmu {
     fn set_real(&self, vr: u32, value: f64) -> Status {
         unsafe { fmi2SetReal(self.c, &vr, 1, &value) }
     }
-    fn get_real(&self, vr: u32) -> (Status, f64) {
-        let mut value = f64::NAN;
-        let status = unsafe { fmi2GetReal(self.c, &vr, 1, &mut value) };
+    /// The value of `vr` through `get`, one of the fmi2Get* functions, with the status it returned;
+    /// `value` where it wrote nothing.
+    fn get<T>(&self, get: Getter<T>, vr: u32, mut value: T) -> (Status, T) {
+        let status = unsafe { get(self.c, &vr, 1, &mut value) };
         (status, value)
     }
-    fn real(&self, vr: u32) -> f64 {
-        let (status, value) = self.get_real(vr);
-        assert_eq!(status, Status::Ok, "fmi2GetReal({vr})");
+    /// The value of `vr` through `get` (named `name`), which must succeed.
+    fn value<T>(&self, get: Getter<T>, name: &str, vr: u32, unwritten: T) -> T {
+        let (status, value) = self.get(get, vr, unwritten);
+        assert_eq!(status, Status::Ok, "{name}({vr})");
         value
+    }
+    fn get_real(&self, vr: u32) -> (Status, f64) {
+        self.get(fmi2GetReal, vr, f64::NAN)
+    }
+    fn real(&self, vr: u32) -> f64 {
+        self.value(fmi2GetReal, "fmi2GetReal", vr, f64::NAN)
     }
     fn set_integer(&self, vr: u32, value: i32) -> Status {
         unsafe { fmi2SetInteger(self.c, &vr, 1, &value) }
     }
     fn integer(&self, vr: u32) -> i32 {
-        let mut value = -99;
-        assert_eq!(
-            unsafe { fmi2GetInteger(self.c, &vr, 1, &mut value) },
-            Status::Ok,
-            "fmi2GetInteger({vr})"
-        );
-        value
+        self.value(fmi2GetInteger, "fmi2GetInteger", vr, -99)
     }
     fn set_boolean(&self, vr: u32, value: bool) -> Status {
         let value = if value { TRUE } else { FALSE };
         unsafe { fmi2SetBoolean(self.c, &vr, 1, &value) }
     }
     fn boolean(&self, vr: u32) -> bool {
-        let mut value = -1;
-        assert_eq!(
-            unsafe { fmi2GetBoolean(self.c, &vr, 1, &mut value) },
-            Status::Ok,
-            "fmi2GetBoolean({vr})"
-        );
+        let value = self.value(fmi2GetBoolean, "fmi2GetBoolean", vr, -1);
         assert!(value == TRUE || value == FALSE);
         value == TRUE
     }
@@ -549,12 +365,7 @@ impl Fmu {
         unsafe { fmi2SetString(self.c, &vr, 1, &pointer) }
     }
     fn string(&self, vr: u32) -> String {
-        let mut value: FmiString = null();
-        assert_eq!(
-            unsafe { fmi2GetString(self.c, &vr, 1, &mut value) },
-            Status::Ok,
-            "fmi2GetString({vr})"
-        );
+        let value = self.value(fmi2GetString, "fmi2GetString", vr, null());
         unsafe { text(value) }
     }
     fn get_state(&self) -> FmuStatePointer {
@@ -671,8 +482,7 @@ fn start_values_come_from_the_table_and_reset_restores_them() {
 
     assert_eq!(fmu.reset(), Status::Ok);
     // Back in Instantiated: reading is not allowed, time is 0 again.
-    assert_eq!(fmu.get_real(A).0, Status::Error);
-    host.assert_logged(Status::Error, &["fmi2GetReal", "Instantiated"]);
+    host.assert_error(fmu.get_real(A).0, &["fmi2GetReal", "Instantiated"]);
     check_start_values();
     assert_eq!(fmu.exit(), Status::Ok);
     assert_eq!(fmu.integer(STEPS), 0);
@@ -685,72 +495,62 @@ fn calls_in_the_wrong_state_are_errors_that_name_function_and_state() {
     let host = Host::new();
     let fmu = host.instantiate("states");
     let mut state: FmuStatePointer = null_mut();
-    let mut t = 0.0;
     let mut terminated = FALSE;
-    let expect_error = |function: &str, state: &str, status: Status| {
-        assert_eq!(status, Status::Error, "{function}");
-        host.assert_logged(Status::Error, &[function, state]);
+    // fmi2<function>, with fmi2DoStep at the communication point `now`.
+    let call = |function: &str, now: f64| match function {
+        "GetReal" => fmu.get_real(A).0,
+        "SetReal" => fmu.set_real(U, 1.0),
+        "SetupExperiment" => fmu.setup(0.0, None),
+        "EnterInitializationMode" => fmu.enter(),
+        "ExitInitializationMode" => fmu.exit(),
+        "DoStep" => fmu.step(now, 0.1),
+        "Terminate" => fmu.terminate(),
+        "GetRealStatus" => {
+            let mut t = 0.0;
+            unsafe { fmi2GetRealStatus(fmu.c, status_kind::LAST_SUCCESSFUL_TIME, &mut t) }
+        }
+        _ => unreachable!("{function}"),
+    };
+    // Each of `functions` (separated by spaces) is an error in `state` that names the function
+    // and the state.
+    let refused_in = |state: &str, now: f64, functions: &str| {
+        for function in functions.split_whitespace() {
+            let words = [format!("fmi2{function}"), format!("state {state}")];
+            host.assert_error(call(function, now), &words.each_ref().map(String::as_str));
+        }
     };
 
-    // Instantiated
-    expect_error("fmi2GetReal", "state Instantiated", fmu.get_real(A).0);
-    expect_error(
-        "fmi2ExitInitializationMode",
-        "state Instantiated",
-        fmu.exit(),
+    refused_in(
+        "Instantiated",
+        0.0,
+        "GetReal ExitInitializationMode DoStep Terminate GetRealStatus",
     );
-    expect_error("fmi2DoStep", "state Instantiated", fmu.step(0.0, 0.1));
-    expect_error("fmi2Terminate", "state Instantiated", fmu.terminate());
-    expect_error("fmi2GetRealStatus", "state Instantiated", unsafe {
-        fmi2GetRealStatus(fmu.c, status_kind::LAST_SUCCESSFUL_TIME, &mut t)
-    });
     // Outputs and calculated parameters are never settable, whatever the state.
-    assert_eq!(fmu.set_real(Y, 1.0), Status::Error);
-    host.assert_logged(Status::Error, &["fmi2SetReal", "'y'", "output"]);
-    assert_eq!(fmu.set_real(DC_GAIN, 1.0), Status::Error);
-    host.assert_logged(Status::Error, &["'dc_gain'", "calculated"]);
+    host.assert_error(fmu.set_real(Y, 1.0), &["fmi2SetReal", "'y'", "output"]);
+    host.assert_error(fmu.set_real(DC_GAIN, 1.0), &["'dc_gain'", "calculated"]);
     // The instance is still usable.
     assert_eq!(fmu.setup(0.0, None), Status::Ok);
     assert_eq!(fmu.enter(), Status::Ok);
 
-    expect_error(
-        "fmi2SetupExperiment",
-        "state InitializationMode",
-        fmu.setup(0.0, None),
+    refused_in(
+        "InitializationMode",
+        0.0,
+        "SetupExperiment EnterInitializationMode DoStep Terminate",
     );
-    expect_error(
-        "fmi2EnterInitializationMode",
-        "state InitializationMode",
-        fmu.enter(),
-    );
-    expect_error("fmi2DoStep", "state InitializationMode", fmu.step(0.0, 0.1));
-    expect_error("fmi2Terminate", "state InitializationMode", fmu.terminate());
     assert_eq!(fmu.set_real(B, 4.0), Status::Ok);
     assert_eq!(fmu.exit(), Status::Ok);
 
     // StepComplete: fixed parameters are frozen, tunable ones and inputs are not.
-    expect_error(
-        "fmi2SetupExperiment",
-        "state StepComplete",
-        fmu.setup(0.0, None),
+    refused_in(
+        "StepComplete",
+        0.0,
+        "SetupExperiment EnterInitializationMode ExitInitializationMode",
     );
-    expect_error(
-        "fmi2EnterInitializationMode",
-        "state StepComplete",
-        fmu.enter(),
-    );
-    expect_error(
-        "fmi2ExitInitializationMode",
-        "state StepComplete",
-        fmu.exit(),
-    );
-    assert_eq!(fmu.set_real(B, 5.0), Status::Error);
-    host.assert_logged(
-        Status::Error,
+    host.assert_error(
+        fmu.set_real(B, 5.0),
         &["fmi2SetReal", "'b'", "StepComplete", "tunable"],
     );
-    assert_eq!(fmu.set_string(LABEL, "late"), Status::Error);
-    host.assert_logged(Status::Error, &["fmi2SetString", "'label'"]);
+    host.assert_error(fmu.set_string(LABEL, "late"), &["fmi2SetString", "'label'"]);
     assert_eq!(fmu.set_real(A, 0.75), Status::Ok);
     assert_eq!(fmu.set_integer(FAULT, FAULT_NONE), Status::Ok);
     assert_eq!(fmu.real(B), 4.0);
@@ -759,10 +559,11 @@ fn calls_in_the_wrong_state_are_errors_that_name_function_and_state() {
 
     // Terminated
     assert_eq!(fmu.terminate(), Status::Ok);
-    expect_error("fmi2DoStep", "state Terminated", fmu.step(0.1, 0.1));
-    expect_error("fmi2SetReal", "state Terminated", fmu.set_real(U, 1.0));
-    expect_error("fmi2Terminate", "state Terminated", fmu.terminate());
-    expect_error("fmi2ExitInitializationMode", "state Terminated", fmu.exit());
+    refused_in(
+        "Terminated",
+        0.1,
+        "DoStep SetReal Terminate ExitInitializationMode",
+    );
     assert_eq!(
         unsafe { fmi2GetBooleanStatus(fmu.c, status_kind::TERMINATED, &mut terminated) },
         Status::Ok
@@ -779,22 +580,20 @@ fn calls_in_the_wrong_state_are_errors_that_name_function_and_state() {
 fn bad_value_references_types_and_values_are_errors_with_names() {
     let host = Host::new();
     let fmu = host.instantiate("values");
-    assert_eq!(fmu.set_real(999, 1.0), Status::Error);
-    host.assert_logged(
-        Status::Error,
+    host.assert_error(
+        fmu.set_real(999, 1.0),
         &["fmi2SetReal", "unknown value reference 999"],
     );
-    assert_eq!(fmu.set_real(FAULT, 1.0), Status::Error);
-    host.assert_logged(Status::Error, &["'fault'", "Integer", "not Real"]);
+    host.assert_error(
+        fmu.set_real(FAULT, 1.0),
+        &["'fault'", "Integer", "not Real"],
+    );
     for bad in [f64::NAN, f64::INFINITY] {
-        assert_eq!(fmu.set_real(U, bad), Status::Error);
-        host.assert_logged(Status::Error, &["'u'", "finite"]);
+        host.assert_error(fmu.set_real(U, bad), &["'u'", "finite"]);
     }
-    assert_eq!(fmu.set_real(A, 1.5), Status::Error);
-    host.assert_logged(Status::Error, &["'a'", "1.5", "maximum 0.99"]);
-    assert_eq!(fmu.set_integer(FAULT, 7), Status::Error);
-    host.assert_logged(
-        Status::Error,
+    host.assert_error(fmu.set_real(A, 1.5), &["'a'", "1.5", "maximum 0.99"]);
+    host.assert_error(
+        fmu.set_integer(FAULT, 7),
         &[
             "'fault'",
             "7",
@@ -803,8 +602,10 @@ fn bad_value_references_types_and_values_are_errors_with_names() {
         ],
     );
     // The model's own check, with its own message.
-    assert_eq!(fmu.set_real(B, 0.0), Status::Error);
-    host.assert_logged(Status::Error, &["'b'", "b = 0 disconnects the input"]);
+    host.assert_error(
+        fmu.set_real(B, 0.0),
+        &["'b'", "b = 0 disconnects the input"],
+    );
     // Nothing of a rejected multi-value call is applied when the layer finds the problem.
     let vrs = [U, A];
     let values = [3.0, 2.0];
@@ -816,14 +617,12 @@ fn bad_value_references_types_and_values_are_errors_with_names() {
 
     fmu.initialize();
     assert_eq!(fmu.real(U), 0.0);
-    assert_eq!(fmu.get_real(12345).0, Status::Error);
-    host.assert_logged(Status::Error, &["fmi2GetReal", "12345"]);
+    host.assert_error(fmu.get_real(12345).0, &["fmi2GetReal", "12345"]);
     let mut value = 0;
-    assert_eq!(
+    host.assert_error(
         unsafe { fmi2GetInteger(fmu.c, &Y, 1, &mut value) },
-        Status::Error
+        &["fmi2GetInteger", "'y'", "Real"],
     );
-    host.assert_logged(Status::Error, &["fmi2GetInteger", "'y'", "Real"]);
     // Several values in one call, strings included.
     let vrs = [LABEL, SUMMARY, RESOURCE_DIR];
     let mut strings = [null(); 3];
@@ -863,13 +662,13 @@ fn null_pointers_and_zero_lengths_never_crash() {
         Status::Error
     );
 
-    let fmu = host.instantiate("nulls");
-    fmu.initialize();
+    let fmu = host.initialized("nulls");
     unsafe {
-        assert_eq!(fmi2GetReal(fmu.c, null(), 1, &mut value), Status::Error);
-        host.assert_logged(Status::Error, &["fmi2GetReal", "vr is NULL"]);
-        assert_eq!(fmi2GetReal(fmu.c, &vr, 1, null_mut()), Status::Error);
-        host.assert_logged(Status::Error, &["value is NULL"]);
+        host.assert_error(
+            fmi2GetReal(fmu.c, null(), 1, &mut value),
+            &["fmi2GetReal", "vr is NULL"],
+        );
+        host.assert_error(fmi2GetReal(fmu.c, &vr, 1, null_mut()), &["value is NULL"]);
         assert_eq!(fmi2SetReal(fmu.c, &vr, 1, null()), Status::Error);
         assert_eq!(fmi2GetReal(fmu.c, null(), 0, null_mut()), Status::Ok);
         assert_eq!(fmi2SetString(fmu.c, null(), 0, null()), Status::Ok);
@@ -894,11 +693,10 @@ fn null_pointers_and_zero_lengths_never_crash() {
         );
         // A misaligned value array.
         let mut bytes = [0u8; 16];
-        assert_eq!(
+        host.assert_error(
             fmi2GetReal(fmu.c, &vr, 1, bytes.as_mut_ptr().add(1).cast()),
-            Status::Error
+            &["not aligned"],
         );
-        host.assert_logged(Status::Error, &["not aligned"]);
     }
     // Still alive and well.
     assert_eq!(fmu.run(0.0, 0.1, 1, |_| 1.0), vec![2.5]);
@@ -1003,8 +801,7 @@ fn instantiate_refuses_a_foreign_guid_and_model_exchange() {
 #[test]
 fn logger_gets_instance_name_category_and_percent_s() {
     let host = Host::new();
-    let fmu = host.instantiate("my instance");
-    fmu.initialize();
+    let fmu = host.initialized("my instance");
     let entries = host.take();
     assert!(
         entries.iter().any(|e| e.category == "logEvents"
@@ -1045,8 +842,7 @@ fn logger_gets_instance_name_category_and_percent_s() {
     );
     assert_eq!(fmu.terminate(), Status::Ok);
     assert!(host.take().is_empty());
-    assert_eq!(fmu.terminate(), Status::Error);
-    host.assert_logged(Status::Error, &["fmi2Terminate"]);
+    host.assert_error(fmu.terminate(), &["fmi2Terminate"]);
     let categories = [c"logEvents".as_ptr()];
     assert_eq!(
         unsafe { fmi2SetDebugLogging(fmu.c, TRUE, 1, categories.as_ptr()) },
@@ -1098,9 +894,8 @@ fn communication_points_are_compared_with_a_relative_tolerance() {
     // The master's point is the new base: 0.9999999999999999 + 0.1 = 1.0999999999999999, and 1.1 is fine too.
     assert_eq!(fmu.step(1.1, 0.1), Status::Ok);
     // A clearly wrong point, and bad step sizes, are rejected and change nothing.
-    assert_eq!(fmu.step(1.5, 0.1), Status::Error);
-    host.assert_logged(
-        Status::Error,
+    host.assert_error(
+        fmu.step(1.5, 0.1),
         &["fmi2DoStep", "currentCommunicationPoint 1.5", "1.2"],
     );
     assert_eq!(fmu.step(1.2 + 1e-6, 0.1), Status::Error);
@@ -1111,8 +906,7 @@ fn communication_points_are_compared_with_a_relative_tolerance() {
     }
     assert_eq!(fmu.step(f64::NAN, 0.1), Status::Error);
     // Beyond the stop time.
-    assert_eq!(fmu.step(1.2, 1.0), Status::Error);
-    host.assert_logged(Status::Error, &["stopTime 2"]);
+    host.assert_error(fmu.step(1.2, 1.0), &["stopTime 2"]);
     assert_eq!(fmu.integer(STEPS), 4);
     assert_eq!(fmu.step(1.2, 0.8), Status::Ok);
     let mut last = 0.0;
@@ -1156,19 +950,17 @@ fn fmu_state_round_trip_reproduces_the_trajectory_bit_for_bit() {
     let terminated = fmu.get_state();
     assert_eq!(fmu.reset(), Status::Ok);
     assert_eq!(unsafe { fmi2SetFMUstate(fmu.c, terminated) }, Status::Ok);
-    assert_eq!(fmu.step(0.8, 0.1), Status::Error);
-    host.assert_logged(Status::Error, &["fmi2DoStep", "state Terminated"]);
+    host.assert_error(fmu.step(0.8, 0.1), &["fmi2DoStep", "state Terminated"]);
     assert_eq!(unsafe { fmi2SetFMUstate(fmu.c, state) }, Status::Ok);
     assert_eq!(fmu.step(0.8, 0.1), Status::Ok);
     fmu.free_state(state);
     fmu.free_state(terminated);
     // Something that is not an FMU state is rejected.
     let mut not_a_state = [0u64; 8];
-    assert_eq!(
+    host.assert_error(
         unsafe { fmi2SetFMUstate(fmu.c, not_a_state.as_mut_ptr().cast()) },
-        Status::Error
+        &["fmi2SetFMUstate", "not one of this FMU's"],
     );
-    host.assert_logged(Status::Error, &["fmi2SetFMUstate", "not one of this FMU's"]);
 }
 
 #[test]
@@ -1204,39 +996,31 @@ fn serialized_state_restores_another_instance_and_bad_buffers_are_rejected() {
         assert_eq!((status, state), (Status::Error, null_mut()), "cut at {cut}");
     }
     host.assert_logged(Status::Error, &["fmi2DeSerializeFMUstate", "truncated"]);
-    assert_eq!(
+    host.assert_error(
         second
             .deserialize(b"<xml>not a state at all, but long enough</xml>")
             .0,
-        Status::Error
+        &["not a serialized FMU state"],
     );
-    host.assert_logged(Status::Error, &["not a serialized FMU state"]);
     let mut foreign = bytes.clone();
     let id_at = bytes.windows(5).position(|w| w == b"dummy").unwrap();
     foreign[id_at..id_at + 5].copy_from_slice(b"other");
-    assert_eq!(second.deserialize(&foreign).0, Status::Error);
-    host.assert_logged(Status::Error, &["belongs to FMU 'other'"]);
+    host.assert_error(second.deserialize(&foreign).0, &["belongs to FMU 'other'"]);
     let mut longer = bytes.clone();
     longer.push(0);
-    assert_eq!(second.deserialize(&longer).0, Status::Error);
-    host.assert_logged(Status::Error, &["1 bytes left over"]);
+    host.assert_error(second.deserialize(&longer).0, &["1 bytes left over"]);
     let mut other_guid = bytes.clone();
     let guid_at = bytes
         .windows(guid().len())
         .position(|w| w == guid().as_bytes())
         .unwrap();
     other_guid[guid_at + 1] ^= 1;
-    assert_eq!(second.deserialize(&other_guid).0, Status::Error);
-    host.assert_logged(Status::Error, &["another build"]);
+    host.assert_error(second.deserialize(&other_guid).0, &["another build"]);
 
     // A buffer that is too small.
     let mut small = vec![0u8; bytes.len() - 1];
-    assert_eq!(
+    host.assert_error(
         unsafe { fmi2SerializeFMUstate(first.c, state, small.as_mut_ptr().cast(), small.len()) },
-        Status::Error
-    );
-    host.assert_logged(
-        Status::Error,
         &["fmi2SerializeFMUstate", "fmi2SerializedFMUstateSize"],
     );
     first.free_state(state);
@@ -1312,8 +1096,7 @@ fn instances_run_concurrently_on_different_threads() {
 #[test]
 fn a_discarded_step_ends_the_run_and_a_failed_step_goes_to_step_failed() {
     let host = Host::new();
-    let fmu = host.instantiate("faults");
-    fmu.initialize();
+    let fmu = host.initialized("faults");
     assert_eq!(fmu.run(0.0, 0.5, 2, |_| 1.0), vec![2.5, 3.25]);
     let before = fmu.get_state();
     assert_eq!(fmu.set_integer(FAULT, FAULT_DISCARD), Status::Ok);
@@ -1330,27 +1113,23 @@ fn a_discarded_step_ends_the_run_and_a_failed_step_goes_to_step_failed() {
     );
     assert_eq!((terminated, last), (TRUE, 1.0));
     assert_eq!(fmu.real(Y), 3.25);
-    assert_eq!(fmu.step(1.0, 0.5), Status::Error);
-    host.assert_logged(Status::Error, &["fmi2DoStep", "state StepFailed"]);
+    host.assert_error(fmu.step(1.0, 0.5), &["fmi2DoStep", "state StepFailed"]);
     // Other status kinds are errors, not answers.
     let mut status = Status::Ok;
-    assert_eq!(
+    host.assert_error(
         unsafe { fmi2GetStatus(fmu.c, status_kind::DO_STEP_STATUS, &mut status) },
-        Status::Error
+        &["fmi2GetStatus", "fmi2DoStepStatus"],
     );
-    host.assert_logged(Status::Error, &["fmi2GetStatus", "fmi2DoStepStatus"]);
-    assert_eq!(
+    host.assert_error(
         unsafe { fmi2GetRealStatus(fmu.c, status_kind::TERMINATED, &mut last) },
-        Status::Error
+        &["fmi2Terminated is not a Real status"],
     );
-    host.assert_logged(Status::Error, &["fmi2Terminated is not a Real status"]);
 
     // Go back and fail for real this time.
     assert_eq!(unsafe { fmi2SetFMUstate(fmu.c, before) }, Status::Ok);
     assert_eq!(fmu.set_integer(FAULT, FAULT_ERROR), Status::Ok);
-    assert_eq!(fmu.step(1.0, 0.5), Status::Error);
-    host.assert_logged(
-        Status::Error,
+    host.assert_error(
+        fmu.step(1.0, 0.5),
         &["fmi2DoStep", "fault = error", "StepFailed"],
     );
     assert_eq!(
@@ -1369,17 +1148,15 @@ fn a_failing_exit_initialization_leaves_an_instance_that_can_be_reset() {
     let fmu = host.instantiate("exit");
     assert_eq!(fmu.set_string(LABEL, ""), Status::Ok);
     assert_eq!(fmu.enter(), Status::Ok);
-    assert_eq!(fmu.exit(), Status::Error);
-    host.assert_logged(
-        Status::Error,
+    host.assert_error(
+        fmu.exit(),
         &[
             "fmi2ExitInitializationMode",
             "label must not be empty",
             "fmi2Reset",
         ],
     );
-    assert_eq!(fmu.get_real(Y).0, Status::Error);
-    host.assert_logged(Status::Error, &["fmi2GetReal", "state Error"]);
+    host.assert_error(fmu.get_real(Y).0, &["fmi2GetReal", "state Error"]);
     assert_eq!(fmu.step(0.0, 0.1), Status::Error);
     assert_eq!(fmu.reset(), Status::Ok);
     fmu.initialize();
@@ -1390,17 +1167,12 @@ fn a_failing_exit_initialization_leaves_an_instance_that_can_be_reset() {
 #[test]
 fn a_panicking_model_returns_fatal_and_stays_fatal() {
     let host = Host::new();
-    let fmu = host.instantiate("panic");
-    fmu.initialize();
+    let fmu = host.initialized("panic");
     assert_eq!(fmu.set_integer(FAULT, FAULT_PANIC), Status::Ok);
     assert_eq!(fmu.step(0.0, 0.1), Status::Fatal);
     host.assert_logged(Status::Fatal, &["fmi2DoStep", "panicked", "fault = panic"]);
     let expect_error = |function: &str, status: Status| {
-        assert_eq!(status, Status::Error, "{function}");
-        host.assert_logged(
-            Status::Error,
-            &[function, "state Fatal", "free the instance"],
-        );
+        host.assert_error(status, &[function, "state Fatal", "free the instance"]);
     };
     expect_error("fmi2GetReal", fmu.get_real(Y).0);
     expect_error("fmi2Reset", fmu.reset());
@@ -1409,55 +1181,39 @@ fn a_panicking_model_returns_fatal_and_stays_fatal() {
         fmi2GetFMUstate(fmu.c, &mut null_mut())
     });
     // The other instances of the process are unaffected.
-    let other = host.instantiate("after panic");
-    other.initialize();
+    let other = host.initialized("after panic");
     assert_eq!(other.run(0.0, 0.1, 1, |_| 1.0), vec![2.5]);
 }
 
 #[test]
 fn unsupported_capabilities_log_and_return_error() {
     let host = Host::new();
-    let fmu = host.instantiate("unsupported");
-    fmu.initialize();
+    let fmu = host.initialized("unsupported");
     let (vr, order, mut value) = (Y, 1, 0.0);
     unsafe {
-        assert_eq!(
+        host.assert_error(
             fmi2GetDirectionalDerivative(fmu.c, &vr, 1, &U, 1, &1.0, &mut value),
-            Status::Error
-        );
-        host.assert_logged(
-            Status::Error,
             &["fmi2GetDirectionalDerivative", "not supported"],
         );
-        assert_eq!(
+        host.assert_error(
             fmi2SetRealInputDerivatives(fmu.c, &U, 1, &order, &1.0),
-            Status::Error
-        );
-        host.assert_logged(
-            Status::Error,
             &["fmi2SetRealInputDerivatives", "not supported"],
         );
-        assert_eq!(
+        host.assert_error(
             fmi2GetRealOutputDerivatives(fmu.c, &vr, 1, &order, &mut value),
-            Status::Error
-        );
-        host.assert_logged(
-            Status::Error,
             &["fmi2GetRealOutputDerivatives", "not supported"],
         );
-        assert_eq!(fmi2CancelStep(fmu.c), Status::Error);
-        host.assert_logged(Status::Error, &["fmi2CancelStep", "synchronously"]);
+        host.assert_error(fmi2CancelStep(fmu.c), &["fmi2CancelStep", "synchronously"]);
         let mut integer = 0;
         assert_eq!(
             fmi2GetIntegerStatus(fmu.c, status_kind::DO_STEP_STATUS, &mut integer),
             Status::Error
         );
         let mut string: FmiString = null();
-        assert_eq!(
+        host.assert_error(
             fmi2GetStringStatus(fmu.c, status_kind::PENDING_STATUS, &mut string),
-            Status::Error
+            &["fmi2GetStringStatus", "fmi2PendingStatus"],
         );
-        host.assert_logged(Status::Error, &["fmi2GetStringStatus", "fmi2PendingStatus"]);
         assert_eq!(CStr::from_ptr(fmi2GetVersion()), c"2.0");
         assert_eq!(CStr::from_ptr(fmi2GetTypesPlatform()), c"default");
     }
@@ -1668,7 +1424,7 @@ fn model_description_is_well_formed_and_numbered_from_the_table() {
 #[derive(Clone)]
 struct Extended(Dummy);
 
-static EXTENDED_TABLE: LazyLock<Table<Extended, DummyOutputs>> = LazyLock::new(|| {
+static EXTENDED_TABLE: LazyLock<Table<Extended, Outputs>> = LazyLock::new(|| {
     let mut t = dummy_table::<Extended>(|e| &e.0, |e| &mut e.0, |b| 2.0 * b);
     t.real_computed(
         Variable::output("y_mm2", Type::REAL.unit("mm2")).description("y squared"),
@@ -1679,17 +1435,17 @@ static EXTENDED_TABLE: LazyLock<Table<Extended, DummyOutputs>> = LazyLock::new(|
 
 impl Model for Extended {
     const MODEL_IDENTIFIER: &'static str = "dummy";
-    type Outputs = DummyOutputs;
+    type Outputs = Outputs;
     fn model_info() -> ModelInfo {
         Dummy::model_info()
     }
-    fn table() -> &'static Table<Self, DummyOutputs> {
+    fn table() -> &'static Table<Self, Outputs> {
         &EXTENDED_TABLE
     }
     fn instantiate(ctx: &Context) -> Result<Self, String> {
         Dummy::instantiate(ctx).map(Extended)
     }
-    fn evaluate(&mut self) -> Result<DummyOutputs, String> {
+    fn evaluate(&mut self) -> Result<Outputs, String> {
         self.0.evaluate()
     }
     fn sample_time(&self) -> SampleTime {

@@ -20,40 +20,34 @@
 //!
 //! `PROPTEST_CASES` sets the number of sequences (default 256, a few seconds); see
 //! docs/reliability.md for the long run. The logger trick (a non-variadic 6-argument function as
-//! the variadic logger) is explained in dummy_fmu.rs.
+//! the variadic logger) is explained in common/mod.rs.
 
 // This harness is an FMU importer: it calls the exported C functions directly, each with a
 // component it instantiated and buffers of the stated lengths, as the FMI 2.0 standard requires.
 // A `// SAFETY:` line on each of those calls would repeat this sentence.
 #![allow(clippy::undocumented_unsafe_blocks)]
 
-use std::ffi::{CStr, CString, c_char, c_void};
+mod common;
+
+use std::ffi::{CString, c_void};
 use std::ptr::{null, null_mut};
 use std::sync::{LazyLock, Mutex, Once};
 
-use marths_fmi2::ffi::{
-    CallbackFunctions, CallbackLogger, Component, FALSE, FmiString, FmuStatePointer, Status, TRUE,
-};
+use common::{FAULT_DISCARD, FAULT_ERROR, FAULT_NONE, FAULT_PANIC, FirstOrder, Log, Outputs, text};
+use marths_fmi2::ffi::{Component, FALSE, FmiString, FmuStatePointer, Status, TRUE};
 use marths_fmi2::{
-    Context, DefaultExperiment, EnumItem, Enumeration, Model, ModelInfo, SampleTime, StateReader,
-    StateWriter, StepError, StepSizes, Table, Type, Variable,
+    Context, Model, ModelInfo, SampleTime, StateReader, StateWriter, StepError, Table, Type,
+    Variable, store,
 };
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
 
 // ---------------------------------------------------------------------------------------------
-// The model: y_{k+1} = a y_k + gain u_k (held while `hold`), y_0 = 1; `fault` makes the next step
-// discard, fail or panic; exitInitializationMode fails for an empty label.
+// The model: common/mod.rs's first-order system with an Integer input gain, y_0 = 1:
+// y_{k+1} = a y_k + gain u_k (held while `hold`); `fault` makes the next step discard, fail or
+// panic; exitInitializationMode fails for an empty label.
 
-const A: u32 = 0;
-const LABEL: u32 = 1;
-const FAULT: u32 = 2;
-const U: u32 = 3;
-const HOLD: u32 = 4;
-const Y: u32 = 5;
-const STEPS: u32 = 6;
-const GAIN: u32 = 7;
-const W: u32 = 8;
+common::value_references! { A LABEL FAULT U HOLD Y STEPS GAIN W }
 const VRS: [u32; 9] = [A, LABEL, FAULT, U, HOLD, Y, STEPS, GAIN, W];
 const UNKNOWN_VRS: [u32; 3] = [9, 4711, u32::MAX];
 
@@ -66,171 +60,65 @@ const START_LABEL: &str = "fuzz";
 const START_GAIN: i32 = 1;
 const Y0: f64 = 1.0;
 
-const FAULT_NONE: i32 = 0;
-const FAULT_DISCARD: i32 = 1;
-const FAULT_ERROR: i32 = 2;
-const FAULT_PANIC: i32 = 3;
-
-static FAULTS: Enumeration = Enumeration {
-    name: "Fault",
-    description: "what the next step does",
-    items: &[
-        EnumItem {
-            name: "none",
-            value: FAULT_NONE,
-            description: "step",
-        },
-        EnumItem {
-            name: "discard",
-            value: FAULT_DISCARD,
-            description: "Discard",
-        },
-        EnumItem {
-            name: "error",
-            value: FAULT_ERROR,
-            description: "Error",
-        },
-        EnumItem {
-            name: "panic",
-            value: FAULT_PANIC,
-            description: "panic",
-        },
-    ],
-};
-
-/// What one evaluation of the model yields.
-#[derive(Clone, Copy, Debug)]
-struct FuzzOutputs {
-    y: f64,
-    w: f64,
-}
-
-static TABLE: LazyLock<Table<Fuzz, FuzzOutputs>> = LazyLock::new(|| {
-    let mut t = Table::<Fuzz, FuzzOutputs>::new();
+static TABLE: LazyLock<Table<Fuzz, Outputs>> = LazyLock::new(|| {
+    let mut t = Table::<Fuzz, Outputs>::new();
     t.real(
         Variable::parameter("a", Type::real(START_A).min(A_MIN).max(A_MAX)).tunable(),
         |m| m.a,
-        |m, x| {
-            m.a = x;
-            Ok(())
-        },
-    )
-    .string(
-        Variable::parameter("label", Type::string(START_LABEL)),
-        |m| m.label.clone(),
-        |m, x| {
-            m.label = x.to_owned();
-            Ok(())
-        },
-    )
-    .integer(
-        Variable::parameter("fault", Type::enumeration(&FAULTS, FAULT_NONE)).tunable(),
-        |m| m.fault,
-        |m, x| {
-            m.fault = x;
-            Ok(())
-        },
-    )
-    .real(
-        Variable::input("u", Type::real(0.0)),
-        |m| m.u,
-        |m, x| {
-            m.u = x;
-            Ok(())
-        },
-    )
-    .boolean(
-        Variable::input("hold", Type::boolean(false)),
-        |m| m.hold,
-        |m, x| {
-            m.hold = x;
-            Ok(())
-        },
-    )
-    .output(Variable::output("y", Type::REAL).depends_on(&[]), |o| o.y)
-    .integer_computed(
-        Variable::output("steps", Type::INTEGER).depends_on(&[]),
-        |m| Ok(m.steps),
-    )
-    .integer(
-        Variable::parameter(
-            "gain",
-            Type::Integer {
-                start: Some(START_GAIN),
-                min: Some(GAIN_MIN),
-                max: Some(GAIN_MAX),
-            },
-        ),
-        |m| m.gain,
-        |m, x| {
-            m.gain = x;
-            Ok(())
-        },
-    )
-    .output(Variable::output("w", Type::REAL).depends_on(&["u"]), |o| {
-        o.w
-    });
+        |m, x| store(&mut m.a, x),
+    );
+    common::declare_label_fault_and_inputs(&mut t, START_LABEL, None, |m| m, |m| m);
+    t.output(Variable::output("y", Type::REAL).depends_on(&[]), |o| o.y)
+        .integer_computed(
+            Variable::output("steps", Type::INTEGER).depends_on(&[]),
+            |m| Ok(m.steps),
+        )
+        .integer(
+            Variable::parameter(
+                "gain",
+                Type::Integer {
+                    start: Some(START_GAIN),
+                    min: Some(GAIN_MIN),
+                    max: Some(GAIN_MAX),
+                },
+            ),
+            |m| m.gain,
+            |m, x| store(&mut m.gain, x),
+        )
+        .output(Variable::output("w", Type::REAL).depends_on(&["u"]), |o| {
+            o.w
+        });
     t
 });
 
 /// The values of the model; also the reference model's copy of them.
-#[derive(Clone, Debug, PartialEq)]
-struct Fuzz {
-    a: f64,
-    label: String,
-    fault: i32,
-    u: f64,
-    hold: bool,
-    y: f64,
-    steps: i32,
-    gain: i32,
-}
+type Fuzz = FirstOrder<i32>;
 
 impl Fuzz {
     /// The values after instantiation (start values set by the layer).
     fn start() -> Fuzz {
         Fuzz {
             a: START_A,
+            gain: START_GAIN,
             label: START_LABEL.into(),
             fault: FAULT_NONE,
             u: 0.0,
             hold: false,
             y: Y0,
             steps: 0,
-            gain: START_GAIN,
         }
-    }
-
-    fn advance(&mut self) {
-        if !self.hold {
-            self.y = self.a * self.y + f64::from(self.gain) * self.u;
-        }
-        self.steps += 1;
     }
 }
 
 impl Model for Fuzz {
     const MODEL_IDENTIFIER: &'static str = "fuzz";
-    type Outputs = FuzzOutputs;
+    type Outputs = Outputs;
 
     fn model_info() -> ModelInfo {
-        ModelInfo {
-            model_name: "fuzz",
-            description: "first-order system for fuzzing the FMI layer",
-            version: "1.0",
-            default_experiment: DefaultExperiment {
-                start_time: 0.0,
-                stop_time: None,
-                tolerance: None,
-                step_size: Some(0.1),
-            },
-            steps: StepSizes::Any,
-            extra_units: &[],
-            documentation: "",
-        }
+        common::model_info("fuzz", "first-order system for fuzzing the FMI layer", None)
     }
 
-    fn table() -> &'static Table<Self, FuzzOutputs> {
+    fn table() -> &'static Table<Self, Outputs> {
         &TABLE
     }
 
@@ -238,142 +126,49 @@ impl Model for Fuzz {
         // Not the start values: the layer sets those.
         Ok(Fuzz {
             a: f64::NAN,
+            gain: 99,
             label: String::new(),
             fault: -1,
             u: f64::NAN,
             hold: true,
             y: Y0,
             steps: 0,
-            gain: 99,
         })
     }
 
-    fn evaluate(&mut self) -> Result<FuzzOutputs, String> {
-        Ok(FuzzOutputs {
-            y: self.y,
-            w: self.y + self.u,
-        })
+    fn evaluate(&mut self) -> Result<Outputs, String> {
+        Ok(self.outputs())
     }
 
     fn sample_time(&self) -> SampleTime {
-        SampleTime {
-            seconds: 0.1,
-            parameter: "none",
-        }
+        common::SAMPLE_TIME
     }
 
     fn exit_initialization_mode(&mut self, _ctx: &Context) -> Result<(), String> {
-        if self.label.is_empty() {
-            return Err("label must not be empty".into());
-        }
-        Ok(())
+        self.check_label()
     }
 
     fn do_step(&mut self, _t: f64, _h: f64, _ctx: &Context) -> Result<(), StepError> {
-        match self.fault {
-            FAULT_DISCARD => return Err(StepError::Discard("fault = discard".into())),
-            FAULT_ERROR => return Err(StepError::Error("fault = error".into())),
-            FAULT_PANIC => panic!("fault = panic"),
-            _ => {}
-        }
-        self.advance();
-        Ok(())
+        FirstOrder::do_step(self)
     }
 
     fn serialize(&self, w: &mut StateWriter) {
-        w.write_f64(self.a);
-        w.write_str(&self.label);
-        w.write_i32(self.fault);
-        w.write_f64(self.u);
-        w.write_bool(self.hold);
-        w.write_f64(self.y);
-        w.write_i32(self.steps);
-        w.write_i32(self.gain);
+        FirstOrder::serialize(self, w)
     }
 
     fn deserialize(&mut self, r: &mut StateReader<'_>) -> Result<(), String> {
-        self.a = r.read_f64()?;
-        self.label = r.read_string()?;
-        self.fault = r.read_i32()?;
-        self.u = r.read_f64()?;
-        self.hold = r.read_bool()?;
-        self.y = r.read_f64()?;
-        self.steps = r.read_i32()?;
-        self.gain = r.read_i32()?;
-        Ok(())
+        FirstOrder::deserialize(self, r)
     }
 }
 
 marths_fmi2::export_fmi2!(Fuzz);
 
 // ---------------------------------------------------------------------------------------------
-// The host: logger and instances
-
-#[derive(Clone, Debug)]
-struct Entry {
-    instance: String,
-    status: Status,
-    format: String,
-    message: String,
-}
-
-#[derive(Default)]
-struct Log(Mutex<Vec<Entry>>);
-
-unsafe fn text(s: *const c_char) -> String {
-    if s.is_null() {
-        "<NULL>".into()
-    } else {
-        unsafe { CStr::from_ptr(s) }.to_string_lossy().into_owned()
-    }
-}
-
-extern "C" fn test_logger(
-    env: *mut c_void,
-    instance: *const c_char,
-    status: Status,
-    _category: *const c_char,
-    format: *const c_char,
-    message: *const c_char,
-) {
-    let log = unsafe { &*env.cast::<Log>() };
-    let entry = unsafe {
-        Entry {
-            instance: text(instance),
-            status,
-            format: text(format),
-            message: text(message),
-        }
-    };
-    log.0.lock().unwrap().push(entry);
-}
-
-type SixArgumentLogger =
-    extern "C" fn(*mut c_void, *const c_char, Status, *const c_char, *const c_char, *const c_char);
-
-fn callbacks(log: &Log) -> CallbackFunctions {
-    // SAFETY: see dummy_fmu.rs: the layer calls the logger as logger(env, name, status, category,
-    // "%s", message), and on x86_64 System V / AArch64 Linux the first variadic pointer argument
-    // arrives where this function's sixth parameter is expected.
-    let logger = unsafe { std::mem::transmute::<SixArgumentLogger, CallbackLogger>(test_logger) };
-    CallbackFunctions {
-        logger: Some(logger),
-        allocate_memory: None,
-        free_memory: None,
-        step_finished: None,
-        component_environment: (log as *const Log).cast_mut().cast(),
-    }
-}
-
-fn guid() -> CString {
-    CString::new(marths_fmi2::guid::<Fuzz>().unwrap()).unwrap()
-}
+// The host: instances logging into common/mod.rs's logger
 
 fn instantiate(log: &Log, name: &str) -> Component {
-    let name = CString::new(name).unwrap();
-    let cb = callbacks(log);
-    let c =
-        unsafe { fmi2Instantiate(name.as_ptr(), 1, guid().as_ptr(), null(), &cb, FALSE, FALSE) };
+    let guid = marths_fmi2::guid::<Fuzz>().unwrap();
+    let c = common::instantiate(log, name, 1, &guid, None, false);
     assert!(!c.is_null(), "fmi2Instantiate failed");
     c
 }
@@ -683,6 +478,30 @@ struct Driver {
 static COVERAGE: Mutex<std::collections::BTreeMap<String, usize>> =
     Mutex::new(std::collections::BTreeMap::new());
 
+/// What an FMI call returned, as [`Driver::check`] checks it.
+struct Returned {
+    /// The function called and the operation, for messages.
+    what: String,
+    status: Status,
+    /// Where the call's messages begin in the log.
+    log_from: usize,
+}
+
+/// The prediction of a call that succeeds exactly when `cond` holds (and else is an error).
+fn ok_if(cond: bool) -> Option<Status> {
+    Some(if cond { Status::Ok } else { Status::Error })
+}
+
+/// A Real compared bit for bit (NaN equals NaN, 0.0 is not -0.0).
+#[derive(Debug)]
+struct Bits(f64);
+
+impl PartialEq for Bits {
+    fn eq(&self, other: &Bits) -> bool {
+        self.0.to_bits() == other.0.to_bits()
+    }
+}
+
 fn status_code(s: Status) -> i32 {
     s as i32
 }
@@ -722,13 +541,13 @@ impl Driver {
     }
 
     /// Checks a returned status against the prediction and the log.
-    fn check(
-        &self,
-        what: &str,
-        status: Status,
-        expected: Option<Status>,
-        log_from: usize,
-    ) -> Result<(), TestCaseError> {
+    fn check(&self, call: &Returned, expected: Option<Status>) -> Result<(), TestCaseError> {
+        let Returned {
+            what,
+            status,
+            log_from,
+        } = call;
+        let (status, log_from) = (*status, *log_from);
         self.last_status.set(Some(status));
         let code = status_code(status);
         prop_assert!(
@@ -747,7 +566,7 @@ impl Driver {
                 self.shadow.state
             );
         }
-        let entries = self.log.0.lock().unwrap();
+        let entries = self.log.entries();
         let new = &entries[log_from..];
         for e in new {
             prop_assert_eq!(&e.format, "%s", "{}: logger format", what);
@@ -786,7 +605,57 @@ impl Driver {
     }
 
     fn log_len(&self) -> usize {
-        self.log.0.lock().unwrap().len()
+        self.log.entries().len()
+    }
+
+    /// Checks an fmi2Set* call of `pairs` (value reference, value) that returned `status`: it
+    /// succeeds exactly when the instance is writable and every value reference is settable as
+    /// `kind` in the current state, with a value that `in_range` accepts; then `store` puts each
+    /// value into the reference model.
+    fn set_values<T: Clone>(
+        &mut self,
+        call: Returned,
+        kind: Kind,
+        pairs: &[(u32, T)],
+        in_range: impl Fn(u32, &T) -> bool,
+        store: impl Fn(&mut Fuzz, u32, T),
+    ) -> Result<(), TestCaseError> {
+        let state = self.shadow.state;
+        let ok = self.shadow.writable()
+            && pairs
+                .iter()
+                .all(|(vr, x)| settable(*vr, kind, state) && in_range(*vr, x));
+        self.check(&call, ok_if(ok))?;
+        if ok {
+            for (vr, x) in pairs {
+                store(&mut self.shadow.m, *vr, x.clone());
+            }
+        }
+        Ok(())
+    }
+
+    /// Checks an fmi2Get* call of `vrs` that returned `status` and the values `read`: it succeeds
+    /// exactly when the instance is readable, every value reference is one of `kind` and each
+    /// value the reference model predicts (`expected`) is `valid`; then it reads those values.
+    fn get_values<T: PartialEq + std::fmt::Debug>(
+        &self,
+        call: Returned,
+        kind: Kind,
+        vrs: &[u32],
+        read: Vec<T>,
+        expected: impl Fn(&Fuzz, u32) -> T,
+        valid: impl Fn(&T) -> bool,
+    ) -> Result<(), TestCaseError> {
+        let sh = &self.shadow;
+        let ok = sh.readable() && vrs.iter().all(|&vr| kind_of(vr) == Some(kind));
+        let predicted = ok_if(ok && vrs.iter().all(|&vr| valid(&expected(&sh.m, vr))));
+        self.check(&call, predicted)?;
+        if ok && call.status == Status::Ok && sh.known {
+            for (&vr, x) in vrs.iter().zip(&read) {
+                prop_assert_eq!(x, &expected(&sh.m, vr), "{} of {}", call.what, vr);
+            }
+        }
+        Ok(())
     }
 
     fn apply(&mut self, op: &Op) -> Result<(), TestCaseError> {
@@ -795,14 +664,23 @@ impl Driver {
         let c = self.c;
         let sh = self.shadow.clone();
         let alive = sh.alive();
+        // What `$status` of the function named `$what` is, for the checks.
+        macro_rules! returned {
+            ($what:expr, $status:expr) => {
+                Returned {
+                    what: format!("{} ({op:?})", $what),
+                    status: $status,
+                    log_from: n0,
+                }
+            };
+        }
         macro_rules! finish {
             ($what:expr, $status:expr, $expected:expr) => {{
                 let status = $status;
-                self.check(&format!("{} ({op:?})", $what), status, $expected, n0)?;
+                self.check(&returned!($what, status), $expected)?;
                 status
             }};
         }
-        let ok_if = |cond: bool| Some(if cond { Status::Ok } else { Status::Error });
         match op {
             Op::Setup {
                 start,
@@ -868,45 +746,39 @@ impl Driver {
             Op::SetReal(pairs) => {
                 let (vrs, values): (Vec<u32>, Vec<f64>) = pairs.iter().copied().unzip();
                 let s = unsafe { fmi2SetReal(c, vrs.as_ptr(), vrs.len(), values.as_ptr()) };
-                let valid = pairs.iter().all(|&(vr, x)| {
-                    settable(vr, Kind::Real, sh.state)
-                        && x.is_finite()
-                        && (vr != A || (A_MIN..=A_MAX).contains(&x))
-                });
-                let ok = sh.writable() && valid;
-                finish!("fmi2SetReal", s, ok_if(ok));
-                if ok {
-                    for &(vr, x) in pairs {
-                        match vr {
-                            A => self.shadow.m.a = x,
-                            U => self.shadow.m.u = x,
-                            _ => unreachable!(),
-                        }
-                    }
-                }
+                let in_range =
+                    |vr, x: &f64| x.is_finite() && (vr != A || (A_MIN..=A_MAX).contains(x));
+                self.set_values(
+                    returned!("fmi2SetReal", s),
+                    Kind::Real,
+                    pairs,
+                    in_range,
+                    |m, vr, x| match vr {
+                        A => m.a = x,
+                        U => m.u = x,
+                        _ => unreachable!(),
+                    },
+                )?;
             }
             Op::SetInteger(pairs) => {
                 let (vrs, values): (Vec<u32>, Vec<i32>) = pairs.iter().copied().unzip();
                 let s = unsafe { fmi2SetInteger(c, vrs.as_ptr(), vrs.len(), values.as_ptr()) };
-                let valid = pairs.iter().all(|&(vr, x)| {
-                    settable(vr, Kind::Integer, sh.state)
-                        && match vr {
-                            FAULT => (0..=3).contains(&x),
-                            GAIN => (GAIN_MIN..=GAIN_MAX).contains(&x),
-                            _ => false,
-                        }
-                });
-                let ok = sh.writable() && valid;
-                finish!("fmi2SetInteger", s, ok_if(ok));
-                if ok {
-                    for &(vr, x) in pairs {
-                        match vr {
-                            FAULT => self.shadow.m.fault = x,
-                            GAIN => self.shadow.m.gain = x,
-                            _ => unreachable!(),
-                        }
-                    }
-                }
+                let in_range = |vr, x: &i32| match vr {
+                    FAULT => (0..=3).contains(x),
+                    GAIN => (GAIN_MIN..=GAIN_MAX).contains(x),
+                    _ => false,
+                };
+                self.set_values(
+                    returned!("fmi2SetInteger", s),
+                    Kind::Integer,
+                    pairs,
+                    in_range,
+                    |m, vr, x| match vr {
+                        FAULT => m.fault = x,
+                        GAIN => m.gain = x,
+                        _ => unreachable!(),
+                    },
+                )?;
             }
             Op::SetBoolean(pairs) => {
                 let vrs: Vec<u32> = pairs.iter().map(|p| p.0).collect();
@@ -916,16 +788,14 @@ impl Driver {
                     .map(|p| if p.1 { TRUE + 6 } else { FALSE })
                     .collect();
                 let s = unsafe { fmi2SetBoolean(c, vrs.as_ptr(), vrs.len(), values.as_ptr()) };
-                let ok = sh.writable()
-                    && pairs
-                        .iter()
-                        .all(|&(vr, _)| settable(vr, Kind::Boolean, sh.state));
-                finish!("fmi2SetBoolean", s, ok_if(ok));
-                if ok {
-                    for &(_, b) in pairs {
-                        self.shadow.m.hold = b;
-                    }
-                }
+                let any = |_, _: &bool| true;
+                self.set_values(
+                    returned!("fmi2SetBoolean", s),
+                    Kind::Boolean,
+                    pairs,
+                    any,
+                    |m, _, b| m.hold = b,
+                )?;
             }
             Op::SetString(pairs) => {
                 let vrs: Vec<u32> = pairs.iter().map(|p| p.0).collect();
@@ -935,96 +805,84 @@ impl Driver {
                     .collect();
                 let ptrs: Vec<FmiString> = owned.iter().map(|s| s.as_ptr()).collect();
                 let s = unsafe { fmi2SetString(c, vrs.as_ptr(), vrs.len(), ptrs.as_ptr()) };
-                let ok = sh.writable()
-                    && pairs
-                        .iter()
-                        .all(|&(vr, _)| settable(vr, Kind::String, sh.state));
-                finish!("fmi2SetString", s, ok_if(ok));
-                if ok {
-                    for (_, v) in pairs {
-                        self.shadow.m.label = v.clone();
-                    }
-                }
+                let any = |_, _: &String| true;
+                self.set_values(
+                    returned!("fmi2SetString", s),
+                    Kind::String,
+                    pairs,
+                    any,
+                    |m, _, v| m.label = v,
+                )?;
             }
             Op::GetReal(vrs) => {
                 let mut values = vec![f64::NAN; vrs.len()];
                 let s = unsafe { fmi2GetReal(c, vrs.as_ptr(), vrs.len(), values.as_mut_ptr()) };
-                let ok = sh.readable() && vrs.iter().all(|&vr| kind_of(vr) == Some(Kind::Real));
-                let expected = |vr: u32| match vr {
-                    A => sh.m.a,
-                    U => sh.m.u,
-                    Y => sh.m.y,
-                    _ => sh.m.y + sh.m.u,
+                let expected = |m: &Fuzz, vr| {
+                    Bits(match vr {
+                        A => m.a,
+                        U => m.u,
+                        Y => m.y,
+                        _ => m.y + m.u,
+                    })
                 };
                 // A non-finite value (y overflows for huge inputs) is an error, never fmi2OK.
-                let predicted = if !ok {
-                    ok_if(false)
-                } else if sh.known {
-                    ok_if(vrs.iter().all(|&vr| expected(vr).is_finite()))
-                } else {
-                    None
-                };
-                let s = finish!("fmi2GetReal", s, predicted);
-                if ok && s == Status::Ok && sh.known {
-                    for (&vr, &x) in vrs.iter().zip(&values) {
-                        let e = expected(vr);
-                        prop_assert_eq!(
-                            x.to_bits(),
-                            e.to_bits(),
-                            "fmi2GetReal({}) = {}, expected {}",
-                            vr,
-                            x,
-                            e
-                        );
-                    }
-                }
+                let read = values.into_iter().map(Bits).collect();
+                self.get_values(
+                    returned!("fmi2GetReal", s),
+                    Kind::Real,
+                    vrs,
+                    read,
+                    expected,
+                    |x| x.0.is_finite(),
+                )?;
             }
             Op::GetInteger(vrs) => {
                 let mut values = vec![-99; vrs.len()];
                 let s = unsafe { fmi2GetInteger(c, vrs.as_ptr(), vrs.len(), values.as_mut_ptr()) };
-                let ok = sh.readable() && vrs.iter().all(|&vr| kind_of(vr) == Some(Kind::Integer));
-                let s = finish!("fmi2GetInteger", s, ok_if(ok));
-                if ok && s == Status::Ok && sh.known {
-                    for (&vr, &x) in vrs.iter().zip(&values) {
-                        let e = match vr {
-                            FAULT => sh.m.fault,
-                            STEPS => sh.m.steps,
-                            _ => sh.m.gain,
-                        };
-                        prop_assert_eq!(x, e, "fmi2GetInteger({})", vr);
-                    }
-                }
+                let expected = |m: &Fuzz, vr| match vr {
+                    FAULT => m.fault,
+                    STEPS => m.steps,
+                    _ => m.gain,
+                };
+                self.get_values(
+                    returned!("fmi2GetInteger", s),
+                    Kind::Integer,
+                    vrs,
+                    values,
+                    expected,
+                    |_| true,
+                )?;
             }
             Op::GetBoolean(vrs) => {
                 let mut values = vec![-1; vrs.len()];
                 let s = unsafe { fmi2GetBoolean(c, vrs.as_ptr(), vrs.len(), values.as_mut_ptr()) };
-                let ok = sh.readable() && vrs.iter().all(|&vr| kind_of(vr) == Some(Kind::Boolean));
-                let s = finish!("fmi2GetBoolean", s, ok_if(ok));
-                if ok && s == Status::Ok && sh.known {
-                    for &x in &values {
-                        prop_assert_eq!(
-                            x,
-                            if sh.m.hold { TRUE } else { FALSE },
-                            "fmi2GetBoolean(hold)"
-                        );
-                    }
-                }
+                let expected = |m: &Fuzz, _| if m.hold { TRUE } else { FALSE };
+                self.get_values(
+                    returned!("fmi2GetBoolean", s),
+                    Kind::Boolean,
+                    vrs,
+                    values,
+                    expected,
+                    |_| true,
+                )?;
             }
             Op::GetString(vrs) => {
                 let mut values: Vec<FmiString> = vec![null(); vrs.len()];
                 let s = unsafe { fmi2GetString(c, vrs.as_ptr(), vrs.len(), values.as_mut_ptr()) };
-                let ok = sh.readable() && vrs.iter().all(|&vr| kind_of(vr) == Some(Kind::String));
-                let s = finish!("fmi2GetString", s, ok_if(ok));
-                if ok && s == Status::Ok && sh.known {
-                    for &p in &values {
-                        prop_assert!(!p.is_null(), "fmi2GetString gave NULL");
-                        prop_assert_eq!(
-                            unsafe { text(p) },
-                            sh.m.label.clone(),
-                            "fmi2GetString(label)"
-                        );
-                    }
-                }
+                // None: fmi2GetString gave NULL
+                let read = values
+                    .iter()
+                    .map(|&p| (!p.is_null()).then(|| unsafe { text(p) }))
+                    .collect();
+                let expected = |m: &Fuzz, _| Some(m.label.clone());
+                self.get_values(
+                    returned!("fmi2GetString", s),
+                    Kind::String,
+                    vrs,
+                    read,
+                    expected,
+                    |_| true,
+                )?;
             }
             Op::Null { kind, set, how } => {
                 let (n, vr_null, val_null) = match how {
@@ -1037,72 +895,28 @@ impl Driver {
                 let mut reals = [0.0f64; 2];
                 let mut ints = [0i32; 2];
                 let mut strs: [FmiString; 2] = [null(); 2];
+                // fmi2Get$get or fmi2Set$set (as `set` says) of `vr_ptr` and `$values` (or NULL)
+                macro_rules! get_or_set {
+                    ($get:ident, $set:ident, $values:ident) => {
+                        if *set {
+                            let values = if val_null { null() } else { $values.as_ptr() };
+                            $set(c, vr_ptr, n, values)
+                        } else {
+                            let values = if val_null {
+                                null_mut()
+                            } else {
+                                $values.as_mut_ptr()
+                            };
+                            $get(c, vr_ptr, n, values)
+                        }
+                    };
+                }
                 let s = unsafe {
-                    match (kind, set) {
-                        (Kind::Real, false) => fmi2GetReal(
-                            c,
-                            vr_ptr,
-                            n,
-                            if val_null {
-                                null_mut()
-                            } else {
-                                reals.as_mut_ptr()
-                            },
-                        ),
-                        (Kind::Real, true) => fmi2SetReal(
-                            c,
-                            vr_ptr,
-                            n,
-                            if val_null { null() } else { reals.as_ptr() },
-                        ),
-                        (Kind::Integer, false) => fmi2GetInteger(
-                            c,
-                            vr_ptr,
-                            n,
-                            if val_null {
-                                null_mut()
-                            } else {
-                                ints.as_mut_ptr()
-                            },
-                        ),
-                        (Kind::Integer, true) => fmi2SetInteger(
-                            c,
-                            vr_ptr,
-                            n,
-                            if val_null { null() } else { ints.as_ptr() },
-                        ),
-                        (Kind::Boolean, false) => fmi2GetBoolean(
-                            c,
-                            vr_ptr,
-                            n,
-                            if val_null {
-                                null_mut()
-                            } else {
-                                ints.as_mut_ptr()
-                            },
-                        ),
-                        (Kind::Boolean, true) => fmi2SetBoolean(
-                            c,
-                            vr_ptr,
-                            n,
-                            if val_null { null() } else { ints.as_ptr() },
-                        ),
-                        (Kind::String, false) => fmi2GetString(
-                            c,
-                            vr_ptr,
-                            n,
-                            if val_null {
-                                null_mut()
-                            } else {
-                                strs.as_mut_ptr()
-                            },
-                        ),
-                        (Kind::String, true) => fmi2SetString(
-                            c,
-                            vr_ptr,
-                            n,
-                            if val_null { null() } else { strs.as_ptr() },
-                        ),
+                    match kind {
+                        Kind::Real => get_or_set!(fmi2GetReal, fmi2SetReal, reals),
+                        Kind::Integer => get_or_set!(fmi2GetInteger, fmi2SetInteger, ints),
+                        Kind::Boolean => get_or_set!(fmi2GetBoolean, fmi2SetBoolean, ints),
+                        Kind::String => get_or_set!(fmi2GetString, fmi2SetString, strs),
                     }
                 };
                 let state_ok = if *set { sh.writable() } else { sh.readable() };
@@ -1371,7 +1185,12 @@ impl Driver {
         } else {
             let n0 = self.log_len();
             let s = unsafe { fmi2Reset(self.c) };
-            self.check("fmi2Reset after the sequence", s, Some(Status::Ok), n0)?;
+            let reset = Returned {
+                what: "fmi2Reset after the sequence".into(),
+                status: s,
+                log_from: n0,
+            };
+            self.check(&reset, Some(Status::Ok))?;
             prop_assert_eq!(s, Status::Ok, "fmi2Reset after the sequence");
             self.shadow = Shadow::fresh();
         }
