@@ -28,6 +28,9 @@
 #![cfg(all(target_os = "linux", target_env = "gnu"))]
 #![allow(clippy::missing_safety_doc)]
 
+mod common;
+
+use common::dist;
 use marths::engine::cosim::System;
 use marths::engine::fmu::{Fmu, Value};
 use marths::engine::run::{RunSpec, apply_spec, system_options};
@@ -35,7 +38,6 @@ use marths::engine::ssp::SystemDescription;
 use std::alloc::{GlobalAlloc, Layout};
 use std::cell::Cell;
 use std::ffi::c_void;
-use std::path::PathBuf;
 use std::sync::Mutex;
 
 use marths::commands::realtime;
@@ -267,18 +269,6 @@ fn allocation_sites() -> String {
         out.push_str(&format!("\n  {n:>3} x {s}"));
     }
     out
-}
-
-fn dist() -> PathBuf {
-    let d = std::env::var_os("MARTHS_DIST")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("dist"));
-    assert!(
-        d.join("benchmark.ssp").exists() && d.join("marths_structure.fmu").exists(),
-        "{} has no FMUs: run `cargo build --release --workspace && target/release/marths package` first",
-        d.display()
-    );
-    d
 }
 
 fn benchmark() -> System {

@@ -4,6 +4,9 @@
 //! duplicate trials; the reference structure run once per record gives the same bits as in every
 //! trial. Needs the packaged FMUs (`dist/`, `MARTHS_DIST` overrides).
 
+mod common;
+
+use common::{dist, repo, scratch};
 use marths::commands::campaign::runner::{load_benchmark, run_trial};
 use marths::commands::campaign::shard::{Status, TrialLine};
 use marths::commands::campaign::study::Study;
@@ -16,32 +19,8 @@ use std::time::{Duration, Instant};
 
 const BIN: &str = env!("CARGO_BIN_EXE_marths");
 
-fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
 fn smoke() -> PathBuf {
     repo().join("studies/smoke.toml")
-}
-
-fn dist() -> PathBuf {
-    let d = std::env::var_os("MARTHS_DIST")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| repo().join("dist"));
-    assert!(
-        d.join("benchmark.ssp").exists(),
-        "{} has no benchmark.ssp: run `cargo build --release --workspace && target/release/marths package` first",
-        d.display()
-    );
-    d
-}
-
-/// A fresh folder for one test.
-fn scratch(name: &str) -> PathBuf {
-    let d = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("campaign-{name}"));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
 }
 
 fn marths(args: &[&str]) -> Output {
@@ -345,19 +324,17 @@ fn bad_study_files_and_arguments_fail_with_what_and_where() {
     let o = o.to_str().unwrap();
     let dist = dist();
     let dist = dist.to_str().unwrap();
-    for (edit, needle) in [
+    for (from, to, needle) in [
+        ("\"kobe\"", "\"kobe-1995\"", "records: 'kobe-1995'"),
+        ("scale = 0.4", "scale = -1", "scale = -1"),
         (
-            text.replace("\"kobe\"", "\"kobe-1995\""),
-            "records: 'kobe-1995'",
-        ),
-        (text.replace("scale = 0.4", "scale = -1"), "scale = -1"),
-        (
-            text.replace("controller.gamma_factor", "controller.gama"),
+            "controller.gamma_factor",
+            "controller.gama",
             "has no parameter 'gama'",
         ),
-        (text.replace("[plants]", "[plans]"), "unknown field `plans`"),
+        ("[plants]", "[plans]", "unknown field `plans`"),
     ] {
-        std::fs::write(&bad, edit).unwrap();
+        std::fs::write(&bad, text.replace(from, to)).unwrap();
         let e = failing(&[
             "campaign",
             bad.to_str().unwrap(),

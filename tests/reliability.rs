@@ -12,83 +12,16 @@
 //! Needs the packaged FMUs in dist/ (`cargo build --release --workspace && target/release/marths
 //! package`; `MARTHS_DIST` overrides).
 
+mod common;
+
+use common::{Scratch, dist, read_zip, rewrite_zip, write_zip};
 use marths::engine::cosim::{System, SystemOptions};
 use marths::engine::fmu::{Fmu, Value};
 use marths::engine::run::RunSpec;
-use marths::engine::ssp::{FmuSource, SystemDescription};
-use std::io::{Read, Write};
-use std::path::{Path, PathBuf};
+use marths::engine::ssp::SystemDescription;
+use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-
-fn dist() -> PathBuf {
-    let d = std::env::var_os("MARTHS_DIST")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("dist"));
-    assert!(
-        d.join("marths_plant.fmu").exists() && d.join("benchmark.ssp").exists(),
-        "{} has no FMUs: run `cargo build --release --workspace && target/release/marths package` first",
-        d.display()
-    );
-    d
-}
-
-/// A fresh scratch folder for one test.
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("marths-reliability-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-/// The shipped systems name their FMUs `resources/<id>.fmu`: serve them from dist/ through a folder
-/// whose `resources` is a link to it.
-fn source() -> FmuSource {
-    let dir = std::env::temp_dir().join(format!("marths-reliability-src-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let link = dir.join("resources");
-    if !link.exists() {
-        let _ = std::os::unix::fs::symlink(dist(), &link);
-    }
-    FmuSource::Folder(dir)
-}
-
-fn read_zip(bytes: &[u8]) -> Vec<(String, Vec<u8>)> {
-    let mut z = zip::ZipArchive::new(std::io::Cursor::new(bytes)).unwrap();
-    (0..z.len())
-        .map(|i| {
-            let mut f = z.by_index(i).unwrap();
-            let mut data = Vec::new();
-            f.read_to_end(&mut data).unwrap();
-            (f.name().unwrap().to_string(), data)
-        })
-        .collect()
-}
-
-fn write_zip(entries: &[(String, Vec<u8>)]) -> Vec<u8> {
-    let mut out = zip::ZipWriter::new(std::io::Cursor::new(Vec::new()));
-    for (name, data) in entries {
-        out.start_file(name.as_str(), zip::write::SimpleFileOptions::default())
-            .unwrap();
-        out.write_all(data).unwrap();
-    }
-    out.finish().unwrap().into_inner()
-}
-
-/// Rewrites one entry of a zip archive (drops it when `replace` returns None).
-fn rewrite_zip(bytes: &[u8], entry: &str, replace: impl Fn(Vec<u8>) -> Option<Vec<u8>>) -> Vec<u8> {
-    let entries: Vec<(String, Vec<u8>)> = read_zip(bytes)
-        .into_iter()
-        .filter_map(|(n, d)| {
-            if n == entry {
-                replace(d).map(|d| (n, d))
-            } else {
-                Some((n, d))
-            }
-        })
-        .collect();
-    write_zip(&entries)
-}
 
 fn benchmark_ssp() -> Vec<u8> {
     std::fs::read(dist().join("benchmark.ssp")).unwrap()
@@ -104,6 +37,23 @@ fn ssd_of(ssp: &[u8]) -> String {
             .1,
     )
     .unwrap()
+}
+
+/// Writes the benchmark's .ssp with `ssd` as its SystemStructure.ssd to `path`.
+fn write_ssp_with_ssd(path: &Path, ssd: &str) {
+    let ssp = rewrite_zip(&benchmark_ssp(), "SystemStructure.ssd", |_| {
+        Some(ssd.as_bytes().to_vec())
+    });
+    std::fs::write(path, ssp).unwrap();
+}
+
+/// Writes the benchmark's .ssp to `path` with the first `from` in its SystemStructure.ssd replaced
+/// by `to`.
+fn write_ssp_with_edited_ssd(path: &Path, from: &str, to: &str) {
+    let ssd = ssd_of(&benchmark_ssp());
+    let edited = ssd.replacen(from, to, 1);
+    assert_ne!(edited, ssd, "the SSD has no {from:?}");
+    write_ssp_with_ssd(path, &edited);
 }
 
 /// The error of loading and building the system in `path`, with its causes.
@@ -126,6 +76,14 @@ fn assert_mentions(message: &str, words: &[&str]) {
         );
     }
     assert!(!message.contains("panicked"), "{message}");
+}
+
+/// Loading and building the system in `path` fails with a message that names `label` (the file,
+/// or the place in it) and every one of `words`.
+fn assert_system_error(path: &Path, label: &str, words: &[&str]) {
+    let e = system_error(path);
+    assert_mentions(&e, &[label]);
+    assert_mentions(&e, words);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -231,16 +189,7 @@ fn spec(seed: i32) -> RunSpec {
 }
 
 fn run_benchmark(seed: i32, points: usize) -> Vec<u64> {
-    let spec = spec(seed);
-    let desc = marths::engine::run::benchmark_description(&spec, false);
-    let rec = marths::engine::run::run_system(
-        &desc,
-        &source(),
-        &marths::engine::run::system_options(&spec),
-        points,
-        |_| {},
-    )
-    .expect("the run");
+    let rec = common::run_benchmark(&spec(seed), points);
     rec.data.iter().map(|x| x.to_bits()).collect()
 }
 
@@ -374,7 +323,7 @@ fn instances_of_one_loaded_library_on_different_threads_match_sequential_runs() 
 
 #[test]
 fn malformed_ssd_xml_inside_an_ssp_is_named() {
-    let dir = scratch("badxml");
+    let dir = Scratch::new("badxml");
     let ssp = dir.join("badxml.ssp");
     for (what, edit) in [
         (
@@ -386,60 +335,41 @@ fn malformed_ssd_xml_inside_an_ssp_is_named() {
             ("<ssd:Elements>", "<ssd:Elements><!-- "),
         ),
     ] {
-        let bytes = rewrite_zip(&benchmark_ssp(), "SystemStructure.ssd", |x| {
-            Some(
-                String::from_utf8(x)
-                    .unwrap()
-                    .replacen(edit.0, edit.1, 1)
-                    .into_bytes(),
-            )
-        });
-        std::fs::write(&ssp, bytes).unwrap();
+        write_ssp_with_edited_ssd(&ssp, edit.0, edit.1);
         let e = system_error(&ssp);
         assert!(e.contains("malformed XML"), "{what}: {e}");
         assert_mentions(&e, &["badxml.ssp!SystemStructure.ssd", "byte"]);
     }
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// BUG-7 (docs/reliability.md): quick-xml's attribute errors are passed on without the file (or
 /// "malformed XML" and the byte position): "position 19: attribute value must be enclosed in ...".
 #[test]
 fn attribute_errors_in_the_ssd_name_the_file() {
-    let dir = scratch("badattr");
+    let dir = Scratch::new("badattr");
     let ssp = dir.join("badattr.ssp");
-    let bytes = rewrite_zip(&benchmark_ssp(), "SystemStructure.ssd", |x| {
-        Some(
-            String::from_utf8(x)
-                .unwrap()
-                .replacen("name=\"plant\" type", "name=plant type", 1)
-                .into_bytes(),
-        )
-    });
-    std::fs::write(&ssp, bytes).unwrap();
-    assert_mentions(&system_error(&ssp), &["badattr.ssp!SystemStructure.ssd"]);
-    let _ = std::fs::remove_dir_all(&dir);
+    write_ssp_with_edited_ssd(&ssp, "name=\"plant\" type", "name=plant type");
+    assert_system_error(&ssp, "badattr.ssp!SystemStructure.ssd", &[]);
 }
 
 /// BUG-4 (docs/reliability.md): a truncated SystemStructure.ssd is accepted: the components whose
 /// element was cut off and all connections are silently dropped, and the partial system runs.
 #[test]
 fn a_truncated_ssd_is_an_error() {
-    let dir = scratch("truncated-ssd");
+    let dir = Scratch::new("truncated-ssd");
     let ssp = dir.join("cut.ssp");
     for fraction in [2, 3] {
         let bytes = rewrite_zip(&benchmark_ssp(), "SystemStructure.ssd", |x| {
             Some(x[..x.len() * (fraction - 1) / fraction].to_vec())
         });
         std::fs::write(&ssp, bytes).unwrap();
-        assert_mentions(&system_error(&ssp), &["cut.ssp!SystemStructure.ssd"]);
+        assert_system_error(&ssp, "cut.ssp!SystemStructure.ssd", &[]);
     }
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
 fn ssd_connection_to_an_unknown_component_and_duplicate_names_are_named() {
-    let dir = scratch("ssd-structure");
+    let dir = Scratch::new("ssd-structure");
     let ssd = ssd_of(&benchmark_ssp());
     let cases: Vec<(&str, String, Vec<&str>)> = vec![
         (
@@ -484,102 +414,61 @@ fn ssd_connection_to_an_unknown_component_and_duplicate_names_are_named() {
     for (name, text, words) in cases {
         assert_ne!(text, ssd, "{name}: the mutation did not apply");
         let ssp = dir.join(format!("{name}.ssp"));
-        std::fs::write(
-            &ssp,
-            rewrite_zip(&benchmark_ssp(), "SystemStructure.ssd", |_| {
-                Some(text.clone().into_bytes())
-            }),
-        )
-        .unwrap();
-        let e = system_error(&ssp);
-        let mut words = words;
-        let label = format!("{name}.ssp");
-        words.push(&label);
-        assert_mentions(&e, &words);
+        write_ssp_with_ssd(&ssp, &text);
+        assert_system_error(&ssp, &format!("{name}.ssp"), &words);
     }
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// Errors found while building the system name the connection, the instance and the variable (but
 /// not the system file: see docs/reliability.md, "Findings").
 #[test]
 fn a_connection_to_a_missing_variable_names_the_connection() {
-    let dir = scratch("missing-connector");
-    let text = ssd_of(&benchmark_ssp()).replacen("endConnector=\"u_1\"", "endConnector=\"u_9\"", 1);
+    let dir = Scratch::new("missing-connector");
     let ssp = dir.join("connector.ssp");
-    std::fs::write(
-        &ssp,
-        rewrite_zip(&benchmark_ssp(), "SystemStructure.ssd", |_| {
-            Some(text.clone().into_bytes())
-        }),
-    )
-    .unwrap();
-    assert_mentions(
-        &system_error(&ssp),
-        &["controller.u_1 -> plant.u_9", "'plant'", "'u_9'"],
-    );
-    let _ = std::fs::remove_dir_all(&dir);
+    write_ssp_with_edited_ssd(&ssp, "endConnector=\"u_1\"", "endConnector=\"u_9\"");
+    assert_system_error(&ssp, "controller.u_1 -> plant.u_9", &["'plant'", "'u_9'"]);
 }
 
 #[test]
 fn a_component_source_missing_from_the_ssp_is_named() {
-    let dir = scratch("missing-source");
+    let dir = Scratch::new("missing-source");
     let ssp = dir.join("nofmu.ssp");
     std::fs::write(
         &ssp,
         rewrite_zip(&benchmark_ssp(), "resources/marths_plant.fmu", |_| None),
     )
     .unwrap();
-    assert_mentions(
-        &system_error(&ssp),
-        &["nofmu.ssp", "resources/marths_plant.fmu", "'plant'"],
+    assert_system_error(
+        &ssp,
+        "nofmu.ssp",
+        &["resources/marths_plant.fmu", "'plant'"],
     );
     // the same for a source that points elsewhere
-    let ssd = ssd_of(&benchmark_ssp()).replacen(
-        "resources/marths_controller.fmu",
-        "resources/../../etc/passwd",
-        1,
-    );
     let ssp2 = dir.join("elsewhere.ssp");
-    std::fs::write(
-        &ssp2,
-        rewrite_zip(&benchmark_ssp(), "SystemStructure.ssd", |_| {
-            Some(ssd.clone().into_bytes())
-        }),
-    )
-    .unwrap();
-    assert_mentions(
-        &system_error(&ssp2),
-        &[
-            "elsewhere.ssp",
-            "resources/../../etc/passwd",
-            "'controller'",
-        ],
-    );
+    let elsewhere = "resources/../../etc/passwd";
+    write_ssp_with_edited_ssd(&ssp2, "resources/marths_controller.fmu", elsewhere);
+    assert_system_error(&ssp2, "elsewhere.ssp", &[elsewhere, "'controller'"]);
     // and for a standalone .ssd whose FMU is not beside it
     let ssd_path = dir.join("alone.ssd");
     std::fs::write(&ssd_path, ssd_of(&benchmark_ssp())).unwrap();
-    assert_mentions(
-        &system_error(&ssd_path),
-        &["resources/marths_structure.fmu", "cannot be read", "'ns'"],
+    assert_system_error(
+        &ssd_path,
+        "resources/marths_structure.fmu",
+        &["cannot be read", "'ns'"],
     );
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
 fn a_foreign_zip_or_an_fmu_given_as_the_system_is_named() {
-    let dir = scratch("foreign");
+    let dir = Scratch::new("foreign");
     // a zip that is not an SSP
     let ssp = dir.join("foreign.ssp");
     std::fs::write(&ssp, write_zip(&[("readme.txt".into(), b"hello".to_vec())])).unwrap();
-    assert_mentions(&system_error(&ssp), &["foreign.ssp", "SystemStructure.ssd"]);
+    assert_system_error(&ssp, "foreign.ssp", &["SystemStructure.ssd"]);
     // an FMU renamed to .ssp
     let fmu_as_ssp = dir.join("plant.ssp");
     std::fs::copy(dist().join("marths_plant.fmu"), &fmu_as_ssp).unwrap();
-    assert_mentions(
-        &system_error(&fmu_as_ssp),
-        &["plant.ssp", "SystemStructure.ssd"],
-    );
+    assert_system_error(&fmu_as_ssp, "plant.ssp", &["SystemStructure.ssd"]);
     // an FMU given as an .ssd (binary, not XML)
     let e = system_error(&dist().join("marths_plant.fmu"));
     assert_mentions(&e, &["marths_plant.fmu"]);
@@ -590,13 +479,12 @@ fn a_foreign_zip_or_an_fmu_given_as_the_system_is_named() {
     // an empty file
     let empty = dir.join("empty.ssp");
     std::fs::write(&empty, b"").unwrap();
-    assert_mentions(&system_error(&empty), &["empty.ssp"]);
-    let _ = std::fs::remove_dir_all(&dir);
+    assert_system_error(&empty, "empty.ssp", &[]);
 }
 
 #[test]
 fn broken_fmus_inside_an_ssp_are_named_with_the_archive_and_the_entry() {
-    let dir = scratch("broken-inside");
+    let dir = Scratch::new("broken-inside");
     let plant = std::fs::read(dist().join("marths_plant.fmu")).unwrap();
     let cases: Vec<(&str, Vec<u8>, Vec<&str>)> = vec![
         (
@@ -634,43 +522,25 @@ fn broken_fmus_inside_an_ssp_are_named_with_the_archive_and_the_entry() {
             }),
         )
         .unwrap();
-        let e = system_error(&ssp);
         let label = format!("{name}.ssp!resources/marths_plant.fmu");
-        let mut words = words;
-        words.push(&label);
-        assert_mentions(&e, &words);
+        assert_system_error(&ssp, &label, &words);
     }
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
 fn cli_bad_system_files_fail_before_writing_anything() {
-    let dir = scratch("cli-system");
-    let ssd = ssd_of(&benchmark_ssp());
+    let dir = Scratch::new("cli-system");
     let ssp = dir.join("dup.ssp");
-    let text = ssd.replacen("name=\"controller\" type=", "name=\"plant\" type=", 1);
-    std::fs::write(
-        &ssp,
-        rewrite_zip(&benchmark_ssp(), "SystemStructure.ssd", |_| {
-            Some(text.clone().into_bytes())
-        }),
-    )
-    .unwrap();
+    write_ssp_with_edited_ssd(&ssp, "name=\"controller\" type=", "name=\"plant\" type=");
     let out = dir.join("out");
-    let run = marths_run(
-        &out,
-        &["--system", ssp.to_str().unwrap(), "--duration", "0.1"],
-        CLI_TIMEOUT,
-    );
-    assert_fails(&run, &out, &["dup.ssp", "two components are named 'plant'"]);
     let missing = dir.join("absent.ssp");
-    let run = marths_run(
-        &out,
-        &["--system", missing.to_str().unwrap(), "--duration", "0.1"],
-        CLI_TIMEOUT,
-    );
-    assert_fails(&run, &out, &["absent.ssp"]);
-    let _ = std::fs::remove_dir_all(&dir);
+    for (system, words) in [
+        (&ssp, &["dup.ssp", "two components are named 'plant'"][..]),
+        (&missing, &["absent.ssp"]),
+    ] {
+        let args = ["--system", system.to_str().unwrap(), "--duration", "0.1"];
+        assert_fails(&marths_run(&out, &args, CLI_TIMEOUT), &out, words);
+    }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -678,42 +548,44 @@ fn cli_bad_system_files_fail_before_writing_anything() {
 
 #[test]
 fn bad_record_csv_files_name_the_file_the_line_and_the_problem() {
-    let dir = scratch("records");
-    let cases: &[(&str, &str, &[&str])] = &[
+    let dir = Scratch::new("records");
+    let cases: &[(&str, &[u8], &[&str])] = &[
         (
             "text",
-            "time_s,accel_m_per_s2\n0.0,0.0\n0.01,abc\n0.02,0.1\n",
+            b"time_s,accel_m_per_s2\n0.0,0.0\n0.01,abc\n0.02,0.1\n",
             &[":3", "abc"],
         ),
         (
             "nan",
-            "time_s,accel_m_per_s2\n0.0,0.0\n0.01,NaN\n",
+            b"time_s,accel_m_per_s2\n0.0,0.0\n0.01,NaN\n",
             &[":3", "NaN"],
         ),
         (
             "inf-time",
-            "time_s,accel_m_per_s2\n0.0,0.0\ninf,0.1\n",
+            b"time_s,accel_m_per_s2\n0.0,0.0\ninf,0.1\n",
             &[":3", "inf"],
         ),
         (
             "columns",
-            "time_s,accel_m_per_s2\n0.0,0.0,1.0\n",
+            b"time_s,accel_m_per_s2\n0.0,0.0,1.0\n",
             &[":2", "3"],
         ),
         (
             "negative",
-            "time_s,accel_m_per_s2\n-0.5,0.0\n0.0,0.1\n",
+            b"time_s,accel_m_per_s2\n-0.5,0.0\n0.0,0.1\n",
             &[":2", "-0.5"],
         ),
         (
             "duplicate-time",
-            "time_s,accel_m_per_s2\n0.0,0.0\n0.01,0.1\n0.01,0.2\n",
+            b"time_s,accel_m_per_s2\n0.0,0.0\n0.01,0.1\n0.01,0.2\n",
             &[":4"],
         ),
-        ("empty", "", &[]),
-        ("header-only", "time_s,accel_m_per_s2\n", &[]),
-        ("one-row", "time_s,accel_m_per_s2\n0.0,0.1\n", &[]),
-        ("binary", "\u{0}\u{1}\u{2}PK\u{3}\u{4}", &[]),
+        ("empty", b"", &[]),
+        ("header-only", b"time_s,accel_m_per_s2\n", &[]),
+        ("one-row", b"time_s,accel_m_per_s2\n0.0,0.1\n", &[]),
+        ("binary", b"\x00\x01\x02PK\x03\x04", &[]),
+        // not UTF-8
+        ("latin1", b"time_s,accel\n0.0,0.0\n0.01,\xe9\n", &[]),
     ];
     for (name, text, words) in cases {
         let rec = dir.join(format!("{name}.csv"));
@@ -729,17 +601,6 @@ fn bad_record_csv_files_name_the_file_the_line_and_the_problem() {
         all.extend_from_slice(words);
         assert_fails(&run, &out, &all);
     }
-    // a record that is not UTF-8
-    let rec = dir.join("latin1.csv");
-    std::fs::write(&rec, b"time_s,accel\n0.0,0.0\n0.01,\xe9\n").unwrap();
-    let out = dir.join("out-latin1");
-    let run = marths_run(
-        &out,
-        &["--record", rec.to_str().unwrap(), "--duration", "0.1"],
-        CLI_TIMEOUT,
-    );
-    assert_fails(&run, &out, &["latin1.csv"]);
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -747,7 +608,7 @@ fn bad_record_csv_files_name_the_file_the_line_and_the_problem() {
 
 #[test]
 fn bad_overrides_name_the_instance_the_variable_and_the_problem() {
-    let dir = scratch("overrides");
+    let dir = Scratch::new("overrides");
     let cases: &[(&str, &[&str])] = &[
         ("nosuch.gamma_factor=1.2", &["nosuch"]),
         (
@@ -777,7 +638,6 @@ fn bad_overrides_name_the_instance_the_variable_and_the_problem() {
         let run = marths_run(&out, &["--set", set, "--duration", "0.1"], CLI_TIMEOUT);
         assert_fails(&run, &out, words);
     }
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// BUG-1 (docs/reliability.md): a huge finite design-plant parameter makes the FMU's
@@ -785,7 +645,7 @@ fn bad_overrides_name_the_instance_the_variable_and_the_problem() {
 /// non-finite entries never converges), so `marths run` hangs instead of failing.
 #[test]
 fn huge_parameter_values_fail_instead_of_hanging() {
-    let dir = scratch("huge");
+    let dir = Scratch::new("huge");
     for set in [
         "plant.plant_h11_gain=1e308",
         "controller.plant_h1_zero_1=1e308",
@@ -803,22 +663,28 @@ fn huge_parameter_values_fail_instead_of_hanging() {
             &[set.split('=').next().unwrap().split('.').nth(1).unwrap()],
         );
     }
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 // ---------------------------------------------------------------------------------------------
 // 5. Results are written atomically
 
+/// `marths run` of 0.05 s into `out`, where a folder named `blocked` stands where the run writes
+/// a file of that name: the run must fail and say so.
+fn run_blocked_by_a_folder(out: &Path, blocked: &str) -> Run {
+    std::fs::create_dir_all(out.join(blocked)).unwrap();
+    let run = marths_run(out, &["--duration", "0.05"], CLI_TIMEOUT);
+    assert!(run.code.is_some_and(|c| c != 0), "{}", run.text);
+    assert_mentions(&run.text, &[blocked]);
+    run
+}
+
 /// BUG-5 (docs/reliability.md): `Recording::write_csv` leaves results.csv.partial behind when the
 /// final rename fails.
 #[test]
 fn results_csv_blocked_by_a_folder_fails_and_leaves_no_partial_file() {
-    let dir = scratch("blocked-csv");
+    let dir = Scratch::new("blocked-csv");
     let out = dir.join("out");
-    std::fs::create_dir_all(out.join("results.csv")).unwrap();
-    let run = marths_run(&out, &["--duration", "0.05"], CLI_TIMEOUT);
-    assert!(run.code.is_some_and(|c| c != 0), "{}", run.text);
-    assert_mentions(&run.text, &["results.csv"]);
+    let run = run_blocked_by_a_folder(&out, "results.csv");
     let partial = out.join("results.csv.partial");
     assert!(
         !partial.exists(),
@@ -827,7 +693,6 @@ fn results_csv_blocked_by_a_folder_fails_and_leaves_no_partial_file() {
         run.text
     );
     assert!(!out.join("metrics.json").exists(), "{}", run.text);
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// BUG-6 (docs/reliability.md): `marths run` writes results.csv before the figures and
@@ -835,32 +700,25 @@ fn results_csv_blocked_by_a_folder_fails_and_leaves_no_partial_file() {
 #[test]
 fn a_run_that_fails_after_simulating_leaves_no_results_csv() {
     // The figures are written after results.csv: block one of them with a folder.
-    let dir = scratch("blocked-figure");
+    let dir = Scratch::new("blocked-figure");
     let out = dir.join("out");
-    std::fs::create_dir_all(out.join("actuator_tracking.png")).unwrap();
-    let run = marths_run(&out, &["--duration", "0.05"], CLI_TIMEOUT);
-    assert!(run.code.is_some_and(|c| c != 0), "{}", run.text);
-    assert_mentions(&run.text, &["actuator_tracking.png"]);
+    let run = run_blocked_by_a_folder(&out, "actuator_tracking.png");
     assert_no_results(&out, &run.text);
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
 fn a_failed_rename_reports_the_file() {
     // what works today of BUG-5's case: the run fails, and says which file
-    let dir = scratch("blocked-csv-message");
+    let dir = Scratch::new("blocked-csv-message");
     let out = dir.join("out");
-    std::fs::create_dir_all(out.join("results.csv")).unwrap();
-    let run = marths_run(&out, &["--duration", "0.05"], CLI_TIMEOUT);
-    assert!(run.code.is_some_and(|c| c != 0), "{}", run.text);
+    let run = run_blocked_by_a_folder(&out, "results.csv");
     assert_mentions(&run.text, &["results.csv", "Is a directory"]);
     assert!(!out.join("metrics.json").exists(), "{}", run.text);
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
 fn a_failed_run_keeps_the_results_of_the_previous_run_intact() {
-    let dir = scratch("previous");
+    let dir = Scratch::new("previous");
     let out = dir.join("out");
     let ok = marths_run(&out, &["--duration", "0.05"], CLI_TIMEOUT);
     assert_eq!(ok.code, Some(0), "{}", ok.text);
@@ -877,5 +735,4 @@ fn a_failed_run_keeps_the_results_of_the_previous_run_intact() {
         "the previous results.csv was changed"
     );
     assert!(!out.join("results.csv.partial").exists());
-    let _ = std::fs::remove_dir_all(&dir);
 }
