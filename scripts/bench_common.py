@@ -25,13 +25,13 @@ import json
 import struct
 import sys
 import time
-import zipfile
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tests" / "python"))
 
 import oracle_master  # noqa: E402  (the SSD parser and the benchmark's step)
+from oracle_master import read_ssd, real_outputs  # noqa: E402,F401  (for the bench_*.py scripts)
 
 DT = oracle_master.DT
 
@@ -48,37 +48,6 @@ def parse_args(description: str, extra=None) -> argparse.Namespace:
     if args.blocks < 1 or args.block_points < 1 or args.warmup < 0:
         ap.error("--blocks and --block-points must be >= 1, --warmup >= 0")
     return args
-
-
-def read_ssd(ssp: Path):
-    """(components, connections) of the archive's SystemStructure.ssd (tests/python/oracle_master.py's parser)."""
-    with zipfile.ZipFile(ssp) as z:
-        return oracle_master.parse_ssd(z.read("SystemStructure.ssd").decode("utf-8"))
-
-
-def real_outputs(ssp: Path) -> dict:
-    """{instance: (names of its Real outputs in model-description order, the subset of them that depends
-    directly (ModelStructure) on one of the instance's connected inputs)}."""
-    import tempfile
-
-    from fmpy import read_model_description
-
-    comps, conns = read_ssd(ssp)
-    connected = {(c.dst, c.dst_var) for c in conns}
-    result = {}
-    with tempfile.TemporaryDirectory() as tmp, zipfile.ZipFile(ssp) as z:
-        for comp in comps:
-            path = Path(tmp) / Path(comp.source).name
-            if not path.exists():
-                path.write_bytes(z.read(comp.source))
-            md = read_model_description(str(path))
-            names = [v.name for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
-            feedthrough = set()
-            for unknown in md.outputs:
-                if any((comp.name, d.name) in connected for d in unknown.dependencies or []):
-                    feedthrough.add(unknown.variable.name)
-            result[comp.name] = (names, feedthrough)
-    return result
 
 
 class Timer:

@@ -111,55 +111,39 @@ def run(args, fmpy, slaves, outs, ins) -> int:
         return 1
 
     dt = bc.DT
-    k = 0
-    p = n = c = r = None
-
-    def point(k):
-        p = plant.getReal(p_vrs)
-        ns.setReal(ns_in_vrs, [p[i] for i in ns_from_p])
-        n = ns.getReal(n_vrs)
-        ctrl.setReal(c_in_vrs, [n[i] for i in c_from_n] + [p[i] for i in c_from_p])
-        c = ctrl.getReal(c_vrs)
-        r = ref.getReal(r_vrs)
-        plant.setReal(p_in_vrs, [c[i] for i in p_from_c])
-        t = k * dt
-        plant.doStep(t, dt)
-        ns.doStep(t, dt)
-        ctrl.doStep(t, dt)
-        ref.doStep(t, dt)
-        return p, n, c, r
-
-    for _ in range(args.warmup):
-        point(k)
-        k += 1
     clock = time.perf_counter_ns
-    n_points = args.blocks * args.block_points
-    point_ns = [0] * n_points
+
+    def run_points(k0: int, count: int, point_ns: list, j: int) -> int:
+        """The points k0 .. k0 + count - 1, written out as a user writes the loop; point i's time goes to
+        point_ns[j + i] (chained: one clock read per point). Returns the time of them all, ns."""
+        t_block = t_prev = clock()
+        for k in range(k0, k0 + count):
+            p = plant.getReal(p_vrs)
+            ns.setReal(ns_in_vrs, [p[i] for i in ns_from_p])
+            n = ns.getReal(n_vrs)
+            ctrl.setReal(c_in_vrs, [n[i] for i in c_from_n] + [p[i] for i in c_from_p])
+            c = ctrl.getReal(c_vrs)
+            ref.getReal(r_vrs)
+            plant.setReal(p_in_vrs, [c[i] for i in p_from_c])
+            t = k * dt
+            plant.doStep(t, dt)
+            ns.doStep(t, dt)
+            ctrl.doStep(t, dt)
+            ref.doStep(t, dt)
+            now = clock()
+            point_ns[j] = now - t_prev
+            t_prev = now
+            j += 1
+        return t_prev - t_block
+
+    run_points(0, args.warmup, [0] * args.warmup, 0)
+    k = args.warmup
+    point_ns = [0] * (args.blocks * args.block_points)
     block_ns = []
     with bc.Timer() as timer:
-        j = 0
-        for _ in range(args.blocks):
-            t_block = t_prev = clock()
-            for _ in range(args.block_points):
-                # The loop body again (not a call of point()): the loop a user writes.
-                p = plant.getReal(p_vrs)
-                ns.setReal(ns_in_vrs, [p[i] for i in ns_from_p])
-                n = ns.getReal(n_vrs)
-                ctrl.setReal(c_in_vrs, [n[i] for i in c_from_n] + [p[i] for i in c_from_p])
-                c = ctrl.getReal(c_vrs)
-                r = ref.getReal(r_vrs)
-                plant.setReal(p_in_vrs, [c[i] for i in p_from_c])
-                t = k * dt
-                plant.doStep(t, dt)
-                ns.doStep(t, dt)
-                ctrl.doStep(t, dt)
-                ref.doStep(t, dt)
-                k += 1
-                now = clock()
-                point_ns[j] = now - t_prev
-                t_prev = now
-                j += 1
-            block_ns.append(t_prev - t_block)
+        for b in range(args.blocks):
+            block_ns.append(run_points(k, args.block_points, point_ns, b * args.block_points))
+            k += args.block_points
 
     # The outputs at the point reached (read as the next point would read them).
     final, not_compared = {}, {}
@@ -178,7 +162,7 @@ def run(args, fmpy, slaves, outs, ins) -> int:
             else:
                 final[key] = v
 
-    calls = count_calls(slaves, lambda: point(k))
+    calls = count_calls(slaves, lambda: run_points(k, 1, [0], 0))
     get_ns = []
     get = ctrl.getReal
     for _ in range(20000):

@@ -151,6 +151,26 @@ def _dec(b) -> str:
     return b.decode("utf-8", "replace") if b else ""
 
 
+def proxied_callbacks(logger, env=None):
+    """An fmi2CallbackFunctions struct whose logger calls ``logger(env, instance, status, category, message)``
+    through fmpy's native proxy (``addLoggerProxy``, which formats the variadic arguments), with fmpy's
+    calloc and free and ``env`` as componentEnvironment. Returns (struct, the ctypes callback objects), the
+    latter to be kept alive as long as an instance may call them."""
+    from fmpy import calloc, free
+    from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                           fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+    from fmpy.logging import addLoggerProxy
+
+    keep = (fmi2CallbackLoggerTYPE(logger), fmi2CallbackAllocateMemoryTYPE(calloc),
+            fmi2CallbackFreeMemoryTYPE(free))
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger, callbacks.allocateMemory, callbacks.freeMemory = keep
+    if env is not None:
+        callbacks.componentEnvironment = env
+    addLoggerProxy(byref(callbacks))
+    return callbacks, keep
+
+
 class Callbacks:
     """fmi2CallbackFunctions structs: ``proxied`` (fmpy's formatting proxy -> Python), ``raw`` (6-argument
     callback that records the format), ``no_logger`` (logger NULL). The FMU copies the struct, and the
@@ -159,10 +179,7 @@ class Callbacks:
     ENV = 0x5EED  # componentEnvironment: must come back unchanged in every logger call
 
     def __init__(self):
-        from fmpy import calloc, free
-        from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
-        from fmpy.logging import addLoggerProxy
+        from fmpy.fmi2 import fmi2CallbackFunctions
 
         def logger(env, instance, status, category, message):
             LOG.append(Message(env, _dec(instance), status, _dec(category), _dec(message)))
@@ -172,16 +189,8 @@ class Callbacks:
         def raw_logger(env, instance, status, category, fmt, arg):
             LOG.append(Message(env, _dec(instance), status, _dec(category), _dec(arg), _dec(fmt)))
 
-        self._logger = fmi2CallbackLoggerTYPE(logger)
+        self.proxied, self._keep = proxied_callbacks(logger, env=self.ENV)
         self._raw = raw_type(raw_logger)
-        self._alloc = fmi2CallbackAllocateMemoryTYPE(calloc)
-        self._free = fmi2CallbackFreeMemoryTYPE(free)
-        self.proxied = fmi2CallbackFunctions()
-        self.proxied.logger = self._logger
-        self.proxied.allocateMemory = self._alloc
-        self.proxied.freeMemory = self._free
-        self.proxied.componentEnvironment = self.ENV
-        addLoggerProxy(byref(self.proxied))
         self.raw = self._copy(fmi2CallbackFunctions, ctypes.cast(self._raw, c_void_p).value)
         self.no_logger = self._copy(fmi2CallbackFunctions, None)
 

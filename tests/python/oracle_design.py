@@ -250,12 +250,9 @@ def w2_ss(w2=W2_PAPER) -> SS:
 
 
 # --------------------------------------------------------------------------- Glover-McFarlane
-def gm_riccati(sys: SS):
-    """X and Z of the normalised-coprime-factor problem (general D; paper eqs. 10-11).
-
-    X: (A - B S^-1 D'C)' X + X (A - B S^-1 D'C) - X B S^-1 B' X + C' R^-1 C = 0
-    Z: (A - B S^-1 D'C) Z + Z (A - B S^-1 D'C)' - Z C' R^-1 C Z + B S^-1 B' = 0
-    with S = I + D'D, R = I + DD'.  scipy: a'X + Xa - X b r^-1 b' X + q = 0."""
+def _gm_coefficients(sys: SS):
+    """S = I + D'D, R = I + DD', Ar = A - B S^-1 D'C, Qx = C' R^-1 C and Qz = B S^-1 B' of the GM Riccati
+    equations of `sys` (see gm_riccati)."""
     a, b, c, d = sys
     m, p = b.shape[1], c.shape[0]
     s_mat = np.eye(m) + d.T @ d
@@ -263,41 +260,37 @@ def gm_riccati(sys: SS):
     ar = a - b @ np.linalg.solve(s_mat, d.T @ c)
     qx = c.T @ np.linalg.solve(r_mat, c)
     qz = b @ np.linalg.solve(s_mat, b.T)
+    return s_mat, r_mat, ar, qx, qz
+
+
+def gm_riccati(sys: SS):
+    """X and Z of the normalised-coprime-factor problem (general D; paper eqs. 10-11), and their relative
+    residuals (riccati_relative_residual).
+
+    X: (A - B S^-1 D'C)' X + X (A - B S^-1 D'C) - X B S^-1 B' X + C' R^-1 C = 0
+    Z: (A - B S^-1 D'C) Z + Z (A - B S^-1 D'C)' - Z C' R^-1 C Z + B S^-1 B' = 0
+    with S = I + D'D, R = I + DD'.  scipy: a'X + Xa - X b r^-1 b' X + q = 0."""
+    _, b, c, _ = sys
+    s_mat, r_mat, ar, qx, qz = _gm_coefficients(sys)
     x = sla.solve_continuous_are(ar, b, qx, s_mat)
     z = sla.solve_continuous_are(ar.T, c.T, qz, r_mat)
     x = 0.5 * (x + x.T)
     z = 0.5 * (z + z.T)
-
-    def rel(res, *terms):
-        return np.linalg.norm(res) / max(sum(np.linalg.norm(t) for t in terms), 1e-300)
-
-    xb = x @ b
-    res_x = ar.T @ x + x @ ar - xb @ np.linalg.solve(s_mat, xb.T) + qx
-    zc = z @ c.T
-    res_z = ar @ z + z @ ar.T - zc @ np.linalg.solve(r_mat, zc.T) + qz
-    residuals = {
-        "x": rel(res_x, ar.T @ x, x @ ar, xb @ np.linalg.solve(s_mat, xb.T), qx),
-        "z": rel(res_z, ar @ z, z @ ar.T, zc @ np.linalg.solve(r_mat, zc.T), qz),
-    }
-    return x, z, residuals
+    return x, z, riccati_relative_residual(sys, x, z)
 
 
 def riccati_relative_residual(sys: SS, x: np.ndarray, z: np.ndarray) -> dict:
     """Relative residuals of given X, Z for the (D = 0 or general) GM Riccati equations:
     ||res||_F / (sum of the Frobenius norms of the four terms)."""
-    a, b, c, d = sys
-    m, p = b.shape[1], c.shape[0]
-    s_mat = np.eye(m) + d.T @ d
-    r_mat = np.eye(p) + d @ d.T
-    ar = a - b @ np.linalg.solve(s_mat, d.T @ c)
-    qx = c.T @ np.linalg.solve(r_mat, c)
-    qz = b @ np.linalg.solve(s_mat, b.T)
+    _, b, c, _ = sys
+    s_mat, r_mat, ar, qx, qz = _gm_coefficients(sys)
     tx = [ar.T @ x, x @ ar, -x @ b @ np.linalg.solve(s_mat, b.T @ x), qx]
     tz = [ar @ z, z @ ar.T, -z @ c.T @ np.linalg.solve(r_mat, c @ z), qz]
-    return {
-        "x": np.linalg.norm(sum(tx)) / sum(np.linalg.norm(t) for t in tx),
-        "z": np.linalg.norm(sum(tz)) / sum(np.linalg.norm(t) for t in tz),
-    }
+
+    def relative(terms):
+        return np.linalg.norm(sum(terms)) / max(sum(np.linalg.norm(t) for t in terms), 1e-300)
+
+    return {"x": relative(tx), "z": relative(tz)}
 
 
 def gm_gamma_min(x: np.ndarray, z: np.ndarray) -> float:

@@ -99,6 +99,31 @@ def parse_ssd(xml_text: str):
     return comps, conns
 
 
+def read_ssd(ssp: Path):
+    """Components and connections of the SystemStructure.ssd of the SSP archive `ssp` (see parse_ssd)."""
+    with zipfile.ZipFile(ssp) as z:
+        return parse_ssd(z.read("SystemStructure.ssd").decode("utf-8"))
+
+
+def real_outputs(ssp: Path) -> dict:
+    """{instance: (names of its Real outputs in model-description order, the subset of them that depends
+    directly (ModelStructure) on one of the instance's connected inputs)} of the system in `ssp`."""
+    comps, conns = read_ssd(ssp)
+    connected = {(c.dst, c.dst_var) for c in conns}
+    result = {}
+    with tempfile.TemporaryDirectory() as tmp, zipfile.ZipFile(ssp) as z:
+        for comp in comps:
+            path = Path(tmp) / Path(comp.source).name
+            if not path.exists():
+                path.write_bytes(z.read(comp.source))
+            md = read_model_description(str(path))
+            names = [v.name for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+            feedthrough = {u.variable.name for u in md.outputs
+                           if any((comp.name, d.name) in connected for d in u.dependencies or [])}
+            result[comp.name] = (names, feedthrough & set(names))
+    return result
+
+
 @dataclass
 class RunSettings:
     """The CLI's run settings (marths run); defaults are the CLI's defaults."""
@@ -328,14 +353,16 @@ class PyMaster:
         self._resolve(0)
 
 
+def each_point(master: PyMaster, points: int):
+    """`master` at each of `points` communication points: the initial one, then after each step."""
+    for k in range(points):
+        if k > 0:
+            master.step()
+        yield master
+
+
 def run(ssp: Path, settings: RunSettings, points: int):
     """(names, times, rows) of `points` communication points, recorded as `marths run` records them."""
     with PyMaster(ssp, settings) as m:
-        names = m.names()
-        times, rows = [], []
-        for k in range(points):
-            if k > 0:
-                m.step()
-            times.append(m.time())
-            rows.append(m.outputs())
-    return names, times, rows
+        recorded = [(m.time(), m.outputs()) for _ in each_point(m, points)]
+        return m.names(), [t for t, _ in recorded], [row for _, row in recorded]

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import ctypes
 import zipfile
-from ctypes import byref
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -27,21 +26,14 @@ import fmpy
 import numpy as np
 import pytest
 import scipy.signal
-from fmpy import calloc, free
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import (
-    FMU2Slave,
-    fmi2CallbackAllocateMemoryTYPE,
-    fmi2CallbackFreeMemoryTYPE,
-    fmi2CallbackFunctions,
-    fmi2CallbackLoggerTYPE,
-    fmi2Error,
-)
-from fmpy.logging import addLoggerProxy
+from fmpy.fmi2 import FMU2Slave, fmi2Error
 from fmpy.model_description import read_model_description
 from fmpy.validation import validate_fmu
 
+import conformance_lib as cl
 import oracle_structure as osr
+from conformance_lib import FMI2_FUNCTIONS  # the 34 functions of FMI 2.0 (25 common + 9 co-simulation)
 
 REPO = Path(__file__).resolve().parents[2]
 CONST = osr.load_constants()
@@ -75,17 +67,6 @@ FRAME_NORMAL_ABS = 1e-9  # the normal of the frame pole's real part vs that of i
 VARIABLE_STEP_RTOL = 1e-9  # plant stepped with mixed step sizes vs the continuous step response
 GAMMA_FACTOR_RTOL = 1e-12  # gamma vs gamma_factor * gamma_min
 
-# The 34 functions of FMI 2.0 (25 common + 9 co-simulation).
-FMI2_FUNCTIONS = (
-    "fmi2GetTypesPlatform", "fmi2GetVersion", "fmi2SetDebugLogging", "fmi2Instantiate", "fmi2FreeInstance",
-    "fmi2SetupExperiment", "fmi2EnterInitializationMode", "fmi2ExitInitializationMode", "fmi2Terminate",
-    "fmi2Reset", "fmi2GetReal", "fmi2GetInteger", "fmi2GetBoolean", "fmi2GetString", "fmi2SetReal",
-    "fmi2SetInteger", "fmi2SetBoolean", "fmi2SetString", "fmi2GetFMUstate", "fmi2SetFMUstate",
-    "fmi2FreeFMUstate", "fmi2SerializedFMUstateSize", "fmi2SerializeFMUstate", "fmi2DeSerializeFMUstate",
-    "fmi2GetDirectionalDerivative",
-    "fmi2SetRealInputDerivatives", "fmi2GetRealOutputDerivatives", "fmi2DoStep", "fmi2CancelStep",
-    "fmi2GetStatus", "fmi2GetRealStatus", "fmi2GetIntegerStatus", "fmi2GetBooleanStatus", "fmi2GetStringStatus",
-)
 
 PLANT_OUTPUTS = ("x_meas_1", "x_meas_2", "x_act_est_1", "x_act_est_2", "x_est", "theta_est",
                  "f_x", "m_j7", "m_j6", "v_1", "v_2")
@@ -141,15 +122,8 @@ class LogCapture:
             dec = lambda b: b.decode("utf-8", "replace") if b else ""  # noqa: E731
             self.messages.append(LogMessage(dec(instance), status, dec(category), dec(message)))
 
-        # keep the ctypes function objects alive as long as the instances that use them
-        self._logger = fmi2CallbackLoggerTYPE(logger)
-        self._alloc = fmi2CallbackAllocateMemoryTYPE(calloc)
-        self._free = fmi2CallbackFreeMemoryTYPE(free)
-        self.callbacks = fmi2CallbackFunctions()
-        self.callbacks.logger = self._logger
-        self.callbacks.allocateMemory = self._alloc
-        self.callbacks.freeMemory = self._free
-        addLoggerProxy(byref(self.callbacks))
+        # the ctypes function objects live as long as the instances that use them
+        self.callbacks, self._keep = cl.proxied_callbacks(logger)
 
     def errors_since(self, n: int) -> list[LogMessage]:
         return [m for m in self.messages[n:] if m.status == fmi2Error]
@@ -935,10 +909,19 @@ def check_valid_sequence_after_reset(kind: str, s: Slave):
         assert rows[0, 0] < 0.0  # ground acceleration to +x pushes the frame to -x relative to the ground
 
 
+def logging_slave(open_slave, kind: str, name: str, initialize: bool = True):
+    """(log, slave): an instance `<name>-<kind>` of `kind` that logs into a LogCapture of its own, initialised
+    with START_PARAMS[kind] unless `initialize` is false."""
+    log = LogCapture()
+    s = open_slave(kind, f"{name}-{kind}", log=log)
+    if initialize:
+        s.initialize(**START_PARAMS[kind])
+    return log, s
+
+
 @pytest.mark.parametrize("kind", KINDS)
 def test_do_step_and_get_before_initialisation_are_errors(kind, open_slave):
-    log = LogCapture()
-    s = open_slave(kind, f"early-{kind}", log=log)
+    log, s = logging_slave(open_slave, kind, "early", initialize=False)
     expect_error(log, s.fmu.doStep, 0.0, DT, mentions=("Instantiated",))
     expect_error(log, s.fmu.getReal, [s.vr(next(iter(DEFAULT_INPUTS[kind])))], mentions=("Instantiated",))
     assert all(m.instance == f"early-{kind}" for m in log.messages)
@@ -947,9 +930,7 @@ def test_do_step_and_get_before_initialisation_are_errors(kind, open_slave):
 
 @pytest.mark.parametrize("kind", KINDS)
 def test_set_fixed_parameter_after_initialisation_is_an_error(kind, open_slave):
-    log = LogCapture()
-    s = open_slave(kind, f"fixed-{kind}", log=log)
-    s.initialize(**START_PARAMS[kind])
+    log, s = logging_slave(open_slave, kind, "fixed")
     name, value = FIXED_PARAMETER[kind]
     assert s.vars[name].variability == "fixed" and s.vars[name].causality == "parameter"
     before = s.get([name])
@@ -960,11 +941,9 @@ def test_set_fixed_parameter_after_initialisation_is_an_error(kind, open_slave):
 
 @pytest.mark.parametrize("kind", KINDS)
 def test_unknown_value_reference_is_an_error(kind, open_slave):
-    log = LogCapture()
-    s = open_slave(kind, f"vr-{kind}", log=log)
+    log, s = logging_slave(open_slave, kind, "vr")
     bad = 9999
     assert bad not in {v.valueReference for v in s.md.modelVariables}
-    s.initialize(**START_PARAMS[kind])
     expect_error(log, s.fmu.getReal, [bad], mentions=(str(bad),))
     expect_error(log, s.fmu.setReal, [bad], [1.0], mentions=(str(bad),))
     check_valid_sequence_after_reset(kind, s)
@@ -972,9 +951,7 @@ def test_unknown_value_reference_is_an_error(kind, open_slave):
 
 @pytest.mark.parametrize("kind", KINDS)
 def test_wrong_communication_point_is_an_error(kind, open_slave):
-    log = LogCapture()
-    s = open_slave(kind, f"time-{kind}", log=log)
-    s.initialize(**START_PARAMS[kind])
+    log, s = logging_slave(open_slave, kind, "time")
     s.step()
     expect_error(log, s.fmu.doStep, 0.5, DT, mentions=("currentCommunicationPoint",))
     # a communication point a few ulps off (a master that accumulates t += h) is accepted
@@ -989,9 +966,7 @@ def test_wrong_step_size_is_an_error(kind, parameter, open_slave, mds):
     """A step that is not a whole number of samples is rejected at the first doStep, naming the parameter, and
     the model description says so (canHandleVariableCommunicationStepSize="false")."""
     assert mds[kind].coSimulation.canHandleVariableCommunicationStepSize is False
-    log = LogCapture()
-    s = open_slave(kind, f"h-{kind}", log=log)
-    s.initialize(**START_PARAMS[kind])
+    log, s = logging_slave(open_slave, kind, "h")
     expect_error(log, s.fmu.doStep, 0.0, 1.5 * DT, mentions=(parameter, "whole number"))
     check_valid_sequence_after_reset(kind, s)
 

@@ -214,14 +214,8 @@ class EcosOrderMaster(om.PyMaster):
 def run_ecos_order(ssp: Path, settings: om.RunSettings, points: int):
     """(names, pre rows, post rows) of `points` points of EcosOrderMaster."""
     with EcosOrderMaster(ssp, settings) as m:
-        names = m.names()
-        pre, post = [], []
-        for k in range(points):
-            if k > 0:
-                m.step()
-            pre.append(m.pre_row)
-            post.append(m.outputs())
-    return names, np.array(pre), np.array(post)
+        recorded = [(m.pre_row, m.outputs()) for _ in om.each_point(m, points)]
+        return m.names(), np.array([pre for pre, _ in recorded]), np.array([post for _, post in recorded])
 
 
 # --------------------------------------------------------------------------- fmu-manipulation-toolbox
@@ -283,21 +277,4 @@ def compare_columns(ours: dict, theirs: dict, names, rows: int, rtol: float) -> 
 def direct_feedthrough_outputs(ssp: Path) -> set:
     """`instance.output` of every Real output that depends directly (ModelStructure) on a connected input of its
     instance: its value at a point changes when that point's inputs are set."""
-    from fmpy import read_model_description
-    import tempfile
-
-    comps, conns = om.parse_ssd(ssd_xml(ssp))
-    connected = {(c.dst, c.dst_var) for c in conns}
-    result = set()
-    with tempfile.TemporaryDirectory() as tmp, zipfile.ZipFile(ssp) as z:
-        for comp in comps:
-            path = Path(tmp) / Path(comp.source).name
-            if not path.exists():
-                path.write_bytes(z.read(comp.source))
-            md = read_model_description(str(path))
-            for unknown in md.outputs:
-                v = unknown.variable
-                deps = unknown.dependencies or []
-                if v.type == "Real" and any((comp.name, d.name) in connected for d in deps):
-                    result.add(f"{comp.name}.{v.name}")
-    return result
+    return {f"{inst}.{name}" for inst, (_, feedthrough) in om.real_outputs(ssp).items() for name in feedthrough}
