@@ -283,6 +283,61 @@ fn settable(vr: u32, kind: Kind, state: St) -> bool {
     }
 }
 
+/// A value an fmi2Set* call passes, as the reference model takes it.
+#[derive(Clone, Debug)]
+enum Value {
+    Real(f64),
+    Integer(i32),
+    Boolean(bool),
+    String(String),
+}
+
+impl Value {
+    fn kind(&self) -> Kind {
+        match self {
+            Value::Real(_) => Kind::Real,
+            Value::Integer(_) => Kind::Integer,
+            Value::Boolean(_) => Kind::Boolean,
+            Value::String(_) => Kind::String,
+        }
+    }
+}
+
+impl Fuzz {
+    /// Sets `vr` to `value` if the variable takes that value (its type, and its range: a Real must
+    /// be finite), the state aside; says whether it did.
+    fn set(&mut self, vr: u32, value: Value) -> bool {
+        match (vr, value) {
+            (A, Value::Real(x)) if (A_MIN..=A_MAX).contains(&x) => self.a = x,
+            (U, Value::Real(x)) if x.is_finite() => self.u = x,
+            (FAULT, Value::Integer(x)) if (FAULT_NONE..=FAULT_PANIC).contains(&x) => self.fault = x,
+            (GAIN, Value::Integer(x)) if (GAIN_MIN..=GAIN_MAX).contains(&x) => self.gain = x,
+            (HOLD, Value::Boolean(b)) => self.hold = b,
+            (LABEL, Value::String(text)) => self.label = text,
+            _ => return false,
+        }
+        true
+    }
+}
+
+/// One of the fmi2Set* functions, for values of C type `C`.
+type Setter<C> = unsafe extern "C" fn(Component, *const u32, usize, *const C) -> Status;
+
+/// `set` of `pairs` (value reference, value) on `c`, each value passed as `to_c` makes it.
+///
+/// # Safety
+/// As for `set` itself: `c` is NULL or an instance of this binary's model (or a pointer the layer
+/// must reject).
+unsafe fn call_set<T, C>(
+    set: Setter<C>,
+    c: Component,
+    pairs: &[(u32, T)],
+    to_c: impl Fn(&T) -> C,
+) -> Status {
+    let (vrs, values): (Vec<u32>, Vec<C>) = pairs.iter().map(|(vr, x)| (*vr, to_c(x))).unzip();
+    unsafe { set(c, vrs.as_ptr(), vrs.len(), values.as_ptr()) }
+}
+
 // ---------------------------------------------------------------------------------------------
 // Operations
 
@@ -609,27 +664,25 @@ impl Driver {
     }
 
     /// Checks an fmi2Set* call of `pairs` (value reference, value) that returned `status`: it
-    /// succeeds exactly when the instance is writable and every value reference is settable as
-    /// `kind` in the current state, with a value that `in_range` accepts; then `store` puts each
-    /// value into the reference model.
+    /// succeeds exactly when the instance is writable and every value reference is settable in
+    /// the current state and takes its value (see [`Fuzz::set`], which gets each value as `value`
+    /// makes it); then the reference model takes the values.
     fn set_values<T: Clone>(
         &mut self,
         call: Returned,
-        kind: Kind,
         pairs: &[(u32, T)],
-        in_range: impl Fn(u32, &T) -> bool,
-        store: impl Fn(&mut Fuzz, u32, T),
+        value: fn(T) -> Value,
     ) -> Result<(), TestCaseError> {
         let state = self.shadow.state;
+        let mut m = self.shadow.m.clone();
         let ok = self.shadow.writable()
-            && pairs
-                .iter()
-                .all(|(vr, x)| settable(*vr, kind, state) && in_range(*vr, x));
+            && pairs.iter().all(|(vr, x)| {
+                let v = value(x.clone());
+                settable(*vr, v.kind(), state) && m.set(*vr, v)
+            });
         self.check(&call, ok_if(ok))?;
         if ok {
-            for (vr, x) in pairs {
-                store(&mut self.shadow.m, *vr, x.clone());
-            }
+            self.shadow.m = m;
         }
         Ok(())
     }
@@ -744,75 +797,26 @@ impl Driver {
                 }
             }
             Op::SetReal(pairs) => {
-                let (vrs, values): (Vec<u32>, Vec<f64>) = pairs.iter().copied().unzip();
-                let s = unsafe { fmi2SetReal(c, vrs.as_ptr(), vrs.len(), values.as_ptr()) };
-                let in_range =
-                    |vr, x: &f64| x.is_finite() && (vr != A || (A_MIN..=A_MAX).contains(x));
-                self.set_values(
-                    returned!("fmi2SetReal", s),
-                    Kind::Real,
-                    pairs,
-                    in_range,
-                    |m, vr, x| match vr {
-                        A => m.a = x,
-                        U => m.u = x,
-                        _ => unreachable!(),
-                    },
-                )?;
+                let s = unsafe { call_set(fmi2SetReal, c, pairs, |&x| x) };
+                self.set_values(returned!("fmi2SetReal", s), pairs, Value::Real)?;
             }
             Op::SetInteger(pairs) => {
-                let (vrs, values): (Vec<u32>, Vec<i32>) = pairs.iter().copied().unzip();
-                let s = unsafe { fmi2SetInteger(c, vrs.as_ptr(), vrs.len(), values.as_ptr()) };
-                let in_range = |vr, x: &i32| match vr {
-                    FAULT => (0..=3).contains(x),
-                    GAIN => (GAIN_MIN..=GAIN_MAX).contains(x),
-                    _ => false,
-                };
-                self.set_values(
-                    returned!("fmi2SetInteger", s),
-                    Kind::Integer,
-                    pairs,
-                    in_range,
-                    |m, vr, x| match vr {
-                        FAULT => m.fault = x,
-                        GAIN => m.gain = x,
-                        _ => unreachable!(),
-                    },
-                )?;
+                let s = unsafe { call_set(fmi2SetInteger, c, pairs, |&x| x) };
+                self.set_values(returned!("fmi2SetInteger", s), pairs, Value::Integer)?;
             }
             Op::SetBoolean(pairs) => {
-                let vrs: Vec<u32> = pairs.iter().map(|p| p.0).collect();
                 // any non-zero fmi2Boolean is true
-                let values: Vec<i32> = pairs
-                    .iter()
-                    .map(|p| if p.1 { TRUE + 6 } else { FALSE })
-                    .collect();
-                let s = unsafe { fmi2SetBoolean(c, vrs.as_ptr(), vrs.len(), values.as_ptr()) };
-                let any = |_, _: &bool| true;
-                self.set_values(
-                    returned!("fmi2SetBoolean", s),
-                    Kind::Boolean,
-                    pairs,
-                    any,
-                    |m, _, b| m.hold = b,
-                )?;
+                let to_c = |&b: &bool| if b { TRUE + 6 } else { FALSE };
+                let s = unsafe { call_set(fmi2SetBoolean, c, pairs, to_c) };
+                self.set_values(returned!("fmi2SetBoolean", s), pairs, Value::Boolean)?;
             }
             Op::SetString(pairs) => {
-                let vrs: Vec<u32> = pairs.iter().map(|p| p.0).collect();
-                let owned: Vec<CString> = pairs
+                let owned: Vec<(u32, CString)> = pairs
                     .iter()
-                    .map(|p| CString::new(p.1.as_str()).unwrap())
+                    .map(|(vr, x)| (*vr, CString::new(x.as_str()).unwrap()))
                     .collect();
-                let ptrs: Vec<FmiString> = owned.iter().map(|s| s.as_ptr()).collect();
-                let s = unsafe { fmi2SetString(c, vrs.as_ptr(), vrs.len(), ptrs.as_ptr()) };
-                let any = |_, _: &String| true;
-                self.set_values(
-                    returned!("fmi2SetString", s),
-                    Kind::String,
-                    pairs,
-                    any,
-                    |m, _, v| m.label = v,
-                )?;
+                let s = unsafe { call_set(fmi2SetString, c, &owned, |x| x.as_ptr()) };
+                self.set_values(returned!("fmi2SetString", s), pairs, Value::String)?;
             }
             Op::GetReal(vrs) => {
                 let mut values = vec![f64::NAN; vrs.len()];
