@@ -392,12 +392,10 @@ fn other_configurations_do_not_allocate() {
                 ..base.clone()
             },
         ),
-        // (RCHP under Jacobi coupling is unstable: one more step of delay in the loop.)
         (
-            "Jacobi, open loop",
+            "Jacobi, RCHP",
             RunSpec {
                 algorithm: Algorithm::Jacobi,
-                controller: ControllerMode::OpenLoop,
                 ..base.clone()
             },
         ),

@@ -17,7 +17,7 @@ fn problems<M: Model>() -> Vec<String> {
     } else {
         found
     };
-    let id = M::MODEL_IDENTIFIER;
+    let id = M::table().info().identifier;
     found.into_iter().map(|p| format!("{id}: {p}")).collect()
 }
 

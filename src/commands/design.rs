@@ -248,12 +248,11 @@ impl DesignReport {
             ls.complementary_sensitivity()?,
             ls.loop_gain()?,
         );
-        let panel = Panel {
-            title: "Singular values of S, T and GK".into(),
-            x_label: "frequency (rad/s)".into(),
-            y_label: "singular value (dB)".into(),
-            log_x: true,
-            series: vec![
+        let panel = Panel::new(
+            "Singular values of S, T and GK",
+            "frequency (rad/s)",
+            "singular value (dB)",
+            vec![
                 Series::new("GK max", sv(&gk, 0), BLUE),
                 Series::new("GK min", sv(&gk, 1), BLUE).dashed(),
                 Series::new("S max", sv(&s_sys, 0), ORANGE),
@@ -261,7 +260,8 @@ impl DesignReport {
                 Series::new("T max", sv(&t_sys, 0), GREEN),
                 Series::new("T min", sv(&t_sys, 1), GREEN).dashed(),
             ],
-        };
+        )
+        .log_x();
         let path = dir.join("singular_values.png");
         write_png(&path, 900, 600, 1, 1, &[panel])?;
         written.push(path);
@@ -272,12 +272,11 @@ impl DesignReport {
             for j in 0..2 {
                 let (t, y_cl) = step_response(&t_sys, j, 0.3, h)?;
                 let (_, y_ol) = step_response(&ls.plant, j, 0.3, h)?;
-                panels.push(Panel {
-                    title: format!("input {} -> output {}", j + 1, i + 1),
-                    x_label: "time (s)".into(),
-                    y_label: "displacement (mm per mm)".into(),
-                    log_x: false,
-                    series: vec![
+                panels.push(Panel::new(
+                    format!("input {} -> output {}", j + 1, i + 1),
+                    "time (s)",
+                    "displacement (mm per mm)",
+                    vec![
                         Series::new(
                             "H-inf loop shaping",
                             t.iter().copied().zip(y_cl[i].iter().copied()).collect(),
@@ -290,7 +289,7 @@ impl DesignReport {
                         )
                         .dashed(),
                     ],
-                });
+                ));
             }
         }
         let path = dir.join("step_responses.png");
@@ -306,12 +305,11 @@ impl DesignReport {
                     .zip(v.into_iter().map(|x| x * 1e3))
                     .collect::<Vec<_>>()
             };
-            panels.push(Panel {
-                title: format!("actuator {}: delay -phase(T_ii)/w", i + 1),
-                x_label: "frequency (rad/s)".into(),
-                y_label: "delay (ms)".into(),
-                log_x: false,
-                series: vec![
+            panels.push(Panel::new(
+                format!("actuator {}: delay -phase(T_ii)/w", i + 1),
+                "frequency (rad/s)",
+                "delay (ms)",
+                vec![
                     Series::new(
                         "controlled, continuous",
                         ms(phase_delay(&t_sys, i, i, &grid)),
@@ -329,7 +327,7 @@ impl DesignReport {
                         GREY,
                     ),
                 ],
-            });
+            ));
         }
         let path = dir.join("delay_vs_frequency.png");
         write_png(&path, 1100, 450, 1, 2, &panels)?;

@@ -12,12 +12,15 @@ use crate::commands::campaign::runner::{self, RunOptions};
 use crate::commands::campaign::shard::{Status, TrialLine};
 use crate::commands::campaign::study::{Realisation, Shard, Study};
 use crate::commands::design::DesignReport;
-use crate::engine::metrics::{Metrics, TrackingMetrics, tracking_metrics};
+use crate::engine::metrics::{
+    GLOBAL_KEYS, Metrics, TRACKING_KEYS, TrackingMetrics, tracking_metrics,
+};
 use crate::engine::run::{
     ControllerMode, Recording, RunSpec, apply_spec, benchmark_metrics, record_points, run_system,
     system_options, write_atomic,
 };
 use crate::engine::ssp::{FmuSource, SystemDescription};
+use crate::report::paper;
 use crate::report::reproduce as report;
 use anyhow::{Context, Result, bail};
 use marths_benchmark::plant_parameters::{PLANT_PARAMETER_NAMES, PlantParameters};
@@ -43,6 +46,18 @@ pub struct Config {
     pub substeps: u32,
 }
 
+impl Config {
+    /// A run of `record` with `controller` in this configuration (everything else the default).
+    pub fn spec(&self, record: &str, controller: ControllerMode) -> RunSpec {
+        RunSpec {
+            controller,
+            record: record.into(),
+            substeps: self.substeps,
+            ..RunSpec::default()
+        }
+    }
+}
+
 /// "lab": the digital controller and the plant at 1024 Hz, as in a laboratory.
 pub const LAB: Config = Config {
     name: "lab",
@@ -55,87 +70,8 @@ pub const PAPER: Config = Config {
     substeps: 16,
 };
 
-/// The paper's Table 1 (J1 ms, J2 %, J3 %; actuator 1, 2) for LQG, H-infinity, RCHP.
-pub const PAPER_TABLE1: [(&str, [[f64; 2]; 3]); 3] = [
-    (
-        "LQG",
-        [[1.9531, 2.9297], [4.0809, 8.7873], [3.7761, 8.9177]],
-    ),
-    (
-        "H-infinity",
-        [[3.9063, 5.8594], [5.7006, 7.3539], [6.5798, 8.0318]],
-    ),
-    ("RCHP", [[-0.9766, 0.0], [2.9809, 1.5226], [2.0221, 0.9317]]),
-];
-
-/// The paper's noise-free RCHP actuator 2 J2 and J3 (%), its "as low as" values.
-pub const PAPER_NOISE_FREE_RCHP_A2: (f64, f64) = (0.0949, 0.1438);
-
-/// One row of the paper's Table 2: J7 (x, theta), J8 (x2, theta2, x3, theta3), J9 (x, theta), J10 (same as J8).
-pub type PaperTable2Row = ([f64; 2], [f64; 4], [f64; 2], [f64; 4]);
-
-/// The paper's Table 2 nominal values for a record and controller.
-pub fn paper_table2(record: &str, controller: &str) -> Option<PaperTable2Row> {
-    Some(match (record, controller) {
-        ("el-centro", "LQG") => (
-            [10.33, 16.69],
-            [1.67, 3.26, 1.92, 2.83],
-            [11.25, 17.61],
-            [1.70, 2.56, 1.64, 2.28],
-        ),
-        ("el-centro", "RCHP") => (
-            [9.65, 6.48],
-            [7.09, 6.66, 6.82, 6.66],
-            [7.91, 5.56],
-            [5.39, 5.35, 5.26, 5.29],
-        ),
-        ("kobe", "LQG") => (
-            [10.62, 17.05],
-            [1.63, 2.84, 1.65, 2.43],
-            [10.99, 17.57],
-            [1.40, 2.43, 1.33, 2.23],
-        ),
-        ("kobe", "RCHP") => (
-            [9.13, 6.09],
-            [6.24, 5.62, 5.89, 5.64],
-            [8.99, 6.19],
-            [5.34, 4.37, 4.48, 4.39],
-        ),
-        ("morgan-hill", "LQG") => (
-            [10.36, 16.79],
-            [1.69, 3.50, 2.08, 3.04],
-            [10.86, 17.69],
-            [1.10, 2.60, 1.39, 2.08],
-        ),
-        ("morgan-hill", "RCHP") => (
-            [9.91, 6.75],
-            [7.55, 7.22, 7.33, 7.21],
-            [8.61, 4.96],
-            [5.32, 4.78, 4.95, 4.79],
-        ),
-        _ => return None,
-    })
-}
-
-/// The paper's robustness-study standard deviations of J7-J10 for RCHP (Table 2, "SD" rows), in
-/// the order J7 x, theta, J8 x2, theta2, x3, theta3, J9 x, theta, J10 x2, theta2, x3, theta3.
-pub fn paper_rchp_sd(record: &str) -> Option<[f64; 12]> {
-    Some(match record {
-        "el-centro" => [
-            0.005, 0.013, 0.017, 0.019, 0.018, 0.019, 0.038, 0.044, 0.015, 0.015, 0.015, 0.014,
-        ],
-        "kobe" => [
-            0.005, 0.013, 0.014, 0.017, 0.015, 0.017, 0.032, 0.047, 0.01, 0.013, 0.01, 0.013,
-        ],
-        "morgan-hill" => [
-            0.005, 0.013, 0.018, 0.022, 0.020, 0.021, 0.042, 0.074, 0.01, 0.015, 0.013, 0.015,
-        ],
-        _ => return None,
-    })
-}
-
 /// The J7-J10 columns of the robustness study's Table 2.
-pub const TABLE2_KEYS: [&str; 12] = crate::engine::metrics::GLOBAL_KEYS;
+pub const TABLE2_KEYS: [&str; 12] = GLOBAL_KEYS;
 
 /// The local criteria whose maxima the robustness study reports.
 pub const MAX_KEYS: [&str; 8] = [
@@ -143,7 +79,7 @@ pub const MAX_KEYS: [&str; 8] = [
 ];
 
 /// The tracking criteria of Fig. 14.
-pub const FIG14_KEYS: [&str; 4] = crate::engine::metrics::TRACKING_KEYS;
+pub const FIG14_KEYS: [&str; 4] = TRACKING_KEYS;
 
 /// The controllers of the nominal runs and the robustness study, in the report's order.
 const STUDY_CONTROLLERS: [(&str, ControllerMode); 2] =
@@ -505,11 +441,8 @@ fn table1(
             .par_iter()
             .map(|(_, noise, mode)| {
                 let spec = RunSpec {
-                    controller: *mode,
-                    record: "kobe".into(),
                     noise: *noise,
-                    substeps: cfg.substeps,
-                    ..RunSpec::default()
+                    ..cfg.spec("kobe", *mode)
                 };
                 kobe_tracking(desc, src, &spec)
             })
@@ -583,13 +516,7 @@ fn nominal(
         let results: Vec<Result<(Metrics, Recording)>> = jobs
             .par_iter()
             .map(|(record, _, mode)| {
-                let spec = RunSpec {
-                    controller: *mode,
-                    record: record.to_string(),
-                    substeps: cfg.substeps,
-                    ..RunSpec::default()
-                };
-                let rec = run_one(desc, src, &spec)?;
+                let rec = run_one(desc, src, &cfg.spec(record, *mode))?;
                 Ok((benchmark_metrics(&rec)?, rec))
             })
             .collect();
@@ -629,10 +556,7 @@ fn theta(
 ) -> Result<Vec<ThetaRun>> {
     let mut out = Vec::new();
     for cfg in &opts.configs {
-        let base = RunSpec {
-            substeps: cfg.substeps,
-            ..RunSpec::default()
-        };
+        let base = cfg.spec("el-centro", ControllerMode::Rchp);
         let variants: Vec<(&str, RunSpec)> = vec![
             ("RCHP, noise (nominal run)", base.clone()),
             (
@@ -841,7 +765,7 @@ fn sd_comparison(groups: &[CampaignGroup]) -> Option<SdComparison> {
     let mut largest: Option<(f64, String, String)> = None;
     let mut vs_paper: Vec<(f64, f64, f64)> = Vec::new();
     for g in groups.iter().filter(|g| g.controller == "RCHP") {
-        let paper = paper_rchp_sd(&g.record);
+        let paper = paper::table2_rchp_sd(&g.record);
         for (i, key) in TABLE2_KEYS.iter().enumerate() {
             let s: &MetricStats = g.stats.stats(key).expect("every criterion");
             if !s.sd.is_finite() {
@@ -909,18 +833,12 @@ fn lab_el_centro_rchp_trials(opts: &ReproduceOptions) -> Result<Vec<TrialLine>> 
 
 // ---- section 6: sensitivity ----
 
-/// The global metrics of the sensitivity study.
-const SENSITIVITY_KEYS: [&str; 9] = [
-    "J2_1",
-    "J2_2",
-    "J7_x",
-    "J7_theta",
-    "J8_x2",
-    "J8_theta2",
-    "J8_x3",
-    "J8_theta3",
-    "J10_x2",
-];
+/// The metrics of the sensitivity study: each actuator's J2, J7 and J8 of the interface and the
+/// substructure, and J10 of x2.
+const SENSITIVITY_KEYS: [&str; 9] = {
+    let (t, g) = (TRACKING_KEYS, GLOBAL_KEYS);
+    [t[0], t[1], g[0], g[1], g[2], g[3], g[4], g[5], g[8]]
+};
 
 /// The change of the extrapolation horizons in the sensitivity study (s).
 const HORIZON_STEP_S: f64 = 1e-4;
@@ -1180,11 +1098,12 @@ fn sensitivity(
         .filter(|i| SENSITIVITY_KEYS[*i].starts_with("J8"))
         .collect();
     let j8_max = |rows: &[Vec<f64>]| max_abs(rows.iter().flat_map(|d| j8.iter().map(|i| d[*i])));
-    let gap = paper_table2("el-centro", "RCHP")
+    // The paper's J8 x2 (index 2 of its Table 2 columns).
+    let gap = paper::table2_nominal("el-centro", "RCHP")
         .filter(|_| largest_horizon > 0.0)
-        .map(|(_, p8, _, _)| {
-            let needed = (base[j] - p8[0]).abs() / largest_horizon * HORIZON_STEP_S * 1e3;
-            (base[j], p8[0], needed)
+        .map(|p| {
+            let needed = (base[j] - p[2]).abs() / largest_horizon * HORIZON_STEP_S * 1e3;
+            (base[j], p[2], needed)
         });
     let findings = SensitivityFindings {
         dominant: top

@@ -433,17 +433,7 @@ impl System {
         for (i, c) in desc.components.iter().enumerate() {
             let n = &mut self.nodes[i];
             n.slave.setup_experiment(self.t0, None)?;
-            let fmu = &self.fmus[n.fmu];
-            for (name, value) in &c.parameters {
-                let var = fmu.variable(name).ok_or_else(|| {
-                    anyhow!(
-                        "system parameter {}.{name}: {} has no variable '{name}'",
-                        c.name,
-                        fmu.model_identifier
-                    )
-                })?;
-                n.slave.set(var, &value.coerced_to(var.ty))?;
-            }
+            n.slave.set_named(&self.fmus[n.fmu], &c.parameters)?;
         }
         for (inst, name, text) in &opts.overrides {
             let i = self

@@ -370,6 +370,22 @@ impl Slave {
         self.check(r, "fmi2Reset").map(|_| ())
     }
 
+    /// Sets each `(name, value)` of `values` (an SSP component's parameters), coerced to the
+    /// variable's type; `Err` names the instance, the FMU and a name it does not have.
+    pub fn set_named(&mut self, fmu: &Fmu, values: &[(String, Value)]) -> Result<()> {
+        for (name, value) in values {
+            let var = fmu.variable(name).ok_or_else(|| {
+                anyhow!(
+                    "system parameter {}.{name}: {} has no variable '{name}'",
+                    self.name,
+                    fmu.model_identifier
+                )
+            })?;
+            self.set(var, &value.coerced_to(var.ty))?;
+        }
+        Ok(())
+    }
+
     /// Sets one variable (of the matching type).
     pub fn set(&mut self, var: &FmuVariable, value: &Value) -> Result<()> {
         let vr = [var.vr];

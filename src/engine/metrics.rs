@@ -90,6 +90,16 @@ pub struct Metrics {
     pub j10: [f64; 4],
 }
 
+/// The values of `parts`, one after the other (12 in all).
+fn flatten<const N: usize>(parts: [&[f64]; N]) -> [f64; 12] {
+    debug_assert_eq!(parts.iter().map(|p| p.len()).sum::<usize>(), 12);
+    let mut out = [0.0; 12];
+    for (o, v) in out.iter_mut().zip(parts.into_iter().flatten()) {
+        *o = *v;
+    }
+    out
+}
+
 /// Sample standard deviation (N - 1).
 pub fn std(v: &[f64]) -> f64 {
     let n = v.len() as f64;
@@ -313,6 +323,23 @@ impl Metrics {
         })
     }
 
+    /// The local criteria J1-J6 in the benchmark's order (J1_1, J1_2, J2_1, ..., J6_theta).
+    pub fn local(&self) -> [f64; 12] {
+        flatten([
+            &self.j1_ms[..],
+            &self.j2,
+            &self.j3,
+            &self.j4_ms,
+            &self.j5,
+            &self.j6,
+        ])
+    }
+
+    /// The global criteria J7-J10 in the order of [`GLOBAL_KEYS`] (the paper's Table 2).
+    pub fn global(&self) -> [f64; 12] {
+        flatten([&self.j7[..], &self.j8, &self.j9, &self.j10])
+    }
+
     /// The names of [`named`](Self::named), in the same order (values zero).
     pub fn named_keys() -> Vec<(String, f64)> {
         Self {
@@ -332,39 +359,27 @@ impl Metrics {
 
     /// Named values, in the benchmark's order (`J1_1`, `J1_2`, ..., `J10_theta3`).
     pub fn named(&self) -> Vec<(String, f64)> {
-        let mut v = Vec::new();
-        let act = ["1", "2"];
-        let itf = ["x", "theta"];
-        let st = ["x2", "theta2", "x3", "theta3"];
-        for (name, vals) in [
-            ("J1", &self.j1_ms),
-            ("J2", &self.j2),
-            ("J3", &self.j3),
-            ("J4", &self.j4_ms),
-        ] {
-            for (a, x) in act.iter().zip(vals) {
-                v.push((format!("{name}_{a}"), *x));
+        const ACT: &[&str] = &["1", "2"];
+        const ITF: &[&str] = &["x", "theta"];
+        const ST: &[&str] = &["x2", "theta2", "x3", "theta3"];
+        let groups: [(&str, &[&str], &[f64]); 10] = [
+            ("J1", ACT, &self.j1_ms),
+            ("J2", ACT, &self.j2),
+            ("J3", ACT, &self.j3),
+            ("J4", ACT, &self.j4_ms),
+            ("J5", ITF, &self.j5),
+            ("J6", ITF, &self.j6),
+            ("J7", ITF, &self.j7),
+            ("J8", ST, &self.j8),
+            ("J9", ITF, &self.j9),
+            ("J10", ST, &self.j10),
+        ];
+        let mut v = Vec::with_capacity(28);
+        for (name, suffixes, values) in groups {
+            for (s, x) in suffixes.iter().zip(values) {
+                v.push((format!("{name}_{s}"), *x));
             }
         }
-        for (name, vals) in [
-            ("J5", &self.j5),
-            ("J6", &self.j6),
-            ("J7", &self.j7),
-            ("J9", &self.j9),
-        ] {
-            for (a, x) in itf.iter().zip(vals) {
-                v.push((format!("{name}_{a}"), *x));
-            }
-        }
-        for (name, vals) in [("J8", &self.j8), ("J10", &self.j10)] {
-            for (a, x) in st.iter().zip(vals) {
-                v.push((format!("{name}_{a}"), *x));
-            }
-        }
-        v.sort_by_key(|(k, _)| {
-            let num: usize = k[1..k.find('_').unwrap()].parse().unwrap();
-            num
-        });
         v
     }
 
@@ -502,16 +517,59 @@ pub fn signals_from_columns(
 mod tests {
     use super::*;
 
-    #[test]
-    fn the_vectorised_correlation_picks_the_naive_lag_and_both_kernels_agree() {
-        // Deterministic pseudo-random signals (xorshift), y = x delayed by d plus a small disturbance.
+    /// Deterministic pseudo-random numbers in [-0.5, 0.5) (xorshift64).
+    fn xorshift() -> impl FnMut() -> f64 {
         let mut state = 0x9E37_79B9_7F4A_7C15u64;
-        let mut next = || {
+        move || {
             state ^= state << 13;
             state ^= state >> 7;
             state ^= state << 17;
             (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        }
+    }
+
+    #[test]
+    fn local_and_global_follow_the_named_order() {
+        let mut k = 0.0;
+        let mut next = || {
+            k += 1.0;
+            [k, k + 0.5]
         };
+        let (j1_ms, j2, j3, j4_ms, j5, j6, j7, j9) = (
+            next(),
+            next(),
+            next(),
+            next(),
+            next(),
+            next(),
+            next(),
+            next(),
+        );
+        let m = Metrics {
+            j1_ms,
+            j2,
+            j3,
+            j4_ms,
+            j5,
+            j6,
+            j7,
+            j9,
+            j8: [20.0, 21.0, 22.0, 23.0],
+            j10: [30.0, 31.0, 32.0, 33.0],
+        };
+        let named = m.named();
+        let value = |key: &str| named.iter().find(|(k, _)| k == key).unwrap().1;
+        let global: Vec<f64> = GLOBAL_KEYS.iter().map(|k| value(k)).collect();
+        assert_eq!(m.global().to_vec(), global);
+        let local: Vec<f64> = named[..12].iter().map(|(_, v)| *v).collect();
+        assert_eq!(named[11].0, "J6_theta");
+        assert_eq!(m.local().to_vec(), local);
+    }
+
+    #[test]
+    fn the_vectorised_correlation_picks_the_naive_lag_and_both_kernels_agree() {
+        // Deterministic pseudo-random signals (xorshift), y = x delayed by d plus a small disturbance.
+        let mut next = xorshift();
         let n = 3001;
         let x: Vec<f64> = (0..n).map(|_| next()).collect();
         for d in [-37i64, 0, 5, 250] {
@@ -556,13 +614,7 @@ mod tests {
         // Long signals (screened by FFT) against the exact search over every lag: broadband
         // noise with delays both ways, a pure tone (a flat, periodic correlation), a constant
         // (every lag nearly equal), zeros, and an El Centro-like chirp.
-        let mut state = 0x9E3779B97F4A7C15u64;
-        let mut noise = || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        let mut noise = xorshift();
         let n = 5000;
         let base: Vec<f64> = (0..n).map(|_| noise()).collect();
         let mut shifted = |d: i64| -> Vec<f64> {

@@ -98,13 +98,12 @@ pub fn write_figures(c: &Collected, groups: &[Group], out: &Path) -> Result<Vec<
                 if series.is_empty() {
                     return None;
                 }
-                panels.push(Panel {
-                    title: key.to_string(),
-                    x_label: format!("{key} (%)"),
-                    y_label: "cumulative fraction".into(),
-                    log_x: false,
+                panels.push(Panel::new(
+                    key.to_string(),
+                    format!("{key} (%)"),
+                    "cumulative fraction",
                     series,
-                });
+                ));
             }
             Some(panels)
         };

@@ -5,6 +5,7 @@
 
 pub mod bench;
 pub mod campaign;
+pub mod paper;
 pub mod plot;
 pub mod reproduce;
 pub mod template;

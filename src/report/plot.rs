@@ -72,6 +72,32 @@ pub struct Panel {
     pub series: Vec<Series>,
 }
 
+impl Panel {
+    /// A panel with linear axes.
+    pub fn new(
+        title: impl Into<String>,
+        x_label: impl Into<String>,
+        y_label: impl Into<String>,
+        series: Vec<Series>,
+    ) -> Self {
+        Panel {
+            title: title.into(),
+            x_label: x_label.into(),
+            y_label: y_label.into(),
+            log_x: false,
+            series,
+        }
+    }
+
+    /// The same panel with a logarithmic x axis.
+    pub fn log_x(self) -> Self {
+        Panel {
+            log_x: true,
+            ..self
+        }
+    }
+}
+
 /// Blue (31, 119, 180), matplotlib's `tab:blue`: the first curve.
 pub const BLUE: RGBColor = RGBColor(31, 119, 180);
 /// Orange (255, 127, 14), matplotlib's `tab:orange`.
@@ -204,6 +230,39 @@ pub fn write_png_titled(
     Ok(())
 }
 
+/// Samples either side of the largest magnitude of a signal: the view of a figure near its peak.
+#[derive(Debug, Clone, Copy)]
+pub struct PeakWindow {
+    /// The index of the largest |x| (the first of equals; 0 for an empty signal).
+    pub peak: usize,
+    lo: usize,
+    hi: usize,
+}
+
+impl PeakWindow {
+    /// `half_width` samples either side of the peak of `x`, clipped to `x`.
+    pub fn new(x: &[f64], half_width: usize) -> Self {
+        let peak = x
+            .iter()
+            .enumerate()
+            .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()))
+            .map_or(0, |(i, _)| i);
+        let lo = peak.saturating_sub(half_width);
+        let hi = (peak + half_width).min(x.len());
+        PeakWindow { peak, lo, hi }
+    }
+
+    /// The points `(t, v)` within the window.
+    pub fn points(&self, t: &[f64], v: &[f64]) -> Vec<(f64, f64)> {
+        let (lo, hi) = (self.lo, self.hi);
+        t[lo..hi]
+            .iter()
+            .copied()
+            .zip(v[lo..hi].iter().copied())
+            .collect()
+    }
+}
+
 /// Fig. 11-like actuator time histories (target vs measured) and Fig. 12-like synchronisation
 /// subspace plots (measured vs target) of a benchmark or tracking recording.
 pub fn write_run_figures(
@@ -223,46 +282,31 @@ pub fn write_run_figures(
         let xm = rec
             .column(&format!("plant.x_meas_{a}"))
             .context("no column plant.x_meas")?;
-        let pk = xt
-            .iter()
-            .enumerate()
-            .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()))
-            .map(|(i, _)| i)
-            .unwrap_or(0);
         // A 1.5 s window around the peak shows the tracking error; the whole record would not.
-        let lo = pk.saturating_sub(768);
-        let hi = (pk + 768).min(t.len());
-        let zip = |v: &[f64]| {
-            t[lo..hi]
-                .iter()
-                .copied()
-                .zip(v[lo..hi].iter().copied())
-                .collect::<Vec<_>>()
-        };
-        panels.push(Panel {
-            title: format!("{title}: actuator {a} near its peak"),
-            x_label: "time (s)".into(),
-            y_label: "displacement (mm)".into(),
-            log_x: false,
-            series: vec![
+        let window = PeakWindow::new(&xt, 768);
+        let pk = window.peak;
+        let zip = |v: &[f64]| window.points(t, v);
+        panels.push(Panel::new(
+            format!("{title}: actuator {a} near its peak"),
+            "time (s)",
+            "displacement (mm)",
+            vec![
                 Series::new("target", zip(&xt), GREY),
                 Series::new("measured", zip(&xm), BLUE).dashed(),
             ],
-        });
+        ));
         let err: Vec<f64> = xm.iter().zip(&xt).map(|(m, t)| m - t).collect();
-        errors.push(Panel {
-            title: format!("actuator {a}: tracking error (measured - target)"),
-            x_label: "time (s)".into(),
-            y_label: "error (mm)".into(),
-            log_x: false,
-            series: vec![Series::new("error", zip(&err), RED)],
-        });
-        sync.push(Panel {
-            title: format!("actuator {a}: synchronisation subspace"),
-            x_label: "target (mm)".into(),
-            y_label: "measured (mm)".into(),
-            log_x: false,
-            series: vec![
+        errors.push(Panel::new(
+            format!("actuator {a}: tracking error (measured - target)"),
+            "time (s)",
+            "error (mm)",
+            vec![Series::new("error", zip(&err), RED)],
+        ));
+        sync.push(Panel::new(
+            format!("actuator {a}: synchronisation subspace"),
+            "target (mm)",
+            "measured (mm)",
+            vec![
                 Series::new(
                     "measured vs target",
                     xt.iter().copied().zip(xm.iter().copied()).collect(),
@@ -275,7 +319,7 @@ pub fn write_run_figures(
                 )
                 .dashed(),
             ],
-        });
+        ));
     }
     std::fs::create_dir_all(dir)?;
     let p1 = dir.join("actuator_tracking.png");

@@ -2,14 +2,15 @@
 //! (Fig. 10-14), rendered from the data of [`crate::commands::reproduce`].
 
 use crate::commands::reproduce::{
-    CampaignRun, CampaignSection, FIG14_KEYS, MAX_KEYS, Nominal, PAPER_NOISE_FREE_RCHP_A2,
-    PAPER_TABLE1, RECORDS, Reproduction, Sensitivity, TABLE2_KEYS, nominal_value, paper_rchp_sd,
-    paper_table2,
+    CampaignRun, CampaignSection, FIG14_KEYS, MAX_KEYS, Nominal, RECORDS, Reproduction,
+    Sensitivity, TABLE2_KEYS, nominal_value,
 };
 use crate::engine::metrics::Metrics;
 use crate::engine::run::Recording;
+use crate::report::paper;
 use crate::report::plot::{
-    BLUE, GREEN, GREY, ORANGE, Panel, RED, Series, cdf_points, write_png, write_run_figures,
+    BLUE, GREEN, GREY, ORANGE, Panel, PeakWindow, RED, Series, cdf_points, write_png,
+    write_run_figures,
 };
 use crate::report::template::{Context, render as render_template};
 use anyhow::{Context as _, Result};
@@ -49,16 +50,6 @@ fn join(v: impl IntoIterator<Item = String>, sep: &str) -> String {
     v.into_iter().collect::<Vec<_>>().join(sep)
 }
 
-/// J7, J8, J9, J10 in Table 2's order.
-fn global(m: &Metrics) -> Vec<f64> {
-    m.j7.iter()
-        .chain(&m.j8)
-        .chain(&m.j9)
-        .chain(&m.j10)
-        .copied()
-        .collect()
-}
-
 /// Fig. 10: the tracking runs (target and each controller's measurement) near the target's peak.
 pub fn write_fig10(path: &Path, config: &str, runs: &[(String, Recording)]) -> Result<()> {
     let mut panels = Vec::new();
@@ -67,21 +58,8 @@ pub fn write_fig10(path: &Path, config: &str, runs: &[(String, Recording)]) -> R
         let xt = first
             .column(&format!("target.x_target_{a}"))
             .context("target column")?;
-        let pk = xt
-            .iter()
-            .enumerate()
-            .max_by(|x, y| x.1.abs().total_cmp(&y.1.abs()))
-            .map(|(i, _)| i)
-            .unwrap_or(0);
-        let (lo, hi) = (pk.saturating_sub(100), (pk + 100).min(xt.len()));
-        let t = &first.time;
-        let window = |v: &[f64]| -> Vec<(f64, f64)> {
-            t[lo..hi]
-                .iter()
-                .copied()
-                .zip(v[lo..hi].iter().copied())
-                .collect()
-        };
+        let peak = PeakWindow::new(&xt, 100);
+        let window = |v: &[f64]| peak.points(&first.time, v);
         let mut series = vec![Series::new("target", window(&xt), GREY)];
         for ((label, rec), color) in runs.iter().zip([ORANGE, GREEN, BLUE]) {
             let xm = rec
@@ -89,13 +67,12 @@ pub fn write_fig10(path: &Path, config: &str, runs: &[(String, Recording)]) -> R
                 .context("measured column")?;
             series.push(Series::new(label.clone(), window(&xm), color));
         }
-        panels.push(Panel {
-            title: format!("Fig. 10 ({config}): actuator {a} near its peak"),
-            x_label: "time (s)".into(),
-            y_label: "displacement (mm)".into(),
-            log_x: false,
+        panels.push(Panel::new(
+            format!("Fig. 10 ({config}): actuator {a} near its peak"),
+            "time (s)",
+            "displacement (mm)",
             series,
-        });
+        ));
     }
     write_png(path, 1200, 460, 1, 2, &panels)
 }
@@ -123,6 +100,14 @@ pub fn write_fig11(
     Ok(files)
 }
 
+/// The result of the run of `record` with controller `label` among `runs` (record, label, result).
+fn run_of<'a, T>(runs: &'a [(String, String, T)], record: &str, label: &str) -> Result<&'a T> {
+    runs.iter()
+        .find(|(r, l, _)| r == record && l == label)
+        .map(|(_, _, t)| t)
+        .with_context(|| format!("no {label} run of {record}"))
+}
+
 /// Fig. 12: synchronisation subspace plots of LQG and RCHP, every record and actuator.
 pub fn write_fig12(path: &Path, runs: &[(String, String, Recording)]) -> Result<()> {
     let mut panels = Vec::new();
@@ -131,10 +116,7 @@ pub fn write_fig12(path: &Path, runs: &[(String, String, Recording)]) -> Result<
             let mut series = Vec::new();
             let mut peak: f64 = 0.0;
             for (label, color) in [("LQG", ORANGE), ("RCHP", BLUE)] {
-                let (_, _, rec) = runs
-                    .iter()
-                    .find(|(r, l, _)| r == record && l == label)
-                    .context("run")?;
+                let rec = run_of(runs, record, label)?;
                 let xt = rec.column(&format!("ns.x_target_{a}")).context("target")?;
                 let xm = rec
                     .column(&format!("plant.x_meas_{a}"))
@@ -144,13 +126,12 @@ pub fn write_fig12(path: &Path, runs: &[(String, String, Recording)]) -> Result<
             }
             series
                 .push(Series::new("45 degrees", vec![(-peak, -peak), (peak, peak)], RED).dashed());
-            panels.push(Panel {
-                title: format!("{record}, actuator {a}"),
-                x_label: "target (mm)".into(),
-                y_label: "measured (mm)".into(),
-                log_x: false,
+            panels.push(Panel::new(
+                format!("{record}, actuator {a}"),
+                "target (mm)",
+                "measured (mm)",
                 series,
-            });
+            ));
         }
     }
     write_png(path, 1100, 1350, 3, 2, &panels)
@@ -162,10 +143,7 @@ pub fn write_fig13(path: &Path, config: &str, runs: &[(String, String, Metrics)]
     for record in RECORDS {
         let mut series = Vec::new();
         for (label, color) in [("LQG", ORANGE), ("RCHP", BLUE)] {
-            let (_, _, m) = runs
-                .iter()
-                .find(|(r, l, _)| r == record && l == label)
-                .context("run")?;
+            let m = run_of(runs, record, label)?;
             let pts: Vec<(f64, f64)> = m
                 .named()
                 .iter()
@@ -179,13 +157,12 @@ pub fn write_fig13(path: &Path, config: &str, runs: &[(String, String, Metrics)]
                 color,
             ));
         }
-        panels.push(Panel {
-            title: format!("Fig. 13 ({config}): {record}"),
-            x_label: "criterion index (J2_1 ... J10_theta3)".into(),
-            y_label: "value (%)".into(),
-            log_x: false,
+        panels.push(Panel::new(
+            format!("Fig. 13 ({config}): {record}"),
+            "criterion index (J2_1 ... J10_theta3)",
+            "value (%)",
             series,
-        });
+        ));
     }
     write_png(path, 1200, 1100, 3, 1, &panels)
 }
@@ -211,13 +188,12 @@ pub fn write_fig14(path: &Path, config: &str, rchp: &[(String, Vec<Vec<f64>>)]) 
             )
             .dashed(),
         );
-        panels.push(Panel {
-            title: format!("Fig. 14 ({config}): RCHP {key}"),
-            x_label: format!("{key} (%)"),
-            y_label: "cumulative fraction".into(),
-            log_x: false,
+        panels.push(Panel::new(
+            format!("Fig. 14 ({config}): RCHP {key}"),
+            format!("{key} (%)"),
+            "cumulative fraction",
             series,
-        });
+        ));
     }
     write_png(path, 1100, 800, 2, 2, &panels)
 }
@@ -230,10 +206,7 @@ fn table1_context(r: &Reproduction) -> Vec<Context> {
                 .rows
                 .iter()
                 .map(|row| {
-                    let paper = PAPER_TABLE1
-                        .iter()
-                        .find(|(l, _)| *l == row.controller)
-                        .map(|(_, v)| *v);
+                    let paper = paper::table1(&row.controller);
                     let m = &row.metrics;
                     let ours = [m.j1_ms, m.j2, m.j3];
                     let cells = (0..3)
@@ -273,15 +246,8 @@ fn nominal_context(n: &Nominal) -> Context {
             let Some(m) = n.metrics(record, label) else {
                 continue;
             };
-            let (p7, p8, p9, p10) = paper_table2(record, label).expect("paper values");
-            let paper: Vec<f64> = p7
-                .iter()
-                .chain(&p8)
-                .chain(&p9)
-                .chain(&p10)
-                .copied()
-                .collect();
-            let ours = global(m);
+            let paper = paper::table2_nominal(record, label).expect("paper values");
+            let ours = m.global();
             let cells = ours
                 .iter()
                 .zip(&paper)
@@ -292,15 +258,7 @@ fn nominal_context(n: &Nominal) -> Context {
                     .text("controller", label)
                     .text("cells", join(cells, " | ")),
             );
-            let local = m
-                .j1_ms
-                .iter()
-                .chain(&m.j2)
-                .chain(&m.j3)
-                .chain(&m.j4_ms)
-                .chain(&m.j5)
-                .chain(&m.j6)
-                .map(|x| format!("{x:.3}"));
+            let local = m.local().map(|x| format!("{x:.3}"));
             local_rows.push(
                 Context::new()
                     .text("record", record)
@@ -345,7 +303,7 @@ fn campaign_context(run: &CampaignRun, s: &CampaignSection) -> Context {
         rows.push(line("SD", column(&|k| format!("{:.3}", stat(k).sd))));
         rows.push(line("SD/mean", column(&|k| format!("{:.3}", stat(k).cv))));
         if g.controller == "RCHP"
-            && let Some(p) = paper_rchp_sd(&g.record)
+            && let Some(p) = paper::table2_rchp_sd(&g.record)
         {
             rows.push(line(
                 "paper SD",
@@ -488,7 +446,7 @@ fn sensitivity_context(s: &Sensitivity) -> Context {
 
 /// `report.md` of a reproduction.
 pub fn render(r: &Reproduction) -> Result<String> {
-    let (a2_j2, a2_j3) = PAPER_NOISE_FREE_RCHP_A2;
+    let (a2_j2, a2_j3) = paper::NOISE_FREE_RCHP_A2;
     let convergence = r
         .convergence
         .iter()

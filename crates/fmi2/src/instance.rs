@@ -794,7 +794,7 @@ mod tests {
     use std::sync::LazyLock;
 
     use super::*;
-    use crate::model::{DefaultExperiment, ModelInfo, SampleTime};
+    use crate::model::{DefaultExperiment, SampleTime};
     use crate::serialization::{StateReader, StateWriter};
     use crate::table::{Table, store};
 
@@ -848,6 +848,7 @@ mod tests {
             });
 
             impl Model for $name {
+                type Outputs = Outputs;
                 fn table() -> &'static Table<Self, Outputs> {
                     &$table
                 }

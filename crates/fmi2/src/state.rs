@@ -27,22 +27,15 @@ pub(crate) enum State {
 }
 
 impl State {
-    /// Code in a serialized FMU state.
+    /// Code in a serialized FMU state: the position in the declaration (do not reorder).
     pub(crate) const fn code(self) -> u64 {
-        match self {
-            State::Instantiated => 0,
-            State::InitializationMode => 1,
-            State::StepComplete => 2,
-            State::StepFailed => 3,
-            State::Terminated => 4,
-            State::Error => 5,
-            State::Fatal => 6,
-        }
+        self as u64
     }
 
     /// Inverse of [`State::code`]; a Fatal state is never saved, so it is not accepted either.
     pub(crate) fn from_code(code: u64) -> Option<State> {
-        ALIVE.iter().copied().find(|s| s.code() == code)
+        let i = usize::try_from(code).ok()?;
+        ALIVE.get(i).copied()
     }
 }
 
@@ -54,15 +47,7 @@ impl fmt::Display for State {
 
 use State::*;
 
-/// Every state but Fatal.
-const ALIVE: &[State] = &[
-    Instantiated,
-    InitializationMode,
-    StepComplete,
-    StepFailed,
-    Terminated,
-    Error,
-];
+/// Every state, in the order of their codes.
 const EVERY: &[State] = &[
     Instantiated,
     InitializationMode,
@@ -72,6 +57,8 @@ const EVERY: &[State] = &[
     Error,
     Fatal,
 ];
+/// Every state but Fatal (the last).
+const ALIVE: &[State] = EVERY.split_last().unwrap().1;
 const READABLE: &[State] = &[InitializationMode, StepComplete, StepFailed, Terminated];
 const WRITABLE: &[State] = &[Instantiated, InitializationMode, StepComplete];
 const STEPPED: &[State] = &[StepComplete, StepFailed, Terminated];
@@ -152,3 +139,19 @@ pub(crate) const GET_REAL_STATUS: Rule = Rule::new("fmi2GetRealStatus", STEPPED)
 pub(crate) const GET_INTEGER_STATUS: Rule = Rule::new("fmi2GetIntegerStatus", STEPPED);
 pub(crate) const GET_BOOLEAN_STATUS: Rule = Rule::new("fmi2GetBooleanStatus", STEPPED);
 pub(crate) const GET_STRING_STATUS: Rule = Rule::new("fmi2GetStringStatus", STEPPED);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn codes_round_trip_for_every_saved_state_and_fatal_is_never_read_back() {
+        for (i, s) in EVERY.iter().enumerate() {
+            assert_eq!(s.code(), i as u64);
+            let back = State::from_code(s.code());
+            assert_eq!(back, (*s != Fatal).then_some(*s), "{s}");
+        }
+        assert_eq!(State::from_code(EVERY.len() as u64), None);
+        assert_eq!(State::from_code(u64::MAX), None);
+    }
+}

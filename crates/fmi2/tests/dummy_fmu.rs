@@ -38,6 +38,15 @@ common::value_references! {
     A B Y_START LABEL FAULT U HOLD Y W STEPS SUMMARY DC_GAIN RESOURCE_DIR
 }
 
+/// The dummy's model information under this identifier.
+fn dummy_info(identifier: &'static str) -> ModelInfo {
+    common::model_info(
+        identifier,
+        "discrete first-order system for testing the FMI layer",
+        Some(10.0),
+    )
+}
+
 /// The dummy's table for any model `M` that holds a [`Dummy`] (reached through `inner`), so that
 /// [`Extended`] can reuse it.
 fn dummy_table<M: 'static>(
@@ -45,7 +54,7 @@ fn dummy_table<M: 'static>(
     inner_mut: fn(&mut M) -> &mut Dummy,
     b_read: fn(f64) -> f64,
 ) -> Table<M, Outputs> {
-    let mut t = Table::<M, Outputs>::new();
+    let mut t = Table::<M, Outputs>::new(dummy_info("dummy"));
     t.real(
         Variable::parameter("a", Type::real(0.5).min(-0.99).max(0.99))
             .tunable()
@@ -122,16 +131,7 @@ struct Dummy {
 }
 
 impl Model for Dummy {
-    const MODEL_IDENTIFIER: &'static str = "dummy";
     type Outputs = Outputs;
-
-    fn model_info() -> ModelInfo {
-        common::model_info(
-            "dummy",
-            "discrete first-order system for testing the FMI layer",
-            Some(10.0),
-        )
-    }
 
     fn table() -> &'static Table<Self, Outputs> {
         &TABLE
@@ -1434,11 +1434,7 @@ static EXTENDED_TABLE: LazyLock<Table<Extended, Outputs>> = LazyLock::new(|| {
 });
 
 impl Model for Extended {
-    const MODEL_IDENTIFIER: &'static str = "dummy";
     type Outputs = Outputs;
-    fn model_info() -> ModelInfo {
-        Dummy::model_info()
-    }
     fn table() -> &'static Table<Self, Outputs> {
         &EXTENDED_TABLE
     }
@@ -1529,7 +1525,7 @@ fn invalid_tables_are_reported_with_every_problem() {
             Variable::input("j", Type::real(0.0)).initial(marths_fmi2::Initial::Exact),
         ),
     ];
-    let error = marths_fmi2::validate_table("bad-id", &Dummy::model_info(), &bad).unwrap_err();
+    let error = marths_fmi2::validate_table(&dummy_info("bad-id"), &bad).unwrap_err();
     let expected = [
         "not a C identifier",
         "'p' (parameter, fixed) needs a start value",

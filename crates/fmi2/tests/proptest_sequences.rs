@@ -36,8 +36,7 @@ use std::sync::{LazyLock, Mutex, Once};
 use common::{FAULT_DISCARD, FAULT_ERROR, FAULT_NONE, FAULT_PANIC, FirstOrder, Log, Outputs, text};
 use marths_fmi2::ffi::{Component, FALSE, FmiString, FmuStatePointer, Status, TRUE};
 use marths_fmi2::{
-    Context, Model, ModelInfo, SampleTime, StateReader, StateWriter, StepError, Table, Type,
-    Variable, store,
+    Context, Model, SampleTime, StateReader, StateWriter, StepError, Table, Type, Variable, store,
 };
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
@@ -61,7 +60,8 @@ const START_GAIN: i32 = 1;
 const Y0: f64 = 1.0;
 
 static TABLE: LazyLock<Table<Fuzz, Outputs>> = LazyLock::new(|| {
-    let mut t = Table::<Fuzz, Outputs>::new();
+    let info = common::model_info("fuzz", "first-order system for fuzzing the FMI layer", None);
+    let mut t = Table::<Fuzz, Outputs>::new(info);
     t.real(
         Variable::parameter("a", Type::real(START_A).min(A_MIN).max(A_MAX)).tunable(),
         |m| m.a,
@@ -111,12 +111,7 @@ impl Fuzz {
 }
 
 impl Model for Fuzz {
-    const MODEL_IDENTIFIER: &'static str = "fuzz";
     type Outputs = Outputs;
-
-    fn model_info() -> ModelInfo {
-        common::model_info("fuzz", "first-order system for fuzzing the FMI layer", None)
-    }
 
     fn table() -> &'static Table<Self, Outputs> {
         &TABLE

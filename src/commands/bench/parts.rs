@@ -223,16 +223,7 @@ pub(super) fn fmu_costs(desc: &SystemDescription, opts: &BenchOptions) -> Result
         let fmu = &loaded[fi].1;
         let mut slave = fmu.instantiate(&c.name)?;
         slave.setup_experiment(0.0, None)?;
-        for (name, value) in &c.parameters {
-            let var = fmu.variable(name).ok_or_else(|| {
-                anyhow!(
-                    "{}: {} has no variable '{name}'",
-                    c.name,
-                    fmu.model_identifier
-                )
-            })?;
-            slave.set(var, &value.coerced_to(var.ty))?;
-        }
+        slave.set_named(fmu, &c.parameters)?;
         slave.enter_initialization_mode()?;
         slave.exit_initialization_mode()?;
         let real = |causality: Causality| -> Vec<u32> {

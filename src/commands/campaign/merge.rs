@@ -165,16 +165,7 @@ pub fn read_trials(dir: &Path, study: &Study) -> Result<Vec<TrialLine>> {
     let text = std::fs::read_to_string(&path)
         .with_context(|| format!("{} is not a campaign folder", dir.display()))?;
     let there = Study::from_json(&text, &path.display().to_string())?;
-    if there.hash != study.hash {
-        bail!(
-            "{} holds study '{}' (hash {}), not '{}' (hash {})",
-            dir.display(),
-            there.name,
-            there.hash,
-            study.name,
-            study.hash
-        );
-    }
+    study.check_same(&there, dir, "")?;
     let mut by_id: Vec<Option<TrialLine>> = vec![None; study.len()];
     for f in trial_files(dir)? {
         let label = f.display().to_string();

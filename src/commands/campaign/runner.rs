@@ -99,17 +99,8 @@ pub fn prepare_folder(study: &Study, dir: &Path, shard: Shard) -> Result<()> {
     match std::fs::read_to_string(&path) {
         Ok(text) => {
             let there = Study::from_json(&text, &path.display().to_string())?;
-            if there.hash != study.hash {
-                bail!(
-                    "{} holds study '{}' (hash {}), not '{}' (hash {}): a campaign folder holds one study; use another --out",
-                    dir.display(),
-                    there.name,
-                    there.hash,
-                    study.name,
-                    study.hash
-                );
-            }
-            Ok(())
+            let hint = ": a campaign folder holds one study; use another --out";
+            study.check_same(&there, dir, hint)
         }
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
             // Shards may start at once, on several machines: each writes its own temporary file

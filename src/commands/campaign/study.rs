@@ -326,6 +326,22 @@ fn sha256_hex(bytes: &[u8]) -> String {
 }
 
 impl Study {
+    /// `Err` unless `there`, the study of the campaign folder `dir`, is this one; the message ends
+    /// with `hint`.
+    pub fn check_same(&self, there: &Study, dir: &Path, hint: &str) -> Result<()> {
+        if there.hash != self.hash {
+            bail!(
+                "{} holds study '{}' (hash {}), not '{}' (hash {}){hint}",
+                dir.display(),
+                there.name,
+                there.hash,
+                self.name,
+                self.hash
+            );
+        }
+        Ok(())
+    }
+
     /// Reads and checks a study file; CSV records are resolved against the file's folder.
     pub fn load(path: &Path) -> Result<Self> {
         let text = std::fs::read_to_string(path)

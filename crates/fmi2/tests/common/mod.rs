@@ -85,7 +85,7 @@ pub(crate) const SAMPLE_TIME: SampleTime = SampleTime {
 /// The model information of a test model: version 1.0, any communication step, the default
 /// experiment from 0 to `stop_time` (s) in steps of [`SAMPLE_TIME`], no documentation.
 pub(crate) fn model_info(
-    model_name: &'static str,
+    identifier: &'static str,
     description: &'static str,
     stop_time: Option<f64>,
 ) -> ModelInfo {
@@ -96,7 +96,7 @@ pub(crate) fn model_info(
         step_size: Some(SAMPLE_TIME.seconds),
     };
     ModelInfo {
-        model_name,
+        identifier,
         description,
         version: "1.0",
         default_experiment,
