@@ -237,11 +237,7 @@ fn fmu_ports(file: &str) -> Result<crate::engine::ssp::FmuPorts> {
 
 /// The arguments of `marths package`.
 #[derive(clap::Args)]
-#[command(after_help = "\
-Each FMU gets every binary there is of it: binaries/linux64/<id>.so from --lib-dir (required), and \
-binaries/win64/<id>.dll from --win64-dir when that folder has the DLLs (build them with \
-`bash scripts/win64/build.sh`; see docs/platforms.md). The SSPs carry these FMUs. A win64 DLL \
-older than the linux64 library of the same FMU is refused as stale.")]
+#[command(after_help = include_str!("help/package.txt").trim_end())]
 pub struct PackageArgs {
     /// Folder of the built shared libraries (lib<modelIdentifier>.so).
     #[arg(long, default_value = "target/release")]

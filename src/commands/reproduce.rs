@@ -1147,9 +1147,9 @@ fn sensitivity_csv(rows: &[SensitivityRow]) -> String {
     for r in rows {
         let _ = writeln!(
             csv,
-            "{},{},{},{},{}",
+            "{},\"{}\",{},{},{}",
             r.kind,
-            r.label,
+            r.label.replace('"', "\"\""),
             join(&r.nominal, ";"),
             join(&r.perturbed, ";"),
             join(&r.values, ",")
@@ -1161,6 +1161,27 @@ fn sensitivity_csv(rows: &[SensitivityRow]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_sensitivity_label_with_commas_and_quotes_stays_one_field() {
+        let row = SensitivityRow {
+            kind: "horizon",
+            label: "pe_delay_1 (s), +0.1 ms \"x\"".into(),
+            nominal: vec![0.004, 0.005],
+            perturbed: vec![0.0041, 0.0051],
+            values: vec![0.5; SENSITIVITY_KEYS.len()],
+        };
+        let csv = sensitivity_csv(&[row]);
+        let line = csv.lines().nth(1).unwrap();
+        assert!(
+            line.starts_with("horizon,\"pe_delay_1 (s), +0.1 ms \"\"x\"\"\",0.004;0.005,"),
+            "{line}"
+        );
+        // Outside the quoted label, the row has as many commas as the header.
+        let (_, rest) = line.rsplit_once('"').unwrap();
+        let header = csv.lines().next().unwrap();
+        assert_eq!(rest.matches(',').count() + 1, header.matches(',').count());
+    }
 
     #[test]
     fn one_sd_perturbations_keep_static_gains_as_the_uncertainty_model() {

@@ -17,12 +17,7 @@ use study::{Shard, Study};
 #[command(
     args_conflicts_with_subcommands = true,
     subcommand_negates_reqs = true,
-    after_help = "Examples:\n  \
-        marths campaign studies/smoke.toml --out runs/smoke\n  \
-        marths campaign studies/paper.toml --out runs/paper --shard 0/4 --threads 2\n  \
-        marths campaign merge runs/paper --out runs/paper/merged\n\n\
-        A rerun with the same arguments skips the trials already in the folder; a killed run loses \
-        only the trials in flight. On Slurm: scripts/slurm/campaign.sbatch (docs/campaign.md)."
+    after_help = include_str!("../help/campaign.txt").trim_end()
 )]
 pub struct CampaignArgs {
     #[command(subcommand)]
