@@ -314,7 +314,9 @@ impl Laboratory {
     }
 
     fn sample_index(t: f64, period: f64) -> u64 {
-        (t / period + 1e-9).floor().max(0.0) as u64
+        // `as` truncates toward zero and saturates (negative and NaN give 0): the floor of a
+        // non-negative value without a libm call.
+        (t / period + 1e-9) as u64
     }
 
     /// Outputs at the current time for `inputs` (no state change).

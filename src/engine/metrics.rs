@@ -185,28 +185,46 @@ fn first_maximum(lags: impl Iterator<Item = i64>, value: impl Fn(i64) -> f64) ->
 /// zero padding so that no lag wraps around.
 fn fft_correlation(x: &[f64], y: &[f64], max_lag: usize) -> Vec<f64> {
     let size = (x.len() + max_lag + 1).next_power_of_two();
-    let padded = |v: &[f64]| {
-        let mut out = vec![(0.0, 0.0); size];
-        for (o, &v) in out.iter_mut().zip(v) {
-            o.0 = v;
-        }
-        out
-    };
-    let (mut fx, mut fy) = (padded(x), padded(y));
-    fft(&mut fx, false);
-    fft(&mut fy, false);
-    // C = conj(X) Y  <->  c(m) = sum_n x(n) y(n + m)
-    for (a, b) in fx.iter_mut().zip(&fy) {
-        *a = (a.0 * b.0 + a.1 * b.1, a.0 * b.1 - a.1 * b.0);
+    // Both real signals in one complex transform: z = x + i y, so Z(k) = X(k) + i Y(k) with
+    // X(k) = (Z(k) + conj Z(-k)) / 2 and Y(k) = (Z(k) - conj Z(-k)) / 2i.
+    let mut z = vec![(0.0, 0.0); size];
+    for (zk, &xk) in z.iter_mut().zip(x) {
+        zk.0 = xk;
     }
-    fft(&mut fx, true);
-    fx.iter().map(|c| c.0 / size as f64).collect()
+    for (zk, &yk) in z.iter_mut().zip(y) {
+        zk.1 = yk;
+    }
+    let twiddles = twiddles(size);
+    fft(&mut z, &twiddles, false);
+    // C = conj(X) Y  <->  c(m) = sum_n x(n) y(n + m)
+    let mut c: Vec<(f64, f64)> = (0..size)
+        .map(|k| {
+            let (a, b) = z[k];
+            let (p, q) = z[(size - k) % size];
+            let (xr, xi) = (0.5 * (a + p), 0.5 * (b - q));
+            let (yr, yi) = (0.5 * (b + q), 0.5 * (p - a));
+            (xr * yr + xi * yi, xr * yi - xi * yr)
+        })
+        .collect();
+    fft(&mut c, &twiddles, true);
+    c.iter().map(|c| c.0 / size as f64).collect()
 }
 
-/// In-place radix-2 FFT of a power-of-two length (`inverse`: the unscaled inverse transform).
-fn fft(a: &mut [(f64, f64)], inverse: bool) {
+/// exp(-2 pi i k / n) for k < n / 2, as (cos, sin): the forward transform's twiddle factors.
+fn twiddles(n: usize) -> Vec<(f64, f64)> {
+    (0..n / 2)
+        .map(|k| {
+            let (s, c) = (-2.0 * std::f64::consts::PI * k as f64 / n as f64).sin_cos();
+            (c, s)
+        })
+        .collect()
+}
+
+/// In-place radix-2 FFT of a power-of-two length with the [`twiddles`] of that length
+/// (`inverse`: the unscaled inverse transform, with the conjugate twiddles).
+fn fft(a: &mut [(f64, f64)], twiddles: &[(f64, f64)], inverse: bool) {
     let n = a.len();
-    debug_assert!(n.is_power_of_two());
+    debug_assert!(n.is_power_of_two() && twiddles.len() == n / 2);
     let bits = n.trailing_zeros();
     for i in 0..n {
         let j = i.reverse_bits() >> (usize::BITS - bits);
@@ -214,19 +232,14 @@ fn fft(a: &mut [(f64, f64)], inverse: bool) {
             a.swap(i, j);
         }
     }
-    let sign = if inverse { 1.0 } else { -1.0 };
-    let twiddles: Vec<(f64, f64)> = (0..n / 2)
-        .map(|k| {
-            let (s, c) = (sign * 2.0 * std::f64::consts::PI * k as f64 / n as f64).sin_cos();
-            (c, s)
-        })
-        .collect();
+    let sign = if inverse { -1.0 } else { 1.0 };
     let mut len = 2;
     while len <= n {
         let stride = n / len;
         for start in (0..n).step_by(len) {
             for k in 0..len / 2 {
-                let w = twiddles[k * stride];
+                let (wr, wi) = twiddles[k * stride];
+                let w = (wr, sign * wi);
                 let (u, v) = (a[start + k], a[start + k + len / 2]);
                 let t = (v.0 * w.0 - v.1 * w.1, v.0 * w.1 + v.1 * w.0);
                 a[start + k] = (u.0 + t.0, u.1 + t.1);
@@ -525,6 +538,27 @@ mod tests {
             state ^= state >> 7;
             state ^= state << 17;
             (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        }
+    }
+
+    #[test]
+    fn the_packed_fft_correlation_equals_the_direct_sums() {
+        let mut next = xorshift();
+        let x: Vec<f64> = (0..777).map(|_| next()).collect();
+        let y: Vec<f64> = (0..777).map(|_| next() + 3.0).collect();
+        let max_lag = 40;
+        let c = fft_correlation(&x, &y, max_lag);
+        let scale = (dot(&x, &x) * dot(&y, &y)).sqrt();
+        for m in -(max_lag as i64)..=max_lag as i64 {
+            let direct: f64 = (0..x.len() as i64)
+                .filter(|k| (0..y.len() as i64).contains(&(k + m)))
+                .map(|k| x[k as usize] * y[(k + m) as usize])
+                .sum();
+            let fast = c[m.rem_euclid(c.len() as i64) as usize];
+            assert!(
+                (fast - direct).abs() <= 1e-12 * scale,
+                "lag {m}: {fast} vs {direct}"
+            );
         }
     }
 

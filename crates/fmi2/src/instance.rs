@@ -464,6 +464,14 @@ impl<M: Model> Instance<M> {
         vrs: &[ValueReference],
         values: &[f64],
     ) -> Result<Status, String> {
+        // The common call of a co-simulation step: inputs only, every value acceptable. The
+        // checks are those of the general path below, which also words any rejection.
+        if self.table.real_inputs_accept(vrs, values) {
+            for (&vr, &x) in vrs.iter().zip(values) {
+                self.table.set_real_input(&mut self.model, vr, x)?;
+            }
+            return Ok(Status::Ok);
+        }
         self.set(
             vrs,
             values,
@@ -833,7 +841,7 @@ mod tests {
                     |m, v| store(&mut m.0.period_s, v),
                 )
                 .real(
-                    Variable::input("u", Type::real(0.0)),
+                    Variable::input("u", Type::real(0.0).min(-1e300).max(1e300)),
                     |m| m.0.u,
                     |m, v| store(&mut m.0.u, v),
                 )
@@ -890,6 +898,31 @@ mod tests {
         i.enter_initialization_mode().unwrap();
         i.exit_initialization_mode().unwrap();
         i
+    }
+
+    #[test]
+    fn set_real_takes_the_fast_path_only_for_acceptable_inputs_and_words_every_rejection() {
+        let mut i = started::<Sampled>(0.25);
+        let table = Sampled::table();
+        // vr 1 = u, an input in [-1e300, 1e300]; vr 0 = period, a parameter.
+        assert!(table.real_inputs_accept(&[1, 1], &[0.5, -1e300]));
+        for bad in [2e300, f64::NAN, f64::INFINITY] {
+            assert!(!table.real_inputs_accept(&[1], &[bad]));
+            let e = i.set_real(&[1], &[bad]).unwrap_err();
+            assert!(e.contains("'u'"), "{e}");
+        }
+        assert!(!table.real_inputs_accept(&[0], &[0.25]), "a parameter");
+        assert!(!table.real_inputs_accept(&[9], &[0.0]), "no such variable");
+        assert!(
+            i.set_real(&[9], &[0.0])
+                .unwrap_err()
+                .contains("unknown value reference 9")
+        );
+        // The general path checks every value before it sets any; so does the fast one.
+        assert!(i.set_real(&[1, 1], &[3.0, f64::NAN]).is_err());
+        assert_eq!(i.model.0.u, 0.0);
+        assert_eq!(i.set_real(&[1], &[3.0]).unwrap(), Status::Ok);
+        assert_eq!(i.model.0.u, 3.0);
     }
 
     #[test]

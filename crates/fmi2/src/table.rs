@@ -35,7 +35,7 @@
 use crate::ffi::ValueReference;
 use crate::model::ModelInfo;
 use crate::model_description::fnv1a_128;
-use crate::variables::{BaseType, Causality, Variable};
+use crate::variables::{BaseType, Causality, Type, Variable};
 
 type Get<M, T> = Box<dyn Fn(&mut M) -> Result<T, String> + Send + Sync>;
 type Set<M, T> = Box<dyn Fn(&mut M, T) -> Result<(), String> + Send + Sync>;
@@ -98,6 +98,9 @@ pub struct Table<M, O> {
     identifier_hash: u64,
     variables: Vec<Variable>,
     access: Vec<Access<M, O>>,
+    /// Per value reference: `[min, max]` of a Real input with a setter (infinite where the
+    /// variable has no bound), `None` for every other variable; `fmi2SetReal`'s fast path.
+    input_ranges: Vec<Option<(f64, f64)>>,
 }
 
 impl<M, O> std::fmt::Debug for Table<M, O> {
@@ -129,6 +132,7 @@ impl<M: 'static, O: 'static> Table<M, O> {
             identifier_hash: fnv1a_128(info.identifier.as_bytes()) as u64,
             variables: Vec::new(),
             access: Vec::new(),
+            input_ranges: Vec::new(),
         }
     }
 
@@ -144,9 +148,45 @@ impl<M: 'static, O: 'static> Table<M, O> {
 
     fn push(&mut self, mut variable: Variable, access: Access<M, O>) -> &mut Self {
         variable.value_reference = self.variables.len() as ValueReference;
+        let range = match (variable.causality, variable.ty, &access) {
+            (Causality::Input, Type::Real { min, max, .. }, Access::Real { set: Some(_), .. }) => {
+                Some((
+                    min.unwrap_or(f64::NEG_INFINITY),
+                    max.unwrap_or(f64::INFINITY),
+                ))
+            }
+            _ => None,
+        };
         self.variables.push(variable);
         self.access.push(access);
+        self.input_ranges.push(range);
         self
+    }
+
+    /// Whether every one of `vrs` is a Real input with a setter and every value of `values` is
+    /// finite and within that input's range: what `fmi2SetReal` checks of such a call before it
+    /// sets anything (so the caller may go straight to [`Table::set_real_input`]).
+    pub(crate) fn real_inputs_accept(&self, vrs: &[ValueReference], values: &[f64]) -> bool {
+        vrs.iter().zip(values).all(|(&vr, &x)| {
+            matches!(self.input_ranges.get(vr as usize), Some(Some((min, max)))
+                if x.is_finite() && x >= *min && x <= *max)
+        })
+    }
+
+    /// Sets the Real input `vr` of `model` (one that [`Table::real_inputs_accept`] accepted);
+    /// `Err` carries the setter's message with the variable's name.
+    pub(crate) fn set_real_input(
+        &self,
+        model: &mut M,
+        vr: ValueReference,
+        x: f64,
+    ) -> Result<(), String> {
+        match self.access.get(vr as usize) {
+            Some(Access::Real { set: Some(set), .. }) => {
+                set(model, x).map_err(|e| format!("'{}': {e}", self.variables[vr as usize].name))
+            }
+            _ => Err(format!("value reference {vr} is not a Real input")),
+        }
     }
 
     /// A Real that the model stores (a parameter or an input): read by `get`, written by `set`,
