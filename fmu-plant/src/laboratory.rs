@@ -333,7 +333,7 @@ impl Laboratory {
 
     /// The outputs that depend on the state and the time only (all but the voltages).
     fn evaluate_state(&mut self) {
-        self.y.gemv(1.0, &self.plant.c, &self.x, 0.0);
+        output(&mut self.y, &self.plant.c, &self.x);
         let y = &self.y;
         let noise = if self.params.noise && self.params.noise_std_mm > 0.0 {
             // A pure function of (seed, sample index); the source draws each sample once.
@@ -466,8 +466,7 @@ impl Laboratory {
                 bd: d.b,
             };
         }
-        self.x_next.gemv(1.0, &self.disc.ad, &self.x, 0.0);
-        self.x_next.gemv(1.0, &self.disc.bd, &self.u, 1.0);
+        advance(&mut self.x_next, &self.disc, &self.x, &self.u);
         std::mem::swap(&mut self.x, &mut self.x_next);
         if let Some(k) = &mut self.kalman {
             if (k.h - h).abs() > 1e-12 * h {
@@ -538,9 +537,105 @@ impl Laboratory {
     }
 }
 
+/// `y = Ad x + Bd u`. For the benchmark's plant (8 states, 2 commands) in fixed-size arrays that
+/// the compiler unrolls ([`gemv_fixed`]), otherwise with nalgebra; the same bits either way.
+fn advance(y: &mut DVector<f64>, d: &Discrete, x: &DVector<f64>, u: &DVector<f64>) {
+    if let (Ok(x8), Ok(u2), (8, 8), (8, 2)) = (
+        <&[f64; 8]>::try_from(x.as_slice()),
+        <&[f64; 2]>::try_from(u.as_slice()),
+        d.ad.shape(),
+        d.bd.shape(),
+    ) && y.len() == 8
+    {
+        let ax = gemv_fixed::<8, 8>(d.ad.as_slice(), x8, None);
+        y.as_mut_slice()
+            .copy_from_slice(&gemv_fixed::<8, 2>(d.bd.as_slice(), u2, Some(ax)));
+    } else {
+        y.gemv(1.0, &d.ad, x, 0.0);
+        y.gemv(1.0, &d.bd, u, 1.0);
+    }
+}
+
+/// `y += c xj`, element by element (IEEE addition commutes, so this is nalgebra's
+/// `c xj + 1 y`).
+fn add_column<const R: usize>(y: &mut [f64; R], c: &[f64; R], xj: f64) {
+    for (yi, ci) in y.iter_mut().zip(c) {
+        *yi += ci * xj;
+    }
+}
+
+/// `y = C x` for the displacements (2 x 8 for the benchmark's plant, as [`advance`]).
+fn output(y: &mut DVector<f64>, c: &Mat, x: &DVector<f64>) {
+    if let (Ok(x8), (2, 8)) = (<&[f64; 8]>::try_from(x.as_slice()), c.shape())
+        && y.len() == 2
+    {
+        y.as_mut_slice()
+            .copy_from_slice(&gemv_fixed::<2, 8>(c.as_slice(), x8, None));
+    } else {
+        y.gemv(1.0, c, x, 0.0);
+    }
+}
+
+/// `a x + y0` (`a x` without `y0`) for a column-major `R x C` matrix `a`, in the order of
+/// nalgebra's `gemv` with factor 1 (and `beta` 1 with `y0`, 0 without): the first column's
+/// products, then each further column's added to the running sum. No fused multiply-add, so the
+/// bits are nalgebra's.
+fn gemv_fixed<const R: usize, const C: usize>(
+    a: &[f64],
+    x: &[f64; C],
+    y0: Option<[f64; R]>,
+) -> [f64; R] {
+    assert_eq!(a.len(), R * C);
+    let column = |j: usize| -> &[f64; R] { a[R * j..R * (j + 1)].try_into().expect("R rows") };
+    let mut y = match y0 {
+        None => std::array::from_fn(|i| column(0)[i] * x[0]),
+        Some(mut y) => {
+            add_column(&mut y, column(0), x[0]);
+            y
+        }
+    };
+    for (j, &xj) in x.iter().enumerate().skip(1) {
+        add_column(&mut y, column(j), xj);
+    }
+    y
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_fixed_size_step_gives_the_bits_of_nalgebras_two_gemv_calls() {
+        let mut seed = 0x2545_F491_4F6C_DD1Du64;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for _ in 0..20 {
+            let d = Discrete {
+                h: 1e-3,
+                ad: Mat::from_fn(8, 8, |_, _| next()),
+                bd: Mat::from_fn(8, 2, |_, _| next() * 1e3),
+            };
+            let x = DVector::from_fn(8, |_, _| next() * 1e-3);
+            let u = DVector::from_fn(2, |_, _| next());
+            let mut want = DVector::zeros(8);
+            want.gemv(1.0, &d.ad, &x, 0.0);
+            want.gemv(1.0, &d.bd, &u, 1.0);
+            let mut got = DVector::from_element(8, f64::NAN);
+            advance(&mut got, &d, &x, &u);
+            let bits = |v: &DVector<f64>| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&got), bits(&want));
+            let c = Mat::from_fn(2, 8, |_, _| next());
+            let mut want = DVector::zeros(2);
+            want.gemv(1.0, &c, &x, 0.0);
+            let mut got = DVector::from_element(2, f64::NAN);
+            output(&mut got, &c, &x);
+            assert_eq!(bits(&got), bits(&want));
+        }
+    }
 
     fn quiet() -> LabParams {
         LabParams {

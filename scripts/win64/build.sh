@@ -82,9 +82,13 @@ in_chroot_cargo() {
     sh -c "set -e; cd /build/marths; $script" sh "$@"
 }
 
-# Builds in the chroot's target folder $1; the DLLs are copied to $2.
+# Builds in the chroot's target folder $1; the DLLs are copied to $2. Every checkout is mounted at
+# the same /build/marths and cargo compares file times, so another checkout's newer build would
+# pass for this one's: the project's own crates are always rebuilt (their fingerprints removed;
+# std and the dependencies stay).
 build_in_chroot() {
-  in_chroot_cargo "$2" 'cargo build -Zbuild-std=std,panic_unwind --release --locked \
+  in_chroot_cargo "$2" 'rm -rf "$1/'"$TARGET"'/release/.fingerprint/"marths-*
+    cargo build -Zbuild-std=std,panic_unwind --release --locked \
     --target '"$TARGET"' --target-dir "$1" '"${CRATES[*]}"'
     for dll in '"${DLLS[*]}"'; do cp "$1/'"$TARGET"'/release/$dll" /build/out/; done' "$1"
 }

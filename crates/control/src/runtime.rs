@@ -214,10 +214,15 @@ impl ModalRuntime {
 
     /// `x <- A x + B u` with the input of the last `output` call.
     pub fn commit(&mut self) {
-        for i in 0..self.x.len() {
-            self.x_next[i] = self.diagonal[i] * self.x[i]
-                + self.coupling[i] * self.x[self.partner[i]]
-                + dot4(&self.b[i], &self.u);
+        let x = &self.x;
+        let rows = self
+            .diagonal
+            .iter()
+            .zip(&self.coupling)
+            .zip(&self.partner)
+            .zip(&self.b);
+        for ((next, &xi), (((d, c), &p), b)) in self.x_next.iter_mut().zip(x).zip(rows) {
+            *next = d * xi + c * x[p] + dot4(b, &self.u);
         }
         std::mem::swap(&mut self.x, &mut self.x_next);
     }
