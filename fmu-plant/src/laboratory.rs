@@ -358,7 +358,7 @@ impl Laboratory {
                 k.innov.gemv(-1.0, c, &k.x_pred, 1.0);
                 k.x_curr.copy_from(&k.x_pred);
                 k.x_curr.gemv(1.0, &k.m, &k.innov, 1.0);
-                k.y_est.gemv(1.0, c, &k.x_curr, 0.0);
+                output(&mut k.y_est, c, &k.x_curr);
                 [k.y_est[0], k.y_est[1]]
             }
         };
@@ -466,14 +466,19 @@ impl Laboratory {
                 bd: d.b,
             };
         }
-        advance(&mut self.x_next, &self.disc, &self.x, &self.u);
+        advance(
+            &mut self.x_next,
+            &self.disc.ad,
+            &self.disc.bd,
+            &self.x,
+            &self.u,
+        );
         std::mem::swap(&mut self.x, &mut self.x_next);
         if let Some(k) = &mut self.kalman {
             if (k.h - h).abs() > 1e-12 * h {
                 k.redesign(h)?;
             }
-            k.x_pred.gemv(1.0, &k.ad, &k.x_curr, 0.0);
-            k.x_pred.gemv(1.0, &k.bd, &self.u, 1.0);
+            advance(&mut k.x_pred, &k.ad, &k.bd, &k.x_curr, &self.u);
         }
         self.time_s += h;
         Ok(())
@@ -537,22 +542,23 @@ impl Laboratory {
     }
 }
 
-/// `y = Ad x + Bd u`. For the benchmark's plant (8 states, 2 commands) in fixed-size arrays that
-/// the compiler unrolls ([`gemv_fixed`]), otherwise with nalgebra; the same bits either way.
-fn advance(y: &mut DVector<f64>, d: &Discrete, x: &DVector<f64>, u: &DVector<f64>) {
+/// `y = Ad x + Bd u` (the plant's step and the Kalman estimator's prediction). For the
+/// benchmark's plant (8 states, 2 commands) in fixed-size arrays that the compiler unrolls
+/// ([`gemv_fixed`]), otherwise with nalgebra; the same bits either way.
+fn advance(y: &mut DVector<f64>, ad: &Mat, bd: &Mat, x: &DVector<f64>, u: &DVector<f64>) {
     if let (Ok(x8), Ok(u2), (8, 8), (8, 2)) = (
         <&[f64; 8]>::try_from(x.as_slice()),
         <&[f64; 2]>::try_from(u.as_slice()),
-        d.ad.shape(),
-        d.bd.shape(),
+        ad.shape(),
+        bd.shape(),
     ) && y.len() == 8
     {
-        let ax = gemv_fixed::<8, 8>(d.ad.as_slice(), x8, None);
+        let ax = gemv_fixed::<8, 8>(ad.as_slice(), x8, None);
         y.as_mut_slice()
-            .copy_from_slice(&gemv_fixed::<8, 2>(d.bd.as_slice(), u2, Some(ax)));
+            .copy_from_slice(&gemv_fixed::<8, 2>(bd.as_slice(), u2, Some(ax)));
     } else {
-        y.gemv(1.0, &d.ad, x, 0.0);
-        y.gemv(1.0, &d.bd, u, 1.0);
+        y.gemv(1.0, ad, x, 0.0);
+        y.gemv(1.0, bd, u, 1.0);
     }
 }
 
@@ -625,7 +631,7 @@ mod tests {
             want.gemv(1.0, &d.ad, &x, 0.0);
             want.gemv(1.0, &d.bd, &u, 1.0);
             let mut got = DVector::from_element(8, f64::NAN);
-            advance(&mut got, &d, &x, &u);
+            advance(&mut got, &d.ad, &d.bd, &x, &u);
             let bits = |v: &DVector<f64>| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
             assert_eq!(bits(&got), bits(&want));
             let c = Mat::from_fn(2, 8, |_, _| next());
