@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="marths_controller" guid="{2dec059c-ea14-851c-8dd6-ca5a6a1f4ba6}" description="RCHP actuator controller (Xie et al. 2025): Glover-McFarlane H-infinity loop shaping + polynomial extrapolation, with open-loop, H-infinity-only and LQG modes" version="0.1.0" generationTool="marths" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="marths_controller" guid="{8a98069b-6ef8-810b-b3dd-b3138e99b2be}" description="RCHP actuator controller (Xie et al. 2025): Glover-McFarlane H-infinity loop shaping + polynomial extrapolation, with open-loop, H-infinity-only and LQG modes" version="0.1.0" generationTool="marths" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="marths_controller" needsExecutionTool="false" canHandleVariableCommunicationStepSize="false" canInterpolateInputs="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true"/>
   <UnitDefinitions>
     <Unit name="s">
@@ -62,7 +62,7 @@
       <Real start="1.1"/>
     </ScalarVariable>
     <ScalarVariable name="pe_order" valueReference="12" description="order of the polynomial extrapolation (0: off; up to 8, higher orders amplify noise)" causality="parameter" variability="fixed" initial="exact">
-      <Integer min="0" max="8" start="3"/>
+      <Integer min="0" max="8" start="2"/>
     </ScalarVariable>
     <ScalarVariable name="pe_delay_1" valueReference="13" description="extrapolation horizon of actuator 1 (0: the designed loop&apos;s delay tau_1)" causality="parameter" variability="fixed" initial="exact">
       <Real unit="s" min="0.0" start="0.0"/>
@@ -186,6 +186,9 @@
     </ScalarVariable>
     <ScalarVariable name="eta_2" valueReference="53" description="tau_2 / target_sample_time" causality="calculatedParameter" variability="fixed" initial="calculated">
       <Real/>
+    </ScalarVariable>
+    <ScalarVariable name="pe_window" valueReference="54" description="target samples the extrapolating polynomial is least-squares fitted to (0 up to pe_order + 1: the Lagrange polynomial through pe_order + 1 samples, the paper&apos;s eq. 17)" causality="parameter" variability="fixed" initial="exact">
+      <Integer min="0" max="256" start="12"/>
     </ScalarVariable>
   </ModelVariables>
   <ModelStructure>

@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="marths_plant" guid="{d535778a-102a-8493-9208-7a87556d3a42}" description="Virtual laboratory of the maRTHS benchmark: two servo-hydraulic actuators, coupler and specimen (nominal or uncertain plant), sensor noise, interface reconstruction, specimen restoring force" version="0.1.0" generationTool="marths" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="marths_plant" guid="{d66d0776-73e8-8cd6-89fb-d3df3d4857e0}" description="Virtual laboratory of the maRTHS benchmark: two servo-hydraulic actuators, coupler and specimen (nominal or uncertain plant), sensor noise, interface reconstruction, specimen restoring force" version="0.1.0" generationTool="marths" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="marths_plant" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true"/>
   <UnitDefinitions>
     <Unit name="mm">
@@ -198,6 +198,9 @@
     </ScalarVariable>
     <ScalarVariable name="v_2" valueReference="53" description="command voltage of actuator 2 (limit +-3.8 V)" causality="output" variability="continuous" initial="calculated">
       <Real unit="V"/>
+    </ScalarVariable>
+    <ScalarVariable name="saturate_command" valueReference="54" description="drive the valves with the commands clipped at +-3.8 V, as a real rig would (v_i still shows the commanded voltage)" causality="parameter" variability="fixed" initial="exact">
+      <Boolean start="false"/>
     </ScalarVariable>
   </ModelVariables>
   <ModelStructure>

@@ -190,7 +190,8 @@ fn the_merged_summary_is_the_statistics_of_the_trials() {
     let mean = v.iter().sum::<f64>() / 3.0;
     let sd = (v.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / 2.0).sqrt();
     let summary = std::fs::read_to_string(merged.join("summary.csv")).unwrap();
-    assert_eq!(summary.lines().count(), 1 + 16 * 24);
+    // 16 groups x (24 criteria + the 4 realizability figures: peak V, command RMS above 100 Hz)
+    assert_eq!(summary.lines().count(), 1 + 16 * (24 + 4));
     let row: Vec<&str> = summary
         .lines()
         .find(|l| l.starts_with("lab,kobe,LQG,1.1,J8_x2,"))

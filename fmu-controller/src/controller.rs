@@ -41,6 +41,15 @@ impl Mode {
     }
 }
 
+/// The extrapolation order of the default design: a quadratic (the paper's is the cubic, eq. 17).
+pub const DEFAULT_PE_ORDER: usize = 2;
+
+/// The extrapolation window of the default design (samples): the quadratic least-squares fitted
+/// to the last 12 target samples. Chosen from the outer loop's margins and noise gain
+/// (docs/realizability.md): the paper's cubic through 4 samples amplifies sensor noise 60 to 80
+/// times more, and a cubic over a longer window leaves the outer loop less gain margin.
+pub const DEFAULT_PE_WINDOW: usize = 12;
+
 /// Everything the controller is built from (the FMU's parameters).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ControllerParams {
@@ -52,6 +61,10 @@ pub struct ControllerParams {
     pub gamma_factor: f64,
     /// Order of the polynomial extrapolation (RCHP; 0 switches it off).
     pub pe_order: usize,
+    /// Samples the extrapolating polynomial is fitted to by least squares; at most `pe_order + 1`
+    /// (0 included): the Lagrange polynomial through the last `pe_order + 1` samples, the
+    /// paper's eq. 17.
+    pub pe_window: usize,
     /// Extrapolation horizons (s); 0 = the designed loop's own delay.
     pub pe_delay_s: [f64; 2],
     /// Band over which the closed loop's delay is averaged to give the horizons tau (rad/s).
@@ -72,7 +85,8 @@ impl Default for ControllerParams {
             mode: Mode::Rchp,
             weights: Weights::paper(),
             gamma_factor: 1.1,
-            pe_order: 3,
+            pe_order: DEFAULT_PE_ORDER,
+            pe_window: DEFAULT_PE_WINDOW,
             pe_delay_s: [0.0, 0.0],
             delay_band_rad_s: 100.0,
             sample_time_s: marths_benchmark::DT_S,
@@ -250,6 +264,7 @@ impl Controller {
                     dt: p.sample_time_s,
                     method: Method::Tustin,
                     pe_order: if p.mode == Mode::Rchp { p.pe_order } else { 0 },
+                    pe_window: if p.mode == Mode::Rchp { p.pe_window } else { 0 },
                     target_dt,
                     pe_delay: p
                         .pe_delay_s
@@ -298,10 +313,8 @@ impl Controller {
                     .into(),
             );
         }
-        let order = pe_coefficients[0].len() - 1;
-        let extrapolators = std::array::from_fn(|i| {
-            Extrapolator::new(order, if order == 0 { 0.0 } else { summary.eta[i] })
-        });
+        let extrapolators =
+            std::array::from_fn(|i| Extrapolator::with_coefficients(pe_coefficients[i].clone()));
         Ok(Self {
             params: p.clone(),
             summary,

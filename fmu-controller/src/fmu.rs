@@ -327,6 +327,21 @@ static TABLE: LazyLock<Table<ControllerFmu, ControllerOutputs>> = LazyLock::new(
             move |m| Ok(pick(m.designed()?.summary())),
         );
     }
+    t.integer(
+        Variable::parameter(
+            "pe_window",
+            Type::integer_in(
+                d.pe_window as i32,
+                0,
+                marths_control::rchp::MAX_PE_WINDOW as i32,
+            ),
+        )
+        .description(
+            "target samples the extrapolating polynomial is least-squares fitted to (0 up to pe_order + 1: the Lagrange polynomial through pe_order + 1 samples, the paper's eq. 17)",
+        ),
+        |m| m.params.pe_window as i32,
+        |m, v| store(&mut m.params.pe_window, v as usize),
+    );
     t
 });
 
@@ -357,6 +372,7 @@ impl ControllerFmu {
         w.write_f64s(&p.weights.w2.iter().flatten().copied().collect::<Vec<_>>());
         w.write_f64(p.gamma_factor);
         w.write_u64(p.pe_order as u64);
+        w.write_u64(p.pe_window as u64);
         w.write_f64s(&p.pe_delay_s);
         w.write_f64(p.delay_band_rad_s);
         w.write_f64(p.sample_time_s);
@@ -393,6 +409,7 @@ impl ControllerFmu {
         let w2 = fixed(r.read_f64s()?, 4, "W2")?;
         let gamma_factor = r.read_f64()?;
         let pe_order = r.read_u64()? as usize;
+        let pe_window = r.read_u64()? as usize;
         let pe = fixed(r.read_f64s()?, 2, "pe_delay")?;
         let delay_band_rad_s = r.read_f64()?;
         let sample_time_s = r.read_f64()?;
@@ -411,6 +428,7 @@ impl ControllerFmu {
             },
             gamma_factor,
             pe_order,
+            pe_window,
             pe_delay_s: [pe[0], pe[1]],
             delay_band_rad_s,
             sample_time_s,

@@ -275,6 +275,13 @@ static TABLE: LazyLock<Table<PlantFmu, LabOutputs>> = LazyLock::new(|| {
             .depends_on(&["u_2"])
             .description("command voltage of actuator 2 (limit +-3.8 V)"),
         |o| o.v[1],
+    )
+    .boolean(
+        Variable::parameter("saturate_command", Type::boolean(d.saturate_command)).description(
+            "drive the valves with the commands clipped at +-3.8 V, as a real rig would (v_i still shows the commanded voltage)",
+        ),
+        |m| m.params.saturate_command,
+        |m, v| store(&mut m.params.saturate_command, v),
     );
     t
 });
@@ -408,6 +415,7 @@ impl Model for PlantFmu {
         w.write_u64(p.plant_seed);
         w.write_bool(p.noise);
         w.write_u64(p.noise_seed);
+        w.write_bool(p.saturate_command);
         w.write_f64s(&[
             p.noise_std_mm,
             p.noise_sample_time_s,
@@ -440,6 +448,7 @@ impl Model for PlantFmu {
             plant_seed: r.read_u64()?,
             noise: r.read_bool()?,
             noise_seed: r.read_u64()?,
+            saturate_command: r.read_bool()?,
             ..LabParams::default()
         };
         let f = r.read_f64s()?;

@@ -50,6 +50,10 @@ pub struct LabParams {
     /// How `x_act_est` (and so the interface estimate) is formed from the measurements (FMU
     /// parameter `estimator`).
     pub estimator: Estimator,
+    /// Drive the actuators with the commands clipped to the valves' +-3.8 V (FMU parameter
+    /// `saturate_command`; off in the benchmark, whose realizability check only reads the
+    /// voltages).
+    pub saturate_command: bool,
     /// Process-noise intensity on the command for the Kalman estimator (mm^2).
     pub estimator_q: f64,
     /// Period of the specimen's backward differences (s); the force is held in between.
@@ -73,6 +77,7 @@ impl Default for LabParams {
             noise_std_mm: noise.std_mm,
             noise_sample_time_s: noise.sample_time_s,
             estimator: Estimator::Raw,
+            saturate_command: false,
             estimator_q: 0.1,
             force_sample_time_s: marths_benchmark::DT_S,
             nominal: PlantParameters::benchmark(),
@@ -321,7 +326,12 @@ impl Laboratory {
 
     /// Outputs at the current time for `inputs` (no state change).
     pub fn evaluate(&mut self, inputs: &LabInputs) -> LabOutputs {
-        self.u.copy_from_slice(&inputs.u);
+        let applied = if self.params.saturate_command {
+            COMMAND_VOLTAGE.saturate(inputs.u)
+        } else {
+            inputs.u
+        };
+        self.u.copy_from_slice(&applied);
         // Repeated evaluations of the same point (a host reading outputs, then stepping, or reading
         // the voltages again after setting the commands) only redo what depends on the commands.
         if self.evaluated != Some(self.time_s.to_bits()) {
@@ -648,6 +658,32 @@ mod tests {
             noise: false,
             ..Default::default()
         }
+    }
+
+    #[test]
+    fn a_saturated_rig_executes_the_clipped_command_and_reports_the_commanded_voltage() {
+        // 40 mm on actuator 1 is 5.07 V: with saturation the rig moves as under the command of
+        // exactly 3.8 V, and v_1 still shows the 5.07 V asked for; without, as under 40 mm.
+        let cv = marths_benchmark::COMMAND_VOLTAGE;
+        let clipped = cv.commands([3.8, 3.8])[0];
+        let run = |saturate: bool, u: [f64; 2]| {
+            let mut lab = Laboratory::new(&LabParams {
+                saturate_command: saturate,
+                ..quiet()
+            })
+            .unwrap();
+            for _ in 0..64 {
+                lab.step(&LabInputs { u }, marths_benchmark::DT_S).unwrap();
+            }
+            lab.evaluate(&LabInputs { u })
+        };
+        let saturated = run(true, [40.0, 1.0]);
+        assert_eq!(saturated.x_meas, run(false, [clipped, 1.0]).x_meas);
+        assert_ne!(saturated.x_meas, run(false, [40.0, 1.0]).x_meas);
+        assert!((saturated.v[0] - cv.volts([40.0, 0.0])[0]).abs() < 1e-15);
+        assert!(saturated.v[0] > 5.0);
+        // Within the limit, saturation changes nothing, bit for bit.
+        assert_eq!(run(true, [10.0, -5.0]), run(false, [10.0, -5.0]));
     }
 
     #[test]

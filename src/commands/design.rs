@@ -1,5 +1,6 @@
 //! `marths design`: the RCHP design report for the benchmark's nominal plant (paper section 4).
 
+use crate::engine::outer_loop::{Coupling, OuterLoopMargins, outer_loop_margins};
 use crate::report::plot::{BLUE, GREEN, GREY, ORANGE, Panel, RED, Series, write_png};
 use anyhow::{Context, Result};
 use marths_control::analysis::{linear_grid, phase_delay, step_response};
@@ -33,6 +34,49 @@ pub struct DesignReport {
     /// `T = (I + GK)^-1 GK` with the controller discretised (Tustin) and the plant by zero-order
     /// hold, at the controller's sample time.
     pub sampled_closed_loop: StateSpace,
+    /// The outer loop's margins on the nominal plant (see [`outer_loop_table`]); empty until
+    /// computed.
+    pub outer_loop: Vec<(String, OuterLoopMargins)>,
+}
+
+/// The outer loop's margins ([`crate::engine::outer_loop`]) on the benchmark's nominal plant for
+/// `controller` (RCHP) and for the paper's Lagrange extrapolation (`pe_window` = 0) with the same
+/// loop shaping, each under dependency order and Jacobi coupling.
+pub fn outer_loop_table(
+    controller: &marths_controller_model::controller::ControllerParams,
+) -> Result<Vec<(String, OuterLoopMargins)>> {
+    let lab = marths_plant_model::laboratory::LabParams::default();
+    let mut variants = vec![(
+        format!(
+            "RCHP, pe_order = {}, pe_window = {}",
+            controller.pe_order, controller.pe_window
+        ),
+        controller.clone(),
+    )];
+    if controller.pe_order != 3 || controller.pe_window > 4 {
+        variants.push((
+            "RCHP, paper's Lagrange cubic".to_string(),
+            marths_controller_model::controller::ControllerParams {
+                pe_order: 3,
+                pe_window: 0,
+                ..controller.clone()
+            },
+        ));
+    }
+    variants.push((
+        "H-infinity alone".to_string(),
+        marths_controller_model::controller::ControllerParams {
+            mode: marths_controller_model::controller::Mode::HInfinity,
+            ..controller.clone()
+        },
+    ));
+    let mut out = Vec::new();
+    for (name, params) in variants {
+        for coupling in [Coupling::Ordered, Coupling::Jacobi] {
+            out.push((name.clone(), outer_loop_margins(&params, &lab, coupling)?));
+        }
+    }
+    Ok(out)
 }
 
 impl DesignReport {
@@ -67,6 +111,7 @@ impl DesignReport {
             settling_open_loop,
             open_loop_steady_state,
             sampled_closed_loop,
+            outer_loop: Vec::new(),
         })
     }
 
@@ -112,7 +157,18 @@ impl DesignReport {
             "open_loop_steady_state": self.open_loop_steady_state,
             "tau_s": d.tau,
             "eta": d.eta,
+            "pe_order": spec.pe_order,
+            "pe_window": spec.pe_window,
             "pe_coefficients": d.pe_coefficients,
+            "outer_loop_margins": self.outer_loop.iter().map(|(name, m)| json!({
+                "controller": name,
+                "coupling": m.coupling.label(),
+                "gain_margin": if m.gain_margin.is_finite() { json!(m.gain_margin) } else { Value::Null },
+                "gain_margin_hz": if m.gain_margin_hz.is_finite() { json!(m.gain_margin_hz) } else { Value::Null },
+                "modulus_margin": m.modulus_margin,
+                "modulus_margin_hz": m.modulus_margin_hz,
+                "closed_loop_decays": m.closed_loop_decays,
+            })).collect::<Vec<_>>(),
         })
     }
 
@@ -225,6 +281,51 @@ impl DesignReport {
                     .collect::<Vec<_>>()
             );
         }
+        for (i, c) in d.pe_coefficients.iter().enumerate() {
+            let lagrange = marths_control::extrapolation::lagrange_coefficients(3, d.eta[i]);
+            let norm = |c: &[f64]| c.iter().map(|x| x * x).sum::<f64>().sqrt();
+            let nyquist =
+                |c: &[f64]| marths_control::extrapolation::predictor_gain(c, std::f64::consts::PI);
+            s += &format!(
+                "  actuator {}: noise gain sqrt(sum c_k^2) {:.2}, gain at Nyquist {:.2} (the paper's cubic: {:.1}, {:.1})\n",
+                i + 1,
+                norm(c),
+                nyquist(c),
+                norm(&lagrange),
+                nyquist(&lagrange)
+            );
+        }
+        s
+    }
+
+    /// The outer-loop margins as a table (empty when they were not computed).
+    pub fn outer_loop_text(&self) -> String {
+        if self.outer_loop.is_empty() {
+            return String::new();
+        }
+        let mut s = String::from(
+            "\nOuter loop through the numerical substructure (nominal plant, linearised, cut at the controller's target):\n",
+        );
+        s += &format!(
+            "  {:<40} {:<18} {:>20} {:>22} {:>7}\n",
+            "controller", "coupling", "gain margin", "modulus margin", "stable"
+        );
+        for (name, m) in &self.outer_loop {
+            let gm = if m.gain_margin.is_finite() {
+                format!("{:.1} dB at {:.0} Hz", m.gain_margin_db(), m.gain_margin_hz)
+            } else {
+                "no crossing".to_string()
+            };
+            s += &format!(
+                "  {:<40} {:<18} {:>20} {:>22} {:>7}\n",
+                name,
+                m.coupling.label(),
+                gm,
+                format!("{:.3} at {:.0} Hz", m.modulus_margin, m.modulus_margin_hz),
+                if m.closed_loop_decays { "yes" } else { "NO" }
+            );
+        }
+        s += "  (gain margin: the factor on the loop gain that makes it marginally stable; modulus margin:\n   min |1 - lambda(L)|, the inverse of the largest amplification of a disturbance in the loop)\n";
         s
     }
 
@@ -369,6 +470,13 @@ pub struct DesignArgs {
     /// Extrapolation horizons in ms for actuators 1 and 2 (default: the designed loop's own delays).
     #[arg(long, value_name = "MS", num_args = 2)]
     pe_delay_ms: Option<Vec<f64>>,
+    /// Order of the extrapolating polynomial (the controller FMU's pe_order; 0: no extrapolation).
+    #[arg(long, value_name = "P", default_value_t = marths_controller_model::controller::DEFAULT_PE_ORDER)]
+    pe_order: usize,
+    /// Target samples the extrapolating polynomial is least-squares fitted to (the controller FMU's
+    /// pe_window); up to pe_order + 1 (0 included): the paper's Lagrange polynomial (eq. 17 for the cubic).
+    #[arg(long, value_name = "N", default_value_t = marths_controller_model::controller::DEFAULT_PE_WINDOW)]
+    pe_window: usize,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -385,12 +493,32 @@ pub fn main(args: DesignArgs) -> Result<()> {
         Discretisation::Tustin => Method::Tustin,
         Discretisation::Zoh => Method::Zoh,
     };
-    if let Some(ms) = args.pe_delay_ms {
+    if let Some(ms) = &args.pe_delay_ms {
         spec.pe_delay = ms.iter().map(|v| Some(v * 1e-3)).collect();
     }
+    spec.pe_window = args.pe_window;
+    spec.pe_order = args.pe_order;
     let plant = marths_controller_model::design::benchmark_plant_ss();
-    let report = DesignReport::new(&plant, &spec)?;
+    let mut report = DesignReport::new(&plant, &spec)?;
     print!("{}", report.text());
+    if (args.dt - marths_benchmark::DT_S).abs() < 1e-15 {
+        let controller = marths_controller_model::controller::ControllerParams {
+            gamma_factor: args.gamma_factor,
+            pe_window: args.pe_window,
+            pe_order: args.pe_order,
+            pe_delay_s: args
+                .pe_delay_ms
+                .as_ref()
+                .map_or([0.0; 2], |ms| [ms[0] * 1e-3, ms[1] * 1e-3]),
+            ..Default::default()
+        };
+        report.outer_loop = outer_loop_table(&controller)?;
+        print!("{}", report.outer_loop_text());
+    } else {
+        println!(
+            "\n  (the outer-loop margins are analysed for the benchmark's 1/1024 s controller only)"
+        );
+    }
     if let Some(path) = args.json {
         let text = serde_json::to_string_pretty(&report.to_json())?;
         std::fs::write(&path, text).with_context(|| format!("writing {}", path.display()))?;

@@ -1,4 +1,5 @@
-//! `marths metrics`: J1-J10 of a results CSV.
+//! `marths metrics`: J1-J10 of a results CSV, and the realizability of its commands where the
+//! plant's `v_1`, `v_2` columns are there.
 
 use anyhow::{Context, Result};
 use std::path::PathBuf;
@@ -28,10 +29,22 @@ pub fn main(args: MetricsArgs) -> Result<()> {
     )
     .with_context(|| format!("{}", args.csv.display()))?;
     let m = crate::engine::metrics::Metrics::compute(&s)?;
+    let r = crate::engine::metrics::Realizability::of_columns(
+        &cols,
+        &args.instances[0],
+        marths_benchmark::FS_HZ,
+    );
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&m.to_json())?);
+        let mut j = m.to_json();
+        if let Some(r) = &r {
+            j["realizability"] = r.to_json();
+        }
+        println!("{}", serde_json::to_string_pretty(&j)?);
     } else {
         print!("{}", m.table());
+        if let Some(r) = &r {
+            print!("\n{}", r.table());
+        }
     }
     Ok(())
 }

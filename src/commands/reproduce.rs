@@ -81,9 +81,13 @@ pub const MAX_KEYS: [&str; 8] = [
 /// The tracking criteria of Fig. 14.
 pub const FIG14_KEYS: [&str; 4] = TRACKING_KEYS;
 
-/// The controllers of the nominal runs and the robustness study, in the report's order.
-const STUDY_CONTROLLERS: [(&str, ControllerMode); 2] =
-    [("RCHP", ControllerMode::Rchp), ("LQG", ControllerMode::Lqg)];
+/// The controllers of the nominal runs and the robustness study, in the report's order, with the
+/// labels the report gives them: RCHP is the paper's method exactly (eq. 17, Lagrange
+/// extrapolation), not the controller's default least-squares window.
+const STUDY_CONTROLLERS: [(&str, ControllerMode); 2] = [
+    ("RCHP", ControllerMode::RchpLagrange),
+    ("LQG", ControllerMode::Lqg),
+];
 
 /// Options of `marths reproduce`.
 #[derive(Debug, Clone)]
@@ -430,8 +434,8 @@ fn table1(
     let runs: Vec<(&str, bool, ControllerMode)> = vec![
         ("LQG", true, ControllerMode::Lqg),
         ("H-infinity", true, ControllerMode::Hinf),
-        ("RCHP", true, ControllerMode::Rchp),
-        ("RCHP", false, ControllerMode::Rchp),
+        ("RCHP", true, ControllerMode::RchpLagrange),
+        ("RCHP", false, ControllerMode::RchpLagrange),
     ];
     let mut tables = Vec::new();
     let mut csv = String::from("config,controller,noise,J1_1,J1_2,J2_1,J2_2,J3_1,J3_2\n");
@@ -556,7 +560,7 @@ fn theta(
 ) -> Result<Vec<ThetaRun>> {
     let mut out = Vec::new();
     for cfg in &opts.configs {
-        let base = cfg.spec("el-centro", ControllerMode::Rchp);
+        let base = cfg.spec("el-centro", ControllerMode::RchpLagrange);
         let variants: Vec<(&str, RunSpec)> = vec![
             ("RCHP, noise (nominal run)", base.clone()),
             (
@@ -686,10 +690,12 @@ fn campaign_section(
     let nominal = nominal.iter().find(|n| n.config == *cfg);
     let mut out = Vec::new();
     for record in RECORDS {
-        for (label, _) in STUDY_CONTROLLERS {
+        for (label, mode) in STUDY_CONTROLLERS {
             let g = groups
                 .iter()
-                .find(|g| g.config == cfg.name && g.record == record && g.controller == label)
+                .find(|g| {
+                    g.config == cfg.name && g.record == record && g.controller == mode.label()
+                })
                 .with_context(|| format!("the study has no group {}/{record}/{label}", cfg.name))?;
             out.push(CampaignGroup {
                 record: record.into(),
@@ -826,7 +832,7 @@ fn lab_el_centro_rchp_trials(opts: &ReproduceOptions) -> Result<Vec<TrialLine>> 
             t.status == Status::Ok
                 && d.configs[trial.config].name == LAB.name
                 && d.records[trial.record].name == "el-centro"
-                && study.controller(&trial) == ControllerMode::Rchp
+                && study.controller(&trial) == ControllerMode::RchpLagrange
         })
         .collect())
 }
@@ -988,7 +994,7 @@ fn sensitivity(
         .par_iter()
         .map(|case| {
             let spec = RunSpec {
-                controller: ControllerMode::Rchp,
+                controller: ControllerMode::RchpLagrange,
                 record: "el-centro".into(),
                 scale: marths_benchmark::DEFAULT_INTENSITY,
                 uncertain: false,
@@ -1250,8 +1256,8 @@ mod tests {
             .map(|c| (c.name.as_str(), c.substeps))
             .collect();
         assert_eq!(configs, vec![(LAB.name, 1), (PAPER.name, PAPER.substeps)]);
-        // The keys of the trials before this engine: config/record/controller/seed, seeds 0..
-        assert_eq!(s.key(&s.trial(0)), "lab/el-centro/RCHP/0");
+        // The keys: config/record/controller/seed, seeds 0.. (RCHP as the paper writes it)
+        assert_eq!(s.key(&s.trial(0)), "lab/el-centro/RCHP-Lagrange/0");
         assert_eq!(s.key(&s.trial(399)), "lab/el-centro/LQG/199");
         assert_eq!(s.key(&s.trial(2399)), "paper/morgan-hill/LQG/199");
         let t = s.trial(1834);
@@ -1279,7 +1285,7 @@ mod tests {
         })
         .unwrap();
         let t = varied.trial(7);
-        assert_eq!(varied.key(&t), "paper/el-centro/RCHP/7");
+        assert_eq!(varied.key(&t), "paper/el-centro/RCHP-Lagrange/7");
         assert_eq!((t.plant_seed, t.noise_seed), (7, 1007));
         assert_ne!(varied.hash, s.hash);
     }

@@ -190,6 +190,14 @@ pub fn main(args: RunArgs) -> Result<()> {
         println!("{}", m.table());
         m.to_json()
     };
+    let realizability = crate::engine::metrics::Realizability::of_columns(
+        &rec.columns(),
+        "plant",
+        marths_benchmark::FS_HZ,
+    );
+    if let Some(r) = &realizability {
+        println!("{}", r.table());
+    }
     let summary = serde_json::json!({
         "controller": spec.controller.label(),
         "record": spec.record,
@@ -203,6 +211,7 @@ pub fn main(args: RunArgs) -> Result<()> {
         "points": points,
         "wall_time_s": elapsed,
         "metrics": metrics,
+        "realizability": realizability.map(|r| r.to_json()),
     });
     // Figures, then the results: a run that fails anywhere leaves no results.csv behind.
     let figures = crate::report::plot::write_run_figures(

@@ -785,3 +785,184 @@ impl TrackingMetrics {
         )
     }
 }
+
+/// The frequency above which a command counts as high-frequency content: what a servo-valve
+/// cannot follow (the actuators' bandwidth is about 50-63 Hz, docs/benchmark.md "Control plant").
+pub const HIGH_FREQUENCY_HZ: f64 = 100.0;
+
+/// Whether the commands a run sent could be executed by the benchmark's valves: the command
+/// voltages against their limit (docs/benchmark.md "Command voltage"), and how much of the command
+/// lies above [`HIGH_FREQUENCY_HZ`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Realizability {
+    /// Largest |V_i| (V).
+    pub peak_v: [f64; 2],
+    /// The valves' limit (V).
+    pub limit_v: f64,
+    /// Time with |V_i| beyond the limit (s).
+    pub time_beyond_s: [f64; 2],
+    /// RMS of the command u_i (mm).
+    pub rms_mm: [f64; 2],
+    /// RMS of the command's content above [`HIGH_FREQUENCY_HZ`] (mm).
+    pub hf_rms_mm: [f64; 2],
+}
+
+/// The discrete Fourier transform `X_k = sum_n x_n e^{-2 pi i k n / N}` of `x` (length a power
+/// of two), as (re, im) pairs.
+pub fn spectrum(x: &[f64]) -> Vec<(f64, f64)> {
+    assert!(
+        x.len().is_power_of_two(),
+        "spectrum: length {} is not a power of two",
+        x.len()
+    );
+    let mut a: Vec<(f64, f64)> = x.iter().map(|&v| (v, 0.0)).collect();
+    fft(&mut a, &twiddles(x.len()), false);
+    a
+}
+
+/// RMS of the part of `x` above `fc_hz` (sampled at `fs_hz`): the mean-free signal zero-padded
+/// to a power of two, its spectrum's energy above `fc_hz` by Parseval, per sample of `x`.
+pub fn rms_above(x: &[f64], fs_hz: f64, fc_hz: f64) -> f64 {
+    let n = x.len();
+    if n < 2 {
+        return 0.0;
+    }
+    let mean = x.iter().sum::<f64>() / n as f64;
+    let m = n.next_power_of_two();
+    let mut a: Vec<(f64, f64)> = x.iter().map(|v| (v - mean, 0.0)).collect();
+    a.resize(m, (0.0, 0.0));
+    fft(&mut a, &twiddles(m), false);
+    let energy: f64 = (1..=m / 2)
+        .filter(|&k| k as f64 * fs_hz / m as f64 > fc_hz)
+        .map(|k| {
+            let e = a[k].0 * a[k].0 + a[k].1 * a[k].1;
+            if k == m / 2 { e } else { 2.0 * e }
+        })
+        .sum();
+    (energy / m as f64 / n as f64).sqrt()
+}
+
+impl Realizability {
+    /// The realizability of the command voltages `v` (V, one sample per 1/`fs_hz` s) of the
+    /// benchmark's valves ([`marths_benchmark::COMMAND_VOLTAGE`]).
+    pub fn of_voltages(v: [&[f64]; 2], fs_hz: f64) -> Self {
+        let cv = marths_benchmark::COMMAND_VOLTAGE;
+        let f2 = |f: &dyn Fn(usize) -> f64| [f(0), f(1)];
+        let u: [Vec<f64>; 2] = std::array::from_fn(|i| {
+            v[i].iter()
+                .map(|&vi| {
+                    let mut w = [0.0; 2];
+                    w[i] = vi;
+                    cv.commands(w)[i]
+                })
+                .collect()
+        });
+        Self {
+            peak_v: f2(&|i| v[i].iter().fold(0.0, |m: f64, x| m.max(x.abs()))),
+            limit_v: cv.limit_v,
+            time_beyond_s: f2(&|i| {
+                v[i].iter().filter(|x| x.abs() > cv.limit_v).count() as f64 / fs_hz
+            }),
+            rms_mm: f2(&|i| {
+                (u[i].iter().map(|x| x * x).sum::<f64>() / u[i].len().max(1) as f64).sqrt()
+            }),
+            hf_rms_mm: f2(&|i| rms_above(&u[i], fs_hz, HIGH_FREQUENCY_HZ)),
+        }
+    }
+
+    /// The realizability of the recorded `<plant>.v_1`, `<plant>.v_2` columns; `None` when the
+    /// recording has no such columns (a system without the benchmark's plant).
+    pub fn of_columns(cols: &HashMap<String, Vec<f64>>, plant: &str, fs_hz: f64) -> Option<Self> {
+        let v1 = cols.get(&format!("{plant}.v_1"))?;
+        let v2 = cols.get(&format!("{plant}.v_2"))?;
+        Some(Self::of_voltages([v1, v2], fs_hz))
+    }
+
+    /// Whether every command voltage stayed within the limit.
+    pub fn realizable(&self) -> bool {
+        self.peak_v.iter().all(|v| *v <= self.limit_v)
+    }
+
+    /// A JSON object: `peak_v_1`, ..., `hf_rms_mm_2`, `limit_v`, `realizable`.
+    pub fn to_json(&self) -> Value {
+        json!({
+            "peak_v_1": self.peak_v[0], "peak_v_2": self.peak_v[1],
+            "time_beyond_limit_s_1": self.time_beyond_s[0], "time_beyond_limit_s_2": self.time_beyond_s[1],
+            "rms_mm_1": self.rms_mm[0], "rms_mm_2": self.rms_mm[1],
+            "hf_rms_mm_1": self.hf_rms_mm[0], "hf_rms_mm_2": self.hf_rms_mm[1],
+            "limit_v": self.limit_v,
+            "realizable": self.realizable(),
+        })
+    }
+
+    /// A fixed-width table, one column per actuator, with the verdict last.
+    pub fn table(&self) -> String {
+        format!(
+            concat!(
+                "  command                              actuator 1   actuator 2\n",
+                "  peak |V| (V, limit {:.1})             {:>10.3}   {:>10.3}\n",
+                "  time beyond the limit (s)            {:>10.3}   {:>10.3}\n",
+                "  RMS (mm)                             {:>10.4}   {:>10.4}\n",
+                "  RMS above {:.0} Hz (mm)               {:>10.4}   {:>10.4}\n",
+                "  {}\n",
+            ),
+            self.limit_v,
+            self.peak_v[0],
+            self.peak_v[1],
+            self.time_beyond_s[0],
+            self.time_beyond_s[1],
+            self.rms_mm[0],
+            self.rms_mm[1],
+            HIGH_FREQUENCY_HZ,
+            self.hf_rms_mm[0],
+            self.hf_rms_mm[1],
+            if self.realizable() {
+                "realizable: every command voltage within the limit".to_string()
+            } else {
+                format!(
+                    "NOT REALIZABLE: a command voltage reaches {:.2} V, beyond the valves' +-{:.1} V",
+                    self.peak_v[0].max(self.peak_v[1]),
+                    self.limit_v
+                )
+            }
+        )
+    }
+}
+
+#[cfg(test)]
+mod realizability_tests {
+    use super::*;
+
+    #[test]
+    fn rms_above_splits_two_tones() {
+        // 5 Hz of amplitude 2 plus 300 Hz of amplitude 0.5 at 1024 Hz: RMS above 100 Hz is
+        // 0.5 / sqrt(2) (up to the leakage of zero padding, well under 1 %).
+        let fs = 1024.0;
+        let x: Vec<f64> = (0..20000)
+            .map(|k| {
+                let t = k as f64 / fs;
+                1.0 + 2.0 * (2.0 * std::f64::consts::PI * 5.0 * t).sin()
+                    + 0.5 * (2.0 * std::f64::consts::PI * 300.0 * t).sin()
+            })
+            .collect();
+        let hf = rms_above(&x, fs, 100.0);
+        assert!((hf - 0.5 / 2f64.sqrt()).abs() < 0.01 * 0.5, "{hf}");
+        let all = rms_above(&x, fs, 0.0);
+        let want = (2.0f64 * 2.0 / 2.0 + 0.25 / 2.0).sqrt();
+        assert!((all - want).abs() < 0.01 * want, "{all} vs {want}");
+    }
+
+    #[test]
+    fn voltages_beyond_the_limit_are_flagged_and_timed() {
+        let v1: Vec<f64> = (0..1024).map(|k| if k < 100 { 5.0 } else { 1.0 }).collect();
+        let v2 = vec![-2.0; 1024];
+        let r = Realizability::of_voltages([&v1, &v2], 1024.0);
+        assert_eq!(r.peak_v, [5.0, 2.0]);
+        assert!((r.time_beyond_s[0] - 100.0 / 1024.0).abs() < 1e-12);
+        assert_eq!(r.time_beyond_s[1], 0.0);
+        assert!(!r.realizable());
+        assert!(r.table().contains("NOT REALIZABLE"));
+        let ok = Realizability::of_voltages([&v2, &v2], 1024.0);
+        assert!(ok.realizable());
+    }
+}

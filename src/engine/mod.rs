@@ -3,5 +3,6 @@
 pub mod cosim;
 pub mod fmu;
 pub mod metrics;
+pub mod outer_loop;
 pub mod run;
 pub mod ssp;

@@ -14,7 +14,11 @@ use std::sync::{Arc, Mutex, OnceLock};
 ///
 /// * `OpenLoop` (`mode` = 0): the command is the target itself, u = x_target, without feedback;
 /// * `Hinf` (1): H-infinity loop shaping alone, without extrapolation;
-/// * `Rchp` (2): RCHP, H-infinity loop shaping with polynomial extrapolation of the targets;
+/// * `Rchp` (2): RCHP, H-infinity loop shaping with polynomial extrapolation of the targets (the
+///   controller's default: the quadratic least-squares fitted to the last 12 targets);
+/// * `RchpLagrange` (2 with `pe_order` = 3, `pe_window` = 0): RCHP exactly as the paper's eq. 17,
+///   the cubic Lagrange polynomial through the last 4 targets (its command is not realizable under
+///   one-step coupling: docs/realizability.md);
 /// * `Lqg` (3): the reconstructed LQG tracker, the benchmark's baseline.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 #[expect(
@@ -26,6 +30,7 @@ pub enum ControllerMode {
     OpenLoop,
     Hinf,
     Rchp,
+    RchpLagrange,
     Lqg,
 }
 
@@ -35,7 +40,7 @@ impl ControllerMode {
         match self {
             ControllerMode::OpenLoop => 0,
             ControllerMode::Hinf => 1,
-            ControllerMode::Rchp => 2,
+            ControllerMode::Rchp | ControllerMode::RchpLagrange => 2,
             ControllerMode::Lqg => 3,
         }
     }
@@ -45,6 +50,7 @@ impl ControllerMode {
             ControllerMode::OpenLoop => "open loop",
             ControllerMode::Hinf => "H-infinity",
             ControllerMode::Rchp => "RCHP",
+            ControllerMode::RchpLagrange => "RCHP-Lagrange",
             ControllerMode::Lqg => "LQG",
         }
     }
@@ -226,6 +232,10 @@ pub fn apply_spec(sys: &mut SystemDescription, spec: &RunSpec) {
             }
             "controller" => {
                 set(c, "mode", Value::Integer(spec.controller.fmi_value()));
+                if spec.controller == ControllerMode::RchpLagrange {
+                    set(c, "pe_order", Value::Integer(3));
+                    set(c, "pe_window", Value::Integer(0));
+                }
                 if spec.substeps > 1 {
                     set(
                         c,

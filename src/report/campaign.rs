@@ -177,6 +177,7 @@ fn group_table(
             .map(|a| format!("`{}`", a.set)),
     );
     header.push("n".into());
+    header.push("not realizable".into());
     header.extend(keys.iter().map(|k| k.to_string()));
     let rows: Vec<Vec<String>> = groups
         .iter()
@@ -184,6 +185,7 @@ fn group_table(
             let mut r = vec![g.config.clone(), g.record.clone(), g.controller.clone()];
             r.extend(g.grid.iter().map(|(_, v)| v.clone()));
             r.push((g.ids.len() - g.failed).to_string());
+            r.push(g.not_realizable.to_string());
             r.extend(keys.iter().map(|k| cell(g, k)));
             r
         })

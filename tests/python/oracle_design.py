@@ -468,6 +468,14 @@ def lagrange_extrapolation_coefficients(eta: float) -> np.ndarray:
     return out
 
 
+def least_squares_pe_coefficients(eta: float, window: int, order: int = 3) -> np.ndarray:
+    """The least-squares polynomial extrapolation over the last `window` samples (d_i, ..., d_{i-window+1}),
+    built with numpy.polyfit: coefficient k is the order-`order` fit through the unit sample at -k (zeros
+    elsewhere), evaluated at eta."""
+    t = -np.arange(window, dtype=float)
+    return np.array([np.polyval(np.polyfit(t, np.eye(window)[k], order), eta) for k in range(window)])
+
+
 # --------------------------------------------------------------------------- full design
 def design(constants: dict | None = None, w1=W1_PAPER, w2=W2_PAPER, gamma_factor=GAMMA_FACTOR,
            dt: float = DT, settling_h: float = 1e-5) -> dict:

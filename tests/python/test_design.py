@@ -10,7 +10,9 @@ Every tolerance is a named constant below or stated in the assertion message.
 """
 from __future__ import annotations
 
+import json
 import math
+import subprocess
 
 import control
 import numpy as np
@@ -18,6 +20,7 @@ import pytest
 import scipy.signal as sig
 
 import oracle_design as od
+REPO = __import__("pathlib").Path(__file__).resolve().parents[2]
 
 # ----------------------------------------------------------------------------- tolerances
 # Part A (oracle self-checks)
@@ -39,7 +42,7 @@ TOL_FREQRESP_REL = 1e-6  # max over w of ||H_rust - H_oracle||_2 / ||H_oracle||_
 TOL_RICCATI_RESIDUAL = 1e-10
 TOL_TUSTIN_VS_CONT_REL = 0.01  # discrete K(exp(jw dt)) vs continuous K(jw), w <= 100 rad/s
 TOL_DISCRETE_VS_SCIPY_REL = 1e-8  # Rust Tustin vs scipy cont2discrete(bilinear) of the Rust K
-TOL_PE_CUBIC_REL = 1e-9  # exact extrapolation of cubics
+TOL_PE_CUBIC_REL = 1e-9  # exact extrapolation of polynomials of the extrapolation's order
 TOL_PE_CLOSED_FORM_REL = 1e-12  # coefficients vs eq. 17 evaluated at the Rust eta
 TOL_GRID_ABS = 1e-12  # delay grid entries (rad/s)
 
@@ -80,17 +83,18 @@ def spectral_abscissa(a: np.ndarray) -> float:
     return float(np.max(np.linalg.eigvals(a).real))
 
 
-def random_cubic_check(coeffs, eta, dt, seed) -> float:
-    """Relative error of extrapolating a random cubic with the 4 coefficients (on d_i..d_{i-3})."""
+def random_cubic_check(coeffs, eta, dt, seed, degree=3) -> float:
+    """Relative error of extrapolating a random polynomial of `degree` (a cubic by default) with the
+    coefficients (on d_i, d_{i-1}, ...)."""
     rng = np.random.default_rng(seed)
-    poly = rng.normal(size=4)  # p(t) = sum poly[k] t^k, t in seconds scaled by 1/(10 dt)
+    poly = rng.normal(size=degree + 1)  # p(t) = sum poly[k] t^k, t in seconds scaled by 1/(10 dt)
     t_i = rng.uniform(0.5, 2.0)
 
     def p(t):
         u = t / (10 * dt)
-        return sum(poly[k] * u**k for k in range(4))
+        return sum(poly[k] * u**k for k in range(degree + 1))
 
-    samples = np.array([p(t_i - k * dt) for k in range(4)])
+    samples = np.array([p(t_i - k * dt) for k in range(len(coeffs))])
     exact = p(t_i + eta * dt)
     return abs(np.dot(coeffs, samples) - exact) / max(abs(exact), np.max(np.abs(samples)))
 
@@ -291,7 +295,7 @@ def test_paper_eta(oracle):
 SCHEMA_KEYS = ["dt", "w1", "w2", "gamma_factor", "gamma_min", "gamma", "riccati_relative_residual", "plant",
                "shaped_plant", "controller", "controller_discrete", "delay_band_rad_s", "delay_grid_rad_s",
                "closed_loop_delay_s", "open_loop_delay_s", "settling_time_2pct_s", "open_loop_steady_state",
-               "eta", "pe_coefficients"]
+               "eta", "pe_order", "pe_window", "pe_coefficients", "outer_loop_margins"]
 
 
 def test_rust_schema(rust_design):
@@ -306,7 +310,7 @@ def test_rust_schema(rust_design):
         assert all(len(rust_design[key][s]) == 2 for s in ("mean", "min", "max")), key
     assert set(rust_design["settling_time_2pct_s"]) >= {"controlled", "open_loop"}
     assert set(rust_design["riccati_relative_residual"]) >= {"x", "z"}
-    assert np.array(rust_design["pe_coefficients"], dtype=float).shape == (2, 4)
+    assert np.array(rust_design["pe_coefficients"], dtype=float).shape == (2, rust_design["pe_window"])
     assert len(rust_design["eta"]) == 2 and len(rust_design["open_loop_steady_state"]) == 2
 
 
@@ -402,18 +406,50 @@ def test_rust_eta(rust_design, oracle):
 
 
 def test_rust_pe_coefficients_closed_form(rust_design, oracle):
+    """The default design fits a quadratic to the last pe_window = 12 samples by least squares (numpy.polyfit
+    oracle); its coefficients still reproduce constants exactly."""
     coeffs = np.asarray(rust_design["pe_coefficients"], dtype=float)
+    window, order = rust_design["pe_window"], rust_design["pe_order"]
+    assert (order, window) == (2, 12) and coeffs.shape == (2, window)
     for i, eta in enumerate(rust_design["eta"]):
+        assert rel(coeffs[i], od.least_squares_pe_coefficients(eta, window, order)) < 1e-9, (i, coeffs[i])
+        assert abs(coeffs[i].sum() - 1.0) < 1e-12
+    from_oracle_eta = np.array([od.least_squares_pe_coefficients(e, window, order) for e in oracle["eta"]])
+    assert rel(coeffs, from_oracle_eta) < 1e-5, "coefficients vs oracle (follows from eta, rel 1e-5)"
+
+
+def test_rust_lagrange_window_is_the_papers_eq_17(marths_bin, tmp_path):
+    """`marths design --pe-order 3 --pe-window 0`: the paper's Lagrange cubic, eq. 17 in closed form."""
+    out = tmp_path / "design.json"
+    subprocess.run([str(marths_bin), "design", "--pe-order", "3", "--pe-window", "0", "--json", str(out)],
+                   check=True, capture_output=True, cwd=REPO)
+    d = json.loads(out.read_text())
+    coeffs = np.asarray(d["pe_coefficients"], dtype=float)
+    for i, eta in enumerate(d["eta"]):
         assert rel(coeffs[i], od.pe_coefficients(eta)) < TOL_PE_CLOSED_FORM_REL, (i, coeffs[i])
-    assert rel(coeffs, oracle["pe_coefficients"]) < 1e-5, "coefficients vs oracle (follows from eta, rel 1e-5)"
+
+
+def test_rust_outer_loop_margins(rust_design):
+    """`marths design` analyses the outer loop for both couplings: every variant stable, the paper's Lagrange
+    extrapolation's critical crossing under Jacobi where its runs chatter (413 Hz)."""
+    rows = {(m["controller"], m["coupling"]): m for m in rust_design["outer_loop_margins"]}
+    assert len(rows) == 6, rows.keys()
+    assert all(m["closed_loop_decays"] and m["gain_margin"] > 1.0 for m in rows.values())
+    lagrange = rows[("RCHP, paper's Lagrange cubic", "Jacobi (one step)")]
+    assert 380 <= lagrange["gain_margin_hz"] <= 450, lagrange
+    default = rows[("RCHP, pe_order = 2, pe_window = 12", "Jacobi (one step)")]
+    assert default["gain_margin"] >= lagrange["gain_margin"], (default, lagrange)
 
 
 @pytest.mark.parametrize("seed", range(5))
-def test_rust_pe_coefficients_reproduce_cubics(rust_design, seed):
+def test_rust_pe_coefficients_reproduce_polynomials_of_their_order(rust_design, seed):
     coeffs = np.asarray(rust_design["pe_coefficients"], dtype=float)
+    order = rust_design["pe_order"]
     for i, eta in enumerate(rust_design["eta"]):
-        err = random_cubic_check(coeffs[i], eta, rust_design["dt"], seed)
-        assert err < TOL_PE_CUBIC_REL, f"actuator {i + 1}: cubic extrapolation rel err {err:.2e}"
+        err = random_cubic_check(coeffs[i], eta, rust_design["dt"], seed, degree=order)
+        assert err < TOL_PE_CUBIC_REL, f"actuator {i + 1}: order-{order} extrapolation rel err {err:.2e}"
+        # one degree more is not exact (the check can fail)
+        assert random_cubic_check(coeffs[i], eta, rust_design["dt"], seed, degree=order + 1) > 10 * TOL_PE_CUBIC_REL
 
 
 def test_rust_discrete_controller_vs_continuous(rust_design):

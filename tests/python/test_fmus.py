@@ -1047,9 +1047,9 @@ def test_controller_outputs_read_before_the_inputs_use_the_held_targets(open_sla
 
 
 def test_early_reads_hold_the_extrapolated_reference(open_slave):
-    """The reference the loop tracks (local x_ref_1), on a ramp target x_target_1 = 0.1 k mm, which a 3rd-order
-    extrapolation predicts exactly: read after the set at sample k it is x_target_1(k + eta_1); read before the
-    set (Jacobi) it is the reference of sample k-1, bit for bit, not an extrapolation from a history that holds
+    """The reference the loop tracks (local x_ref_1), on a ramp target x_target_1 = 0.1 k mm, which the default
+    extrapolation (a quadratic fitted to the last 12 samples) predicts exactly: read after the set at sample k it
+    is x_target_1(k + eta_1); read before the set (Jacobi) it is the reference of sample k-1, bit for bit, not an extrapolation from a history that holds
     x_target_1(k-1) twice."""
     s = open_slave("controller", "ramp")
     s.initialize(mode=2)
@@ -1062,7 +1062,7 @@ def test_early_reads_hold_the_extrapolated_reference(open_slave):
             assert early == previous, f"sample {k}: early read {early}, reference of sample {k - 1} {previous}"
         s.set(x_target_1=slope * k, x_target_2=0.0, x_meas_1=0.0, x_meas_2=0.0)
         previous = s.get(("x_ref_1",))[0]
-        if k >= 3:  # the history is full: the extrapolation of a ramp is exact
+        if k >= 11:  # the default pe_window's 12 samples are all on the ramp: its extrapolation is exact
             assert previous == pytest.approx(slope * (k + eta), abs=1e-9)
         s.fmu.doStep(currentCommunicationPoint=k * DT, communicationStepSize=DT)
 

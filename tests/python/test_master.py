@@ -226,9 +226,33 @@ def test_metrics_match_numpy_oracle(el_centro_rchp, marths_bin):
     oracle = ometrics.metrics(cols)
     proc = run_marths(marths_bin, ["metrics", csv, "--json"])
     assert proc.returncode == 0, describe(proc)
-    _compare_metrics(json.loads(proc.stdout), oracle, "marths metrics --json")
-    run_json = json.loads((el_centro_rchp / "metrics.json").read_text())["metrics"]
-    _compare_metrics(run_json, oracle, "metrics.json of the run")
+    printed = json.loads(proc.stdout)
+    realizability = printed.pop("realizability")
+    _compare_metrics(printed, oracle, "marths metrics --json")
+    run_json = json.loads((el_centro_rchp / "metrics.json").read_text())
+    _compare_metrics(run_json["metrics"], oracle, "metrics.json of the run")
+    assert run_json["realizability"] == realizability
+    _check_realizability(cols, realizability)
+
+
+def _check_realizability(cols: dict, r: dict):
+    """Peak |V|, time beyond 3.8 V and the command's RMS above 100 Hz against numpy: the command from the
+    voltage by docs/benchmark.md's formula, its spectrum by numpy.fft.rfft at the record's own length (marths
+    zero-pads to a power of two: the two band energies agree within 3 %)."""
+    v2d, offset, corr = (7.4921, 7.3907), (0.0092, -0.0059), (1.053, 1.055)
+    for i in (0, 1):
+        v = np.asarray(cols[f"plant.v_{i + 1}"])
+        assert r[f"peak_v_{i + 1}"] == np.max(np.abs(v))
+        assert r[f"time_beyond_limit_s_{i + 1}"] == pytest.approx(np.count_nonzero(np.abs(v) > 3.8) * DT, abs=1e-12)
+        u = corr[i] * (v2d[i] * v + offset[i])
+        x = u - u.mean()
+        spectrum = np.fft.rfft(x)
+        f = np.fft.rfftfreq(len(x), DT)
+        weight = np.where((f == 0) | (f == 512.0), 1.0, 2.0)
+        hf = math.sqrt(np.sum(weight[f > 100] * np.abs(spectrum[f > 100]) ** 2) / len(x) ** 2)
+        assert r[f"hf_rms_mm_{i + 1}"] == pytest.approx(hf, rel=0.03), (i, r, hf)
+        assert r[f"rms_mm_{i + 1}"] == pytest.approx(math.sqrt(np.mean(u**2)), rel=1e-9)
+    assert r["realizable"] == (max(r["peak_v_1"], r["peak_v_2"]) <= 3.8)
 
 
 # --------------------------------------------------------------------------- 3. performance of the loop

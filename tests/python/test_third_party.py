@@ -54,8 +54,12 @@ def ssp(dist) -> Path:
 
 @pytest.fixture(scope="session")
 def jacobi_el_centro(marths_bin, ssp, tmp_path_factory) -> dict:
-    """`marths run --jacobi` (RCHP, El Centro, the shipped settings) over the whole record."""
-    return tp.marths_run(marths_bin, ssp, tmp_path_factory.mktemp("jacobi_el_centro"), "--jacobi")
+    """`marths run --jacobi` (RCHP, El Centro, the shipped settings) over the whole record, with the
+    realizability of the dependency-ordered run beside it."""
+    run = tp.marths_run(marths_bin, ssp, tmp_path_factory.mktemp("jacobi_el_centro"), "--jacobi")
+    ordered = tp.marths_run(marths_bin, ssp, tmp_path_factory.mktemp("ordered_el_centro"))
+    run["ordered_realizability"] = ordered["metrics"]["realizability"]
+    return run
 
 
 @pytest.fixture(scope="session")
@@ -130,6 +134,23 @@ def test_libcosim_runs_shipped_ssp_like_marths_jacobi(libcosim_el_centro, jacobi
     # The extra row (t = 41.1806 s, past the record) must be finite too.
     bad += [f"{n}: non-finite in the last row" for n in names if not math.isfinite(cols[n][-1])]
     assert not bad, f"libcosim vs marths run --jacobi ({len(bad)} of {len(names)} columns):\n" + "\n".join(bad)
+
+
+def test_rchp_command_is_realizable_in_libcosim(libcosim_el_centro, jacobi_el_centro):
+    """RCHP's command as libcosim runs the shipped SSP (one step of delay on every connection): the valve
+    voltages stay within +-3.8 V and the command's content above 100 Hz within 2x of the dependency-ordered
+    run's (numpy spectra of the recorded v_1, v_2; marths' own figure for the ordered run)."""
+    lc = libcosim_el_centro
+    _require_run(lc, "libcosim on dist/benchmark.ssp")
+    ordered = jacobi_el_centro["ordered_realizability"]
+    for i in (1, 2):
+        v = np.asarray(lc["columns"][f"plant.v_{i}"][:EL_CENTRO_POINTS])
+        assert np.max(np.abs(v)) <= 3.8, f"v_{i} peaks at {np.max(np.abs(v)):.3f} V in libcosim"
+        spectrum = np.fft.rfft(v - v.mean())
+        f = np.fft.rfftfreq(len(v), 1 / 1024)
+        hf_v = math.sqrt(2 * np.sum(np.abs(spectrum[f > 100]) ** 2) / len(v) ** 2)
+        mm_per_v = (7.4921 * 1.053, 7.3907 * 1.055)[i - 1]
+        assert hf_v * mm_per_v <= 2 * ordered[f"hf_rms_mm_{i}"], (i, hf_v * mm_per_v, ordered)
 
 
 def test_libcosim_applies_the_ssd_parameters(libcosim_el_centro):
@@ -288,9 +309,13 @@ def test_container_selects_controller_through_its_parameters(container, marths_b
 # --------------------------------------------------------------------------- 5. RCHP under Jacobi
 @pytest.mark.parametrize("record", ["el-centro", "kobe", "morgan-hill"])
 def test_rchp_under_jacobi_is_stable_and_close_to_the_ordered_run(marths_bin, ssp, tmp_path, record):
-    ordered = tp.marths_run(marths_bin, ssp, tmp_path / "ordered", "--record", record)["metrics"]["metrics"]
-    jacobi = tp.marths_run(marths_bin, ssp, tmp_path / "jacobi", "--record", record, "--jacobi")["metrics"]["metrics"]
+    ordered_run = tp.marths_run(marths_bin, ssp, tmp_path / "ordered", "--record", record)["metrics"]
+    jacobi_run = tp.marths_run(marths_bin, ssp, tmp_path / "jacobi", "--record", record, "--jacobi")["metrics"]
+    ordered, jacobi = ordered_run["metrics"], jacobi_run["metrics"]
     bad = []
+    r = jacobi_run["realizability"]
+    if not r["realizable"]:
+        bad.append(f"Jacobi command not realizable: peak {r['peak_v_1']:.3f} / {r['peak_v_2']:.3f} V")
     for key in ordered:
         if key.startswith(("J8_", "J10_")) and not abs(jacobi[key] - ordered[key]) <= METRIC_POINT_TOL:
             bad.append(f"{key}: Jacobi {jacobi[key]:.3f} vs ordered {ordered[key]:.3f}")

@@ -168,6 +168,26 @@ impl CommandVoltage {
                 - self.offset_mm[i] / self.v2d_mm_per_v[i]
         })
     }
+
+    /// The commands (mm) of the voltages `v` (V): the inverse of [`volts`](Self::volts).
+    pub fn commands(&self, v: [f64; 2]) -> [f64; 2] {
+        std::array::from_fn(|i| {
+            self.correction[i] * (self.v2d_mm_per_v[i] * v[i] + self.offset_mm[i])
+        })
+    }
+
+    /// The commands `u_mm` with their voltages clipped to +-`limit_v` (what a valve driven at its
+    /// limit executes); commands within the limit are returned unchanged, bit for bit.
+    pub fn saturate(&self, u_mm: [f64; 2]) -> [f64; 2] {
+        let v = self.volts(u_mm);
+        std::array::from_fn(|i| {
+            if v[i].abs() <= self.limit_v {
+                u_mm[i]
+            } else {
+                self.commands([self.limit_v.copysign(v[i]); 2])[i]
+            }
+        })
+    }
 }
 
 #[cfg(test)]
@@ -234,6 +254,11 @@ mod tests {
 
     #[test]
     fn command_voltage_formula() {
+        let back = COMMAND_VOLTAGE.commands(COMMAND_VOLTAGE.volts([10.0, -10.0]));
+        assert!((back[0] - 10.0).abs() < 1e-12 && (back[1] + 10.0).abs() < 1e-12);
+        let s = COMMAND_VOLTAGE.saturate([40.0, -1.0]);
+        assert_eq!(s[1], -1.0);
+        assert!((COMMAND_VOLTAGE.volts(s)[0] - 3.8).abs() < 1e-12, "{s:?}");
         let v = COMMAND_VOLTAGE.volts([10.0, -10.0]);
         assert!((v[0] - (10.0 / (1.053 * 7.4921) - 0.0092 / 7.4921)).abs() < 1e-15);
         assert!((v[1] - (-10.0 / (1.055 * 7.3907) + 0.0059 / 7.3907)).abs() < 1e-15);

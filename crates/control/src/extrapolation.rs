@@ -1,5 +1,15 @@
-//! Polynomial (Lagrange) extrapolation of a uniformly sampled signal (Horiuchi et al. 1999; paper
-//! eq. 17 is the cubic case).
+//! Polynomial extrapolation of a uniformly sampled signal: the Lagrange polynomial through the
+//! last `order + 1` samples (Horiuchi et al. 1999; paper eq. 17 is the cubic case), or the
+//! least-squares polynomial of the same order through a longer window (Savitzky and Golay 1964,
+//! evaluated ahead of the window instead of at its centre; Wallace, Wagg and Neild 2005 fit
+//! over a window for the same reason: bounded noise gain).
+//!
+//! Both are FIR predictors `d(t_i + eta dt) = sum_k c_k d_{i-k}` exact for polynomials up to
+//! `order`. Of all such FIR predictors over `window` samples, the least-squares one has the
+//! smallest white-noise gain `sum_k c_k^2` (it is the minimum-norm solution of the moment
+//! conditions `sum_k c_k (-k)^j = eta^j`, j = 0..=order). Lagrange's is the only one with
+//! `window = order + 1` and amplifies noise near the Nyquist frequency by `sum_k |c_k|` (274 for
+//! the cubic at eta = 4.5); a window of 16 brings that to about 3.
 
 /// Coefficients `c_k` (k = 0..=order) of the order-`order` Lagrange polynomial through the samples
 /// `d_i, d_{i-1}, ..., d_{i-order}` evaluated `eta` samples ahead:
@@ -17,6 +27,38 @@ pub fn lagrange_coefficients(order: usize, eta: f64) -> Vec<f64> {
         .collect()
 }
 
+/// Coefficients `c_0 ..= c_{window-1}` of the least-squares polynomial of order `order` through
+/// the samples `d_i, ..., d_{i-window+1}`, evaluated `eta` samples ahead (the minimum-norm FIR
+/// predictor exact for polynomials up to `order`, see the module notes). `window <= order + 1`
+/// gives [`lagrange_coefficients`] (the same numbers: the fit then interpolates).
+pub fn least_squares_coefficients(order: usize, window: usize, eta: f64) -> Vec<f64> {
+    if window <= order + 1 {
+        return lagrange_coefficients(order, eta);
+    }
+    // Times scaled by the window, t_k = -k / window, for a well-conditioned Vandermonde matrix:
+    // c = V (V^T V)^-1 e = Q R^-T e with V = Q R and e_j = (eta / window)^j.
+    let n = window as f64;
+    let v = nalgebra::DMatrix::from_fn(window, order + 1, |k, j| (-(k as f64) / n).powi(j as i32));
+    let e = nalgebra::DVector::from_fn(order + 1, |j, _| (eta / n).powi(j as i32));
+    let qr = v.qr();
+    let r = qr.r();
+    let y = r
+        .transpose()
+        .solve_lower_triangular(&e)
+        .expect("a Vandermonde matrix of distinct times has full column rank");
+    (qr.q() * y).iter().copied().collect()
+}
+
+/// The gain `|sum_k c_k e^{-i w k}|` of a predictor with coefficients `c` (newest first) at the
+/// normalised frequency `w` (rad/sample; pi is the Nyquist frequency).
+pub fn predictor_gain(c: &[f64], w: f64) -> f64 {
+    let (re, im) = c.iter().enumerate().fold((0.0, 0.0), |(re, im), (k, ck)| {
+        let (s, co) = (w * k as f64).sin_cos();
+        (re + ck * co, im - ck * s)
+    });
+    re.hypot(im)
+}
+
 /// Streaming extrapolator: push one sample per target period, read the prediction.
 /// The history starts filled with the first sample pushed (no start-up transient from zeros).
 #[derive(Debug, Clone, PartialEq)]
@@ -31,15 +73,21 @@ impl Extrapolator {
     /// samples ahead (eta = delay / target sample time, dimensionless, may be fractional); the
     /// history is empty until the first [`push`](Self::push).
     pub fn new(order: usize, eta: f64) -> Self {
+        Self::with_coefficients(lagrange_coefficients(order, eta))
+    }
+
+    /// An extrapolator applying `coeffs` (newest sample first, at least one; from
+    /// [`lagrange_coefficients`] or [`least_squares_coefficients`]).
+    pub fn with_coefficients(coeffs: Vec<f64>) -> Self {
+        assert!(!coeffs.is_empty(), "an extrapolator needs a coefficient");
         Self {
-            coeffs: lagrange_coefficients(order, eta),
-            history: vec![0.0; order + 1],
+            history: vec![0.0; coeffs.len()],
+            coeffs,
             primed: false,
         }
     }
 
-    /// The Lagrange coefficients `c_0 ..= c_order` it applies, newest sample first (see
-    /// [`lagrange_coefficients`]).
+    /// The coefficients it applies, newest sample first.
     pub fn coefficients(&self) -> &[f64] {
         &self.coeffs
     }
@@ -139,5 +187,55 @@ mod tests {
                 ex.push(q(t));
             }
         }
+    }
+
+    #[test]
+    fn least_squares_is_exact_for_its_order_and_matches_lagrange_at_the_minimum_window() {
+        for eta in [0.0, 1.0, 4.506, 5.581] {
+            assert_eq!(
+                least_squares_coefficients(3, 4, eta),
+                lagrange_coefficients(3, eta)
+            );
+            for (order, window) in [(1, 8), (2, 12), (3, 16), (3, 33), (5, 24)] {
+                let c = least_squares_coefficients(order, window, eta);
+                assert_eq!(c.len(), window);
+                // sum_k c_k (-k)^j = eta^j for j = 0..=order
+                for j in 0..=order {
+                    let m: f64 = c
+                        .iter()
+                        .enumerate()
+                        .map(|(k, ck)| ck * (-(k as f64)).powi(j as i32))
+                        .sum();
+                    let want = eta.powi(j as i32);
+                    assert!(
+                        (m - want).abs() < 1e-9 * (window as f64).powi(j as i32),
+                        "order {order} window {window} eta {eta} moment {j}: {m} vs {want}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_longer_window_lowers_the_noise_gain_and_the_gain_at_nyquist() {
+        let eta = 4.5;
+        let norm = |c: &[f64]| c.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let lagrange = lagrange_coefficients(3, eta);
+        let mut last = (
+            norm(&lagrange),
+            predictor_gain(&lagrange, std::f64::consts::PI),
+        );
+        // The cubic at eta = 4.5: Nyquist gain sum |c_k| = 274.
+        assert!((last.1 - 274.0).abs() < 0.01, "{}", last.1);
+        for window in [6, 8, 12, 16, 24, 32] {
+            let c = least_squares_coefficients(3, window, eta);
+            let now = (norm(&c), predictor_gain(&c, std::f64::consts::PI));
+            assert!(
+                now.0 < last.0,
+                "window {window}: noise gain {now:?} vs {last:?}"
+            );
+            last = now;
+        }
+        assert!(last.1 < 1.0, "window 32: Nyquist gain {}", last.1);
     }
 }

@@ -5,7 +5,7 @@ use crate::analysis::{
     diagonal_phase_delays, linear_grid, mean_min_max, settling_time, step_response,
 };
 use crate::discretize::Method;
-use crate::extrapolation::lagrange_coefficients;
+use crate::extrapolation::least_squares_coefficients;
 use crate::loopshaping::{DiscreteCascade, LoopShapingDesign, diagonal_first_order};
 use crate::{ControlError, Result, StateSpace};
 
@@ -84,6 +84,9 @@ impl Weights {
     }
 }
 
+/// The longest extrapolation window (samples).
+pub const MAX_PE_WINDOW: usize = 256;
+
 /// What to design.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RchpSpec {
@@ -101,6 +104,9 @@ pub struct RchpSpec {
     pub method: Method,
     /// Extrapolation order (0: off).
     pub pe_order: usize,
+    /// Samples the extrapolating polynomial is fitted to (least squares); at most `pe_order + 1`:
+    /// the Lagrange polynomial through the last `pe_order + 1` samples (the paper's eq. 17).
+    pub pe_window: usize,
     /// Sample period of the target that the extrapolation works on (s).
     pub target_dt: f64,
     /// Extrapolation horizons (s) per channel; `None`: the designed closed loop's mean delay.
@@ -108,7 +114,7 @@ pub struct RchpSpec {
 }
 
 impl RchpSpec {
-    /// The paper's design for a controller and target sampled every `dt` seconds (the paper and
+    /// The paper's design (Lagrange extrapolation, eq. 17) for a controller and target sampled every `dt` seconds (the paper and
     /// the benchmark: 1/1024 s, `marths_benchmark::DT_S`).
     pub fn paper(dt: f64) -> Self {
         Self {
@@ -119,6 +125,7 @@ impl RchpSpec {
             dt,
             method: Method::Tustin,
             pe_order: 3,
+            pe_window: 0,
             target_dt: dt,
             pe_delay: vec![None, None],
         }
@@ -197,6 +204,12 @@ impl RchpDesign {
                 "delay_points must be > 0".into(),
             ));
         }
+        if spec.pe_window > MAX_PE_WINDOW {
+            return Err(ControlError::InvalidParameter(format!(
+                "pe_window = {}: at most {MAX_PE_WINDOW} samples",
+                spec.pe_window
+            )));
+        }
         if spec.pe_order > 8 {
             return Err(ControlError::InvalidParameter(format!(
                 "pe_order = {}: orders above 8 amplify noise without bound (use 0 to 8)",
@@ -233,7 +246,7 @@ impl RchpDesign {
         let eta: Vec<f64> = tau.iter().map(|t| t / spec.target_dt).collect();
         let pe_coefficients = eta
             .iter()
-            .map(|&e| lagrange_coefficients(spec.pe_order, e))
+            .map(|&e| least_squares_coefficients(spec.pe_order, spec.pe_window, e))
             .collect();
         Ok(Self {
             spec: spec.clone(),

@@ -2,6 +2,7 @@
 //! folders and shard files, summarised per group. Nothing that depends on how the study was
 //! sharded or how long it took goes into the output, so any sharding gives the same bytes.
 
+use crate::commands::campaign::runner::REALIZABILITY_KEYS;
 use crate::commands::campaign::shard::{Status, TrialLine, parse_lines};
 use crate::commands::campaign::study::Study;
 use crate::engine::metrics::Metrics;
@@ -241,6 +242,8 @@ pub struct Group {
     pub ids: Vec<usize>,
     /// How many of its trials failed (they are left out of the statistics).
     pub failed: usize,
+    /// How many of its finished trials sent a command voltage beyond the valves' limit.
+    pub not_realizable: usize,
     /// Every criterion, in the benchmark's order (J1_1 ... J10_theta3).
     pub metrics: Vec<(String, MetricStats)>,
 }
@@ -254,7 +257,12 @@ impl Group {
 
 /// The groups of a collected study, in ID order.
 pub fn groups(c: &Collected) -> Vec<Group> {
-    let names: Vec<String> = Metrics::named_keys().into_iter().map(|(k, _)| k).collect();
+    let names: Vec<String> = Metrics::named_keys()
+        .into_iter()
+        .map(|(k, _)| k)
+        .chain(REALIZABILITY_KEYS.iter().map(|k| k.to_string()))
+        .collect();
+    let limit = marths_benchmark::COMMAND_VOLTAGE.limit_v;
     let per = c.study.definition.plants.count as usize;
     (0..c.study.groups())
         .map(|g| {
@@ -277,6 +285,10 @@ pub fn groups(c: &Collected) -> Vec<Group> {
                     .map(|(a, b)| (a.to_string(), b.to_string()))
                     .collect(),
                 failed: ids.len() - ok.len(),
+                not_realizable: ok
+                    .iter()
+                    .filter(|t| t.metric("peak_V_1") > limit || t.metric("peak_V_2") > limit)
+                    .count(),
                 ids,
                 metrics: names
                     .iter()
@@ -331,7 +343,11 @@ pub fn summary_csv(study: &Study, groups: &[Group]) -> String {
 
 /// `trials.csv`: every trial in ID order, without wall times.
 pub fn trials_csv(c: &Collected) -> String {
-    let names: Vec<String> = Metrics::named_keys().into_iter().map(|(k, _)| k).collect();
+    let names: Vec<String> = Metrics::named_keys()
+        .into_iter()
+        .map(|(k, _)| k)
+        .chain(REALIZABILITY_KEYS.iter().map(|k| k.to_string()))
+        .collect();
     let mut s = String::from("id,key,config,record,controller");
     for a in &c.study.definition.grid {
         s.push(',');

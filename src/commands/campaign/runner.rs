@@ -3,10 +3,10 @@
 use crate::commands::campaign::shard::{ShardFile, Status, TrialLine};
 use crate::commands::campaign::study::{Shard, Study, Trial};
 use crate::engine::fmu::Fmu;
-use crate::engine::metrics::Metrics;
+use crate::engine::metrics::{Metrics, Realizability};
 use crate::engine::run::{
-    RecordingCache, apply_spec, benchmark_metrics, benchmark_metrics_with_reference, run_system,
-    split_off_instance, system_options,
+    Recording, RecordingCache, apply_spec, benchmark_metrics, benchmark_metrics_with_reference,
+    run_system, split_off_instance, system_options,
 };
 use crate::engine::ssp::{FmuSource, SystemDescription};
 use anyhow::{Context, Result, anyhow, bail};
@@ -170,14 +170,50 @@ pub fn load_benchmark(dist: &Path) -> Result<(SystemDescription, FmuSource)> {
     })
 }
 
-/// Runs one trial: J1-J10, or the error that stopped it.
+/// What a trial measured: J1-J10 and, where the system has the benchmark's plant, the
+/// realizability of its commands.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrialResult {
+    /// J1-J10.
+    pub metrics: Metrics,
+    /// Peak command voltages and high-frequency command content.
+    pub realizability: Option<Realizability>,
+}
+
+/// The names of [`TrialResult::named`]'s realizability entries, in its order.
+pub const REALIZABILITY_KEYS: [&str; 4] = ["peak_V_1", "peak_V_2", "hf_rms_mm_1", "hf_rms_mm_2"];
+
+impl TrialResult {
+    fn of(rec: &Recording, metrics: Metrics) -> Self {
+        Self {
+            metrics,
+            realizability: Realizability::of_columns(
+                &rec.columns(),
+                "plant",
+                marths_benchmark::FS_HZ,
+            ),
+        }
+    }
+
+    /// J1_1 ... J10_theta3, then [`REALIZABILITY_KEYS`] when there are such values.
+    pub fn named(&self) -> Vec<(String, f64)> {
+        let mut v = self.metrics.named();
+        if let Some(r) = &self.realizability {
+            let values = [r.peak_v[0], r.peak_v[1], r.hf_rms_mm[0], r.hf_rms_mm[1]];
+            v.extend(REALIZABILITY_KEYS.iter().map(|k| k.to_string()).zip(values));
+        }
+        v
+    }
+}
+
+/// Runs one trial: J1-J10 and the commands' realizability, or the error that stopped it.
 pub fn run_trial(
     study: &Study,
     trial: &Trial,
     desc: &SystemDescription,
     source: &FmuSource,
     reference: Option<&RecordingCache>,
-) -> Result<Metrics> {
+) -> Result<TrialResult> {
     let (spec, points) = study.run_spec(trial);
     let mut d = desc.clone();
     apply_spec(&mut d, &spec);
@@ -188,9 +224,14 @@ pub fn run_trial(
         Some((cache, s)) => {
             let rec = run_system(&s.rest.0, source, &s.rest.1, points, |_| {})?;
             let reference = cache.get(&s.alone.0, source, &s.alone.1, points)?;
-            benchmark_metrics_with_reference(&rec, &reference)
+            let m = benchmark_metrics_with_reference(&rec, &reference)?;
+            Ok(TrialResult::of(&rec, m))
         }
-        None => benchmark_metrics(&run_system(&d, source, &opts, points, |_| {})?),
+        None => {
+            let rec = run_system(&d, source, &opts, points, |_| {})?;
+            let m = benchmark_metrics(&rec)?;
+            Ok(TrialResult::of(&rec, m))
+        }
     }
 }
 
@@ -198,7 +239,7 @@ pub fn run_trial(
 pub fn trial_line(
     study: &Study,
     trial: &Trial,
-    outcome: &Result<Metrics>,
+    outcome: &Result<TrialResult>,
     wall_s: f64,
 ) -> TrialLine {
     let (status, metrics, error) = match outcome {

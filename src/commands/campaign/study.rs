@@ -301,6 +301,7 @@ pub struct Trial {
 fn controller_mode(name: &str) -> Option<ControllerMode> {
     Some(match name {
         "rchp" => ControllerMode::Rchp,
+        "rchp-lagrange" => ControllerMode::RchpLagrange,
         "lqg" => ControllerMode::Lqg,
         "hinf" => ControllerMode::Hinf,
         "open-loop" => ControllerMode::OpenLoop,
@@ -420,7 +421,7 @@ impl Study {
         for (i, c) in file.controllers.iter().enumerate() {
             let mode = controller_mode(c).ok_or_else(|| {
                 err(format!(
-                    "controllers: unknown controller '{c}' (rchp, lqg, hinf, open-loop)"
+                    "controllers: unknown controller '{c}' (rchp, rchp-lagrange, lqg, hinf, open-loop)"
                 ))
             })?;
             if file.controllers[..i].contains(c) {
