@@ -50,7 +50,18 @@ enum Command {
     Package(commands::package::PackageArgs),
 }
 
+/// Lets a closed pipe end the process quietly, as Unix tools do (`marths run ... | head -1`):
+/// Rust ignores SIGPIPE, so printing would otherwise panic with "Broken pipe".
+fn default_sigpipe() {
+    #[cfg(unix)]
+    // SAFETY: restoring the default disposition of SIGPIPE before any thread starts.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
 fn main() -> Result<()> {
+    default_sigpipe();
     marths::engine::fmu::install_message_collector();
     match Cli::parse().command {
         Command::Design(args) => commands::design::main(args),

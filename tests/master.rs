@@ -158,7 +158,7 @@ fn loaded_fmu_declares_the_contracts_feedthrough() {
 
 #[test]
 fn el_centro_rchp_beats_open_loop_and_removes_the_delay() {
-    // The acceptance numbers: RCHP J1 within one sample of zero; J2 more than 10 times
+    // The acceptance numbers: RCHP J1 within one sample of zero; J2 more than 10 times
     // below the open-loop run's J2 (both actuators).
     let one_sample_ms = 1000.0 / 1024.0;
     let run = |mode| {

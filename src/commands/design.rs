@@ -286,13 +286,20 @@ impl DesignReport {
             let norm = |c: &[f64]| c.iter().map(|x| x * x).sum::<f64>().sqrt();
             let nyquist =
                 |c: &[f64]| marths_control::extrapolation::predictor_gain(c, std::f64::consts::PI);
+            let paper = if c == &lagrange {
+                " (the paper's cubic)".to_string()
+            } else {
+                format!(
+                    " (the paper's cubic: {:.1}, {:.1})",
+                    norm(&lagrange),
+                    nyquist(&lagrange)
+                )
+            };
             s += &format!(
-                "  actuator {}: noise gain sqrt(sum c_k^2) {:.2}, gain at Nyquist {:.2} (the paper's cubic: {:.1}, {:.1})\n",
+                "  actuator {}: noise gain sqrt(sum c_k^2) {:.2}, gain at Nyquist {:.2}{paper}\n",
                 i + 1,
                 norm(c),
                 nyquist(c),
-                norm(&lagrange),
-                nyquist(&lagrange)
             );
         }
         s

@@ -489,6 +489,7 @@ fn convergence(
         .par_iter()
         .map(|&n| {
             let spec = RunSpec {
+                controller: ControllerMode::RchpLagrange,
                 record: "kobe".into(),
                 noise: false,
                 substeps: n,

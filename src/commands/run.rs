@@ -8,7 +8,8 @@ use std::path::PathBuf;
 /// The arguments of `marths run`.
 #[derive(clap::Args)]
 pub struct RunArgs {
-    /// System to run: an .ssp archive or an .ssd file (default: the benchmark system in dist/).
+    /// System to run: an .ssp archive or an .ssd file (default: the shipped benchmark system, from
+    /// $MARTHS_DIST, ./dist, or dist/ beside the executable or two folders up from it).
     #[arg(long, value_name = "FILE")]
     system: Option<PathBuf>,
     /// Run the tracking system of the paper's Table 1 (reference structure as the target source,
@@ -71,6 +72,44 @@ fn parse_set(s: &str) -> Result<(String, String, String)> {
     ))
 }
 
+/// The folders a shipped system is looked for in, in order: `$MARTHS_DIST`, `dist/` in the
+/// working folder, then `dist/` beside the executable and two levels up from it (the repository
+/// of a `target/release/marths`).
+pub fn dist_candidates() -> Vec<PathBuf> {
+    let mut v = Vec::new();
+    if let Some(d) = std::env::var_os("MARTHS_DIST") {
+        v.push(PathBuf::from(d));
+    }
+    v.push(PathBuf::from("dist"));
+    if let Some(exe_dir) = std::env::current_exe()
+        .ok()
+        .and_then(|e| e.canonicalize().ok())
+        .and_then(|e| e.parent().map(PathBuf::from))
+    {
+        v.push(exe_dir.join("dist"));
+        if let Some(repo) = exe_dir.parent().and_then(|p| p.parent()) {
+            v.push(repo.join("dist"));
+        }
+    }
+    v
+}
+
+/// The shipped system `name` (`benchmark.ssp`, `tracking.ssp`) from the first of
+/// [`dist_candidates`] that holds it; the error names every place it looked.
+pub fn shipped_system(name: &str) -> Result<PathBuf> {
+    let tried: Vec<PathBuf> = dist_candidates().iter().map(|d| d.join(name)).collect();
+    tried.iter().find(|p| p.is_file()).cloned().with_context(|| {
+        format!(
+            "no {name} found; looked for {} (build it with `marths package`, set MARTHS_DIST to its folder, or pass --system)",
+            tried
+                .iter()
+                .map(|p| p.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        )
+    })
+}
+
 /// `marths run`.
 pub fn main(args: RunArgs) -> Result<()> {
     let spec = RunSpec {
@@ -101,13 +140,14 @@ pub fn main(args: RunArgs) -> Result<()> {
     std::fs::write(&probe, b"")
         .with_context(|| format!("the output folder {} is not writable", args.out.display()))?;
     let _ = std::fs::remove_file(&probe);
-    let system_path = args.system.clone().unwrap_or_else(|| {
-        PathBuf::from(if args.tracking {
-            "dist/tracking.ssp"
+    let system_path = match args.system.clone() {
+        Some(p) => p,
+        None => shipped_system(if args.tracking {
+            "tracking.ssp"
         } else {
-            "dist/benchmark.ssp"
-        })
-    });
+            "benchmark.ssp"
+        })?,
+    };
     let (mut desc, source) = crate::engine::ssp::SystemDescription::load(&system_path)
         .with_context(|| {
             "loading the system (build it with `marths package`, or pass --system)".to_string()
@@ -235,4 +275,27 @@ pub fn main(args: RunArgs) -> Result<()> {
             .join(", ")
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_shipped_system_is_looked_for_in_marths_dist_first_and_the_error_lists_every_place() {
+        // SAFETY: this test is the only one of this binary that touches MARTHS_DIST.
+        unsafe { std::env::set_var("MARTHS_DIST", "/nonexistent/marths-dist") };
+        let c = dist_candidates();
+        assert_eq!(c[0], PathBuf::from("/nonexistent/marths-dist"));
+        assert_eq!(c[1], PathBuf::from("dist"));
+        let err = format!("{:#}", shipped_system("no-such-system.ssp").unwrap_err());
+        for place in &c {
+            assert!(
+                err.contains(&place.join("no-such-system.ssp").display().to_string()),
+                "{err}"
+            );
+        }
+        // SAFETY: as above.
+        unsafe { std::env::remove_var("MARTHS_DIST") };
+    }
 }

@@ -133,10 +133,115 @@ fn bounds(panel: &Panel) -> Result<((f64, f64), (f64, f64))> {
         bail!("panel '{}' has no finite points", panel.title);
     }
     let pad = ((y1 - y0) * 0.06).max(1e-12 * y1.abs().max(1.0));
+    // A vertical reference line (a bound) on the edge of the data gets room beyond it.
+    let vertical_at = |edge: f64| {
+        panel
+            .series
+            .iter()
+            .any(|s| s.points.len() >= 2 && s.points.iter().all(|p| p.0 == edge) && !panel.log_x)
+    };
+    let x_pad = (x1 - x0) * 0.08;
+    let (x0, x1) = (
+        if vertical_at(x0) { x0 - x_pad } else { x0 },
+        if vertical_at(x1) { x1 + x_pad } else { x1 },
+    );
     Ok((
         (x0, x1.max(x0 * (1.0 + 1e-12) + 1e-300)),
         (y0 - pad, y1 + pad),
     ))
+}
+
+/// The legend corners and edges tried, in order of preference.
+fn legend_positions() -> [SeriesLabelPosition; 8] {
+    [
+        SeriesLabelPosition::UpperRight,
+        SeriesLabelPosition::UpperLeft,
+        SeriesLabelPosition::LowerRight,
+        SeriesLabelPosition::LowerLeft,
+        SeriesLabelPosition::MiddleRight,
+        SeriesLabelPosition::MiddleLeft,
+        SeriesLabelPosition::UpperMiddle,
+        SeriesLabelPosition::LowerMiddle,
+    ]
+}
+
+/// The legend's box for `position` in axis fractions `(x0, x1, y0, y1)` (0..1, y upwards), for a
+/// legend `w` x `h` of the plot area.
+fn legend_box(position: &SeriesLabelPosition, w: f64, h: f64) -> (f64, f64, f64, f64) {
+    use SeriesLabelPosition as P;
+    let m = 0.02;
+    let x = match position {
+        P::UpperLeft | P::MiddleLeft | P::LowerLeft => (m, m + w),
+        P::UpperRight | P::MiddleRight | P::LowerRight => (1.0 - m - w, 1.0 - m),
+        _ => (0.5 - w / 2.0, 0.5 + w / 2.0),
+    };
+    let y = match position {
+        P::UpperLeft | P::UpperMiddle | P::UpperRight => (1.0 - m - h, 1.0 - m),
+        P::LowerLeft | P::LowerMiddle | P::LowerRight => (m, m + h),
+        _ => (0.5 - h / 2.0, 0.5 + h / 2.0),
+    };
+    (x.0, x.1, y.0, y.1)
+}
+
+/// Where the legend of `panel` hides the least of its curves, for a plot area of
+/// `width_px` x `height_px` and axis ranges `xr`, `yr`: each curve sampled along its segments,
+/// the first of [`legend_positions`] whose box covers the fewest samples.
+fn legend_position(
+    panel: &Panel,
+    (width_px, height_px): (f64, f64),
+    xr: (f64, f64),
+    yr: (f64, f64),
+) -> SeriesLabelPosition {
+    let chars = panel
+        .series
+        .iter()
+        .map(|s| s.label.chars().count())
+        .max()
+        .unwrap_or(0);
+    let w = ((chars as f64 * 7.5 + 40.0) / width_px).min(0.9);
+    let h = ((panel.series.len() as f64 * 17.0 + 10.0) / height_px).min(0.9);
+    let fx = |x: f64| {
+        if panel.log_x {
+            (x.ln() - xr.0.ln()) / (xr.1.ln() - xr.0.ln())
+        } else {
+            (x - xr.0) / (xr.1 - xr.0)
+        }
+    };
+    let fy = |y: f64| (y - yr.0) / (yr.1 - yr.0);
+    let mut samples = Vec::new();
+    for s in &panel.series {
+        let pts: Vec<(f64, f64)> = s
+            .points
+            .iter()
+            .filter(|(x, y)| x.is_finite() && y.is_finite() && (!panel.log_x || *x > 0.0))
+            .map(|&(x, y)| (fx(x), fy(y)))
+            .collect();
+        samples.extend(pts.iter().copied());
+        for p in pts.windows(2) {
+            for k in 1..16 {
+                let t = k as f64 / 16.0;
+                samples.push((
+                    p[0].0 + t * (p[1].0 - p[0].0),
+                    p[0].1 + t * (p[1].1 - p[0].1),
+                ));
+            }
+        }
+    }
+    let covered = |pos: &SeriesLabelPosition| {
+        let (a, b, c, d) = legend_box(pos, w, h);
+        samples
+            .iter()
+            .filter(|(x, y)| (a..=b).contains(x) && (c..=d).contains(y))
+            .count()
+    };
+    let mut best: Option<(usize, SeriesLabelPosition)> = None;
+    for pos in legend_positions() {
+        let n = covered(&pos);
+        if best.as_ref().is_none_or(|b| n < b.0) {
+            best = Some((n, pos));
+        }
+    }
+    best.map_or(SeriesLabelPosition::UpperRight, |b| b.1)
 }
 
 /// Writes a grid of `rows x cols` panels to a PNG of `width x height` pixels.
@@ -171,6 +276,13 @@ pub fn write_png_titled(
     let areas = root.split_evenly((rows, cols));
     for (area, panel) in areas.iter().zip(panels) {
         let ((x0, x1), (y0, y1)) = bounds(panel)?;
+        let (aw, ah) = area.dim_in_pixel();
+        // The plot area: the panel without its label areas, caption and margins.
+        let plot_px = (
+            (aw as f64 - 56.0 - 16.0).max(50.0),
+            (ah as f64 - 36.0 - 40.0).max(50.0),
+        );
+        let legend_at = legend_position(panel, plot_px, (x0, x1), (y0, y1));
         let mut builder = ChartBuilder::on(area);
         builder
             .caption(&panel.title, ("sans-serif", 18))
@@ -215,7 +327,7 @@ pub fn write_png_titled(
                     .background_style(WHITE.mix(0.85))
                     .border_style(RGBColor(200, 200, 200))
                     .label_font(("sans-serif", 13))
-                    .position(SeriesLabelPosition::UpperRight)
+                    .position(legend_at)
                     .draw()?;
             }};
         }
@@ -348,6 +460,65 @@ pub const PALETTE: [RGBColor; 6] = [BLUE, ORANGE, GREEN, PURPLE, RED, GREY];
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A CDF panel as Fig. 14 draws it: curves rising to 1 on the right, the bound at the right.
+    fn cdf_panel() -> Panel {
+        let values: Vec<f64> = (0..200)
+            .map(|k| 3.0 + 3.4 * (k as f64 / 199.0).powi(3))
+            .collect();
+        Panel::new(
+            "cdf",
+            "J2_1 (%)",
+            "cumulative fraction",
+            vec![
+                Series::new("Morgan Hill CDF", cdf_points(&values), BLUE),
+                Series::new("paper's bound 6.5 %", vec![(6.5, 0.0), (6.5, 1.0)], RED).dashed(),
+            ],
+        )
+    }
+
+    #[test]
+    fn the_legend_goes_where_it_hides_no_curve_and_a_bound_gets_room() {
+        let panel = cdf_panel();
+        let ((x0, x1), y) = bounds(&panel).unwrap();
+        assert!(
+            x1 > 6.5 + 0.05 * (6.5 - 3.0),
+            "no room past the bound: {x1}"
+        );
+        assert_eq!(x0, 3.0);
+        let px = (450.0, 300.0);
+        let pos = legend_position(&panel, px, (x0, x1), y);
+        assert!(
+            !matches!(pos, SeriesLabelPosition::UpperRight),
+            "the upper right holds the CDFs' top and the bound"
+        );
+        // Its box holds none of the curves' samples (the check counts them).
+        let chars = "paper's bound 6.5 %".len() as f64;
+        let (a, b, c, d) = legend_box(&pos, (chars * 7.5 + 40.0) / px.0, 44.0 / px.1);
+        let inside = panel.series.iter().flat_map(|s| &s.points).any(|&(x, yv)| {
+            let (fx, fy) = ((x - x0) / (x1 - x0), (yv - y.0) / (y.1 - y.0));
+            (a..=b).contains(&fx) && (c..=d).contains(&fy)
+        });
+        assert!(!inside, "{pos:?}");
+        // A time series whose upper right is empty keeps the legend there.
+        let decay = Panel::new(
+            "decay",
+            "t",
+            "x",
+            vec![Series::new(
+                "x",
+                (0..100)
+                    .map(|k| (k as f64, (-(k as f64) / 10.0).exp()))
+                    .collect(),
+                BLUE,
+            )],
+        );
+        let ((a0, a1), yr) = bounds(&decay).unwrap();
+        assert!(matches!(
+            legend_position(&decay, px, (a0, a1), yr),
+            SeriesLabelPosition::UpperRight
+        ));
+    }
 
     #[test]
     fn cdf_points_are_sorted_fractions_of_the_finite_values() {

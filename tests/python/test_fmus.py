@@ -354,21 +354,34 @@ def test_zip_layout(fmus, mds, kind):
 
 @pytest.mark.parametrize("kind", KINDS)
 def test_documentation_describes_every_variable(fmus, mds, kind):
-    """documentation/index.html (what a tool's user sees) says what the FMU models and how to connect it, and
-    has one row per variable of the model description with the same causality, unit and range."""
+    """documentation/index.html (what a tool's user sees) is an HTML5 document (html5lib's strict parser finds no
+    error) with a stylesheet and a contents list, says what the FMU models and how to connect it, and has one row
+    per variable of the model description with the same causality, unit and range, in one table per causality
+    (parameters, calculated parameters, inputs, outputs, locals), each in the model description's order."""
     import html as html_lib
     import re
 
+    import html5lib
+
     with zipfile.ZipFile(fmus[kind]) as z:
         page = z.read("documentation/index.html").decode("utf-8")
-    assert "<h2>What it models</h2>" in page and "<h2>How to connect it</h2>" in page
-    rows = {}
-    variables = page.split("<h2>Variables</h2>", 1)[1]
+    html5lib.HTMLParser(strict=True).parse(page)  # raises on any parse error
+    assert page.startswith("<!DOCTYPE html>") and "<style>" in page
+    assert '<h2 id="what-it-models">What it models</h2>' in page
+    assert '<h2 id="how-to-connect-it">How to connect it</h2>' in page
+    nav = page.split("<nav>", 1)[1].split("</nav>", 1)[0]
+    for anchor in re.findall(r'href="#([^"]+)"', nav):
+        assert f'id="{anchor}"' in page, f"contents link #{anchor} has no target"
+    rows, order = {}, []
+    variables = page.split('<h2 id="variables">Variables</h2>', 1)[1]
     for cells in re.findall(r"<tr><td><code>(.*?)</code></td><td>(.*?)</td></tr>", variables):
         name, rest = cells
         rows[html_lib.unescape(name)] = [html_lib.unescape(c) for c in rest.split("</td><td>")]
-    md_names = [v.name for v in mds[kind].modelVariables]
-    assert list(rows) == md_names
+        order.append(html_lib.unescape(name))
+    groups = ["parameter", "calculatedParameter", "input", "output", "local"]
+    md_vars = mds[kind].modelVariables
+    assert order == [v.name for g in groups for v in md_vars if v.causality == g]
+    assert sorted(rows) == sorted(v.name for v in md_vars)
     for v in mds[kind].modelVariables:
         causality, _variability, _type, _start, unit, value_range, meaning, _deps = rows[v.name]
         assert causality == v.causality, v.name

@@ -432,9 +432,11 @@ fn output_with_timeout(mut cmd: Command, timeout: Duration) -> std::result::Resu
     let stdout = out.join().unwrap_or_default();
     let stderr = err.join().unwrap_or_default();
     if !status.success() {
-        let tail: Vec<&str> = stderr.lines().rev().take(4).collect();
-        let tail: Vec<&str> = tail.into_iter().rev().collect();
-        return Err(format!("exited with {status}: {}", tail.join(" | ")));
+        // The whole error goes to the JSON; tables show its first and last lines.
+        return Err(format!(
+            "exited with {status}; stderr:\n{}",
+            stderr.trim_end()
+        ));
     }
     Ok(stdout)
 }

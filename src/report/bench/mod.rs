@@ -96,7 +96,7 @@ fn target_row(t: &Target) -> Context {
         .text("what", what)
         .text(
             "measured",
-            measured.unwrap_or_else(|why| format!("({why})")),
+            measured.unwrap_or_else(|why| format!("({})", table_reason(why))),
         )
         .text("bound", bound)
         .text("verdict", verdict)
@@ -149,9 +149,28 @@ fn fmu_rows(r: &BenchReport) -> Vec<Context> {
     rows
 }
 
+/// The longest reason a table cell shows (the whole one is in the JSON).
+const REASON_CHARS: usize = 120;
+
+/// `why` as one Markdown table cell: its first line, and the last non-empty line of the rest (a
+/// traceback's exception) after a colon; pipes escaped, cut at [`REASON_CHARS`] characters.
+pub fn table_reason(why: &str) -> String {
+    let mut lines = why.lines().map(str::trim).filter(|l| !l.is_empty());
+    let first = lines.next().unwrap_or("").trim_end_matches(':');
+    let text = match lines.next_back() {
+        Some(last) => format!("{first}: {last}"),
+        None => first.to_string(),
+    };
+    let mut cut: String = text.chars().take(REASON_CHARS).collect();
+    if cut.len() < text.len() {
+        cut.push_str("...");
+    }
+    cut.replace('|', "\\|")
+}
+
 fn check_text(m: &PeerMeasure) -> String {
     match &m.check {
-        Err(why) => format!("not compared: {why}"),
+        Err(why) => format!("not compared: {}", table_reason(why)),
         Ok(c) if c.ok() => {
             let tol = match c.decimals {
                 Some(d) => format!("to its {d} printed decimals"),
@@ -176,7 +195,7 @@ fn peer_rows(p: &PeersReport) -> Result<Vec<Context>> {
         let row = match &peer.outcome {
             Err(why) => row
                 .text("tool", "did not run")
-                .text("block", format!("not measured: {why}"))
+                .text("block", format!("not measured: {}", table_reason(why)))
                 .text("point", "")
                 .text("cpu", "")
                 .text("vs_gs", "")
@@ -518,6 +537,43 @@ mod tests {
         ] {
             crate::report::template::Template::parse(name, text).unwrap();
         }
+    }
+
+    #[test]
+    fn a_peer_that_failed_leaves_a_well_formed_table_with_one_short_reason() {
+        let traceback = "exited with exit status: 1; stderr:\nTraceback (most recent call last):\n  File \"peer.py\", line 3, in <module>\n    import fmpy | x\nModuleNotFoundError: No module named 'fmpy'\n";
+        let p = PeersReport {
+            rounds: 1,
+            blocks: 1,
+            block_points: 10,
+            warmup: 1,
+            settings: Vec::new(),
+            peers: PeerId::ALL
+                .iter()
+                .map(|&id| crate::commands::bench::peers::PeerResult {
+                    id,
+                    outcome: Err(traceback.to_string()),
+                })
+                .collect(),
+            ratios: Vec::new(),
+        };
+        let text = peers_text(&p, None).unwrap();
+        let table: Vec<&str> = text.lines().filter(|l| l.starts_with('|')).collect();
+        assert_eq!(table.len(), 2 + PeerId::ALL.len(), "{text}");
+        let cells = |l: &str| l.replace("\\|", "").matches('|').count();
+        for row in &table {
+            assert_eq!(cells(row), cells(table[0]), "{row}");
+        }
+        assert!(
+            table[2].contains(
+                "not measured: exited with exit status: 1; stderr: ModuleNotFoundError: No module named 'fmpy'"
+            ),
+            "{}",
+            table[2]
+        );
+        assert!(!text.contains("Traceback"));
+        assert_eq!(table_reason("a | b"), "a \\| b");
+        assert!(table_reason(&"x".repeat(500)).chars().count() <= REASON_CHARS + 3);
     }
 
     #[test]
