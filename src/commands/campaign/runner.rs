@@ -185,13 +185,12 @@ pub const REALIZABILITY_KEYS: [&str; 4] = ["peak_V_1", "peak_V_2", "hf_rms_mm_1"
 
 impl TrialResult {
     fn of(rec: &Recording, metrics: Metrics) -> Self {
+        // The two voltage columns only (not a copy of every column).
+        let v = rec.column("plant.v_1").zip(rec.column("plant.v_2"));
         Self {
             metrics,
-            realizability: Realizability::of_columns(
-                &rec.columns(),
-                "plant",
-                marths_benchmark::FS_HZ,
-            ),
+            realizability: v
+                .map(|(v1, v2)| Realizability::of_voltages([&v1, &v2], marths_benchmark::FS_HZ)),
         }
     }
 
