@@ -86,3 +86,18 @@ fn a_run_outside_the_repository_finds_the_shipped_system() {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+#[test]
+fn a_misspelt_parameter_gets_did_you_mean() {
+    let out = Scratch::new("misspelt");
+    let o = Command::new(BIN)
+        .args(["run", "--quiet", "--duration", "0.1", "--out"])
+        .arg(&*out)
+        .args(["--set", "controller.gama_factor=1.3"])
+        .env("MARTHS_DIST", common::dist())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(err.contains("did you mean 'gamma_factor'?"), "{err}");
+}

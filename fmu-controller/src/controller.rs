@@ -13,6 +13,7 @@ use marths_control::extrapolation::Extrapolator;
 use marths_control::lqg::{LqgWeights, lqg_tracker};
 use marths_control::rchp::{RchpDesign, RchpSpec, Weights};
 use marths_control::runtime::StepRuntime;
+use marths_fmi2::readable;
 
 /// Controller mode (the FMU's `mode` enumeration).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -202,31 +203,31 @@ impl Controller {
             ("sample_time", p.sample_time_s),
         ] {
             if !v.is_finite() {
-                return Err(format!("{name} = {v} must be finite"));
+                return Err(format!("{name} = {} must be finite", readable(v)));
             }
         }
         if !(1e-6..=1.0).contains(&p.sample_time_s) {
             return Err(format!(
                 "sample_time = {} s must be within [1e-6, 1] s",
-                p.sample_time_s
+                readable(p.sample_time_s)
             ));
         }
         if !(p.gamma_factor > 1.0 && p.gamma_factor <= 100.0) {
             return Err(format!(
                 "gamma_factor = {}: must be in (1, 100]",
-                p.gamma_factor
+                readable(p.gamma_factor)
             ));
         }
         if !(p.delay_band_rad_s > 0.0 && p.delay_band_rad_s <= 1e5) {
             return Err(format!(
                 "delay_band = {} rad/s: must be in (0, 1e5]",
-                p.delay_band_rad_s
+                readable(p.delay_band_rad_s)
             ));
         }
         if !(p.target_sample_time_s.is_finite() && p.target_sample_time_s >= 0.0) {
             return Err(format!(
                 "target_sample_time = {} s must be >= 0 (0: equal to sample_time)",
-                p.target_sample_time_s
+                readable(p.target_sample_time_s)
             ));
         }
         let target_dt = p.target_sample_time();
@@ -244,8 +245,9 @@ impl Controller {
         for (i, d) in p.pe_delay_s.iter().enumerate() {
             if !(d.is_finite() && (0.0..=1.0).contains(d)) {
                 return Err(format!(
-                    "pe_delay_{} = {d} s must be within [0, 1] s (0: the designed loop's delay)",
-                    i + 1
+                    "pe_delay_{} = {} s must be within [0, 1] s (0: the designed loop's delay)",
+                    i + 1,
+                    readable(*d)
                 ));
             }
         }

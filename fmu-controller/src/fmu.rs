@@ -154,6 +154,7 @@ static TABLE: LazyLock<Table<ControllerFmu, ControllerOutputs>> = LazyLock::new(
         |m| m.params.gamma_factor,
         |m, v| {
             if v <= 1.0 {
+                let v = marths_fmi2::readable(v);
                 return Err(format!(
                     "gamma_factor = {v}: must be > 1 (at gamma = gamma_min the central controller does not exist)"
                 ));
@@ -201,6 +202,7 @@ static TABLE: LazyLock<Table<ControllerFmu, ControllerOutputs>> = LazyLock::new(
         |m| m.params.sample_time_s,
         |m, v| {
             if v <= 0.0 {
+                let v = marths_fmi2::readable(v);
                 return Err(format!("sample_time = {v} s must be > 0"));
             }
             store(&mut m.params.sample_time_s, v)

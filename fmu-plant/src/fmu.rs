@@ -166,6 +166,7 @@ static TABLE: LazyLock<Table<PlantFmu, LabOutputs>> = LazyLock::new(|| {
             move |m| read(&m.params.uncertainty),
             move |m, v| {
                 if v >= 0.5 {
+                    let v = marths_fmi2::readable(v);
                     return Err(format!(
                         "{name} = {v}: a relative standard deviation must be < 0.5"
                     ));

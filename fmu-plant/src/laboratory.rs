@@ -214,6 +214,7 @@ impl Laboratory {
             ("estimator_q", p.estimator_q, 1e6),
         ] {
             if !(v.is_finite() && (0.0..=max).contains(&v)) {
+                let (v, max) = (marths_fmi2::readable(v), marths_fmi2::readable(max));
                 return Err(format!("{name} = {v} must be within [0, {max}]"));
             }
         }
@@ -222,6 +223,7 @@ impl Laboratory {
             ("force_sample_time", p.force_sample_time_s),
         ] {
             if !(1e-6..=1.0).contains(&v) {
+                let v = marths_fmi2::readable(v);
                 return Err(format!("{name} = {v} s must be within [1e-6, 1] s"));
             }
         }

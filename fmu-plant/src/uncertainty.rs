@@ -46,6 +46,7 @@ impl UncertaintyCoefficients {
             ("unc_frame", self.frame),
         ] {
             if !(v.is_finite() && (0.0..0.5).contains(&v)) {
+                let v = marths_fmi2::readable(v);
                 return Err(format!(
                     "{name} = {v}: relative standard deviation must be in [0, 0.5)"
                 ));

@@ -56,6 +56,7 @@ static TABLE: LazyLock<Table<StructureFmu, Outputs>> = LazyLock::new(|| {
         |m| m.dt_s,
         |m, v| {
             if v <= 0.0 {
+                let v = marths_fmi2::readable(v);
                 return Err(format!("integration_step = {v} s must be > 0"));
             }
             store(&mut m.dt_s, v)
@@ -199,13 +200,13 @@ impl StructureFmu {
             if !(1e-6..=1.0).contains(&self.dt_s) {
                 return Err(format!(
                     "integration_step = {} s must be within [1e-6, 1] s",
-                    self.dt_s
+                    marths_fmi2::readable(self.dt_s)
                 ));
             }
             if !(0.0..=100.0).contains(&self.scale) {
                 return Err(format!(
                     "ground_motion_scale = {} must be within [0, 100]",
-                    self.scale
+                    marths_fmi2::readable(self.scale)
                 ));
             }
             let record = self.load_record()?;
@@ -325,7 +326,19 @@ impl Model for StructureFmu {
         Ok(())
     }
 
-    fn exit_initialization_mode(&mut self, _ctx: &Context) -> Result<(), String> {
+    fn exit_initialization_mode(&mut self, ctx: &Context) -> Result<(), String> {
+        // A frame with no record and no ground acceleration stays at rest: say so, since a run of
+        // it alone with its defaults would otherwise give all-zero outputs silently.
+        // Logged as an event, not a warning: fmi2Warning from a valid call with the defaults would
+        // fail hosts that require fmi2OK.
+        if self.ground_motion.trim().is_empty() && self.ag_input == 0.0 {
+            ctx.log_event(
+                "no ground motion: ground_motion is \"\" and the input ag is 0 at the end of \
+                 initialisation, so the frame stays at rest unless ag is set during the run or a \
+                 specimen force moves it (set ground_motion to el-centro, kobe, morgan-hill or a CSV \
+                 file, or connect ag)",
+            );
+        }
         self.ensure_run()
     }
 

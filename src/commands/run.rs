@@ -1,8 +1,9 @@
 //! `marths run`: one virtual RTHS of the benchmark (or any system), with its J1-J10, results and figures.
 
 use crate::engine::cosim::Algorithm;
-use crate::engine::run::{ControllerMode, RunSpec};
-use anyhow::{Context, Result};
+use crate::engine::fmu::Value;
+use crate::engine::run::{ControllerMode, Given, RunSpec, apply_spec_given};
+use anyhow::{Context, Result, bail};
 use std::path::PathBuf;
 
 /// The arguments of `marths run`.
@@ -16,31 +17,33 @@ pub struct RunArgs {
     /// controller and plant only) instead of the full benchmark.
     #[arg(long)]
     tracking: bool,
-    /// Controller mode.
-    #[arg(long, value_enum, default_value_t = ControllerMode::Rchp)]
-    controller: ControllerMode,
-    /// Ground motion: el-centro, kobe, morgan-hill, or a CSV file time_s,accel_m_per_s2.
-    #[arg(long, default_value = "el-centro")]
-    record: String,
-    /// Intensity factor applied to the record (the benchmark's 0.4).
-    #[arg(long, default_value_t = 0.4)]
-    scale: f64,
+    /// Controller mode [default: rchp]. With --system, given only when set (the system's own
+    /// value stands otherwise); the same for the options below.
+    #[arg(long, value_enum)]
+    controller: Option<ControllerMode>,
+    /// Ground motion: el-centro, kobe, morgan-hill, or a CSV file time_s,accel_m_per_s2
+    /// [default: el-centro].
+    #[arg(long)]
+    record: Option<String>,
+    /// Intensity factor applied to the record (the benchmark's 0.4) [default: 0.4].
+    #[arg(long)]
+    scale: Option<f64>,
     /// Simulate a sampled uncertain plant instead of the nominal one.
     #[arg(long)]
     uncertain: bool,
-    /// Seed of the uncertain plant.
-    #[arg(long, default_value_t = 1)]
-    plant_seed: i32,
-    /// Seed of the sensor noise.
-    #[arg(long, default_value_t = 123)]
-    noise_seed: i32,
+    /// Seed of the uncertain plant [default: 1].
+    #[arg(long)]
+    plant_seed: Option<i32>,
+    /// Seed of the sensor noise [default: 123].
+    #[arg(long)]
+    noise_seed: Option<i32>,
     /// Switch the sensor noise off.
     #[arg(long)]
     no_noise: bool,
     /// Controller and plant steps per 1/1024 s: 1 is the digital controller at 1024 Hz ("lab"),
-    /// 16 approximates the paper's continuous-time loop ("paper").
-    #[arg(long, default_value_t = 1)]
-    substeps: u32,
+    /// 16 approximates the paper's continuous-time loop ("paper") [default: 1].
+    #[arg(long)]
+    substeps: Option<u32>,
     /// Couple with the Jacobi algorithm (every connection one step late) instead of dependency order.
     #[arg(long)]
     jacobi: bool,
@@ -110,17 +113,86 @@ pub fn shipped_system(name: &str) -> Result<PathBuf> {
     })
 }
 
+/// What ran, read back from the instances after initialisation (`instance.variable`, value):
+/// the label, the record and the settings the run reports.
+struct WhatRan<'a> {
+    parameters: &'a [(String, Value)],
+}
+
+impl WhatRan<'_> {
+    fn get(&self, name: &str) -> Option<&Value> {
+        self.parameters
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, v)| v)
+    }
+
+    fn integer(&self, name: &str) -> Option<i32> {
+        match self.get(name)? {
+            Value::Integer(v) => Some(*v),
+            _ => None,
+        }
+    }
+
+    /// The controller's label from its `mode` (and extrapolation), if there is a controller.
+    fn controller(&self) -> Option<&'static str> {
+        let mode = self.integer("controller.mode")?;
+        let lagrange = self.integer("controller.pe_order") == Some(3)
+            && self.integer("controller.pe_window").is_some_and(|w| w <= 4);
+        Some(match mode {
+            0 => ControllerMode::OpenLoop.label(),
+            1 => ControllerMode::Hinf.label(),
+            2 if lagrange => ControllerMode::RchpLagrange.label(),
+            2 => ControllerMode::Rchp.label(),
+            3 => ControllerMode::Lqg.label(),
+            _ => "unknown mode",
+        })
+    }
+
+    /// The first structure's record and scale (`ns`, else `target`, else `ref`).
+    fn record(&self) -> Option<(String, f64)> {
+        ["ns", "target", "ref"].iter().find_map(|i| {
+            let r = match self.get(&format!("{i}.ground_motion"))? {
+                Value::String(s) => s.clone(),
+                _ => return None,
+            };
+            let scale = match self.get(&format!("{i}.ground_motion_scale")) {
+                Some(Value::Real(x)) => *x,
+                _ => f64::NAN,
+            };
+            Some((r, scale))
+        })
+    }
+
+    fn json(&self) -> serde_json::Value {
+        let mut m = serde_json::Map::new();
+        for (k, v) in self.parameters {
+            m.insert(
+                k.clone(),
+                match v {
+                    Value::Real(x) => serde_json::json!(x),
+                    Value::Integer(x) => serde_json::json!(x),
+                    Value::Boolean(x) => serde_json::json!(x),
+                    Value::String(x) => serde_json::json!(x),
+                },
+            );
+        }
+        serde_json::Value::Object(m)
+    }
+}
+
 /// `marths run`.
 pub fn main(args: RunArgs) -> Result<()> {
+    let defaults = RunSpec::default();
     let spec = RunSpec {
-        controller: args.controller,
-        record: args.record.clone(),
-        scale: args.scale,
+        controller: args.controller.unwrap_or(defaults.controller),
+        record: args.record.clone().unwrap_or(defaults.record.clone()),
+        scale: args.scale.unwrap_or(defaults.scale),
         uncertain: args.uncertain,
-        plant_seed: args.plant_seed,
+        plant_seed: args.plant_seed.unwrap_or(defaults.plant_seed),
         noise: !args.no_noise,
-        noise_seed: args.noise_seed,
-        substeps: args.substeps,
+        noise_seed: args.noise_seed.unwrap_or(defaults.noise_seed),
+        substeps: args.substeps.unwrap_or(defaults.substeps),
         algorithm: if args.jacobi {
             Algorithm::Jacobi
         } else {
@@ -132,6 +204,21 @@ pub fn main(args: RunArgs) -> Result<()> {
             .iter()
             .map(|s| parse_set(s))
             .collect::<Result<_>>()?,
+    };
+    // The shipped system takes every setting; a system of the user's own only those given.
+    let given = if args.system.is_some() {
+        Given {
+            controller: args.controller.is_some(),
+            record: args.record.is_some(),
+            scale: args.scale.is_some(),
+            uncertain: args.uncertain,
+            plant_seed: args.plant_seed.is_some(),
+            noise: args.no_noise,
+            noise_seed: args.noise_seed.is_some(),
+            substeps: args.substeps.is_some(),
+        }
+    } else {
+        Given::ALL
     };
     // Fail early on an output folder we cannot write, before minutes of simulation.
     std::fs::create_dir_all(&args.out)
@@ -152,17 +239,49 @@ pub fn main(args: RunArgs) -> Result<()> {
         .with_context(|| {
             "loading the system (build it with `marths package`, or pass --system)".to_string()
         })?;
-    crate::engine::run::apply_spec(&mut desc, &spec);
+    apply_spec_given(&mut desc, &spec, &given);
+    if args.tracking && !desc.components.iter().any(|c| c.name == "target") {
+        bail!(
+            "--tracking needs a system with a 'target' instance (the tracking system); {} has {}",
+            system_path.display(),
+            desc.components
+                .iter()
+                .map(|c| c.name.as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
     let dt = marths_benchmark::DT_S;
-    let mut points = crate::engine::run::record_points(&spec.record, dt)?;
+    // The record the system's structures were given decides the length of the run.
+    let record = desc
+        .components
+        .iter()
+        .filter(|c| matches!(c.name.as_str(), "ns" | "target" | "ref"))
+        .find_map(|c| {
+            c.parameters
+                .iter()
+                .find_map(|(n, v)| match (n.as_str(), v) {
+                    ("ground_motion", Value::String(r)) => Some(r.clone()),
+                    _ => None,
+                })
+        });
+    let mut points = match (&record, desc.stop_time) {
+        (Some(r), _) => crate::engine::run::record_points(r, dt)?,
+        (None, Some(stop)) => ((stop - desc.start_time) / dt).round() as usize + 1,
+        (None, None) if spec.duration.is_some() => usize::MAX,
+        (None, None) => bail!(
+            "{}: no structure with a ground_motion and no stop time: give --duration",
+            system_path.display()
+        ),
+    };
     if let Some(d) = spec.duration {
         if !(d.is_finite() && d > 0.0) {
-            anyhow::bail!("--duration {d}: must be a positive number of seconds");
+            bail!("--duration {d}: must be a positive number of seconds");
         }
         points = points.min((d / dt).round() as usize + 1);
     }
     if points < 3 {
-        anyhow::bail!(
+        bail!(
             "the run would have {points} points; J1-J10 need at least 3 (use a --duration of at least {} s)",
             2.0 * dt
         );
@@ -180,12 +299,7 @@ pub fn main(args: RunArgs) -> Result<()> {
         .expect("valid template")
         .progress_chars("=> "),
     );
-    bar.set_message(format!(
-        "{} / {} x {}",
-        spec.controller.label(),
-        spec.record,
-        spec.scale
-    ));
+    bar.set_message(desc.name.clone());
     let started = std::time::Instant::now();
     let rec = crate::engine::run::run_system(&desc, &source, &opts, points, |k| {
         bar.set_position(k as u64)
@@ -194,72 +308,117 @@ pub fn main(args: RunArgs) -> Result<()> {
     bar.finish_and_clear();
     let elapsed = started.elapsed().as_secs_f64();
     let sim_s = (points - 1) as f64 * dt;
+    let ran = WhatRan {
+        parameters: &rec.parameters,
+    };
+    let label = ran.controller().unwrap_or("no controller");
+    let (record, scale) = ran.record().unwrap_or(("no record".into(), f64::NAN));
+    let flag = |name: &str| match ran.get(name) {
+        Some(Value::Boolean(b)) => Some(*b),
+        _ => None,
+    };
+    let plant = match (flag("plant.uncertain"), ran.integer("plant.plant_seed")) {
+        (Some(true), Some(seed)) => format!(", uncertain plant (seed {seed})"),
+        (Some(false), _) => ", nominal plant".to_string(),
+        _ => String::new(),
+    };
+    let noise = match (flag("plant.noise"), ran.integer("plant.noise_seed")) {
+        (Some(true), Some(seed)) => format!(", noise seed {seed}"),
+        (Some(false), _) => ", no noise".to_string(),
+        _ => String::new(),
+    };
+    let estimator = match ran.integer("plant.estimator") {
+        Some(1) => ", Kalman estimator",
+        _ => "",
+    };
+    let rate = match ran.get("controller.sample_time") {
+        Some(Value::Real(h)) if (h - dt).abs() > 1e-15 => {
+            format!(", controller at {} Hz", (1.0 / h).round())
+        }
+        _ => String::new(),
+    };
     println!(
-        "{} on {} (x {}), {} plant{}, {} point{} in {:.2} s ({:.0}x faster than real time)",
-        spec.controller.label(),
-        spec.record,
-        spec.scale,
-        if spec.uncertain {
-            format!("uncertain (seed {})", spec.plant_seed)
-        } else {
-            "nominal".into()
-        },
-        if spec.noise {
-            format!(", noise seed {}", spec.noise_seed)
-        } else {
-            ", no noise".into()
-        },
-        points,
+        "{label} on {record} (x {scale}){plant}{noise}{estimator}{rate}, {points} point{} in {:.2} s ({:.0}x faster than real time)",
         if points == 1 { "" } else { "s" },
         elapsed,
         sim_s / elapsed
     );
-    // Metrics first: a run whose evaluation fails leaves no results behind.
+    if !spec.overrides.is_empty() {
+        let set: Vec<String> = spec
+            .overrides
+            .iter()
+            .map(|(i, n, _)| {
+                let key = format!("{i}.{n}");
+                let value = ran
+                    .get(&key)
+                    .map_or_else(|| "?".to_string(), |v| v.to_string());
+                format!("{key} = {value}")
+            })
+            .collect();
+        println!("set: {}", set.join(", "));
+    }
+    // Metrics first: a run whose evaluation fails leaves no results behind. A system of the
+    // user's own gets the criteria its columns allow, and says which it skipped and why.
+    let cols = rec.columns();
     let metrics = if args.tracking {
-        let cols = rec.columns();
-        let tracking = crate::engine::metrics::tracking_metrics(
-            &cols,
-            "target",
-            "plant",
-            marths_benchmark::FS_HZ,
-        )?;
-        println!("{}", tracking.table());
-        tracking.to_json()
+        crate::engine::metrics::tracking_metrics(&cols, "target", "plant", marths_benchmark::FS_HZ)
+            .map(|t| (t.table(), t.to_json()))
     } else {
-        let m = crate::engine::run::benchmark_metrics(&rec)?;
-        println!("{}", m.table());
-        m.to_json()
+        crate::engine::run::benchmark_metrics(&rec).map(|m| (m.table(), m.to_json()))
     };
-    let realizability = crate::engine::metrics::Realizability::of_columns(
-        &rec.columns(),
-        "plant",
-        marths_benchmark::FS_HZ,
-    );
-    if let Some(r) = &realizability {
-        println!("{}", r.table());
+    let metrics = match metrics {
+        Ok((table, json)) => {
+            println!("{table}");
+            json
+        }
+        Err(e) if args.system.is_some() => {
+            println!(
+                "{} skipped: {e:#} (they read instances named plant, ns and ref{})",
+                if args.tracking { "J1-J3" } else { "J1-J10" },
+                if args.tracking { ", target" } else { "" }
+            );
+            serde_json::Value::Null
+        }
+        Err(e) => return Err(e),
+    };
+    let realizability =
+        crate::engine::metrics::Realizability::of_columns(&cols, "plant", marths_benchmark::FS_HZ);
+    match &realizability {
+        Some(r) => println!("{}", r.table()),
+        None => println!("realizability skipped: the results have no plant.v_1, plant.v_2\n"),
     }
     let summary = serde_json::json!({
-        "controller": spec.controller.label(),
-        "record": spec.record,
-        "scale": spec.scale,
-        "uncertain": spec.uncertain,
-        "plant_seed": spec.plant_seed,
-        "noise": spec.noise,
-        "noise_seed": spec.noise_seed,
+        "system": system_path.display().to_string(),
+        "controller": label,
+        "record": record,
+        "scale": scale,
+        "uncertain": flag("plant.uncertain"),
+        "plant_seed": ran.integer("plant.plant_seed"),
+        "noise": flag("plant.noise"),
+        "noise_seed": ran.integer("plant.noise_seed"),
         "substeps": spec.substeps,
         "algorithm": if args.jacobi { "jacobi" } else { "gauss-seidel" },
         "points": points,
         "wall_time_s": elapsed,
+        "set": args.set,
         "metrics": metrics,
         "realizability": realizability.map(|r| r.to_json()),
+        "parameters": ran.json(),
     });
     // Figures, then the results: a run that fails anywhere leaves no results.csv behind.
-    let figures = crate::report::plot::write_run_figures(
-        &rec,
-        if args.tracking { "target" } else { "ns" },
-        &args.out,
-        spec.controller.label(),
-    )?;
+    // The figures draw the columns the criteria read: skipped with them, else a failure to
+    // write one fails the run.
+    let figures = if summary["metrics"].is_null() {
+        println!("figures skipped: they draw the columns the criteria read");
+        Vec::new()
+    } else {
+        crate::report::plot::write_run_figures(
+            &rec,
+            if args.tracking { "target" } else { "ns" },
+            &args.out,
+            label,
+        )?
+    };
     let csv = args.out.join("results.csv");
     rec.write_csv(&csv)?;
     let json = args.out.join("metrics.json");

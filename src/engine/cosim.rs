@@ -433,7 +433,14 @@ impl System {
         for (i, c) in desc.components.iter().enumerate() {
             let n = &mut self.nodes[i];
             n.slave.setup_experiment(self.t0, None)?;
-            n.slave.set_named(&self.fmus[n.fmu], &c.parameters)?;
+            for (k, p) in c.parameters.iter().enumerate() {
+                n.slave
+                    .set_named(&self.fmus[n.fmu], std::slice::from_ref(p))
+                    .with_context(|| match c.parameter_origins.get(k) {
+                        Some(at) => format!("{at}, parameter '{}'", p.0),
+                        None => format!("parameter {}.{}", c.name, p.0),
+                    })?;
+            }
         }
         for (inst, name, text) in &opts.overrides {
             let i = self
@@ -452,8 +459,16 @@ impl System {
                 })?;
             let fmu = &self.fmus[self.nodes[i].fmu];
             let var = fmu.variable(name).ok_or_else(|| {
+                let settable = fmu
+                    .variables
+                    .iter()
+                    .filter(|v| matches!(v.causality, Causality::Parameter | Causality::Input))
+                    .map(|v| v.name.as_str());
+                let hint = closest(name, settable)
+                    .map(|n| format!(" (did you mean '{n}'?)"))
+                    .unwrap_or_default();
                 anyhow!(
-                    "--set {inst}.{name}={text}: {} has no variable '{name}'",
+                    "--set {inst}.{name}={text}: {} has no variable '{name}'{hint}",
                     fmu.model_identifier
                 )
             })?;
@@ -496,6 +511,24 @@ impl System {
             }
         }
         Ok(())
+    }
+
+    /// Every parameter and calculated parameter of every instance as it stands now (after
+    /// initialisation: what the run uses), as `(instance.variable, value)` in instance order.
+    pub fn parameters(&mut self) -> Result<Vec<(String, Value)>> {
+        let mut out = Vec::new();
+        for n in &mut self.nodes {
+            let fmu = &self.fmus[n.fmu];
+            for var in &fmu.variables {
+                if matches!(
+                    var.causality,
+                    Causality::Parameter | Causality::CalculatedParameter
+                ) {
+                    out.push((format!("{}.{}", n.name, var.name), n.slave.get(var)?));
+                }
+            }
+        }
+        Ok(out)
     }
 
     /// Instance names in evaluation order.
@@ -693,6 +726,34 @@ impl System {
     }
 }
 
+/// The name among `names` nearest to `name` by edit distance, if it is near enough to be a slip
+/// (at most a third of its length, and at least one edit away from every other candidate).
+fn closest<'a>(name: &str, names: impl Iterator<Item = &'a str>) -> Option<&'a str> {
+    fn distance(a: &str, b: &str) -> usize {
+        let b: Vec<char> = b.chars().collect();
+        let mut row: Vec<usize> = (0..=b.len()).collect();
+        for (i, ca) in a.chars().enumerate() {
+            let mut prev = row[0];
+            row[0] = i + 1;
+            for j in 0..b.len() {
+                let cur = row[j + 1];
+                row[j + 1] = (prev + usize::from(ca != b[j]))
+                    .min(row[j] + 1)
+                    .min(cur + 1);
+                prev = cur;
+            }
+        }
+        row[b.len()]
+    }
+    let mut scored: Vec<(usize, &str)> = names.map(|n| (distance(name, n), n)).collect();
+    scored.sort();
+    let limit = (name.chars().count() / 3).max(1);
+    match scored.as_slice() {
+        [(d, n), rest @ ..] if *d <= limit && rest.first().is_none_or(|r| r.0 > *d) => Some(n),
+        _ => None,
+    }
+}
+
 /// Topological order of the instances over the direct-feedthrough graph; an algebraic loop is
 /// reported with its cycle of variables.
 fn evaluation_order(nodes: &[Node], fmus: &[Rc<Fmu>], links: &[Link]) -> Result<Vec<usize>> {
@@ -825,4 +886,20 @@ fn evaluation_order(nodes: &[Node], fmus: &[Rc<Fmu>], links: &[Link]) -> Result<
         );
     }
     Ok(order)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_slip_gets_the_name_it_meant() {
+        let names = ["gamma_factor", "pe_order", "pe_window", "mode"];
+        assert_eq!(
+            closest("gama_factor", names.into_iter()),
+            Some("gamma_factor")
+        );
+        assert_eq!(closest("pe_windw", names.into_iter()), Some("pe_window"));
+        assert_eq!(closest("sample_rate", names.into_iter()), None);
+    }
 }

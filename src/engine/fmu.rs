@@ -281,6 +281,18 @@ pub enum Value {
     String(String),
 }
 
+impl std::fmt::Display for Value {
+    /// The value as a user writes it (`0.4`, `2`, `true`, `kobe`).
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Value::Real(x) => write!(f, "{}", marths_fmi2::readable(*x)),
+            Value::Integer(x) => write!(f, "{x}"),
+            Value::Boolean(x) => write!(f, "{x}"),
+            Value::String(x) => write!(f, "{x}"),
+        }
+    }
+}
+
 impl Value {
     /// Parses `text` as a value of type `ty`.
     pub fn parse(ty: VarType, text: &str) -> Result<Self, String> {
@@ -389,7 +401,7 @@ impl Slave {
     /// Sets one variable (of the matching type).
     pub fn set(&mut self, var: &FmuVariable, value: &Value) -> Result<()> {
         let vr = [var.vr];
-        let what = format!("setting {} = {value:?}", var.name);
+        let what = format!("setting {} = {value}", var.name);
         match (var.ty, value) {
             (VarType::Real, Value::Real(v)) => {
                 let r = self.instance.set_real(&vr, &[*v]);
@@ -419,6 +431,39 @@ impl Slave {
             ),
         }
         Ok(())
+    }
+
+    /// Reads one variable (of any type) as a [`Value`].
+    pub fn get(&mut self, var: &FmuVariable) -> Result<Value> {
+        let vr = [var.vr];
+        let what = format!("reading {}", var.name);
+        Ok(match var.ty {
+            VarType::Real => {
+                let mut v = [0.0];
+                let r = self.instance.get_real(&vr, &mut v);
+                self.check(r, &what)?;
+                Value::Real(v[0])
+            }
+            VarType::Integer | VarType::Enumeration => {
+                let mut v = [0];
+                let r = self.instance.get_integer(&vr, &mut v);
+                self.check(r, &what)?;
+                Value::Integer(v[0])
+            }
+            VarType::Boolean => {
+                let mut v = [0];
+                let r = self.instance.get_boolean(&vr, &mut v);
+                self.check(r, &what)?;
+                Value::Boolean(v[0] != 0)
+            }
+            VarType::String => {
+                let mut v = [std::ffi::CString::default()];
+                self.instance
+                    .get_string(&vr, &mut v)
+                    .map_err(|e| anyhow!("{}: {what}: {e}", self.name))?;
+                Value::String(v[0].to_string_lossy().into_owned())
+            }
+        })
     }
 
     /// Reads Real variables by value reference into `out` (no allocation).

@@ -114,6 +114,9 @@ pub struct Recording {
     pub time: Vec<f64>,
     /// Row-major: `data[k * names.len() + j]`.
     pub data: Vec<f64>,
+    /// Every instance's parameters and calculated parameters after initialisation
+    /// (`instance.variable`, value): what ran, read back from the FMUs.
+    pub parameters: Vec<(String, crate::engine::fmu::Value)>,
 }
 
 impl Recording {
@@ -205,44 +208,114 @@ pub fn record_points(record: &str, dt: f64) -> Result<usize> {
     Ok(r.n_samples(dt))
 }
 
+/// Which of a [`RunSpec`]'s settings [`apply_spec_given`] writes into a system: all of them for
+/// the shipped system, only those the user gave for a system of the user's own.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Given {
+    /// `controller` (mode, and the extrapolation of `RchpLagrange`).
+    pub controller: bool,
+    /// `record`.
+    pub record: bool,
+    /// `scale`.
+    pub scale: bool,
+    /// `uncertain`.
+    pub uncertain: bool,
+    /// `plant_seed`.
+    pub plant_seed: bool,
+    /// `noise`.
+    pub noise: bool,
+    /// `noise_seed`.
+    pub noise_seed: bool,
+    /// `substeps` (the controller's sample times).
+    pub substeps: bool,
+}
+
+impl Given {
+    /// Every setting.
+    pub const ALL: Given = Given {
+        controller: true,
+        record: true,
+        scale: true,
+        uncertain: true,
+        plant_seed: true,
+        noise: true,
+        noise_seed: true,
+        substeps: true,
+    };
+}
+
 /// Applies a run's settings to a system description, by component name: structures "ns", "ref"
 /// and "target" get the record and scale, "plant" the plant and noise settings, "controller" the
 /// mode and (multi-rate) sample times. Components with other names are left as they are.
 pub fn apply_spec(sys: &mut SystemDescription, spec: &RunSpec) {
+    apply_spec_given(sys, spec, &Given::ALL);
+}
+
+/// [`apply_spec`] for the settings in `given` only: the others keep the system's own values.
+pub fn apply_spec_given(sys: &mut SystemDescription, spec: &RunSpec, given: &Given) {
     use crate::engine::fmu::Value;
     for c in &mut sys.components {
-        let set = |c: &mut crate::engine::ssp::Component, name: &str, v: Value| match c
-            .parameters
-            .iter_mut()
-            .find(|(n, _)| n == name)
-        {
-            Some(p) => p.1 = v,
-            None => c.parameters.push((name.to_string(), v)),
+        let set = |c: &mut crate::engine::ssp::Component, on: bool, name: &str, v: Value| {
+            if !on {
+                return;
+            }
+            match c.parameters.iter().position(|(n, _)| n == name) {
+                Some(i) => {
+                    c.parameters[i].1 = v;
+                    if let Some(o) = c.parameter_origins.get_mut(i) {
+                        *o = "the command line".into();
+                    }
+                }
+                None => c.parameters.push((name.to_string(), v)),
+            }
         };
+        let g = given;
         match c.name.as_str() {
             "ns" | "ref" | "target" => {
-                set(c, "ground_motion", Value::String(spec.record.clone()));
-                set(c, "ground_motion_scale", Value::Real(spec.scale));
+                set(
+                    c,
+                    g.record,
+                    "ground_motion",
+                    Value::String(spec.record.clone()),
+                );
+                set(c, g.scale, "ground_motion_scale", Value::Real(spec.scale));
             }
             "plant" => {
-                set(c, "uncertain", Value::Boolean(spec.uncertain));
-                set(c, "plant_seed", Value::Integer(spec.plant_seed));
-                set(c, "noise", Value::Boolean(spec.noise));
-                set(c, "noise_seed", Value::Integer(spec.noise_seed));
+                set(c, g.uncertain, "uncertain", Value::Boolean(spec.uncertain));
+                set(
+                    c,
+                    g.plant_seed,
+                    "plant_seed",
+                    Value::Integer(spec.plant_seed),
+                );
+                set(c, g.noise, "noise", Value::Boolean(spec.noise));
+                set(
+                    c,
+                    g.noise_seed,
+                    "noise_seed",
+                    Value::Integer(spec.noise_seed),
+                );
             }
             "controller" => {
-                set(c, "mode", Value::Integer(spec.controller.fmi_value()));
+                let mode = Value::Integer(spec.controller.fmi_value());
+                set(c, g.controller, "mode", mode);
                 if spec.controller == ControllerMode::RchpLagrange {
-                    set(c, "pe_order", Value::Integer(3));
-                    set(c, "pe_window", Value::Integer(0));
+                    set(c, g.controller, "pe_order", Value::Integer(3));
+                    set(c, g.controller, "pe_window", Value::Integer(0));
                 }
-                if spec.substeps > 1 {
+                if g.substeps && spec.substeps > 1 {
                     set(
                         c,
+                        true,
                         "sample_time",
                         Value::Real(marths_benchmark::DT_S / spec.substeps as f64),
                     );
-                    set(c, "target_sample_time", Value::Real(marths_benchmark::DT_S));
+                    set(
+                        c,
+                        true,
+                        "target_sample_time",
+                        Value::Real(marths_benchmark::DT_S),
+                    );
                 }
             }
             _ => {}
@@ -271,6 +344,7 @@ pub fn run_system(
     mut progress: impl FnMut(usize),
 ) -> Result<Recording> {
     let mut sys = System::build(desc, source, opts)?;
+    let parameters = sys.parameters()?;
     let names = sys.output_names();
     let w = names.len();
     let mut time = Vec::with_capacity(points);
@@ -297,7 +371,12 @@ pub fn run_system(
     }
     progress(points);
     sys.terminate()?;
-    Ok(Recording { names, time, data })
+    Ok(Recording {
+        names,
+        time,
+        data,
+        parameters,
+    })
 }
 
 /// The options of a run of the benchmark system.

@@ -24,8 +24,9 @@ use quick_xml::{Reader, Writer};
 use std::io::{Cursor, Read};
 use std::path::{Path, PathBuf};
 
-/// One FMU instance of the system.
-#[derive(Debug, Clone, PartialEq)]
+/// One FMU instance of the system (two are equal when they describe the same instance, wherever
+/// their parameters were written).
+#[derive(Debug, Clone)]
 pub struct Component {
     /// The component's `name`, also the FMU instance name (e.g. `plant`, `ns`, `ref`).
     pub name: String,
@@ -35,6 +36,18 @@ pub struct Component {
     pub connectors: Vec<(String, String, String)>,
     /// Inline parameter values.
     pub parameters: Vec<(String, Value)>,
+    /// Where each of `parameters` was written, for messages: `"<SSD>: byte N"` of its value
+    /// element (empty for a system built in code).
+    pub parameter_origins: Vec<String>,
+}
+
+impl PartialEq for Component {
+    fn eq(&self, other: &Self) -> bool {
+        self.name == other.name
+            && self.source == other.source
+            && self.connectors == other.connectors
+            && self.parameters == other.parameters
+    }
 }
 
 /// `startElement.startConnector -> endElement.endConnector`.
@@ -245,6 +258,7 @@ impl SystemDescription {
                                 source: required(e, "source", label, pos)?,
                                 connectors: Vec::new(),
                                 parameters: Vec::new(),
+                                parameter_origins: Vec::new(),
                             };
                             if is_empty {
                                 sys.components.push(c);
@@ -272,15 +286,22 @@ impl SystemDescription {
                                 "Boolean" => crate::engine::fmu::VarType::Boolean,
                                 _ => crate::engine::fmu::VarType::String,
                             };
-                            let value = Value::parse(ty, &v).map_err(|m| {
-                                anyhow!("{label}: byte {pos}: parameter '{name}': {m}")
-                            })?;
                             let c = current.as_mut().ok_or_else(|| {
                                 anyhow!(
                                     "{label}: byte {pos}: parameter '{name}' outside a <Component>"
                                 )
                             })?;
+                            let at =
+                                format!("{label}: byte {pos}, <Component name=\"{}\">", c.name);
+                            let value = Value::parse(ty, &v)
+                                .map_err(|m| anyhow!("{at}, parameter '{name}': {m}"))?;
+                            if let Value::Real(x) = value
+                                && !x.is_finite()
+                            {
+                                bail!("{at}, parameter '{name}': {v} is not a finite number");
+                            }
                             c.parameters.push((name, value));
+                            c.parameter_origins.push(at);
                         }
                         "Real" | "Integer" | "Boolean" | "String" | "Enumeration" => {
                             if let Some(c) = current.as_mut()
@@ -531,6 +552,7 @@ fn structure(name: &str, reference: bool, record: &str) -> Component {
             ("ground_motion".into(), Value::String(record.into())),
             ("ground_motion_scale".into(), Value::Real(0.4)),
         ],
+        parameter_origins: Vec::new(),
     }
 }
 
@@ -540,6 +562,7 @@ fn plant() -> Component {
         source: "resources/marths_plant.fmu".into(),
         connectors: Vec::new(),
         parameters: Vec::new(),
+        parameter_origins: Vec::new(),
     }
 }
 
@@ -550,6 +573,7 @@ fn controller() -> Component {
         source: "resources/marths_controller.fmu".into(),
         connectors: Vec::new(),
         parameters: vec![("mode".into(), Value::Integer(2))],
+        parameter_origins: Vec::new(),
     }
 }
 

@@ -1080,6 +1080,19 @@ def test_early_reads_hold_the_extrapolated_reference(open_slave):
         s.fmu.doStep(currentCommunicationPoint=k * DT, communicationStepSize=DT)
 
 
+def test_structure_without_excitation_says_so(open_slave):
+    """The structure alone with its defaults (no ground motion, ag never set) says at initialisation, in its log,
+    that its frame will stay at rest; with a record, or with ag set, it says nothing."""
+    said = {}
+    for case, params in (("defaults", {}), ("record", {"ground_motion": "kobe"}), ("ag", {"ag": 0.5})):
+        log = LogCapture()
+        s = open_slave("structure", f"quiet-{case}", log=log, logging_on=True)
+        s.initialize(**params)
+        said[case] = [m.message for m in log.messages if "no ground motion" in m.message]
+    assert any("ag is 0" in m for m in said["defaults"]), said
+    assert not said["record"] and not said["ag"], said
+
+
 def test_plant_accepts_variable_step_sizes(open_slave):
     """The plant re-discretises for each new step size (canHandleVariableCommunicationStepSize)."""
     s = open_slave("plant", "variable-h")

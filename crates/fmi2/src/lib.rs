@@ -133,6 +133,7 @@ mod instance;
 mod logging;
 mod model;
 mod model_description;
+mod readable;
 mod self_test;
 mod serialization;
 mod state;
@@ -148,6 +149,7 @@ pub use model::{
     StepError, StepSizes,
 };
 pub use model_description::{guid, model_description, validate};
+pub use readable::{Readable, readable};
 pub use self_test::self_test;
 pub use serialization::{StateReader, StateWriter};
 pub use table::{Table, store};

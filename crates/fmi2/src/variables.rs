@@ -536,18 +536,23 @@ impl Variable {
         if let Type::Real { min, max, unit, .. } = self.ty {
             // Formatted only on the error paths: setting a value must not allocate.
             let unit = || unit.map(|u| format!(" {u}")).unwrap_or_default();
+            let r = crate::readable;
             if let Some(min) = min.filter(|&min| value < min) {
                 let unit = unit();
                 return Err(format!(
-                    "{} = {value}{unit} is below its minimum {min}{unit}",
-                    self.describe()
+                    "{} = {}{unit} is below its minimum {}{unit}",
+                    self.describe(),
+                    r(value),
+                    r(min)
                 ));
             }
             if let Some(max) = max.filter(|&max| value > max) {
                 let unit = unit();
                 return Err(format!(
-                    "{} = {value}{unit} is above its maximum {max}{unit}",
-                    self.describe()
+                    "{} = {}{unit} is above its maximum {}{unit}",
+                    self.describe(),
+                    r(value),
+                    r(max)
                 ));
             }
         }
