@@ -101,3 +101,87 @@ fn a_misspelt_parameter_gets_did_you_mean() {
     assert!(!o.status.success());
     assert!(err.contains("did you mean 'gamma_factor'?"), "{err}");
 }
+
+#[test]
+fn an_own_record_is_summarised_and_implausible_units_are_warned_about() {
+    let dir = Scratch::new("own-record");
+    // Times in ms and accelerations far beyond 5 g: both warnings; a plausible record: none.
+    for (name, text, warnings) in [
+        ("ms.csv", "time_s,accel\n0,0\n1000,1\n5000,60\n", 2),
+        ("ok.csv", "0,0\n1,0.5\n2,-0.5\n", 0),
+    ] {
+        let path = dir.join(name);
+        std::fs::write(&path, text).unwrap();
+        let o = Command::new(BIN)
+            .args([
+                "run",
+                "--quiet",
+                "--duration",
+                "0.5",
+                "--scale",
+                "1",
+                "--record",
+            ])
+            .arg(&path)
+            .arg("--out")
+            .arg(dir.join("out"))
+            .env("MARTHS_DIST", common::dist())
+            .output()
+            .unwrap();
+        let (out, err) = (
+            String::from_utf8_lossy(&o.stdout),
+            String::from_utf8_lossy(&o.stderr),
+        );
+        assert!(o.status.success(), "{out}{err}");
+        assert!(out.contains("scaled by 1 to"), "{out}");
+        assert_eq!(err.matches("warning:").count(), warnings, "{name}: {err}");
+    }
+}
+
+#[test]
+fn a_parameter_the_mode_ignores_gets_a_warning() {
+    let dir = Scratch::new("ignored");
+    let run = |mode: &str| {
+        Command::new(BIN)
+            .args(["run", "--quiet", "--duration", "0.2", "--controller", mode])
+            .args(["--set", "controller.gamma_factor=1.2", "--out"])
+            .arg(dir.join(mode))
+            .env("MARTHS_DIST", common::dist())
+            .output()
+            .unwrap()
+    };
+    let lqg = run("lqg");
+    let err = String::from_utf8_lossy(&lqg.stderr);
+    assert!(lqg.status.success(), "{err}");
+    assert!(
+        err.contains(
+            "warning: --set controller.gamma_factor: the controller's mode 3 (LQG) does not use it"
+        ),
+        "{err}"
+    );
+    let rchp = run("rchp");
+    assert!(!String::from_utf8_lossy(&rchp.stderr).contains("warning"));
+}
+
+#[test]
+fn the_tracking_run_and_tracking_ssp_agree_on_kobe() {
+    let dir = Scratch::new("tracking-default");
+    let ssp = common::dist().join("tracking.ssp");
+    let outs = [dir.join("flag"), dir.join("ssp")];
+    for (out, system) in outs.iter().zip([None, Some(&ssp)]) {
+        let mut c = Command::new(BIN);
+        c.args(["run", "--quiet", "--tracking", "--duration", "0.3", "--out"])
+            .arg(out)
+            .env("MARTHS_DIST", common::dist());
+        if let Some(s) = system {
+            c.arg("--system").arg(s);
+        }
+        let o = c.output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert!(String::from_utf8_lossy(&o.stdout).contains(" on kobe "));
+    }
+    assert_eq!(
+        std::fs::read(outs[0].join("results.csv")).unwrap(),
+        std::fs::read(outs[1].join("results.csv")).unwrap()
+    );
+}

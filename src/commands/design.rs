@@ -195,6 +195,14 @@ impl DesignReport {
             "  Riccati relative residuals: X {:.1e}, Z {:.1e}\n\n",
             syn.residual_x, syn.residual_z
         );
+        let spec = &d.spec;
+        let papers = spec.gamma_factor == 1.1
+            && spec.pe_delay.iter().all(Option::is_none)
+            && (spec.dt - 1.0 / 1024.0).abs() < 1e-15
+            && spec.weights == marths_control::rchp::Weights::paper();
+        if !papers {
+            s += "  (the paper column is the paper's own design, gamma_factor 1.1 at 1/1024 s with its weights: it is not this design's target)\n";
+        }
         s += &format!(
             "  {:<42} {:>12} {:>12}\n",
             "quantity", "this design", "paper"
@@ -271,14 +279,36 @@ impl DesignReport {
                 ["4.506", "5.581"][i],
             );
         }
-        s += "\n  The paper's eta are its rounded delays (4.4 ms, 5.45 ms) divided by dt; set pe_delay to use them.\n";
+        s += "\n  The paper's eta are its rounded delays (4.4 ms, 5.45 ms) divided by dt: use them with\n  --pe-delay-ms 4.4 5.45 here, or the controller FMU's pe_delay_1 = 0.0044, pe_delay_2 = 0.00545 (seconds).\n";
+        s += &format!(
+            "  extrapolation: order {}, {} (reference = sum of c_k x d_(i-k), d_i the newest target)\n",
+            spec.pe_order,
+            if spec.pe_window <= spec.pe_order + 1 {
+                format!(
+                    "the Lagrange polynomial through the last {} targets",
+                    spec.pe_order + 1
+                )
+            } else {
+                format!("least squares over the last {} targets", spec.pe_window)
+            }
+        );
         for (i, c) in d.pe_coefficients.iter().enumerate() {
+            let terms: Vec<String> = c
+                .iter()
+                .enumerate()
+                .map(|(k, v)| {
+                    let sample = if k == 0 {
+                        "d_i".to_string()
+                    } else {
+                        format!("d_(i-{k})")
+                    };
+                    format!("{:.4} {sample}", v)
+                })
+                .collect();
             s += &format!(
-                "  extrapolation coefficients, actuator {}: {:?}\n",
+                "  actuator {}: {}\n",
                 i + 1,
-                c.iter()
-                    .map(|v| (v * 1e4).round() / 1e4)
-                    .collect::<Vec<_>>()
+                terms.join(" + ").replace("+ -", "- ")
             );
         }
         for (i, c) in d.pe_coefficients.iter().enumerate() {

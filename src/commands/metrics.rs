@@ -6,6 +6,7 @@ use std::path::PathBuf;
 
 /// The arguments of `marths metrics`.
 #[derive(clap::Args)]
+#[command(after_help = COLUMN_MAP)]
 pub struct MetricsArgs {
     /// Results CSV.
     csv: PathBuf,
@@ -16,6 +17,17 @@ pub struct MetricsArgs {
     #[arg(long)]
     json: bool,
 }
+
+/// Which columns each criterion reads, with units (the help's epilogue).
+const COLUMN_MAP: &str = "The columns each criterion reads (instances plant, ns, ref by default; i = 1, 2 is the actuator):
+  J1, J2, J3   ns.x_target_i (mm) against plant.x_meas_i (mm)
+  J4           ns.x_target_i (mm) against plant.x_act_est_i (mm)
+  J5, J6       plant.x_est (mm), plant.theta_est (rad) against ns.x (mm), ns.theta (rad)
+  J7, J9       plant.x_est, plant.theta_est against ref.x (mm), ref.theta (rad)
+  J8, J10      ns.x2, ns.x3 (m), ns.theta2, ns.theta3 (rad) against the same columns of ref
+  command      plant.v_1, plant.v_2 (V): peak against 3.8 V, RMS above 100 Hz
+J1 and J4 are in ms, the others in % (docs/benchmark.md \"Evaluation criteria\"); every column is
+sampled at 1024 Hz. `marths run` writes each column's unit to results.units.json.";
 
 /// `marths metrics`.
 pub fn main(args: MetricsArgs) -> Result<()> {

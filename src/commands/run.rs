@@ -21,8 +21,10 @@ pub struct RunArgs {
     /// value stands otherwise); the same for the options below.
     #[arg(long, value_enum)]
     controller: Option<ControllerMode>,
-    /// Ground motion: el-centro, kobe, morgan-hill, or a CSV file time_s,accel_m_per_s2
-    /// [default: el-centro].
+    /// Ground motion: el-centro, kobe, morgan-hill, or a CSV file of lines time_s,accel_m_per_s2
+    /// (seconds and m/s^2; a header line is optional; times from 0, strictly increasing, any steps,
+    /// interpolated linearly to 1/1024 s). --scale applies to it too [default: el-centro; kobe
+    /// with --tracking, as in tracking.ssp].
     #[arg(long)]
     record: Option<String>,
     /// Intensity factor applied to the record (the benchmark's 0.4) [default: 0.4].
@@ -181,12 +183,80 @@ impl WhatRan<'_> {
     }
 }
 
+/// Whether controller mode `mode` (0 open loop, 1 H-infinity, 2 RCHP, 3 LQG) ignores the
+/// controller parameter `name`.
+fn ignored_by_mode(mode: i32, name: &str) -> bool {
+    let shaping = name.starts_with("w1_")
+        || name.starts_with("w2_")
+        || name == "gamma_factor"
+        || name == "delay_band";
+    let extrapolation = name.starts_with("pe_");
+    let lqg = name.starts_with("lqg_");
+    let design_plant = name.starts_with("plant_");
+    match mode {
+        0 => shaping || extrapolation || lqg || design_plant,
+        1 => extrapolation || lqg,
+        2 => lqg,
+        3 => shaping || extrapolation,
+        _ => false,
+    }
+}
+
+/// Prints a record's duration, peak and the scale applied to it, and warns when it looks like the
+/// wrong units (over an hour: times in ms?; a peak above 5 g: accelerations in mm/s^2 or g-scaled
+/// twice?).
+fn report_record(record: &str, desc: &crate::engine::ssp::SystemDescription) -> Result<()> {
+    let r = marths_benchmark::Record::resolve(record)
+        .with_context(|| format!("ground motion '{record}'"))?;
+    let scale = desc
+        .components
+        .iter()
+        .filter(|c| matches!(c.name.as_str(), "ns" | "target" | "ref"))
+        .find_map(|c| {
+            c.parameters
+                .iter()
+                .find_map(|(n, v)| match (n.as_str(), v) {
+                    ("ground_motion_scale", Value::Real(s)) => Some(*s),
+                    _ => None,
+                })
+        })
+        .unwrap_or(marths_benchmark::DEFAULT_INTENSITY);
+    let (end, pga) = (r.end_time_s(), r.pga());
+    println!(
+        "record {record}: {} s, peak {:.4} m/s2, scaled by {} to {:.4} m/s2",
+        marths_fmi2::readable(end),
+        pga,
+        marths_fmi2::readable(scale),
+        pga * scale
+    );
+    if end > 3600.0 {
+        eprintln!(
+            "warning: the record lasts {} s (over an hour): are its times in seconds?",
+            marths_fmi2::readable(end)
+        );
+    }
+    if pga * scale > 5.0 * 9.81 {
+        eprintln!(
+            "warning: the scaled peak is {} m/s2 (over 5 g): are the accelerations in m/s2, and is --scale meant?",
+            marths_fmi2::readable(pga * scale)
+        );
+    }
+    Ok(())
+}
+
 /// `marths run`.
 pub fn main(args: RunArgs) -> Result<()> {
     let defaults = RunSpec::default();
     let spec = RunSpec {
         controller: args.controller.unwrap_or(defaults.controller),
-        record: args.record.clone().unwrap_or(defaults.record.clone()),
+        // The tracking system is the paper's Table 1 set-up, on Kobe (as tracking.ssp is).
+        record: args.record.clone().unwrap_or_else(|| {
+            if args.tracking {
+                "kobe".into()
+            } else {
+                defaults.record.clone()
+            }
+        }),
         scale: args.scale.unwrap_or(defaults.scale),
         uncertain: args.uncertain,
         plant_seed: args.plant_seed.unwrap_or(defaults.plant_seed),
@@ -265,6 +335,9 @@ pub fn main(args: RunArgs) -> Result<()> {
                     _ => None,
                 })
         });
+    if let Some(r) = &record {
+        report_record(r, &desc)?;
+    }
     let mut points = match (&record, desc.stop_time) {
         (Some(r), _) => crate::engine::run::record_points(r, dt)?,
         (None, Some(stop)) => ((stop - desc.start_time) / dt).round() as usize + 1,
@@ -356,6 +429,15 @@ pub fn main(args: RunArgs) -> Result<()> {
             })
             .collect();
         println!("set: {}", set.join(", "));
+        if let Some(mode) = ran.integer("controller.mode") {
+            for (i, n, _) in &spec.overrides {
+                if i == "controller" && ignored_by_mode(mode, n) {
+                    eprintln!(
+                        "warning: --set controller.{n}: the controller's mode {mode} ({label}) does not use it"
+                    );
+                }
+            }
+        }
     }
     // Metrics first: a run whose evaluation fails leaves no results behind. A system of the
     // user's own gets the criteria its columns allow, and says which it skipped and why.
@@ -421,6 +503,10 @@ pub fn main(args: RunArgs) -> Result<()> {
     };
     let csv = args.out.join("results.csv");
     rec.write_csv(&csv)?;
+    crate::engine::run::write_atomic(
+        &args.out.join("results.units.json"),
+        &serde_json::to_string_pretty(&rec.units_json())?,
+    )?;
     let json = args.out.join("metrics.json");
     crate::engine::run::write_atomic(&json, &serde_json::to_string_pretty(&summary)?)?;
     println!(

@@ -547,6 +547,22 @@ impl System {
             .collect()
     }
 
+    /// The unit of every Real output (same order as [`output_names`](Self::output_names); `""`
+    /// where the FMU declares none).
+    pub fn output_units(&self) -> Vec<String> {
+        self.nodes
+            .iter()
+            .flat_map(|n| {
+                let fmu = &self.fmus[n.fmu];
+                n.out_names.iter().map(move |v| {
+                    fmu.variable(v)
+                        .and_then(|x| x.unit.clone())
+                        .unwrap_or_default()
+                })
+            })
+            .collect()
+    }
+
     /// The current values of every Real output (same order as [`output_names`](Self::output_names)).
     pub fn outputs_into(&self, out: &mut Vec<f64>) {
         out.clear();

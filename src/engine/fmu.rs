@@ -51,6 +51,43 @@ pub struct FmuVariable {
     pub causality: Causality,
     /// Output only: indices (into `variables`) of the inputs it depends on directly.
     pub depends_on: Vec<usize>,
+    /// The `unit` of a Real variable, where modelDescription.xml gives one.
+    pub unit: Option<String>,
+}
+
+/// The `unit` attribute of each `<ScalarVariable name="..."><Real unit="..."/>` of a model
+/// description, by variable name (the `fmi` crate's schema does not keep it).
+fn real_units(xml: &str) -> HashMap<String, String> {
+    use quick_xml::events::Event;
+    let mut reader = quick_xml::Reader::from_str(xml);
+    let mut units = HashMap::new();
+    let mut current: Option<String> = None;
+    let attr = |e: &quick_xml::events::BytesStart, key: &str| {
+        e.attributes()
+            .flatten()
+            .find(|a| a.key.local_name().as_ref() == key)
+            .and_then(|a| {
+                a.normalized_value(quick_xml::XmlVersion::Implicit1_0)
+                    .ok()
+                    .map(|v| v.into_owned())
+            })
+    };
+    while let Ok(ev) = reader.read_event() {
+        match ev {
+            Event::Start(ref e) | Event::Empty(ref e) => match e.local_name().as_ref() {
+                "ScalarVariable" => current = attr(e, "name"),
+                "Real" => {
+                    if let (Some(n), Some(u)) = (current.as_ref(), attr(e, "unit")) {
+                        units.insert(n.clone(), u);
+                    }
+                }
+                _ => {}
+            },
+            Event::Eof => break,
+            _ => {}
+        }
+    }
+    units
 }
 
 /// A loaded FMU: its import (the unpacked archive and the library) and its variables.
@@ -178,6 +215,7 @@ impl Fmu {
         let import: Fmi2Import = fmi::import::new(Cursor::new(bytes))
             .map_err(|e| anyhow!("{label}: cannot import the FMU: {e}"))?;
         let md = import.model_description();
+        let units = real_units(&xml);
         let mut variables: Vec<FmuVariable> = md
             .model_variables
             .variables
@@ -194,6 +232,7 @@ impl Fmu {
                 },
                 causality: v.causality.clone(),
                 depends_on: Vec::new(),
+                unit: units.get(&v.name).cloned(),
             })
             .collect();
         for u in &md.model_structure.outputs.unknowns {

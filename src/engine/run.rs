@@ -114,6 +114,8 @@ pub struct Recording {
     pub time: Vec<f64>,
     /// Row-major: `data[k * names.len() + j]`.
     pub data: Vec<f64>,
+    /// The unit of each column of `names` (`""` where the FMU declares none).
+    pub units: Vec<String>,
     /// Every instance's parameters and calculated parameters after initialisation
     /// (`instance.variable`, value): what ran, read back from the FMUs.
     pub parameters: Vec<(String, crate::engine::fmu::Value)>,
@@ -139,6 +141,20 @@ impl Recording {
             .iter()
             .filter_map(|n| self.column(n).map(|c| (n.clone(), c)))
             .collect()
+    }
+
+    /// `{"time": "s", "<instance.variable>": "<unit>", ...}`: the units of [`write_csv`]'s
+    /// columns, for the `results.units.json` beside it (a units row would not be readable by CSV
+    /// readers such as `fmpy.util.read_csv`).
+    ///
+    /// [`write_csv`]: Self::write_csv
+    pub fn units_json(&self) -> serde_json::Value {
+        let mut m = serde_json::Map::new();
+        m.insert("time".into(), serde_json::json!("s"));
+        for (n, u) in self.names.iter().zip(&self.units) {
+            m.insert(n.clone(), serde_json::json!(u));
+        }
+        serde_json::Value::Object(m)
     }
 
     /// Writes `time,<names>` CSV atomically (a partial file never carries the final name, and is
@@ -346,6 +362,7 @@ pub fn run_system(
     let mut sys = System::build(desc, source, opts)?;
     let parameters = sys.parameters()?;
     let names = sys.output_names();
+    let units = sys.output_units();
     let w = names.len();
     let mut time = Vec::with_capacity(points);
     let mut data = Vec::with_capacity(points * w);
@@ -373,6 +390,7 @@ pub fn run_system(
     sys.terminate()?;
     Ok(Recording {
         names,
+        units,
         time,
         data,
         parameters,

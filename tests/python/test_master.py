@@ -255,6 +255,25 @@ def _check_realizability(cols: dict, r: dict):
     assert r["realizable"] == (max(r["peak_v_1"], r["peak_v_2"]) <= 3.8)
 
 
+def test_results_units_sidecar_matches_the_model_descriptions(el_centro_rchp, dist):
+    """results.units.json names every column of results.csv with the unit its FMU's modelDescription.xml gives
+    (read by fmpy), and time in s."""
+    from fmpy import read_model_description
+
+    header = (el_centro_rchp / "results.csv").read_text().split("\n", 1)[0].split(",")
+    units = json.loads((el_centro_rchp / "results.units.json").read_text())
+    assert set(units) == set(header) and len(units) == len(header)
+    assert units["time"] == "s"
+    fmu_of = {"ns": "marths_structure", "ref": "marths_structure", "plant": "marths_plant",
+              "controller": "marths_controller"}
+    mds = {f: {v.name: v for v in read_model_description(str(dist / f"{f}.fmu")).modelVariables}
+           for f in set(fmu_of.values())}
+    for column in header[1:]:
+        instance, name = column.split(".", 1)
+        assert units[column] == (mds[fmu_of[instance]][name].unit or ""), column
+    assert (units["ns.x"], units["ns.x2"], units["plant.f_x"]) == ("mm", "m", "N")
+
+
 # --------------------------------------------------------------------------- 3. performance of the loop
 def test_rchp_el_centro_delay_within_one_sample(el_centro_rchp):
     m = json.loads((el_centro_rchp / "metrics.json").read_text())["metrics"]
