@@ -71,8 +71,17 @@ fn the_ssds_values_stand_and_a_given_flag_overrides_them() {
         o
     };
     let o = run(&["--system", ssp_s], &a);
+    // The header line after the record's summary.
+    let header = |o: &Output| {
+        text(o)
+            .lines()
+            .find(|l| l.contains(" on "))
+            .unwrap_or("")
+            .to_string()
+    };
+    assert!(text(&o).starts_with("record kobe: 50.94 s"), "{}", text(&o));
     assert!(
-        text(&o).starts_with("H-infinity on kobe (x 0.4)"),
+        header(&o).starts_with("H-infinity on kobe (x 0.4)"),
         "{}",
         text(&o)
     );
@@ -89,7 +98,7 @@ fn the_ssds_values_stand_and_a_given_flag_overrides_them() {
     assert_eq!(m["parameters"]["ref.ground_motion"], "kobe");
     // A flag the user gives overrides the SSD.
     let o = run(&["--system", ssp_s, "--controller", "rchp"], &c);
-    assert!(text(&o).starts_with("RCHP on kobe"), "{}", text(&o));
+    assert!(header(&o).starts_with("RCHP on kobe"), "{}", text(&o));
     assert_eq!(metrics_json(&c)["parameters"]["controller.mode"], 2);
 }
 
