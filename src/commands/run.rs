@@ -202,25 +202,28 @@ fn ignored_by_mode(mode: i32, name: &str) -> bool {
     }
 }
 
+/// The parameter `name` of the system's first structure (`ns`, `target` or `ref`, in document
+/// order) that has it.
+fn structure_parameter<'a>(
+    desc: &'a crate::engine::ssp::SystemDescription,
+    name: &str,
+) -> Option<&'a Value> {
+    desc.components
+        .iter()
+        .filter(|c| matches!(c.name.as_str(), "ns" | "target" | "ref"))
+        .find_map(|c| c.parameters.iter().find(|(n, _)| n == name).map(|(_, v)| v))
+}
+
 /// Prints a record's duration, peak and the scale applied to it, and warns when it looks like the
 /// wrong units (over an hour: times in ms?; a peak above 5 g: accelerations in mm/s^2 or g-scaled
 /// twice?).
 fn report_record(record: &str, desc: &crate::engine::ssp::SystemDescription) -> Result<()> {
     let r = marths_benchmark::Record::resolve(record)
         .with_context(|| format!("ground motion '{record}'"))?;
-    let scale = desc
-        .components
-        .iter()
-        .filter(|c| matches!(c.name.as_str(), "ns" | "target" | "ref"))
-        .find_map(|c| {
-            c.parameters
-                .iter()
-                .find_map(|(n, v)| match (n.as_str(), v) {
-                    ("ground_motion_scale", Value::Real(s)) => Some(*s),
-                    _ => None,
-                })
-        })
-        .unwrap_or(marths_benchmark::DEFAULT_INTENSITY);
+    let scale = match structure_parameter(desc, "ground_motion_scale") {
+        Some(Value::Real(s)) => *s,
+        _ => marths_benchmark::DEFAULT_INTENSITY,
+    };
     let (end, pga) = (r.end_time_s(), r.pga());
     println!(
         "record {record}: {} s, peak {:.4} m/s2, scaled by {} to {:.4} m/s2",
@@ -323,18 +326,10 @@ pub fn main(args: RunArgs) -> Result<()> {
     }
     let dt = marths_benchmark::DT_S;
     // The record the system's structures were given decides the length of the run.
-    let record = desc
-        .components
-        .iter()
-        .filter(|c| matches!(c.name.as_str(), "ns" | "target" | "ref"))
-        .find_map(|c| {
-            c.parameters
-                .iter()
-                .find_map(|(n, v)| match (n.as_str(), v) {
-                    ("ground_motion", Value::String(r)) => Some(r.clone()),
-                    _ => None,
-                })
-        });
+    let record = match structure_parameter(&desc, "ground_motion") {
+        Some(Value::String(r)) => Some(r.clone()),
+        _ => None,
+    };
     if let Some(r) = &record {
         report_record(r, &desc)?;
     }
