@@ -18,6 +18,20 @@ fn marths(args: &[&str]) -> Output {
         .unwrap()
 }
 
+/// `marths run --quiet --system SSP --out OUT EXTRA...`.
+fn run_system(ssp: &Path, out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "run",
+        "--quiet",
+        "--system",
+        ssp.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    marths(&args)
+}
+
 fn text(o: &Output) -> String {
     format!(
         "{}{}",
@@ -119,14 +133,7 @@ fn a_bad_ssd_value_is_refused_with_file_element_offset_and_parameter() {
             )
         });
         let out = s.join("out");
-        let o = marths(&[
-            "run",
-            "--quiet",
-            "--system",
-            ssp.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ]);
+        let o = run_system(&ssp, &out, &[]);
         let msg = text(&o);
         assert!(!o.status.success(), "{bad}: {msg}");
         for part in [
@@ -156,16 +163,7 @@ fn a_system_of_ones_own_runs_and_says_which_criteria_it_skipped() {
             .replace("\"controller\"", "\"ctl\"")
     });
     let out = s.join("out");
-    let o = marths(&[
-        "run",
-        "--quiet",
-        "--system",
-        ssp.to_str().unwrap(),
-        "--duration",
-        "3",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = run_system(&ssp, &out, &["--duration", "3"]);
     let msg = text(&o);
     assert!(o.status.success(), "{msg}");
     assert!(msg.contains("J1-J10 skipped"), "{msg}");

@@ -441,7 +441,15 @@ pub fn main(args: RunArgs) -> Result<()> {
         crate::engine::metrics::tracking_metrics(&cols, "target", "plant", marths_benchmark::FS_HZ)
             .map(|t| (t.table(), t.to_json()))
     } else {
-        crate::engine::run::benchmark_metrics(&rec).map(|m| (m.table(), m.to_json()))
+        crate::engine::metrics::signals_from_columns(
+            &cols,
+            "plant",
+            "ns",
+            "ref",
+            marths_benchmark::FS_HZ,
+        )
+        .and_then(|s| crate::engine::metrics::Metrics::compute(&s))
+        .map(|m| (m.table(), m.to_json()))
     };
     let metrics = match metrics {
         Ok((table, json)) => {
