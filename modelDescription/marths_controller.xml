@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="marths_controller" guid="{8a98069b-6ef8-810b-b3dd-b3138e99b2be}" description="RCHP actuator controller (Xie et al. 2025): Glover-McFarlane H-infinity loop shaping + polynomial extrapolation, with open-loop, H-infinity-only and LQG modes" version="0.1.0" generationTool="marths" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="marths_controller" guid="{0c405c65-8ec1-8573-955e-e7712132ee32}" description="RCHP actuator controller (Xie et al. 2025): Glover-McFarlane H-infinity loop shaping + polynomial extrapolation, with open-loop, H-infinity-only and LQG modes" version="0.1.0" generationTool="marths" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="marths_controller" needsExecutionTool="false" canHandleVariableCommunicationStepSize="false" canInterpolateInputs="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true"/>
   <UnitDefinitions>
     <Unit name="s">
@@ -189,6 +189,9 @@
     </ScalarVariable>
     <ScalarVariable name="pe_window" valueReference="54" description="target samples the extrapolating polynomial is least-squares fitted to (0 up to pe_order + 1: the Lagrange polynomial through pe_order + 1 samples, the paper&apos;s eq. 17)" causality="parameter" variability="fixed" initial="exact">
       <Integer min="0" max="256" start="12"/>
+    </ScalarVariable>
+    <ScalarVariable name="startup_time" valueReference="55" description="the feedback laws&apos; reference fades in from zero over this time at the start (raised cosine), so a target that does not start at rest is not met with a kick (0: no fade-in)" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="s" min="0.0" max="60.0" start="0.25"/>
     </ScalarVariable>
   </ModelVariables>
   <ModelStructure>

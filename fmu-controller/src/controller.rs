@@ -51,6 +51,13 @@ pub const DEFAULT_PE_ORDER: usize = 2;
 /// times more, and a cubic over a longer window leaves the outer loop less gain margin.
 pub const DEFAULT_PE_WINDOW: usize = 12;
 
+/// How long the reference of the feedback laws fades in from zero at the start of a run, s: a
+/// raised cosine over the first quarter second. A target that does not start at rest (a step, or
+/// a sine at full speed) would otherwise meet the loop's high-frequency gain at once and command
+/// many times its own size in the first samples; the benchmark's targets start at rest, so they
+/// pass unchanged (docs/realizability.md, "Starting gently").
+pub const DEFAULT_STARTUP_S: f64 = 0.25;
+
 /// Everything the controller is built from (the FMU's parameters).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ControllerParams {
@@ -76,6 +83,8 @@ pub struct ControllerParams {
     pub target_sample_time_s: f64,
     /// Weights of the LQG tracker (mode LQG).
     pub lqg: LqgWeights,
+    /// Fade-in of the feedback laws' reference at the start of a run (raised cosine), s; 0 = none.
+    pub startup_s: f64,
     /// The design plant.
     pub plant: PlantParameters,
 }
@@ -93,6 +102,7 @@ impl Default for ControllerParams {
             sample_time_s: marths_benchmark::DT_S,
             target_sample_time_s: 0.0,
             lqg: LqgWeights::default(),
+            startup_s: DEFAULT_STARTUP_S,
             plant: PlantParameters::benchmark(),
         }
     }
@@ -228,6 +238,12 @@ impl Controller {
             return Err(format!(
                 "target_sample_time = {} s must be >= 0 (0: equal to sample_time)",
                 readable(p.target_sample_time_s)
+            ));
+        }
+        if !(p.startup_s.is_finite() && (0.0..=60.0).contains(&p.startup_s)) {
+            return Err(format!(
+                "startup_time = {} s must be within [0, 60] s (0: no fade-in)",
+                readable(p.startup_s)
             ));
         }
         let target_dt = p.target_sample_time();
@@ -366,6 +382,18 @@ impl Controller {
         ((self.steps as f64) / ratio + 1e-9).floor() as u64
     }
 
+    /// The start-up fade of the reference at the current sample: a raised cosine from 0 to 1 over
+    /// `startup_s`, exactly 1 from then on.
+    fn startup_scale(&self) -> f64 {
+        let n = self.params.startup_s / self.params.sample_time_s;
+        let k = self.steps as f64;
+        if k >= n {
+            1.0
+        } else {
+            0.5 * (1.0 - (std::f64::consts::PI * k / n).cos())
+        }
+    }
+
     fn is_new_target_sample(&self) -> bool {
         self.last_target_index != Some(self.target_index())
     }
@@ -412,12 +440,16 @@ impl Controller {
             }
         });
         self.reference = r;
+        // The feedback laws track the reference faded in over the start-up (open loop passes the
+        // target through unchanged).
+        let fade = self.startup_scale();
+        let r = if fade == 1.0 { r } else { r.map(|x| fade * x) };
         let y = inputs.x_meas;
         self.outputs = match &mut self.law {
             Law::OpenLoop => ControllerOutputs {
                 u: inputs.x_target,
                 x_hat: y,
-                reference: r,
+                reference: self.reference,
             },
             Law::LoopShaping(k) => {
                 let e = [r[0] - y[0], r[1] - y[1]];
@@ -647,5 +679,75 @@ mod tests {
         assert_eq!(pushed, 4);
         // eta is measured in target samples.
         assert!((c.summary().eta[0] - c.summary().tau_s[0] * 1024.0).abs() < 1e-9);
+    }
+
+    /// Peak |u| over the first second of a closed loop of `params` around a discrete plant
+    /// (`plant(u) -> y`, one sample) driven to `target(t)` on both actuators.
+    fn startup_peak(
+        params: &ControllerParams,
+        mut plant: impl FnMut([f64; 2]) -> [f64; 2],
+        target: impl Fn(f64) -> f64,
+    ) -> f64 {
+        let mut c = Controller::design(params).unwrap();
+        let mut y = [0.0; 2];
+        let mut peak: f64 = 0.0;
+        for k in 0..1024 {
+            let t = k as f64 * params.sample_time_s;
+            let inputs = ControllerInputs {
+                x_target: [target(t), target(t)],
+                x_meas: y,
+            };
+            let u = c.evaluate(&inputs).u;
+            peak = peak.max(u[0].abs()).max(u[1].abs());
+            c.step(&inputs);
+            y = plant(u);
+        }
+        peak
+    }
+
+    /// The benchmark's nominal plant, zero-order-hold discretised.
+    fn nominal_plant() -> impl FnMut([f64; 2]) -> [f64; 2] {
+        let pd = c2d(
+            &PlantParameters::benchmark()
+                .to_nominal()
+                .state_space()
+                .unwrap(),
+            marths_benchmark::DT_S,
+            Method::Zoh,
+        )
+        .unwrap();
+        let mut x = nalgebra::DVector::zeros(pd.nstates());
+        move |u| {
+            x = &pd.a * &x + &pd.b * nalgebra::DVector::from_row_slice(&u);
+            let y = &pd.c * &x;
+            [y[0], y[1]]
+        }
+    }
+
+    #[test]
+    fn a_target_that_does_not_start_at_rest_is_faded_in() {
+        // A 2 mm step at t = 0 and a 2 mm, 1 Hz sine starting at full speed, on the nominal plant:
+        // with the default start-up every feedback law commands at most 1.25 times the target's
+        // size in the first second; without it, the step meets the loop's high-frequency gain.
+        let step = |_t: f64| 2.0;
+        let sine = |t: f64| 2.0 * (std::f64::consts::TAU * t).sin();
+        for mode in [Mode::Rchp, Mode::HInfinity, Mode::Lqg] {
+            let params = ControllerParams {
+                mode,
+                ..Default::default()
+            };
+            for (name, peak) in [
+                ("step", startup_peak(&params, nominal_plant(), step)),
+                ("sine", startup_peak(&params, nominal_plant(), sine)),
+            ] {
+                assert!(peak <= 1.25 * 2.0, "{mode:?} {name}: peak |u| = {peak} mm");
+            }
+            let abrupt = ControllerParams {
+                startup_s: 0.0,
+                ..params
+            };
+            let kick = startup_peak(&abrupt, nominal_plant(), step);
+            assert!(kick > 10.0 * 2.0, "{mode:?} without fade-in: {kick} mm");
+        }
     }
 }

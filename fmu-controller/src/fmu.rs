@@ -344,6 +344,17 @@ static TABLE: LazyLock<Table<ControllerFmu, ControllerOutputs>> = LazyLock::new(
         |m| m.params.pe_window as i32,
         |m, v| store(&mut m.params.pe_window, v as usize),
     );
+    t.real(
+        Variable::parameter(
+            "startup_time",
+            Type::real(d.startup_s).unit("s").min(0.0).max(60.0),
+        )
+        .description(
+            "the feedback laws' reference fades in from zero over this time at the start (raised cosine), so a target that does not start at rest is not met with a kick (0: no fade-in)",
+        ),
+        |m| m.params.startup_s,
+        |m, v| store(&mut m.params.startup_s, v),
+    );
     t
 });
 
@@ -379,6 +390,7 @@ impl ControllerFmu {
         w.write_f64(p.delay_band_rad_s);
         w.write_f64(p.sample_time_s);
         w.write_f64(p.target_sample_time_s);
+        w.write_f64(p.startup_s);
         let l = &p.lqg;
         w.write_f64s(&[
             l.q_integral,
@@ -416,6 +428,7 @@ impl ControllerFmu {
         let delay_band_rad_s = r.read_f64()?;
         let sample_time_s = r.read_f64()?;
         let target_sample_time_s = r.read_f64()?;
+        let startup_s = r.read_f64()?;
         let l = fixed(r.read_f64s()?, 6, "LQG weights")?;
         let pl = fixed(r.read_f64s()?, PLANT_PARAMETER_NAMES.len(), "plant")?;
         let mut plant = PlantParameters::benchmark();
@@ -435,6 +448,7 @@ impl ControllerFmu {
             delay_band_rad_s,
             sample_time_s,
             target_sample_time_s,
+            startup_s,
             lqg: marths_control::lqg::LqgWeights {
                 q_integral: l[0],
                 q_output: l[1],

@@ -664,6 +664,46 @@ def test_controller_open_loop_passes_target_exactly(fmus, open_slave):
     assert np.all(res["u_1"] == 1.25) and np.all(res["u_2"] == -0.5)
 
 
+def _startup_peak(slave, target, mode: int, **params) -> float:
+    """Peak |u| over the first second of the controller FMU closing the loop around the benchmark's
+    nominal plant (scipy's zero-order hold of the oracle's realisation), both targets target(t)."""
+    import oracle_design as od
+    p = od.nominal_plant()
+    a, b, c, _, _ = scipy.signal.cont2discrete((p.a, p.b, p.c, p.d), DT, method="zoh")
+    slave.initialize(mode=mode, **params)
+    x = np.zeros(a.shape[0])
+    peak = 0.0
+    for k in range(1024):
+        y = c @ x
+        r = target(k * DT)
+        slave.set(x_target_1=r, x_target_2=r, x_meas_1=y[0], x_meas_2=y[1])
+        u = slave.get(("u_1", "u_2"))
+        peak = max(peak, float(np.max(np.abs(u))))
+        slave.step()
+        x = a @ x + b @ u
+    return peak
+
+
+@pytest.mark.parametrize("mode", [1, 2, 3])
+def test_controller_starts_gently_on_targets_not_at_rest(open_slave, mode):
+    """A 2 mm step at t = 0 and a 2 mm, 1 Hz sine starting at full speed: with the default
+    startup_time the command stays within 1.25 times the target's size (docs/realizability.md);
+    with startup_time = 0 the step meets the loop's high-frequency gain (more than 10 times)."""
+    def step(t):
+        return 2.0
+
+    def sine(t):
+        return 2.0 * np.sin(2 * np.pi * t)
+
+    s = open_slave("controller", "gentle")
+    for name, target in (("step", step), ("sine", sine)):
+        peak = _startup_peak(s, target, mode)
+        assert peak <= 1.25 * 2.0, f"mode {mode}, {name}: peak |u| {peak:.2f} mm"
+        s.reinstantiate()
+    kick = _startup_peak(s, step, mode, startup_time=0.0)
+    assert kick > 10 * 2.0, f"mode {mode} without fade-in: peak |u| {kick:.2f} mm"
+
+
 # =========================================================================== 3. uncertain plant, noise
 N_SEEDS = 200
 # paper Table A1 (one standard deviation of each perturbed root, rad/s)
