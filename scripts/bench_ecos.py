@@ -33,7 +33,7 @@ import tempfile
 import time
 from pathlib import Path
 
-import bench_common as bc
+import marths_peers.common as bc
 
 PROGRESS = re.compile(r"complete, simulated ([0-9.]+)s in ([0-9.]+)s")
 STEP_ARG = "0.0009765625"  # 1/1024 s, exact in decimal and in binary

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """The benchmark system under the generic SSP-driven Python master (for `marths bench`, peers).
 
-The master is tests/python/oracle_master.py's PyMaster, used as it is: it reads the SSD and couples any
+The master is scripts/marths_peers/master.py's PyMaster, used as it is: it reads the SSD and couples any
 system it describes through fmpy.fmi2.FMU2Slave (Gauss-Seidel in dependency order, as `marths run`; the
 plant's outputs are read again after its `u` is set, 13 FMI calls per point), with the SSD's parameters
 (the shipped settings: El Centro x 0.4, RCHP, nominal plant, noise on). It is generic, not tuned: per point
@@ -20,7 +20,7 @@ import platform
 import sys
 import time
 
-import bench_common as bc
+import marths_peers.common as bc
 
 
 def count_calls(m) -> dict:
@@ -50,12 +50,12 @@ def main() -> int:
 
     # RunSettings() are the CLI's defaults, which are the shipped SSD's values: PyMaster applies them on top of
     # the SSD; `marths bench` compares the outputs after the last point with the Rust master's on the SSD as is.
-    settings = bc.oracle_master.RunSettings()
+    settings = bc.master.RunSettings()
     clock = time.perf_counter_ns
     n_points = args.blocks * args.block_points
     point_ns = [0] * n_points
     block_ns = []
-    with bc.oracle_master.PyMaster(args.ssp, settings) as m:
+    with bc.master.PyMaster(args.ssp, settings) as m:
         for _ in range(args.warmup):
             m.step()
         with bc.Timer() as timer:

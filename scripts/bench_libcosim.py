@@ -22,7 +22,7 @@ import sys
 import time
 from ctypes import POINTER, c_double, c_int, c_int64, c_size_t, c_uint32
 
-import bench_common as bc
+import marths_peers.common as bc
 
 
 def main() -> int:

@@ -35,7 +35,7 @@ import time
 import zipfile
 from pathlib import Path
 
-import bench_common as bc
+import marths_peers.common as bc
 
 
 def main() -> int:

@@ -27,13 +27,12 @@ import sys
 import time
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO / "tests" / "python"))
+from . import master
+from .master import read_ssd, real_outputs  # noqa: F401  (for the bench_*.py scripts)
 
-import oracle_master  # noqa: E402  (the SSD parser and the benchmark's step)
-from oracle_master import read_ssd, real_outputs  # noqa: E402,F401  (for the bench_*.py scripts)
+REPO = Path(__file__).resolve().parents[2]
 
-DT = oracle_master.DT
+DT = master.DT
 
 
 def parse_args(description: str, extra=None) -> argparse.Namespace:

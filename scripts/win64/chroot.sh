@@ -20,7 +20,28 @@ set -euo pipefail
 
 HERE="$(cd "$(dirname "$0")" && pwd)"
 ROOT="${MARTHS_WIN64_CHROOT:-/var/cache/marths/win64-sid}"
-MIRROR="${MARTHS_DEBIAN_MIRROR:-http://deb.debian.org/debian}"
+# The Debian archive the host's apt uses (its first "deb" source whose URI ends in /debian, from
+# /etc/apt/sources.list, *.list and deb822 *.sources), so the chroot is created wherever apt works;
+# MARTHS_DEBIAN_MIRROR overrides it.
+host_mirror() {
+  local f
+  for f in /etc/apt/sources.list /etc/apt/sources.list.d/*.list /etc/apt/sources.list.d/*.sources; do
+    [ -r "$f" ] || continue
+    case "$f" in
+      *.sources)
+        # deb822: a stanza's "URIs:" line (several URIs possible), Types including deb.
+        awk 'BEGIN { IGNORECASE = 1 }
+             /^[[:space:]]*$/ { if (deb && uri != "") { print uri; exit } deb = 0; uri = ""; next }
+             /^Types:/ { deb = ($0 ~ /[[:space:]]deb([[:space:]]|$)/) }
+             /^URIs:/ { for (i = 2; i <= NF; i++) if ($i ~ /\/debian\/?$/ && uri == "") uri = $i }
+             END { if (deb && uri != "") print uri }' "$f" ;;
+      *)
+        # One-line format: deb [options] URI suite components.
+        awk '$1 == "deb" { for (i = 2; i <= NF; i++) if ($i ~ /^[a-z+]+:\/\// ) { if ($i ~ /\/debian\/?$/) print $i; break } }' "$f" ;;
+    esac
+  done | head -n 1 | sed 's:/$::'
+}
+MIRROR="${MARTHS_DEBIAN_MIRROR:-$(host_mirror)}"
 PINS="$HERE/packages.txt"
 # Bump when the chroot's set-up (below) changes in a way an existing chroot lacks.
 LAYOUT=1
@@ -135,6 +156,10 @@ create() {
   local new="$ROOT.partial"
   safe_remove "$new"
   mkdir -p "$(dirname "$ROOT")"
+  if [ -z "$MIRROR" ]; then
+    say "the host's apt sources name no Debian archive (a URI ending in /debian): set MARTHS_DEBIAN_MIRROR"
+    exit 1
+  fi
   say "creating $ROOT from $MIRROR (debootstrap sid, then $(pins | wc -l) pinned packages)"
   local started=$SECONDS
   # debootstrap cannot resume: a failed attempt starts again from an empty folder.

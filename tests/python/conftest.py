@@ -20,6 +20,9 @@ import pytest
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parents[1]
 sys.path.insert(0, str(HERE))
+# The tool package scripts/marths_peers (the SSP-driven Python master the tests use as the
+# independent master): the tests import it, it imports nothing of the tests.
+sys.path.insert(0, str(REPO / "scripts"))
 
 import oracle_design  # noqa: E402
 

@@ -1,6 +1,6 @@
 """Tests of the Rust co-simulation master (`marths run`, `marths metrics`) against independent Python code.
 
-1. A Python master (tests/python/oracle_master.py: fmpy.fmi2.FMU2Slave, the SSD parsed here, the documented
+1. A Python master (scripts/marths_peers/master.py: fmpy.fmi2.FMU2Slave, the SSD parsed here, the documented
    order plant -> ns -> controller -> ref) drives the same four FMU instances from dist/benchmark.ssp and must
    reproduce every recorded column of results.csv: default RCHP El Centro run with noise, an uncertain LQG run,
    the multi-rate run (--substeps 16) and the Jacobi coupling (against a Python Jacobi loop).
@@ -28,7 +28,7 @@ import numpy as np
 import pytest
 from fmpy.fmi1 import FMICallException
 
-import oracle_master as om
+from marths_peers import master as om
 import oracle_metrics as ometrics
 
 REPO = Path(__file__).resolve().parents[2]

@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import oracle_master as om
+from marths_peers import master as om
 import third_party as tp
 
 DT = 1.0 / 1024.0

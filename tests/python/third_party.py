@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-import oracle_master as om
+from marths_peers import master as om
 
 HERE = Path(__file__).resolve().parent
 DT = 1.0 / 1024.0
