@@ -117,7 +117,7 @@ echo "slurm test: Slurm $(sinfo -V | cut -d' ' -f2) up after $((SECONDS - starte
 "$MARTHS_BIN" campaign studies/smoke.toml --out "$tmp/whole" --quiet --dist "$MARTHS_DIST" 2>/dev/null
 "$MARTHS_BIN" campaign merge "$tmp/whole" --out "$tmp/whole-merged" >/dev/null
 
-# The workflow of the README: a 4-task array (1 core each: two at a time on this node) and the
+# The workflow of docs/campaign.md ("On a Slurm cluster"): a 4-task array (1 core each: two at a time on this node) and the
 # merge as a dependent job.
 jid=$(sbatch --parsable --array=0-3 --cpus-per-task=1 --output="$tmp/out/%A_%a.out" \
   scripts/slurm/campaign.sbatch studies/smoke.toml "$tmp/array")
