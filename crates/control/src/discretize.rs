@@ -26,6 +26,10 @@ pub fn c2d(sys: &StateSpace, h: f64, method: Method) -> Result<StateSpace> {
         )));
     }
     let (n, m) = (sys.nstates(), sys.ninputs());
+    if n == 0 {
+        // A static gain is the same gain at any sample time.
+        return Ok(sys.clone().with_sample_time(h));
+    }
     match method {
         Method::Zoh => {
             let mut big = Mat::zeros(n + m, n + m);
