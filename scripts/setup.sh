@@ -3,7 +3,7 @@
 # system packages (libclang for the fmi crate's bindgen, a TrueType font for the figures, oneTBB for
 # the Ecos binary) and the Python virtual environment with fmpy, scipy and python-control used by the
 # tests, and the third-party co-simulation tools of tests/python/test_third_party.py (libcosimpy,
-# ecospy, fmu-manipulation-toolbox, pyssp-standard).
+# ecospy, fmu-manipulation-toolbox, pyssp-standard), and openseespy for the OpenSees example.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -20,7 +20,9 @@ if [ ${#need[@]} -gt 0 ]; then
   apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${need[@]}" >/dev/null
 fi
 
-if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c "import fmpy, scipy, control, pytest, libcosimpy, ecospy, fmu_manipulation_toolbox, pyssp_standard" 2>/dev/null; then
+# openseespy (tests/python/test_opensees.py) is checked by finding its Linux wheel, not by importing
+# it: the wheel's libblas.so.3 is in its own lib/ folder, which examples/opensees/frame.py loads.
+if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c "import fmpy, scipy, control, pytest, libcosimpy, ecospy, fmu_manipulation_toolbox, pyssp_standard, importlib.util as u; assert u.find_spec('openseespylinux')" 2>/dev/null; then
   echo "setup: creating the Python environment in .venv"
   python3 -m venv .venv
   .venv/bin/pip install -q --disable-pip-version-check -r tests/python/requirements.txt

@@ -10,7 +10,9 @@
 //!   engine and hands its results, as data, to the report layer.
 //! * [`report`]: how results are written for people: figures ([`report::plot`]) and the
 //!   text of the bench and real-time reports ([`report::bench`]).
+//! * [`serve`]: the virtual laboratory as an element server for OpenSees (`marths serve`).
 
 pub mod commands;
 pub mod engine;
 pub mod report;
+pub mod serve;

@@ -46,6 +46,9 @@ enum Command {
     /// the step-latency distribution, optionally with SCHED_FIFO, locked memory and CPU pinning
     /// (and with --compare, with and without them in one run).
     Realtime(commands::realtime::RealtimeArgs),
+    /// Serve the virtual laboratory (plant and controller FMUs) to OpenSees's genericClient
+    /// element over TCP: trial displacements in, measured restoring forces out.
+    Serve(commands::serve::ServeArgs),
     /// Package the three FMUs (marths_controller, marths_plant, marths_structure) into .fmu files.
     Package(commands::package::PackageArgs),
 }
@@ -73,5 +76,6 @@ fn main() -> Result<()> {
         Command::Bench(args) => commands::bench::main(args),
         Command::Realtime(args) => commands::realtime::main(args),
         Command::Package(args) => commands::package::main(args),
+        Command::Serve(args) => commands::serve::main(args),
     }
 }

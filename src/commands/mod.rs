@@ -8,4 +8,5 @@ pub mod package;
 pub mod realtime;
 pub mod reproduce;
 pub mod run;
+pub mod serve;
 pub mod tune;
