@@ -6,8 +6,8 @@ data/frame/) minus the ideal physical substructure (the middle bay of storey 1, 
 members: one node with one DOF per equation (ndm = ndf = 1); every non-zero off-diagonal entry
 K(i, j), C(i, j) is a zeroLength element between nodes i and j with an Elastic material
 E = -K(i, j), eta = -C(i, j), and every row sum a zeroLength element to a fixed node, so that
-the assembled stiffness and damping are K_N and C_N exactly. Each rotational equation gets a
-small rotary inertia (`ROTARY_INERTIA`) so that the explicit integrator is stable. The rotational equations (the 14
+the assembled stiffness and damping are K_N and C_N exactly. Under NewmarkExplicit each rotational
+equation gets a small rotary inertia (`ROTARY_INERTIA`) so that the integrator is stable. The rotational equations (the 14
 massless ones) are measured counter-clockwise here (SAP2000's are clockwise), so the interface
 rotation is the usual OpenSees 2D rotation. The ground load is -M_N Gamma ag(t), Gamma being 1 on
 the three storey translations.
@@ -21,6 +21,8 @@ The specimen is one of:
 * ``specimen``: the laboratory specimen's stiffness statically condensed to the interface DOFs.
 
 Run: python examples/opensees/frame.py --specimen client --port 8090 --out hybrid.csv
+(``--integrator alpha-os`` for AlphaOS instead of NewmarkExplicit; ``--eigen 3`` for the
+frequencies.)
 """
 
 import argparse
@@ -37,10 +39,12 @@ DT = 1.0 / 1024.0
 STOREY_1_X, STOREY_2_X, STOREY_3_X = 26, 25, 12
 JOINT_7_ROT, JOINT_6_ROT, JOINT_12_ROT, JOINT_16_ROT = 20, 28, 21, 2
 IDEAL_PS_EQS = [26, 28, 20]
-# Rotary inertia given to each rotational (massless) equation, kg*m^2: the explicit integrator
-# needs mass on every DOF, and with this one its step 1/1024 s is stable (the highest frequency
-# is then 1815 rad/s); it lowers the first three frequencies by 0.07, 0.52 and 0.0001 %.
+# Rotary inertia given to each rotational (massless) equation under NewmarkExplicit, kg*m^2: the
+# explicit integrator needs mass on every DOF, and with this one its step 1/1024 s is stable (the
+# highest frequency is then 1815 rad/s); it lowers the first three frequencies by 0.07, 0.52 and
+# 0.0001 %. AlphaOS (operator splitting, implicit in the initial stiffness) needs none.
 ROTARY_INERTIA = 5.0
+INTEGRATORS = {"newmark-explicit": ("NewmarkExplicit", 0.5), "alpha-os": ("AlphaOS", 1.0)}
 
 
 def import_opensees():
@@ -65,7 +69,7 @@ def import_opensees():
     return ops
 
 
-def matrices(specimen):
+def matrices(specimen, rotary_inertia=ROTARY_INERTIA):
     """K, C, M (29 x 29) of the OpenSees model, rotations counter-clockwise, and the list of
     extra elements' matrices: [(equations, K_e, C_e)] (the ordinary specimen element)."""
     K = np.loadtxt(REPO / "data/frame/REF_K_matrix_29dof.csv", delimiter=",")
@@ -95,13 +99,13 @@ def matrices(specimen):
         Ks = K5[:2, :2] + K5[:2, 2:] @ G
         Ks = 0.5 * (Ks + Ks.T)
         extra.append(([STOREY_1_X, JOINT_7_ROT], Ks, np.zeros((2, 2))))
-    MN = MN + np.diag(np.where(np.diag(M) > 0, 0.0, ROTARY_INERTIA))
+    MN = MN + np.diag(np.where(np.diag(M) > 0, 0.0, rotary_inertia))
     return KN, CN, MN, extra, d
 
 
-def assembled(specimen):
+def assembled(specimen, rotary_inertia=ROTARY_INERTIA):
     """The model's K, C, M as assembled (for the reference computations)."""
-    KN, CN, MN, extra, d = matrices(specimen)
+    KN, CN, MN, extra, d = matrices(specimen, rotary_inertia)
     K, C = KN.copy(), CN.copy()
     for eqs, Ke, Ce in extra:
         K[np.ix_(eqs, eqs)] += Ke
@@ -109,9 +113,11 @@ def assembled(specimen):
     return K, C, MN, d
 
 
-def build(ops, specimen, port=None, host="127.0.0.1"):
-    """Builds the model in the openseespy module `ops`; returns the node of each equation."""
-    KN, CN, MN, extra, _ = matrices(specimen)
+def build(ops, specimen, port=None, host="127.0.0.1", integrator="newmark-explicit"):
+    """Builds the model in the openseespy module `ops` (with the rotary inertia that
+    `integrator` needs); returns the node of each equation and the masses."""
+    inertia = ROTARY_INERTIA if integrator == "newmark-explicit" else 0.0
+    KN, CN, MN, extra, _ = matrices(specimen, inertia)
     n = KN.shape[0]
     ops.wipe()
     ops.model("basic", "-ndm", 1, "-ndf", 1)
@@ -122,7 +128,8 @@ def build(ops, specimen, port=None, host="127.0.0.1"):
     ops.node(ground, 0.0)
     ops.fix(ground, 1)
     for i in range(n):
-        ops.mass(nodes[i], MN[i, i])
+        if MN[i, i] > 0:
+            ops.mass(nodes[i], MN[i, i])
     tag = [0]
 
     def spring(a, b, k, eta):
@@ -172,9 +179,11 @@ def frequencies(ops, count):
     return np.sqrt(np.array(lam))
 
 
-def run(ops, nodes, MN, rec="el-centro", scale=0.4, duration=None, out=None):
-    """Integrates the built model under `rec` x `scale` with NewmarkExplicit at 1/1024 s from
-    rest; returns the response columns (the structure FMU's names and units) and the wall time."""
+def run(ops, nodes, MN, rec="el-centro", scale=0.4, duration=None, out=None,
+        integrator="newmark-explicit"):
+    """Integrates the built model under `rec` x `scale` at 1/1024 s from rest (NewmarkExplicit
+    with gamma = 1/2, or AlphaOS with alpha = 1); returns the response columns (the structure
+    FMU's names and units) and the wall time."""
     t, ag = record(rec)
     steps = int(round(t[-1] / DT)) if duration is None else int(round(duration / DT))
     ops.timeSeries("Path", 1, "-time", *t.tolist(), "-values", *ag.tolist(), "-factor", scale)
@@ -185,7 +194,7 @@ def run(ops, nodes, MN, rec="el-centro", scale=0.4, duration=None, out=None):
     ops.numberer("Plain")
     ops.system("FullGeneral")
     ops.algorithm("Linear")
-    ops.integrator("NewmarkExplicit", 0.5)
+    ops.integrator(*INTEGRATORS[integrator])
     ops.analysis("Transient")
     u = lambda eq: ops.nodeDisp(nodes[eq], 1)  # noqa: E731
     # theta: the interface rotation, counter-clockwise as the structure FMU's `theta`;
@@ -215,17 +224,19 @@ def main():
     p.add_argument("--record", default="el-centro")
     p.add_argument("--scale", type=float, default=0.4)
     p.add_argument("--duration", type=float, help="seconds (default: the whole record)")
+    p.add_argument("--integrator", choices=list(INTEGRATORS), default="newmark-explicit")
     p.add_argument("--eigen", type=int, metavar="N", help="print the first N frequencies and stop")
     p.add_argument("--out", help="response CSV")
     a = p.parse_args()
     ops = import_opensees()
 
     if a.eigen:
-        build(ops, "specimen" if a.specimen == "client" else a.specimen)
+        build(ops, "specimen" if a.specimen == "client" else a.specimen,
+              integrator=a.integrator)
         print(" ".join(f"{w:.6f}" for w in frequencies(ops, a.eigen)))
         return
-    nodes, MN = build(ops, a.specimen, a.port, a.host)
-    resp, wall = run(ops, nodes, MN, a.record, a.scale, a.duration, a.out)
+    nodes, MN = build(ops, a.specimen, a.port, a.host, a.integrator)
+    resp, wall = run(ops, nodes, MN, a.record, a.scale, a.duration, a.out, a.integrator)
     span = resp["time"][-1]
     print(f"{len(resp['time']) - 1} steps ({span:.3f} s) in {wall:.2f} s: "
           f"{span / wall:.2f} x real time; peak x2 {np.abs(resp['x2']).max():.6g} m")

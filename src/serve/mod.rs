@@ -72,10 +72,12 @@ pub fn serve(listener: TcpListener, fmus: &LabFmus, opts: &ServeOptions) -> Resu
         let _ = stream.set_nodelay(true);
         let mut stream = QuickAck(stream);
         let outcome = session::run(&mut stream, || fmus.instantiate());
+        // Free before the connection closes: a client that sees it closed may connect at once
+        // (it waits in the channel until this session's recording is written).
+        busy.store(false, Ordering::SeqCst);
         let _ = stream.0.shutdown(Shutdown::Both);
         drop(stream);
         report(&peer, outcome, opts);
-        busy.store(false, Ordering::SeqCst);
         if opts.once {
             break;
         }

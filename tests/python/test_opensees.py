@@ -6,10 +6,12 @@
   specimen's condensed stiffness the numerical substructure plus that stiffness.
 * With the ideal physical substructure its El Centro x 0.4 response is `marths run`'s reference
   structure's (explicit against implicit Newmark, and the small rotary inertia the explicit
-  integrator needs: within 1 % normalised RMS).
+  integrator needs: within 1.5 % normalised RMS; with AlphaOS, which is the reference's own
+  integrator on a linear model, to rounding).
 * With a genericClient element served by `marths serve` (RCHP) it runs the whole record; its
   storeys differ from the reference by what `marths run`'s J8 says for RCHP (the same laboratory
-  behind the same partition; within 1.5 points), and RCHP tracks with J1 within one sample of zero.
+  behind the same partition; within half a point). Without sensor noise RCHP tracks as in
+  `marths run --no-noise` (J1 within one sample of zero, the same J1, J2 and J3 within 0.05).
 * Bad input (a wrong handshake, an unknown action, a truncated message, a NaN displacement, a
   step that is not whole samples, a disconnect in mid-step, a second client) is logged with what
   and where, the connection is closed, the recording kept, and the server goes on serving.
@@ -130,56 +132,70 @@ def closed(s):
 
 
 def test_opensees_frame_has_the_reference_models_frequencies(ops):
-    for specimen in ["ideal", "specimen"]:
-        frame.build(ops, specimen)
-        got = frame.frequencies(ops, 3)
-        K, _, M, _ = frame.assembled(specimen)
-        M = M * (np.diag(frame.matrices("ideal")[2]) > 0)  # without the rotary inertia
-        if specimen == "ideal":
-            ref_K = np.loadtxt(REPO / "data/frame/REF_K_matrix_29dof.csv", delimiter=",")
-            ref_M = np.loadtxt(REPO / "data/frame/REF_M_matrix_29dof.csv", delimiter=",")
-            expected = condensed_frequencies(ref_K, ref_M)
-        else:
-            expected = condensed_frequencies(K, M)
-        print(f"{specimen}: OpenSees {got} rad/s, reference model {expected} rad/s, "
-              f"{100 * (got / expected - 1)} %")
-        np.testing.assert_allclose(got, expected, rtol=0.01)
-        ops.wipe()
+    ref_K = np.loadtxt(REPO / "data/frame/REF_K_matrix_29dof.csv", delimiter=",")
+    ref_M = np.loadtxt(REPO / "data/frame/REF_M_matrix_29dof.csv", delimiter=",")
+    for integrator in frame.INTEGRATORS:
+        for specimen in ["ideal", "specimen"]:
+            frame.build(ops, specimen, integrator=integrator)
+            got = frame.frequencies(ops, 3)
+            ops.wipe()
+            if specimen == "ideal":
+                expected = condensed_frequencies(ref_K, ref_M)
+            else:
+                K, _, M, _ = frame.assembled(specimen, rotary_inertia=0.0)
+                expected = condensed_frequencies(K, M)
+            print(f"{integrator}, {specimen}: OpenSees {got} rad/s, reference model {expected} "
+                  f"rad/s, {100 * (got / expected - 1)} %")
+            np.testing.assert_allclose(got, expected, rtol=0.01)
+
+
+def marths_run_with(marths_bin, out, *args):
+    subprocess.run([str(marths_bin), "run", "--controller", "rchp", "--quiet", "--out", str(out),
+                    *args], cwd=REPO, check=True, capture_output=True, timeout=900)
+    data = np.genfromtxt(out / "results.csv", delimiter=",", names=True)
+    return data, json.loads((out / "metrics.json").read_text())["metrics"]
 
 
 @pytest.fixture(scope="module")
 def marths_run(marths_bin, tmp_path_factory):
-    """`marths run` with RCHP under El Centro x 0.4: its reference structure and its J8."""
-    out = tmp_path_factory.mktemp("run")
-    subprocess.run([str(marths_bin), "run", "--controller", "rchp", "--quiet", "--out", str(out)],
-                   cwd=REPO, check=True, capture_output=True, timeout=900)
-    data = np.genfromtxt(out / "results.csv", delimiter=",", names=True)
-    metrics = json.loads((out / "metrics.json").read_text())
-    return data, metrics
+    """`marths run` with RCHP under El Centro x 0.4: its recording and J1-J10."""
+    return marths_run_with(marths_bin, tmp_path_factory.mktemp("run"))
 
 
 @pytest.fixture(scope="module")
-def opensees_reference(ops, tmp_path_factory):
+def opensees_reference(ops):
+    """The OpenSees frame with the ideal substructure under NewmarkExplicit: the reference
+    response for the hybrid run's J8."""
     nodes, MN = frame.build(ops, "ideal")
-    resp, wall = frame.run(ops, nodes, MN)
+    resp, _ = frame.run(ops, nodes, MN)
     ops.wipe()
     return resp
 
 
 def test_opensees_frame_with_the_ideal_substructure_gives_the_reference_response(
-        marths_run, opensees_reference):
+        ops, marths_run, opensees_reference):
     data, _ = marths_run
+    # AlphaOS with alpha = 1 on a linear model is Newmark's average acceleration with the exact
+    # stiffness, the reference structure's own integrator: equal to rounding.
+    nodes, MN = frame.build(ops, "ideal", integrator="alpha-os")
+    alpha_os, _ = frame.run(ops, nodes, MN, integrator="alpha-os")
+    ops.wipe()
     for name in STOREYS:
-        ref = data[f"ref{name}"] if f"ref{name}" in data.dtype.names else data[f"ref.{name}"]
-        e = nrmse(opensees_reference[name], ref)
-        print(f"{name}: {e:.3f} % against marths run's reference structure")
-        assert e < 1.0, name
+        ref = data[f"ref{name}"]
+        e_os = nrmse(alpha_os[name], ref)
+        e_explicit = nrmse(opensees_reference[name], ref)
+        print(f"{name}: AlphaOS {e_os:.2e} %, NewmarkExplicit {e_explicit:.3f} % against "
+              f"marths run's reference structure")
+        assert e_os < 1e-6, name
+        # NewmarkExplicit: the rotary inertia lowers the second frequency by 0.5 %, a phase
+        # drift of about 0.9 % RMS over the record.
+        assert e_explicit < 1.5, name
 
 
-def test_opensees_drives_the_laboratory_through_marths_serve(
-        marths_bin, marths_run, opensees_reference, tmp_path):
-    _, run_metrics = marths_run
-    server = Server(marths_bin, tmp_path / "serve", "--controller", "rchp", "--once")
+def hybrid_run(marths_bin, tmp_path, *serve_args):
+    """`marths serve` (RCHP) and the OpenSees frame with a genericClient element on the whole
+    record: OpenSees's response, the server's recording and metrics, the wall time."""
+    server = Server(marths_bin, tmp_path / "serve", "--controller", "rchp", "--once", *serve_args)
     try:
         out = tmp_path / "hybrid.csv"
         start = time.perf_counter()
@@ -201,25 +217,51 @@ def test_opensees_drives_the_laboratory_through_marths_serve(
     hybrid = np.genfromtxt(out, delimiter=",", names=True)
     lab = np.genfromtxt(tmp_path / "serve" / "results.csv", delimiter=",", names=True)
     assert len(hybrid) == len(lab) == steps + 1
-    # The lab's recorded trial is OpenSees's interface motion, sample for sample.
+    # The laboratory's trial is OpenSees's interface motion, sample for sample.
     np.testing.assert_allclose(lab["clientx"], hybrid["x"] / 1000.0, atol=1e-12)
-    print(f"hybrid run: {steps * DT:.2f} s of record in {wall:.1f} s ({steps * DT / wall:.2f} x "
-          f"real time); server {m['server_time_per_sample_ms']:.4f} ms per sample, "
-          f"{1000 * wall / steps:.4f} ms per step round trip")
-    # RCHP: J1 within one sample of zero.
-    assert all(abs(m[f"J1_{i}"]) <= 1000 * DT + 1e-9 for i in (1, 2)), m
+    np.testing.assert_allclose(lab["clienttheta"], hybrid["theta"], atol=1e-12)
+    speed = steps * DT / wall
+    print(f"hybrid run: {steps * DT:.2f} s of record in {wall:.1f} s ({speed:.2f} x real time); "
+          f"server {m['server_time_per_sample_ms']:.4f} ms per sample, "
+          f"{1000 * wall / steps:.4f} ms per step in all")
+    assert speed > 0.5, f"the hybrid run took {wall:.1f} s for {steps * DT:.1f} s of record"
+    return hybrid, m
+
+
+def test_opensees_drives_the_laboratory_through_marths_serve(
+        marths_bin, marths_run, opensees_reference, tmp_path):
+    _, run_metrics = marths_run
+    hybrid, m = hybrid_run(marths_bin, tmp_path)
     # The storeys against the reference: J8 of the hybrid run against marths run's J8. Both put
     # the same laboratory (specimen, actuators, sensor noise, RCHP) behind the same partition;
     # they differ in the integrator (explicit against implicit Newmark, the rotary inertia) and
     # in m_j6 (the specimen's dynamic moment on joint 6, which the element's two DOFs do not
-    # carry): within 1.5 points.
+    # carry): within half a point.
     for name in STOREYS:
         j8 = nrmse(hybrid[name], opensees_reference[name])
-        j8_run = run_metrics[f"J8_{name}"]
-        print(f"J8 {name}: hybrid {j8:.3f} %, marths run {j8_run:.3f} %")
-        assert abs(j8 - j8_run) < 1.5, name
+        print(f"J8 {name}: hybrid {j8:.3f} %, marths run {run_metrics[f'J8_{name}']:.3f} %")
+        assert abs(j8 - run_metrics[f"J8_{name}"]) < 0.5, name
     for k in ["J1_1", "J1_2", "J2_1", "J2_2", "J3_1", "J3_2"]:
         print(f"{k}: hybrid {m[k]:.4f}, marths run {run_metrics[k]:.4f}")
+    # With sensor noise the explicit integrator answers a noisy force one sample later than the
+    # implicit one (its trial at t_k is predicted from t_k-1), which moves the flat peak of the
+    # cross-correlation: J1 within two samples, J2 within 1.5 points of marths run's.
+    for i in (1, 2):
+        assert abs(m[f"J1_{i}"]) <= 2000 * DT + 1e-9, m
+        assert abs(m[f"J2_{i}"] - run_metrics[f"J2_{i}"]) < 1.5, m
+
+
+def test_without_noise_the_hybrid_run_tracks_as_marths_run(marths_bin, tmp_path):
+    _, run_metrics = marths_run_with(marths_bin, tmp_path / "run", "--no-noise")
+    _, m = hybrid_run(marths_bin, tmp_path, "--no-noise")
+    for k in ["J1_1", "J1_2", "J2_1", "J2_2", "J3_1", "J3_2"]:
+        print(f"{k}: hybrid {m[k]:.4f}, marths run {run_metrics[k]:.4f}")
+    for i in (1, 2):
+        # RCHP: J1 within one sample of zero, as marths run's.
+        assert abs(m[f"J1_{i}"]) <= 1000 * DT + 1e-9, m
+        assert m[f"J1_{i}"] == run_metrics[f"J1_{i}"]
+        assert abs(m[f"J2_{i}"] - run_metrics[f"J2_{i}"]) < 0.05
+        assert abs(m[f"J3_{i}"] - run_metrics[f"J3_{i}"]) < 0.05
 
 
 def test_bad_input_is_logged_closed_and_the_server_keeps_serving(marths_bin, tmp_path):
@@ -273,10 +315,8 @@ def test_bad_input_is_logged_closed_and_the_server_keeps_serving(marths_bin, tmp
         assert closed(second)
         server.wait_log(r"refused: another client is being served")
         # The initial stiffness is the specimen's condensed stiffness.
-        K5 = np.array(frame.json.loads((REPO / "data/benchmark_constants.json").read_text())
-                      ["physical_frame_5dof"]["K5"])
-        G = np.array(frame.json.loads((REPO / "data/benchmark_constants.json").read_text())
-                     ["physical_frame_5dof"]["condensation_G(-inv(Koo)Kot)"])
+        f5 = json.loads((REPO / "data/benchmark_constants.json").read_text())["physical_frame_5dof"]
+        K5, G = np.array(f5["K5"]), np.array(f5["condensation_G(-inv(Koo)Kot)"])
         np.testing.assert_allclose(k[:4].reshape(2, 2), K5[:2, :2] + K5[:2, 2:] @ G, rtol=1e-12)
         first.sendall(request(99.0))
         assert closed(first)
