@@ -1,16 +1,16 @@
 //! `marths serve`: the virtual laboratory as an element server for OpenSees's `genericClient`
 //! element (docs/opensees.md): the protocol codec ([`protocol`]), the laboratory behind the
-//! element ([`lab`]), one client's session ([`session`]) and the server that takes one client at
-//! a time and writes each session's recording ([`serve`]).
+//! element ([`lab`]), one client's connection ([`connection`]) and the server that takes one client at
+//! a time and writes the recording of each ([`serve`]).
 
+pub mod connection;
 pub mod lab;
 pub mod protocol;
-pub mod session;
 
 use crate::engine::run::write_atomic;
 use anyhow::{Context, Result};
+use connection::{End, Outcome};
 use lab::{LabFmus, tracking_criteria};
-use session::{End, Outcome};
 use std::net::{Shutdown, TcpListener, TcpStream};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -19,7 +19,7 @@ use std::sync::mpsc;
 
 /// How the server runs.
 pub struct ServeOptions {
-    /// Where each session's `results.csv`, `results.units.json` and `metrics.json` go.
+    /// Where each client's `results.csv`, `results.units.json` and `metrics.json` go.
     pub out: PathBuf,
     /// Exit after the first client.
     pub once: bool,
@@ -71,9 +71,9 @@ pub fn serve(listener: TcpListener, fmus: &LabFmus, opts: &ServeOptions) -> Resu
         log(&format!("client {peer} connected"));
         let _ = stream.set_nodelay(true);
         let mut stream = QuickAck(stream);
-        let outcome = session::run(&mut stream, || fmus.instantiate());
+        let outcome = connection::run(&mut stream, || fmus.instantiate());
         // Free before the connection closes: a client that sees it closed may connect at once
-        // (it waits in the channel until this session's recording is written).
+        // (it waits in the channel until this recording is written).
         busy.store(false, Ordering::SeqCst);
         let _ = stream.0.shutdown(Shutdown::Both);
         drop(stream);
@@ -122,7 +122,7 @@ impl std::io::Write for QuickAck {
     }
 }
 
-/// Logs how a session ended and writes its recording (when it recorded any sample).
+/// Logs how a connection ended and writes its recording (when it recorded any sample).
 fn report(peer: &str, mut o: Outcome, opts: &ServeOptions) {
     let how = match &o.end {
         End::Shutdown => "shut down by the client".to_string(),

@@ -1,4 +1,4 @@
-//! One client's session: the handshake, then requests until shut-down, disconnect or a refused
+//! One client's connection: the handshake, then requests until shut-down, disconnect or a refused
 //! request; what was done is kept in the laboratory's recording whatever the end.
 
 use crate::serve::lab::{Lab, initial_stiffness};
@@ -9,7 +9,7 @@ use marths_benchmark::DT_S;
 use std::io::{Read, Write};
 use std::time::{Duration, Instant};
 
-/// How a session ended.
+/// How a connection ended.
 #[derive(Debug, Clone, PartialEq)]
 pub enum End {
     /// The client sent 99 (shut down).
@@ -20,11 +20,11 @@ pub enum End {
         /// A trial had been taken and not committed.
         mid_step: bool,
     },
-    /// The session was ended by the server: what and where.
+    /// The connection was closed by the server: what and where.
     Refused(String),
 }
 
-/// What a session did.
+/// What a connection did.
 pub struct Outcome {
     /// How it ended.
     pub end: End,
