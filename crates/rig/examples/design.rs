@@ -1,5 +1,5 @@
 //! Designs RCHP for a rig file and prints the design's numbers:
-//! `cargo run --release -p marths-rig --example design -- data/rigs/three.toml`.
+//! `cargo run --release -p marths-rig --example design -- data/rigs/three.toml [design.json]`.
 
 use std::path::PathBuf;
 
@@ -35,6 +35,13 @@ fn main() {
             Some(k) => format!("by the default rule, crossover {k:.3} x the actuators' bandwidths"),
         }
     );
+    if let Some(out) = std::env::args_os().nth(2) {
+        let json = serde_json::to_string_pretty(&d.to_json(&rig)).expect("JSON");
+        if let Err(e) = std::fs::write(&out, json) {
+            eprintln!("error: {}: {e}", PathBuf::from(out).display());
+            std::process::exit(1);
+        }
+    }
     println!("gamma_min {:.6}, gamma {:.6}", d.gamma_min, d.gamma);
     println!("closed-loop abscissa {:.3} 1/s", d.closed_loop_abscissa);
     for i in 0..rig.actuators {

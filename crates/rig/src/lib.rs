@@ -105,6 +105,60 @@ pub struct RigDesign {
     pub closed_loop_abscissa: f64,
 }
 
+/// Frequencies (rad/s) at which [`RigDesign::to_json`] gives the controller's response.
+pub const RESPONSE_FREQUENCIES: [f64; 4] = [1.0, 10.0, 100.0, 1000.0];
+
+impl RigDesign {
+    /// The design as JSON: the rig's choices (weights, gamma_factor, extrapolation), gamma_min,
+    /// gamma, delays, horizons, settling, interaction, and the continuous controller
+    /// K = -(W1 Ks W2) at [`RESPONSE_FREQUENCIES`] (real and imaginary parts, n x n), so that an
+    /// independent computation can check it.
+    pub fn to_json(&self, rig: &Rig) -> serde_json::Value {
+        let k = &self.design.loop_shaping.controller;
+        let response: Vec<serde_json::Value> = RESPONSE_FREQUENCIES
+            .iter()
+            .map(|&w| {
+                let h = k.freqresp(w);
+                let part = |f: fn(&C64) -> f64| -> Vec<Vec<f64>> {
+                    (0..h.nrows())
+                        .map(|i| (0..h.ncols()).map(|j| f(&h[(i, j)])).collect())
+                        .collect()
+                };
+                serde_json::json!({"w_rad_s": w, "re": part(|c| c.re), "im": part(|c| c.im)})
+            })
+            .collect();
+        serde_json::json!({
+            "rig": rig.name,
+            "file": rig.file.display().to_string(),
+            "actuators": rig.actuators,
+            "units": {"command": rig.units.command, "displacement": rig.units.displacement},
+            "sample_time_s": rig.sample_time,
+            "target_sample_time_s": rig.target_sample_time,
+            "command_limit": rig.command_limit,
+            "plant_states": rig.plant.nstates(),
+            "notes": rig.notes,
+            "weights": {
+                "w1": rig.spec.weights.w1,
+                "w2": rig.spec.weights.w2,
+                "from": if rig.crossover_multiple.is_some() { "default rule" } else { "file" },
+                "crossover_multiple": rig.crossover_multiple,
+            },
+            "gamma_factor": rig.spec.gamma_factor,
+            "gamma_min": self.gamma_min,
+            "gamma": self.gamma,
+            "pe_order": rig.spec.pe_order,
+            "pe_window": rig.spec.pe_window,
+            "delay_s": self.delay,
+            "eta": self.eta,
+            "pe_coefficients": self.design.pe_coefficients,
+            "settling_s": self.settling,
+            "interaction": self.interaction,
+            "closed_loop_abscissa": self.closed_loop_abscissa,
+            "controller_response": response,
+        })
+    }
+}
+
 impl Rig {
     /// Reads, parses and validates `path`.
     pub fn from_file(path: &Path) -> Result<Self, RigError> {
