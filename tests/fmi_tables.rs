@@ -1,6 +1,7 @@
 //! Each of the three models' code agrees with its FMI variable table (start values read back,
-//! every variable reachable through the getters it declares), as the export layer's self test
-//! checks it.
+//! every variable reachable through the getters it declares, a value other than the start value
+//! of every parameter and input kept through a serialized FMU state), as the export layer's self
+//! test checks it.
 
 use marths_controller_model::fmu::ControllerFmu;
 use marths_fmi2::{Context, Model, self_test};

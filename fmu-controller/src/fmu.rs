@@ -40,77 +40,6 @@ const W2_NAMES: [(&str, &str); 4] = [
     ("w2_2_d1", "W2_2: d1"),
 ];
 
-/// A Real parameter of [`ControllerParams`]: its variable, reader and writer (the writer may
-/// reject the value).
-type ParamAccess = (
-    Variable,
-    fn(&ControllerParams) -> f64,
-    fn(&mut ControllerParams, f64) -> Result<(), String>,
-);
-
-fn lqg_parameters(d: &ControllerParams) -> [ParamAccess; 6] {
-    let l = &d.lqg;
-    let weight = |name, value: f64, description| {
-        Variable::parameter(name, Type::real(value).min(0.0)).description(description)
-    };
-    [
-        (
-            weight(
-                "lqg_q_integral",
-                l.q_integral,
-                "LQG weight on the integrated tracking error (per mm2 s2)",
-            ),
-            |p| p.lqg.q_integral,
-            |p, v| store(&mut p.lqg.q_integral, v),
-        ),
-        (
-            weight(
-                "lqg_q_output",
-                l.q_output,
-                "LQG weight on the measured displacement (per mm2)",
-            ),
-            |p| p.lqg.q_output,
-            |p, v| store(&mut p.lqg.q_output, v),
-        ),
-        (
-            weight(
-                "lqg_r_input",
-                l.r_input,
-                "LQG weight on the command (per mm2)",
-            ),
-            |p| p.lqg.r_input,
-            |p, v| store(&mut p.lqg.r_input, v),
-        ),
-        (
-            Variable::parameter(
-                "lqg_w_process",
-                Type::real(l.w_process).min(0.0).unit("mm2"),
-            )
-            .description("LQG Kalman filter: process-noise variance on the command per sample"),
-            |p| p.lqg.w_process,
-            |p, v| store(&mut p.lqg.w_process, v),
-        ),
-        (
-            Variable::parameter(
-                "lqg_v_measurement",
-                Type::real(l.v_measurement).min(0.0).unit("mm2"),
-            )
-            .description("LQG Kalman filter: measurement-noise variance"),
-            |p| p.lqg.v_measurement,
-            |p, v| store(&mut p.lqg.v_measurement, v),
-        ),
-        (
-            Variable::parameter(
-                "lqg_feedforward",
-                Type::real(l.feedforward).min(0.0).max(1.0),
-            )
-            .description("LQG: fraction (0..1) of the static reference feedforward"),
-            |p| p.lqg.feedforward,
-            |p, v| store(&mut p.lqg.feedforward, v),
-        ),
-    ]
-}
-
 /// The model's page of `documentation/index.html` (what it models, how to connect it).
 const ABOUT: &str = include_str!("../doc/about.html");
 
@@ -217,13 +146,51 @@ static TABLE: LazyLock<Table<ControllerFmu, ControllerOutputs>> = LazyLock::new(
         |m| m.params.target_sample_time_s,
         |m, v| store(&mut m.params.target_sample_time_s, v),
     );
-    for (variable, get, set) in lqg_parameters(&d) {
-        t.real(
-            variable,
-            move |m| get(&m.params),
-            move |m, v| set(&mut m.params, v),
-        );
-    }
+    t.real(
+        Variable::parameter("lqg_q_integral", Type::real(d.lqg.q_integral).min(0.0))
+            .description("LQG weight on the integrated tracking error (per mm2 s2)"),
+        |m| m.params.lqg.q_integral,
+        |m, v| store(&mut m.params.lqg.q_integral, v),
+    )
+    .real(
+        Variable::parameter("lqg_q_output", Type::real(d.lqg.q_output).min(0.0))
+            .description("LQG weight on the measured displacement (per mm2)"),
+        |m| m.params.lqg.q_output,
+        |m, v| store(&mut m.params.lqg.q_output, v),
+    )
+    .real(
+        Variable::parameter("lqg_r_input", Type::real(d.lqg.r_input).min(0.0))
+            .description("LQG weight on the command (per mm2)"),
+        |m| m.params.lqg.r_input,
+        |m, v| store(&mut m.params.lqg.r_input, v),
+    )
+    .real(
+        Variable::parameter(
+            "lqg_w_process",
+            Type::real(d.lqg.w_process).min(0.0).unit("mm2"),
+        )
+        .description("LQG Kalman filter: process-noise variance on the command per sample"),
+        |m| m.params.lqg.w_process,
+        |m, v| store(&mut m.params.lqg.w_process, v),
+    )
+    .real(
+        Variable::parameter(
+            "lqg_v_measurement",
+            Type::real(d.lqg.v_measurement).min(0.0).unit("mm2"),
+        )
+        .description("LQG Kalman filter: measurement-noise variance"),
+        |m| m.params.lqg.v_measurement,
+        |m, v| store(&mut m.params.lqg.v_measurement, v),
+    )
+    .real(
+        Variable::parameter(
+            "lqg_feedforward",
+            Type::real(d.lqg.feedforward).min(0.0).max(1.0),
+        )
+        .description("LQG: fraction (0..1) of the static reference feedforward"),
+        |m| m.params.lqg.feedforward,
+        |m, v| store(&mut m.params.lqg.feedforward, v),
+    );
     for (i, (name, desc)) in PLANT_PARAMETER_NAMES.into_iter().enumerate() {
         let ty = Type::real(d.plant.get(i).expect("index"));
         let ty = PlantParameters::unit(i).map_or(ty, |u| ty.unit(u));
@@ -296,40 +263,31 @@ static TABLE: LazyLock<Table<ControllerFmu, ControllerOutputs>> = LazyLock::new(
             move |m| Ok(m.evaluate()?.reference[i]),
         );
     }
-    type Summary = fn(&crate::controller::DesignSummary) -> f64;
-    let calculated: [(&str, Option<&str>, &str, Summary); 6] = [
-        (
-            "gamma_min",
-            None,
-            "sqrt(1 + rho(XZ)) of the shaped plant (0 for modes 0 and 3)",
-            |s| s.gamma_min,
-        ),
-        ("gamma", None, "gamma of the central controller", |s| {
-            s.gamma
-        }),
-        (
-            "tau_1",
-            Some("s"),
-            "extrapolation horizon of actuator 1",
-            |s| s.tau_s[0],
-        ),
-        (
-            "tau_2",
-            Some("s"),
-            "extrapolation horizon of actuator 2",
-            |s| s.tau_s[1],
-        ),
-        ("eta_1", None, "tau_1 / target_sample_time", |s| s.eta[0]),
-        ("eta_2", None, "tau_2 / target_sample_time", |s| s.eta[1]),
-    ];
-    for (name, unit, desc, pick) in calculated {
-        let ty = unit.map_or(Type::REAL, |u| Type::REAL.unit(u));
-        t.real_computed(
-            Variable::calculated_parameter(name, ty).description(desc),
-            move |m| Ok(pick(m.designed()?.summary())),
-        );
-    }
-    t.integer(
+    t.real_computed(
+        Variable::calculated_parameter("gamma_min", Type::REAL).description("sqrt(1 + rho(XZ)) of the shaped plant (0 for modes 0 and 3)"),
+        |m| Ok(m.designed()?.summary().gamma_min),
+    )
+    .real_computed(
+        Variable::calculated_parameter("gamma", Type::REAL).description("gamma of the central controller"),
+        |m| Ok(m.designed()?.summary().gamma),
+    )
+    .real_computed(
+        Variable::calculated_parameter("tau_1", Type::REAL.unit("s")).description("extrapolation horizon of actuator 1"),
+        |m| Ok(m.designed()?.summary().tau_s[0]),
+    )
+    .real_computed(
+        Variable::calculated_parameter("tau_2", Type::REAL.unit("s")).description("extrapolation horizon of actuator 2"),
+        |m| Ok(m.designed()?.summary().tau_s[1]),
+    )
+    .real_computed(
+        Variable::calculated_parameter("eta_1", Type::REAL).description("tau_1 / target_sample_time"),
+        |m| Ok(m.designed()?.summary().eta[0]),
+    )
+    .real_computed(
+        Variable::calculated_parameter("eta_2", Type::REAL).description("tau_2 / target_sample_time"),
+        |m| Ok(m.designed()?.summary().eta[1]),
+    )
+    .integer(
         Variable::parameter(
             "pe_window",
             Type::integer_in(
@@ -365,86 +323,6 @@ impl ControllerFmu {
             self.controller = Some(Controller::design(&self.params)?);
         }
         Ok(self.controller.as_mut().expect("just designed"))
-    }
-
-    fn write_params(&self, w: &mut StateWriter) {
-        let p = &self.params;
-        w.write_i32(p.mode as i32);
-        w.write_f64s(&p.weights.w1.iter().flatten().copied().collect::<Vec<_>>());
-        w.write_f64s(&p.weights.w2.iter().flatten().copied().collect::<Vec<_>>());
-        w.write_f64(p.gamma_factor);
-        w.write_u64(p.pe_order as u64);
-        w.write_u64(p.pe_window as u64);
-        w.write_f64s(&p.pe_delay_s);
-        w.write_f64(p.delay_band_rad_s);
-        w.write_f64(p.sample_time_s);
-        w.write_f64(p.target_sample_time_s);
-        let l = &p.lqg;
-        w.write_f64s(&[
-            l.q_integral,
-            l.q_output,
-            l.r_input,
-            l.w_process,
-            l.v_measurement,
-            l.feedforward,
-        ]);
-        w.write_f64s(
-            &(0..PLANT_PARAMETER_NAMES.len())
-                .map(|i| p.plant.get(i).expect("index"))
-                .collect::<Vec<_>>(),
-        );
-    }
-
-    fn read_params(r: &mut StateReader<'_>) -> Result<ControllerParams, String> {
-        let mode = Mode::from_i32(r.read_i32()?).ok_or("controller state: unknown mode")?;
-        let fixed = |v: Vec<f64>, n: usize, what: &str| {
-            if v.len() == n {
-                Ok(v)
-            } else {
-                Err(format!(
-                    "controller state: {what} has {} numbers, expected {n}",
-                    v.len()
-                ))
-            }
-        };
-        let w1 = fixed(r.read_f64s()?, 6, "W1")?;
-        let w2 = fixed(r.read_f64s()?, 4, "W2")?;
-        let gamma_factor = r.read_f64()?;
-        let pe_order = r.read_u64()? as usize;
-        let pe_window = r.read_u64()? as usize;
-        let pe = fixed(r.read_f64s()?, 2, "pe_delay")?;
-        let delay_band_rad_s = r.read_f64()?;
-        let sample_time_s = r.read_f64()?;
-        let target_sample_time_s = r.read_f64()?;
-        let l = fixed(r.read_f64s()?, 6, "LQG weights")?;
-        let pl = fixed(r.read_f64s()?, PLANT_PARAMETER_NAMES.len(), "plant")?;
-        let mut plant = PlantParameters::benchmark();
-        for (i, v) in pl.iter().enumerate() {
-            plant.set(i, *v);
-        }
-        Ok(ControllerParams {
-            mode,
-            weights: marths_control::rchp::Weights {
-                w1: vec![[w1[0], w1[1], w1[2]], [w1[3], w1[4], w1[5]]],
-                w2: vec![[w2[0], w2[1]], [w2[2], w2[3]]],
-            },
-            gamma_factor,
-            pe_order,
-            pe_window,
-            pe_delay_s: [pe[0], pe[1]],
-            delay_band_rad_s,
-            sample_time_s,
-            target_sample_time_s,
-            lqg: marths_control::lqg::LqgWeights {
-                q_integral: l[0],
-                q_output: l[1],
-                r_input: l[2],
-                w_process: l[3],
-                v_measurement: l[4],
-                feedforward: l[5],
-            },
-            plant,
-        })
     }
 }
 
@@ -505,13 +383,7 @@ impl Model for ControllerFmu {
     }
 
     fn serialize(&self, w: &mut StateWriter) {
-        self.write_params(w);
-        w.write_f64s(&[
-            self.inputs.x_target[0],
-            self.inputs.x_target[1],
-            self.inputs.x_meas[0],
-            self.inputs.x_meas[1],
-        ]);
+        // The parameters and inputs are the table's: the layer saves them.
         w.write_bool(self.target_set[0]);
         w.write_bool(self.target_set[1]);
         w.write_bool(self.controller.is_some());
@@ -521,29 +393,19 @@ impl Model for ControllerFmu {
     }
 
     fn deserialize(&mut self, r: &mut StateReader<'_>) -> Result<(), String> {
-        let params = Self::read_params(r)?;
-        let inp = r.read_f64s()?;
-        if inp.len() != 4 {
-            return Err("controller state: inputs of wrong length".into());
-        }
         let target_set = [r.read_bool()?, r.read_bool()?];
         let designed = r.read_bool()?;
         self.controller = if designed {
             let state = r.read_f64s()?;
             // Reuse the live design when the parameters are the same (no re-synthesis).
-            let mut c = match &self.controller {
-                Some(c) if *c.params() == params => c.clone(),
-                _ => Controller::design(&params)?,
+            let mut c = match self.controller.take() {
+                Some(c) if *c.params() == self.params => c,
+                _ => Controller::design(&self.params)?,
             };
             c.restore_state(&state)?;
             Some(c)
         } else {
             None
-        };
-        self.params = params;
-        self.inputs = ControllerInputs {
-            x_target: [inp[0], inp[1]],
-            x_meas: [inp[2], inp[3]],
         };
         self.target_set = target_set;
         Ok(())

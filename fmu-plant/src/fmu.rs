@@ -8,7 +8,6 @@
 //! the coupler's kinematic range) are errors, never values.
 
 use crate::laboratory::{Estimator, LabInputs, LabOutputs, LabParams, Laboratory};
-use crate::uncertainty::UncertaintyCoefficients;
 use marths_benchmark::plant_parameters::{PLANT_PARAMETER_NAMES, PlantParameters};
 use marths_benchmark::{DEFAULT_STOP_TIME_S, DT_S};
 use marths_fmi2::{
@@ -135,46 +134,46 @@ static TABLE: LazyLock<Table<PlantFmu, LabOutputs>> = LazyLock::new(|| {
             )
         },
     );
-    type Coefficient = fn(&mut UncertaintyCoefficients) -> &mut f64;
-    let coefficients: [(&str, &str, Coefficient); 4] = [
-        (
-            "unc_h1_zeros",
-            "relative standard deviation of the H11/H21 zeros",
-            |u| &mut u.h1_zeros,
-        ),
-        (
-            "unc_h1_poles",
-            "relative standard deviation of the H11/H21 real poles",
-            |u| &mut u.h1_poles,
-        ),
-        (
-            "unc_h2",
+    t.real(
+        Variable::parameter("unc_h1_zeros", Type::real(d.uncertainty.h1_zeros).min(0.0))
+            .description("relative standard deviation of the H11/H21 zeros"),
+        |m| m.params.uncertainty.h1_zeros,
+        |m, v| {
+            store(
+                &mut m.params.uncertainty.h1_zeros,
+                relative_sd("unc_h1_zeros", v)?,
+            )
+        },
+    )
+    .real(
+        Variable::parameter("unc_h1_poles", Type::real(d.uncertainty.h1_poles).min(0.0))
+            .description("relative standard deviation of the H11/H21 real poles"),
+        |m| m.params.uncertainty.h1_poles,
+        |m, v| {
+            store(
+                &mut m.params.uncertainty.h1_poles,
+                relative_sd("unc_h1_poles", v)?,
+            )
+        },
+    )
+    .real(
+        Variable::parameter("unc_h2", Type::real(d.uncertainty.h2).min(0.0)).description(
             "relative standard deviation of the H12 and H22 zeros and the H12/H22 real poles",
-            |u| &mut u.h2,
         ),
-        (
-            "unc_frame",
-            "relative standard deviation of the frame pole pair",
-            |u| &mut u.frame,
-        ),
-    ];
-    for (name, desc, field) in coefficients {
-        // The coefficients are plain numbers: a copy reads one through the same accessor.
-        let read = move |u: &UncertaintyCoefficients| *field(&mut u.clone());
-        t.real(
-            Variable::parameter(name, Type::real(read(&d.uncertainty)).min(0.0)).description(desc),
-            move |m| read(&m.params.uncertainty),
-            move |m, v| {
-                if v >= 0.5 {
-                    let v = marths_fmi2::readable(v);
-                    return Err(format!(
-                        "{name} = {v}: a relative standard deviation must be < 0.5"
-                    ));
-                }
-                store(field(&mut m.params.uncertainty), v)
-            },
-        );
-    }
+        |m| m.params.uncertainty.h2,
+        |m, v| store(&mut m.params.uncertainty.h2, relative_sd("unc_h2", v)?),
+    )
+    .real(
+        Variable::parameter("unc_frame", Type::real(d.uncertainty.frame).min(0.0))
+            .description("relative standard deviation of the frame pole pair"),
+        |m| m.params.uncertainty.frame,
+        |m, v| {
+            store(
+                &mut m.params.uncertainty.frame,
+                relative_sd("unc_frame", v)?,
+            )
+        },
+    );
     for (i, (name, desc)) in PLANT_PARAMETER_NAMES.into_iter().enumerate() {
         let ty = Type::real(d.nominal.get(i).expect("index"));
         t.real(
@@ -212,60 +211,43 @@ static TABLE: LazyLock<Table<PlantFmu, LabOutputs>> = LazyLock::new(|| {
             move |m, v| store(&mut m.inputs.u[i], v),
         );
     }
-    type Pick = fn(&LabOutputs) -> f64;
-    let outputs: [(&str, &str, &str, Pick); 9] = [
-        ("x_meas_1", "mm", "measured actuator 1 displacement", |o| {
-            o.x_meas[0]
-        }),
-        ("x_meas_2", "mm", "measured actuator 2 displacement", |o| {
-            o.x_meas[1]
-        }),
-        (
-            "x_act_est_1",
-            "mm",
-            "estimated actuator 1 displacement",
-            |o| o.x_act_est[0],
-        ),
-        (
-            "x_act_est_2",
-            "mm",
-            "estimated actuator 2 displacement",
-            |o| o.x_act_est[1],
-        ),
-        (
-            "x_est",
-            "mm",
-            "interface displacement reconstructed from the estimate",
-            |o| o.x_est_mm,
-        ),
-        (
-            "theta_est",
-            "rad",
-            "interface rotation reconstructed from the estimate",
-            |o| o.theta_est_rad,
-        ),
-        (
-            "f_x",
-            "N",
-            "specimen restoring force on equation 27 (NS sign convention)",
-            |o| o.force.f_x,
-        ),
-        ("m_j7", "N.m", "specimen moment on equation 21", |o| {
-            o.force.m_j7
-        }),
-        ("m_j6", "N.m", "specimen moment on equation 29", |o| {
-            o.force.m_j6
-        }),
-    ];
-    for (name, unit, desc, pick) in outputs {
-        t.output(
-            Variable::output(name, Type::REAL.unit(unit))
-                .depends_on(&[])
-                .description(desc),
-            pick,
-        );
-    }
     t.output(
+        Variable::output("x_meas_1", Type::REAL.unit("mm")).depends_on(&[]).description("measured actuator 1 displacement"),
+        |o| o.x_meas[0],
+    )
+    .output(
+        Variable::output("x_meas_2", Type::REAL.unit("mm")).depends_on(&[]).description("measured actuator 2 displacement"),
+        |o| o.x_meas[1],
+    )
+    .output(
+        Variable::output("x_act_est_1", Type::REAL.unit("mm")).depends_on(&[]).description("estimated actuator 1 displacement"),
+        |o| o.x_act_est[0],
+    )
+    .output(
+        Variable::output("x_act_est_2", Type::REAL.unit("mm")).depends_on(&[]).description("estimated actuator 2 displacement"),
+        |o| o.x_act_est[1],
+    )
+    .output(
+        Variable::output("x_est", Type::REAL.unit("mm")).depends_on(&[]).description("interface displacement reconstructed from the estimate"),
+        |o| o.x_est_mm,
+    )
+    .output(
+        Variable::output("theta_est", Type::REAL.unit("rad")).depends_on(&[]).description("interface rotation reconstructed from the estimate"),
+        |o| o.theta_est_rad,
+    )
+    .output(
+        Variable::output("f_x", Type::REAL.unit("N")).depends_on(&[]).description("specimen restoring force on equation 27 (NS sign convention)"),
+        |o| o.force.f_x,
+    )
+    .output(
+        Variable::output("m_j7", Type::REAL.unit("N.m")).depends_on(&[]).description("specimen moment on equation 21"),
+        |o| o.force.m_j7,
+    )
+    .output(
+        Variable::output("m_j6", Type::REAL.unit("N.m")).depends_on(&[]).description("specimen moment on equation 29"),
+        |o| o.force.m_j6,
+    )
+    .output(
         Variable::output("v_1", Type::REAL.unit("V"))
             .depends_on(&["u_1"])
             .description("command voltage of actuator 1 (limit +-3.8 V)"),
@@ -286,6 +268,18 @@ static TABLE: LazyLock<Table<PlantFmu, LabOutputs>> = LazyLock::new(|| {
     );
     t
 });
+
+/// `value` if it is < 0.5 (the table has it >= 0), else a message naming the coefficient.
+fn relative_sd(name: &str, value: f64) -> Result<f64, String> {
+    if value < 0.5 {
+        Ok(value)
+    } else {
+        let v = marths_fmi2::readable(value);
+        Err(format!(
+            "{name} = {v}: a relative standard deviation must be < 0.5"
+        ))
+    }
+}
 
 /// `value` if it is > 0, else a message naming the parameter.
 fn positive(name: &str, value: f64) -> Result<f64, String> {
@@ -411,31 +405,7 @@ impl Model for PlantFmu {
     }
 
     fn serialize(&self, w: &mut StateWriter) {
-        let p = &self.params;
-        w.write_bool(p.uncertain);
-        w.write_u64(p.plant_seed);
-        w.write_bool(p.noise);
-        w.write_u64(p.noise_seed);
-        w.write_bool(p.saturate_command);
-        w.write_f64s(&[
-            p.noise_std_mm,
-            p.noise_sample_time_s,
-            p.estimator_q,
-            p.force_sample_time_s,
-        ]);
-        w.write_i32(p.estimator as i32);
-        w.write_f64s(&[
-            p.uncertainty.h1_zeros,
-            p.uncertainty.h1_poles,
-            p.uncertainty.h2,
-            p.uncertainty.frame,
-        ]);
-        w.write_f64s(
-            &(0..PLANT_PARAMETER_NAMES.len())
-                .map(|i| p.nominal.get(i).expect("index"))
-                .collect::<Vec<_>>(),
-        );
-        w.write_f64s(&self.inputs.u);
+        // The parameters and inputs are the table's: the layer saves them.
         w.write_f64(self.t0);
         w.write_bool(self.lab.is_some());
         if let Some(lab) = &self.lab {
@@ -444,56 +414,18 @@ impl Model for PlantFmu {
     }
 
     fn deserialize(&mut self, r: &mut StateReader<'_>) -> Result<(), String> {
-        let mut p = LabParams {
-            uncertain: r.read_bool()?,
-            plant_seed: r.read_u64()?,
-            noise: r.read_bool()?,
-            noise_seed: r.read_u64()?,
-            saturate_command: r.read_bool()?,
-            ..LabParams::default()
-        };
-        let f = r.read_f64s()?;
-        let e = r.read_i32()?;
-        let unc = r.read_f64s()?;
-        let nominal = r.read_f64s()?;
-        let u = r.read_f64s()?;
-        if f.len() != 4
-            || unc.len() != 4
-            || nominal.len() != PLANT_PARAMETER_NAMES.len()
-            || u.len() != 2
-        {
-            return Err("plant state: a parameter block has the wrong length".into());
-        }
-        p.noise_std_mm = f[0];
-        p.noise_sample_time_s = f[1];
-        p.estimator_q = f[2];
-        p.force_sample_time_s = f[3];
-        p.estimator = if e == 1 {
-            Estimator::Kalman
-        } else {
-            Estimator::Raw
-        };
-        p.uncertainty.h1_zeros = unc[0];
-        p.uncertainty.h1_poles = unc[1];
-        p.uncertainty.h2 = unc[2];
-        p.uncertainty.frame = unc[3];
-        for (i, v) in nominal.iter().enumerate() {
-            p.nominal.set(i, *v);
-        }
         let t0 = r.read_f64()?;
         self.lab = if r.read_bool()? {
             let state = r.read_f64s()?;
-            let mut lab = match &self.lab {
-                Some(l) if *l.params() == p => l.clone(),
-                _ => Laboratory::new(&p)?,
+            let mut lab = match self.lab.take() {
+                Some(l) if *l.params() == self.params => l,
+                _ => Laboratory::new(&self.params)?,
             };
             lab.restore_state(&state)?;
             Some(lab)
         } else {
             None
         };
-        self.params = p;
-        self.inputs = LabInputs { u: [u[0], u[1]] };
         self.t0 = t0;
         Ok(())
     }

@@ -12,6 +12,7 @@ use crate::uncertainty::{NoiseSource, UncertaintyCoefficients, sample_plant};
 use marths_benchmark::plant_parameters::PlantParameters;
 use marths_benchmark::{COMMAND_VOLTAGE, Coupler, InterfaceForce, SensorNoise, Specimen};
 use marths_control::discretize::{Method, c2d};
+use marths_control::kernels::gemv_columns;
 use marths_control::lqg::kalman;
 use marths_control::{Mat, StateSpace};
 use nalgebra::DVector;
@@ -556,7 +557,7 @@ impl Laboratory {
 
 /// `y = Ad x + Bd u` (the plant's step and the Kalman estimator's prediction). For the
 /// benchmark's plant (8 states, 2 commands) in fixed-size arrays that the compiler unrolls
-/// ([`gemv_fixed`]), otherwise with nalgebra; the same bits either way.
+/// ([`gemv_columns`]), otherwise with nalgebra; the same bits either way.
 fn advance(y: &mut DVector<f64>, ad: &Mat, bd: &Mat, x: &DVector<f64>, u: &DVector<f64>) {
     if let (Ok(x8), Ok(u2), (8, 8), (8, 2)) = (
         <&[f64; 8]>::try_from(x.as_slice()),
@@ -565,20 +566,12 @@ fn advance(y: &mut DVector<f64>, ad: &Mat, bd: &Mat, x: &DVector<f64>, u: &DVect
         bd.shape(),
     ) && y.len() == 8
     {
-        let ax = gemv_fixed::<8, 8>(ad.as_slice(), x8, None);
+        let ax = gemv_columns::<8, 8>(ad.as_slice(), x8, None);
         y.as_mut_slice()
-            .copy_from_slice(&gemv_fixed::<8, 2>(bd.as_slice(), u2, Some(ax)));
+            .copy_from_slice(&gemv_columns::<8, 2>(bd.as_slice(), u2, Some(ax)));
     } else {
         y.gemv(1.0, ad, x, 0.0);
         y.gemv(1.0, bd, u, 1.0);
-    }
-}
-
-/// `y += c xj`, element by element (IEEE addition commutes, so this is nalgebra's
-/// `c xj + 1 y`).
-fn add_column<const R: usize>(y: &mut [f64; R], c: &[f64; R], xj: f64) {
-    for (yi, ci) in y.iter_mut().zip(c) {
-        *yi += ci * xj;
     }
 }
 
@@ -588,34 +581,10 @@ fn output(y: &mut DVector<f64>, c: &Mat, x: &DVector<f64>) {
         && y.len() == 2
     {
         y.as_mut_slice()
-            .copy_from_slice(&gemv_fixed::<2, 8>(c.as_slice(), x8, None));
+            .copy_from_slice(&gemv_columns::<2, 8>(c.as_slice(), x8, None));
     } else {
         y.gemv(1.0, c, x, 0.0);
     }
-}
-
-/// `a x + y0` (`a x` without `y0`) for a column-major `R x C` matrix `a`, in the order of
-/// nalgebra's `gemv` with factor 1 (and `beta` 1 with `y0`, 0 without): the first column's
-/// products, then each further column's added to the running sum. No fused multiply-add, so the
-/// bits are nalgebra's.
-fn gemv_fixed<const R: usize, const C: usize>(
-    a: &[f64],
-    x: &[f64; C],
-    y0: Option<[f64; R]>,
-) -> [f64; R] {
-    assert_eq!(a.len(), R * C);
-    let column = |j: usize| -> &[f64; R] { a[R * j..R * (j + 1)].try_into().expect("R rows") };
-    let mut y = match y0 {
-        None => std::array::from_fn(|i| column(0)[i] * x[0]),
-        Some(mut y) => {
-            add_column(&mut y, column(0), x[0]);
-            y
-        }
-    };
-    for (j, &xj) in x.iter().enumerate().skip(1) {
-        add_column(&mut y, column(j), xj);
-    }
-    y
 }
 
 #[cfg(test)]

@@ -68,78 +68,78 @@ static TABLE: LazyLock<Table<StructureFmu, Outputs>> = LazyLock::new(|| {
         |m| m.ag_input,
         |m, v| m.set_input(|m| m.ag_input = v),
     );
-    type Force = fn(&mut InterfaceForce) -> &mut f64;
-    let forces: [(&str, &str, &str, Force); 3] = [
-        (
-            "f_x",
-            "N",
-            "specimen restoring force on equation 27 (NS sign convention)",
-            |f| &mut f.f_x,
-        ),
-        (
-            "m_j7",
-            "N.m",
-            "specimen moment on equation 21 (joint 7 rotation)",
-            |f| &mut f.m_j7,
-        ),
-        (
-            "m_j6",
-            "N.m",
-            "specimen moment on equation 29 (joint 6 rotation)",
-            |f| &mut f.m_j6,
-        ),
-    ];
-    for (name, unit, desc, field) in forces {
-        t.real(
-            Variable::input(name, Type::real(0.0).unit(unit)).description(desc),
-            move |m| *field(&mut m.force.clone()),
-            move |m, v| m.set_input(|m| *field(&mut m.force) = v),
-        );
-    }
-    type Pick = fn(&Outputs) -> f64;
-    let outputs: [(&str, &str, &str, Pick); 9] = [
-        (
-            "x_target_1",
-            "mm",
-            "actuator 1 target (coupler kinematics)",
-            |o| o.x_target_mm[0],
-        ),
-        (
-            "x_target_2",
-            "mm",
-            "actuator 2 target (coupler kinematics)",
-            |o| o.x_target_mm[1],
-        ),
-        (
-            "x",
-            "mm",
-            "interface (joint 7) horizontal displacement, 1000 U27",
-            |o| o.x_mm,
-        ),
-        ("theta", "rad", "interface rotation, -U21", |o| o.theta_rad),
-        ("x2", "m", "storey 2 horizontal displacement, U26", |o| {
-            o.x2_m
-        }),
-        ("theta2", "rad", "joint 12 rotation, U22", |o| o.theta2_rad),
-        ("x3", "m", "storey 3 horizontal displacement, U13", |o| {
-            o.x3_m
-        }),
-        ("theta3", "rad", "joint 16 rotation, U3", |o| o.theta3_rad),
-        (
-            "ag_applied",
-            "m/s2",
-            "ground acceleration applied at this point",
-            |o| o.ag_applied_mps2,
-        ),
-    ];
-    for (name, unit, desc, pick) in outputs {
-        t.output(
-            Variable::output(name, Type::REAL.unit(unit))
-                .depends_on(INPUTS)
-                .description(desc),
-            pick,
-        );
-    }
+    t.real(
+        Variable::input("f_x", Type::real(0.0).unit("N"))
+            .description("specimen restoring force on equation 27 (NS sign convention)"),
+        |m| m.force.f_x,
+        |m, v| m.set_input(|m| m.force.f_x = v),
+    )
+    .real(
+        Variable::input("m_j7", Type::real(0.0).unit("N.m"))
+            .description("specimen moment on equation 21 (joint 7 rotation)"),
+        |m| m.force.m_j7,
+        |m, v| m.set_input(|m| m.force.m_j7 = v),
+    )
+    .real(
+        Variable::input("m_j6", Type::real(0.0).unit("N.m"))
+            .description("specimen moment on equation 29 (joint 6 rotation)"),
+        |m| m.force.m_j6,
+        |m, v| m.set_input(|m| m.force.m_j6 = v),
+    );
+    t.output(
+        Variable::output("x_target_1", Type::REAL.unit("mm"))
+            .depends_on(INPUTS)
+            .description("actuator 1 target (coupler kinematics)"),
+        |o| o.x_target_mm[0],
+    )
+    .output(
+        Variable::output("x_target_2", Type::REAL.unit("mm"))
+            .depends_on(INPUTS)
+            .description("actuator 2 target (coupler kinematics)"),
+        |o| o.x_target_mm[1],
+    )
+    .output(
+        Variable::output("x", Type::REAL.unit("mm"))
+            .depends_on(INPUTS)
+            .description("interface (joint 7) horizontal displacement, 1000 U27"),
+        |o| o.x_mm,
+    )
+    .output(
+        Variable::output("theta", Type::REAL.unit("rad"))
+            .depends_on(INPUTS)
+            .description("interface rotation, -U21"),
+        |o| o.theta_rad,
+    )
+    .output(
+        Variable::output("x2", Type::REAL.unit("m"))
+            .depends_on(INPUTS)
+            .description("storey 2 horizontal displacement, U26"),
+        |o| o.x2_m,
+    )
+    .output(
+        Variable::output("theta2", Type::REAL.unit("rad"))
+            .depends_on(INPUTS)
+            .description("joint 12 rotation, U22"),
+        |o| o.theta2_rad,
+    )
+    .output(
+        Variable::output("x3", Type::REAL.unit("m"))
+            .depends_on(INPUTS)
+            .description("storey 3 horizontal displacement, U13"),
+        |o| o.x3_m,
+    )
+    .output(
+        Variable::output("theta3", Type::REAL.unit("rad"))
+            .depends_on(INPUTS)
+            .description("joint 16 rotation, U3"),
+        |o| o.theta3_rad,
+    )
+    .output(
+        Variable::output("ag_applied", Type::REAL.unit("m/s2"))
+            .depends_on(INPUTS)
+            .description("ground acceleration applied at this point"),
+        |o| o.ag_applied_mps2,
+    );
     t
 });
 
@@ -364,12 +364,7 @@ impl Model for StructureFmu {
     }
 
     fn serialize(&self, w: &mut StateWriter) {
-        w.write_bool(self.reference_model);
-        w.write_str(&self.ground_motion);
-        w.write_f64(self.scale);
-        w.write_f64(self.dt_s);
-        w.write_f64(self.ag_input);
-        w.write_f64s(&[self.force.f_x, self.force.m_j7, self.force.m_j6]);
+        // The parameters and inputs are the table's: the layer saves them.
         w.write_f64(self.pending_t0);
         w.write_bool(self.run.is_some());
         if let Some(run) = &self.run {
@@ -384,26 +379,6 @@ impl Model for StructureFmu {
     }
 
     fn deserialize(&mut self, r: &mut StateReader<'_>) -> Result<(), String> {
-        self.reference_model = r.read_bool()?;
-        self.ground_motion = r.read_string()?;
-        self.scale = r.read_f64()?;
-        self.dt_s = r.read_f64()?;
-        if !(1e-6..=1.0).contains(&self.dt_s) {
-            return Err(format!(
-                "structure state: integration_step = {} s is outside [1e-6, 1] s (corrupt state)",
-                self.dt_s
-            ));
-        }
-        self.ag_input = r.read_f64()?;
-        let f = r.read_f64s()?;
-        if f.len() != 3 {
-            return Err("structure state: force vector of wrong length".into());
-        }
-        self.force = InterfaceForce {
-            f_x: f[0],
-            m_j7: f[1],
-            m_j6: f[2],
-        };
         self.pending_t0 = r.read_f64()?;
         self.run = None;
         if r.read_bool()? {
@@ -411,13 +386,10 @@ impl Model for StructureFmu {
             let steps = r.read_u64()?;
             let ag = r.read_f64()?;
             let (u, v, a) = (r.read_f64s()?, r.read_f64s()?, r.read_f64s()?);
-            let record = self.load_record()?;
-            let kind = if self.reference_model {
-                FrameKind::Reference
-            } else {
-                FrameKind::Substructure
-            };
-            let mut structure = Structure::new(kind, self.dt_s);
+            // Checked as the run that saved the state was: a corrupt state is an error.
+            self.ensure_run()?;
+            let run = self.run.as_mut().expect("ensured");
+            run.t0 = t0;
             let state = crate::State {
                 q: u.into(),
                 qd: v.into(),
@@ -425,14 +397,7 @@ impl Model for StructureFmu {
                 steps,
                 ag_mps2: ag,
             };
-            structure.set_state(&state).map_err(|e| e.to_string())?;
-            self.run = Some(Run {
-                structure,
-                record,
-                t0,
-                outputs: None,
-                record_hint: Default::default(),
-            });
+            run.structure.set_state(&state).map_err(|e| e.to_string())?;
         }
         Ok(())
     }

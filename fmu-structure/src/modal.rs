@@ -27,27 +27,10 @@
 use nalgebra::{Cholesky, DMatrix, DVector, SymmetricEigen};
 
 use crate::newmark::NewmarkConstants;
+use marths_control::kernels::dot_lanes4 as dot;
 
 /// Outputs computed together (two AVX registers); at most this many output equations.
 pub const OUTPUT_LANES: usize = 8;
-
-/// sum_i a_i b_i in a fixed order (four interleaved partial sums, then their sum): the same bits
-/// whether or not the compiler vectorises it.
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let mut lanes = [0.0; 4];
-    let (a4, a_rest) = a.split_at(a.len() / 4 * 4);
-    let (b4, b_rest) = b.split_at(a4.len());
-    for (a, b) in a4.chunks_exact(4).zip(b4.chunks_exact(4)) {
-        for k in 0..4 {
-            lanes[k] += a[k] * b[k];
-        }
-    }
-    let mut sum = (lanes[0] + lanes[1]) + (lanes[2] + lanes[3]);
-    for (a, b) in a_rest.iter().zip(b_rest) {
-        sum += a * b;
-    }
-    sum
-}
 
 /// The rank-r correction for damping that is not Rayleigh (see the module docs).
 #[derive(Debug, Clone, PartialEq)]

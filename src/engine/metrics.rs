@@ -12,6 +12,7 @@
 //! | J8, J10 | as J2, J3 for the NS vs the reference structure | x2, theta2, x3, theta3 |
 
 use anyhow::{Context, Result, bail};
+use marths_control::kernels::dot_lanes8 as dot;
 use serde_json::{Value, json};
 use std::collections::HashMap;
 use std::path::Path;
@@ -248,41 +249,6 @@ fn fft(a: &mut [(f64, f64)], twiddles: &[(f64, f64)], inverse: bool) {
         }
         len *= 2;
     }
-}
-
-/// Sum of a[k] b[k] in eight interleaved partial sums (vectorisable; a fixed order, so the same
-/// inputs give the same sum bit for bit).
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx") {
-        // SAFETY: AVX is present.
-        return unsafe { dot_avx(a, b) };
-    }
-    dot_portable(a, b)
-}
-
-/// [`dot_portable`] compiled for AVX: the same operations in the same order, so the same sum.
-///
-/// # Safety
-/// The CPU must support AVX.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx")]
-unsafe fn dot_avx(a: &[f64], b: &[f64]) -> f64 {
-    dot_portable(a, b)
-}
-
-#[inline(always)]
-fn dot_portable(a: &[f64], b: &[f64]) -> f64 {
-    let mut acc = [0.0f64; 8];
-    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
-    let (ra, rb) = (ca.remainder(), cb.remainder());
-    for (pa, pb) in ca.zip(cb) {
-        for i in 0..8 {
-            acc[i] += pa[i] * pb[i];
-        }
-    }
-    let tail: f64 = ra.iter().zip(rb).map(|(p, q)| p * q).sum();
-    ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7])) + tail
 }
 
 /// The delay criterion J1 (ms) of `measured` against `target`.
@@ -630,11 +596,6 @@ mod tests {
         }
         for len in [0, 1, 7, 8, 9, 100, 1001] {
             let (a, b) = (&x[..len], &x[1..len + 1]);
-            assert_eq!(
-                dot(a, b).to_bits(),
-                dot_portable(a, b).to_bits(),
-                "length {len}"
-            );
             let plain: f64 = a.iter().zip(b).map(|(p, q)| p * q).sum();
             assert!(
                 (dot(a, b) - plain).abs() <= 1e-12 * (1.0 + plain.abs()),

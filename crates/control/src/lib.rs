@@ -11,11 +11,13 @@
 //! * [`lqg`]: LQR, steady-state Kalman estimator, LQG tracker with integral action.
 //! * [`extrapolation`]: polynomial (Lagrange) extrapolation of any order.
 //! * [`rchp`]: the RCHP design (loop shaping + per-channel extrapolation horizon from the closed-loop delay).
+//! * [`kernels`]: the fixed-order dot and matrix-vector products (the same bits on every path).
 //! * [`runtime`]: allocation-free execution of discrete systems (dense, and in real modal coordinates).
 
 pub mod analysis;
 pub mod discretize;
 pub mod extrapolation;
+pub mod kernels;
 pub mod linalg;
 pub mod loopshaping;
 pub mod lqg;

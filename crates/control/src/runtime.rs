@@ -4,6 +4,7 @@
 //! then advances `x <- A x + B u`. This split matches a co-simulation communication point: outputs
 //! are a function of the committed state and the current inputs, and a step commits.
 
+use crate::kernels::dot_in_order;
 use crate::{ControlError, Mat, Result, StateSpace};
 use nalgebra::DVector;
 
@@ -200,7 +201,7 @@ impl ModalRuntime {
         self.u = std::array::from_fn(|j| if j < self.inputs { u[j] } else { 0.0 });
         let mut y = [0.0; MODAL_PORTS];
         for (yk, dk) in y.iter_mut().zip(&self.d) {
-            *yk = dot4(dk, &self.u);
+            *yk = dot_in_order(dk, &self.u);
         }
         for (&xi, ci) in self.x.iter().zip(&self.c) {
             for k in 0..MODAL_PORTS {
@@ -222,7 +223,7 @@ impl ModalRuntime {
             .zip(&self.partner)
             .zip(&self.b);
         for ((next, &xi), (((d, c), &p), b)) in self.x_next.iter_mut().zip(x).zip(rows) {
-            *next = d * xi + c * x[p] + dot4(b, &self.u);
+            *next = d * xi + c * x[p] + dot_in_order(b, &self.u);
         }
         std::mem::swap(&mut self.x, &mut self.x_next);
     }
@@ -274,12 +275,6 @@ impl ModalRuntime {
         self.u = [0.0; MODAL_PORTS];
         self.y.fill(0.0);
     }
-}
-
-/// a . b over the fixed width, in order.
-#[inline(always)]
-fn dot4(a: &[f64; MODAL_PORTS], b: &[f64; MODAL_PORTS]) -> f64 {
-    ((a[0] * b[0] + a[1] * b[1]) + a[2] * b[2]) + a[3] * b[3]
 }
 
 /// The step of a discrete system with the fewest operations available: its modal form

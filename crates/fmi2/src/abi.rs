@@ -1,5 +1,7 @@
 //! The FMI 2.0 functions, generic over the model. [`export_fmi2!`](crate::export_fmi2) defines
-//! the 34 `extern "C"` symbols as one-line calls of these.
+//! the 34 `extern "C"` symbols as one-line calls of these; `fmi2Get<Type>`, `fmi2Set<Type>` and
+//! `fmi2Get<Type>Status` are one generic function each ([`get`], [`set`], [`get_status`]) over the
+//! value type.
 //!
 //! Every function here turns the host's pointers into checked slices and strings (NULL with a
 //! non-zero length, misaligned pointers and non-UTF-8 strings are errors with a message), checks
@@ -10,18 +12,34 @@
 //!
 //! # Safety
 //!
-//! All functions are `unsafe`: they must be called as the FMI 2.0 standard prescribes, with
-//! pointers that are NULL or valid for the given lengths, and a component returned by
-//! [`instantiate`] of the same `M` that is not used by two threads at once.
+//! All functions are `unsafe`, with one contract, the FMI 2.0 calling rules (sections 2.1.2 to
+//! 2.1.8), which every `// SAFETY:` comment in this module refers to as "the FMI contract":
+//!
+//! - a component is NULL or one that [`instantiate`] of the same `M` returned and that has not
+//!   been freed, used by one thread at a time; an FMU state likewise, from [`get_fmu_state`] or
+//!   [`deserialize_fmu_state`] of that component;
+//! - every array pointer is NULL or valid for the stated number of elements (for reading, or for
+//!   writing where the function writes), and every out-parameter is NULL or valid for one value;
+//! - every string is NULL or NUL-terminated, and an `fmi2CallbackFunctions` pointer is NULL or
+//!   points to one.
+//!
+//! Within that contract the functions check everything else before they use a pointer: NULL,
+//! alignment, lengths beyond `isize::MAX` bytes, UTF-8, and the tag that marks instances and
+//! states of this model (so a freed or foreign pointer is rejected, not misread).
+
+// The value types' traits are the layer's own: `export_fmi2!` calls the generic functions with
+// the four FMI value types (and `Status`), and no other crate names the traits.
+#![allow(private_bounds, private_interfaces)]
 
 use std::any::Any;
+use std::borrow::Cow;
 use std::ffi::{CStr, c_char, c_int};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::ptr::null_mut;
 
 use crate::ffi::{
     Boolean, Byte, CO_SIMULATION, CallbackFunctions, Component, FALSE, FmiString, FmuStatePointer,
-    Integer, Status, TRUE, ValueReference, status_kind,
+    Integer, Status, ValueReference,
 };
 use crate::instance::{Instance, Snapshot, instance_from, snapshot_from};
 use crate::logging::Logger;
@@ -29,6 +47,7 @@ use crate::model::{Context, Model};
 use crate::model_description::guid;
 use crate::state::{self, Rule, State};
 use crate::uri::resource_dir_from_uri;
+use crate::value::{StatusValue, Value};
 
 fn panic_message(payload: &(dyn Any + Send)) -> &str {
     payload
@@ -124,16 +143,49 @@ unsafe fn c_strs<'a>(
     len: usize,
     what: &str,
 ) -> Result<Vec<&'a str>, String> {
-    // SAFETY: `pointer` holds `len` strings by the caller's contract (fmi2SetDebugLogging's
-    // categories, fmi2SetString's values); slice and c_str check each
+    // SAFETY: the FMI contract: `pointer` holds `len` strings; slice and c_str check each.
     let pointers = unsafe { slice(pointer, len, what) }?;
     pointers
         .iter()
         .enumerate()
-        // SAFETY: `pointer` holds `len` strings by the caller's contract (fmi2SetDebugLogging's
-        // categories, fmi2SetString's values); slice and c_str check each
+        // SAFETY: as above, for each of the strings.
         .map(|(i, &s)| unsafe { c_str(s, &format!("{what}[{i}]")) })
         .collect()
+}
+
+/// The host's array of `len` values for `fmi2Set<Type>`, checked.
+trait HostValues: Value {
+    /// # Safety
+    /// The FMI contract for the array `pointer` of `len` values.
+    unsafe fn host_values<'a>(
+        pointer: *const Self::C,
+        len: usize,
+    ) -> Result<Cow<'a, [Self::In<'a>]>, String>;
+}
+
+macro_rules! plain_host_values {
+    ($($t:ty),*) => {$(
+        impl HostValues for $t {
+            unsafe fn host_values<'a>(
+                pointer: *const Self::C,
+                len: usize,
+            ) -> Result<Cow<'a, [Self::In<'a>]>, String> {
+                // SAFETY: the FMI contract: `pointer` holds `len` values; slice checks it.
+                unsafe { slice(pointer, len, "value") }.map(Cow::Borrowed)
+            }
+        }
+    )*};
+}
+plain_host_values!(f64, i32, bool);
+
+impl HostValues for String {
+    unsafe fn host_values<'a>(
+        pointer: *const FmiString,
+        len: usize,
+    ) -> Result<Cow<'a, [&'a str]>, String> {
+        // SAFETY: the FMI contract: `pointer` holds `len` strings; c_strs checks them.
+        unsafe { c_strs(pointer, len, "value") }.map(Cow::Owned)
+    }
 }
 
 /// Runs `body` on the instance behind `c` if `rule` allows the call in its state; see the
@@ -183,11 +235,9 @@ unsafe fn dispatch<M: Model>(
 /// `fmi2Error` with a log message, for the capabilities the FMU does not have.
 ///
 /// # Safety
-/// See the module docs.
+/// The FMI contract (module docs).
 unsafe fn unsupported<M: Model>(c: Component, rule: &Rule, why: &str) -> Status {
-    // SAFETY: the FMI 2.0 calling rule (section 2.1.2) that the caller keeps: `c` is NULL or a live
-    // component of this FMU used by one thread at a time; dispatch checks NULL and the component's
-    // tag before it is used
+    // SAFETY: the FMI contract, which the caller keeps.
     unsafe { dispatch::<M>(c, rule, |_| Err(format!("not supported: {why}"))) }
 }
 
@@ -204,16 +254,14 @@ pub fn get_version() -> *const c_char {
 /// `fmi2SetDebugLogging`
 ///
 /// # Safety
-/// See the module docs.
+/// The FMI contract (module docs).
 pub unsafe fn set_debug_logging<M: Model>(
     c: Component,
     logging_on: Boolean,
     n_categories: usize,
     categories: *const FmiString,
 ) -> Status {
-    // SAFETY: the FMI 2.0 calling rules (section 2.1.5) that the caller keeps: `c` is NULL or a
-    // live component of this FMU, and `categories` is NULL or holds `n_categories` strings;
-    // dispatch and c_strs check them
+    // SAFETY: the FMI contract, which the caller keeps; dispatch and c_strs check the pointers.
     unsafe {
         dispatch::<M>(c, &state::SET_DEBUG_LOGGING, |instance| {
             let names = c_strs(categories, n_categories, "categories")?;
@@ -226,7 +274,7 @@ pub unsafe fn set_debug_logging<M: Model>(
 /// or a model that fails to instantiate, after logging why through the host's logger.
 ///
 /// # Safety
-/// See the module docs.
+/// The FMI contract (module docs).
 pub unsafe fn instantiate<M: Model>(
     instance_name: FmiString,
     fmu_type: c_int,
@@ -315,11 +363,10 @@ pub unsafe fn instantiate<M: Model>(
 /// `fmi2FreeInstance` (NULL is ignored).
 ///
 /// # Safety
-/// See the module docs; `c` is invalid afterwards.
+/// The FMI contract (module docs); `c` is invalid afterwards.
 pub unsafe fn free_instance<M: Model>(c: Component) {
-    // SAFETY: `c` is NULL or a live component of this FMU used by one thread at a time (the FMI 2.0
-    // rule of section 2.1.2 that the caller keeps); instance_from checks NULL, alignment and the
-    // tag
+    // SAFETY: the FMI contract, which the caller keeps; instance_from checks NULL, alignment and
+    // the tag.
     let Some(instance) = (unsafe { instance_from::<M>(c) }) else {
         return;
     };
@@ -329,15 +376,15 @@ pub unsafe fn free_instance<M: Model>(c: Component) {
     instance.untag();
     // A panic in the model's Drop must not unwind into C; there is nobody left to tell.
     // SAFETY: `c` is a live instance of this FMU (instance_from just checked its tag) that
-    // fmi2Instantiate made with Box::into_raw; FMI 2.0 (section 2.1.5) forbids any use of it after
-    // fmi2FreeInstance, so it is dropped once
+    // fmi2Instantiate made with Box::into_raw; the FMI contract forbids any use of it after
+    // fmi2FreeInstance, so it is dropped once.
     let _ = catch_unwind(|| drop(unsafe { Box::from_raw(c.cast::<Instance<M>>()) }));
 }
 
 /// `fmi2SetupExperiment`
 ///
 /// # Safety
-/// See the module docs.
+/// The FMI contract (module docs).
 pub unsafe fn setup_experiment<M: Model>(
     c: Component,
     tolerance_defined: Boolean,
@@ -348,9 +395,7 @@ pub unsafe fn setup_experiment<M: Model>(
 ) -> Status {
     let tolerance = (tolerance_defined != FALSE).then_some(tolerance);
     let stop_time = (stop_time_defined != FALSE).then_some(stop_time);
-    // SAFETY: the FMI 2.0 calling rule (section 2.1.2) that the caller keeps: `c` is NULL or a live
-    // component of this FMU used by one thread at a time; dispatch checks NULL and the component's
-    // tag before it is used
+    // SAFETY: the FMI contract, which the caller keeps.
     unsafe {
         dispatch::<M>(c, &state::SETUP_EXPERIMENT, |i| {
             i.setup_experiment(tolerance, start_time, stop_time)
@@ -358,226 +403,99 @@ pub unsafe fn setup_experiment<M: Model>(
     }
 }
 
+/// A function of the life cycle that takes only the component: `fmi2EnterInitializationMode`,
+/// `fmi2ExitInitializationMode`, `fmi2Terminate`, `fmi2Reset`.
+///
+/// # Safety
+/// The FMI contract (module docs).
+unsafe fn life_cycle<M: Model>(
+    c: Component,
+    rule: &Rule,
+    body: fn(&mut Instance<M>) -> Result<Status, String>,
+) -> Status {
+    // SAFETY: the FMI contract, which the caller keeps.
+    unsafe { dispatch::<M>(c, rule, body) }
+}
+
 /// `fmi2EnterInitializationMode`
 ///
 /// # Safety
-/// See the module docs.
+/// The FMI contract (module docs).
 pub unsafe fn enter_initialization_mode<M: Model>(c: Component) -> Status {
-    // SAFETY: the FMI 2.0 calling rule (section 2.1.2) that the caller keeps: `c` is NULL or a live
-    // component of this FMU used by one thread at a time; dispatch checks NULL and the component's
-    // tag before it is used
-    unsafe {
-        dispatch::<M>(
-            c,
-            &state::ENTER_INITIALIZATION_MODE,
-            Instance::enter_initialization_mode,
-        )
-    }
+    let (rule, body) = (
+        &state::ENTER_INITIALIZATION_MODE,
+        Instance::enter_initialization_mode,
+    );
+    // SAFETY: the FMI contract, which the caller keeps.
+    unsafe { life_cycle::<M>(c, rule, body) }
 }
 
 /// `fmi2ExitInitializationMode`
 ///
 /// # Safety
-/// See the module docs.
+/// The FMI contract (module docs).
 pub unsafe fn exit_initialization_mode<M: Model>(c: Component) -> Status {
-    // SAFETY: the FMI 2.0 calling rule (section 2.1.2) that the caller keeps: `c` is NULL or a live
-    // component of this FMU used by one thread at a time; dispatch checks NULL and the component's
-    // tag before it is used
-    unsafe {
-        dispatch::<M>(
-            c,
-            &state::EXIT_INITIALIZATION_MODE,
-            Instance::exit_initialization_mode,
-        )
-    }
+    let (rule, body) = (
+        &state::EXIT_INITIALIZATION_MODE,
+        Instance::exit_initialization_mode,
+    );
+    // SAFETY: the FMI contract, which the caller keeps.
+    unsafe { life_cycle::<M>(c, rule, body) }
 }
 
 /// `fmi2Terminate`
 ///
 /// # Safety
-/// See the module docs.
+/// The FMI contract (module docs).
 pub unsafe fn terminate<M: Model>(c: Component) -> Status {
-    // SAFETY: the FMI 2.0 calling rule (section 2.1.2) that the caller keeps: `c` is NULL or a live
-    // component of this FMU used by one thread at a time; dispatch checks NULL and the component's
-    // tag before it is used
-    unsafe { dispatch::<M>(c, &state::TERMINATE, Instance::terminate) }
+    // SAFETY: the FMI contract, which the caller keeps.
+    unsafe { life_cycle::<M>(c, &state::TERMINATE, Instance::terminate) }
 }
 
 /// `fmi2Reset`
 ///
 /// # Safety
-/// See the module docs.
+/// The FMI contract (module docs).
 pub unsafe fn reset<M: Model>(c: Component) -> Status {
-    // SAFETY: the FMI 2.0 calling rule (section 2.1.2) that the caller keeps: `c` is NULL or a live
-    // component of this FMU used by one thread at a time; dispatch checks NULL and the component's
-    // tag before it is used
-    unsafe { dispatch::<M>(c, &state::RESET, Instance::reset) }
+    // SAFETY: the FMI contract, which the caller keeps.
+    unsafe { life_cycle::<M>(c, &state::RESET, Instance::reset) }
 }
 
-/// `fmi2GetReal`
+/// `fmi2GetReal`, `fmi2GetInteger`, `fmi2GetBoolean`, `fmi2GetString` (`T` = `f64`, `i32`,
+/// `bool`, `String`): strings stay valid until the next `fmi2GetString` on this instance.
 ///
 /// # Safety
-/// See the module docs.
-pub unsafe fn get_real<M: Model>(
+/// The FMI contract (module docs).
+pub unsafe fn get<M: Model, T: Value>(
     c: Component,
     vr: *const ValueReference,
     nvr: usize,
-    value: *mut f64,
+    value: *mut T::C,
 ) -> Status {
-    // SAFETY: the FMI 2.0 calling rules (section 2.1.7) that the caller keeps: `c` is NULL or a
-    // live component of this FMU used by one thread at a time, and `vr` and `value` are NULL or
-    // hold `nvr` elements; dispatch and slice check NULL, alignment and the component's tag before
-    // anything is read
+    // SAFETY: the FMI contract, which the caller keeps; dispatch, slice and slice_mut check the
+    // pointers before anything is read or written.
     unsafe {
-        dispatch::<M>(c, &state::GET_REAL, |i| {
-            i.get_real(slice(vr, nvr, "vr")?, slice_mut(value, nvr, "value")?)
+        dispatch::<M>(c, T::GET, |i| {
+            i.get::<T>(slice(vr, nvr, "vr")?, slice_mut(value, nvr, "value")?)
         })
     }
 }
 
-/// `fmi2GetInteger`
+/// `fmi2SetReal`, `fmi2SetInteger`, `fmi2SetBoolean`, `fmi2SetString` (`T` as for [`get`]).
 ///
 /// # Safety
-/// See the module docs.
-pub unsafe fn get_integer<M: Model>(
+/// The FMI contract (module docs).
+pub unsafe fn set<M: Model, T: HostValues>(
     c: Component,
     vr: *const ValueReference,
     nvr: usize,
-    value: *mut Integer,
+    value: *const T::C,
 ) -> Status {
-    // SAFETY: the FMI 2.0 calling rules (section 2.1.7) that the caller keeps: `c` is NULL or a
-    // live component of this FMU used by one thread at a time, and `vr` and `value` are NULL or
-    // hold `nvr` elements; dispatch and slice check NULL, alignment and the component's tag before
-    // anything is read
+    // SAFETY: the FMI contract, which the caller keeps; dispatch, slice and host_values check
+    // the pointers before anything is read.
     unsafe {
-        dispatch::<M>(c, &state::GET_INTEGER, |i| {
-            i.get_integer(slice(vr, nvr, "vr")?, slice_mut(value, nvr, "value")?)
-        })
-    }
-}
-
-/// `fmi2GetBoolean`
-///
-/// # Safety
-/// See the module docs.
-pub unsafe fn get_boolean<M: Model>(
-    c: Component,
-    vr: *const ValueReference,
-    nvr: usize,
-    value: *mut Boolean,
-) -> Status {
-    // SAFETY: the FMI 2.0 calling rules (section 2.1.7) that the caller keeps: `c` is NULL or a
-    // live component of this FMU used by one thread at a time, and `vr` and `value` are NULL or
-    // hold `nvr` elements; dispatch and slice check NULL, alignment and the component's tag before
-    // anything is read
-    unsafe {
-        dispatch::<M>(c, &state::GET_BOOLEAN, |i| {
-            i.get_boolean(slice(vr, nvr, "vr")?, slice_mut(value, nvr, "value")?)
-        })
-    }
-}
-
-/// `fmi2GetString`: the strings stay valid until the next `fmi2GetString` on this instance.
-///
-/// # Safety
-/// See the module docs.
-pub unsafe fn get_string<M: Model>(
-    c: Component,
-    vr: *const ValueReference,
-    nvr: usize,
-    value: *mut FmiString,
-) -> Status {
-    // SAFETY: the FMI 2.0 calling rules (section 2.1.7) that the caller keeps: `c` is NULL or a
-    // live component of this FMU used by one thread at a time, and `vr` and `value` are NULL or
-    // hold `nvr` elements; dispatch and slice check NULL, alignment and the component's tag before
-    // anything is read
-    unsafe {
-        dispatch::<M>(c, &state::GET_STRING, |i| {
-            i.get_string(slice(vr, nvr, "vr")?, slice_mut(value, nvr, "value")?)
-        })
-    }
-}
-
-/// `fmi2SetReal`
-///
-/// # Safety
-/// See the module docs.
-pub unsafe fn set_real<M: Model>(
-    c: Component,
-    vr: *const ValueReference,
-    nvr: usize,
-    value: *const f64,
-) -> Status {
-    // SAFETY: the FMI 2.0 calling rules (section 2.1.7) that the caller keeps: `c` is NULL or a
-    // live component of this FMU used by one thread at a time, and `vr` and `value` are NULL or
-    // hold `nvr` elements; dispatch and slice check NULL, alignment and the component's tag before
-    // anything is read
-    unsafe {
-        dispatch::<M>(c, &state::SET_REAL, |i| {
-            i.set_real(slice(vr, nvr, "vr")?, slice(value, nvr, "value")?)
-        })
-    }
-}
-
-/// `fmi2SetInteger`
-///
-/// # Safety
-/// See the module docs.
-pub unsafe fn set_integer<M: Model>(
-    c: Component,
-    vr: *const ValueReference,
-    nvr: usize,
-    value: *const Integer,
-) -> Status {
-    // SAFETY: the FMI 2.0 calling rules (section 2.1.7) that the caller keeps: `c` is NULL or a
-    // live component of this FMU used by one thread at a time, and `vr` and `value` are NULL or
-    // hold `nvr` elements; dispatch and slice check NULL, alignment and the component's tag before
-    // anything is read
-    unsafe {
-        dispatch::<M>(c, &state::SET_INTEGER, |i| {
-            i.set_integer(slice(vr, nvr, "vr")?, slice(value, nvr, "value")?)
-        })
-    }
-}
-
-/// `fmi2SetBoolean`
-///
-/// # Safety
-/// See the module docs.
-pub unsafe fn set_boolean<M: Model>(
-    c: Component,
-    vr: *const ValueReference,
-    nvr: usize,
-    value: *const Boolean,
-) -> Status {
-    // SAFETY: the FMI 2.0 calling rules (section 2.1.7) that the caller keeps: `c` is NULL or a
-    // live component of this FMU used by one thread at a time, and `vr` and `value` are NULL or
-    // hold `nvr` elements; dispatch and slice check NULL, alignment and the component's tag before
-    // anything is read
-    unsafe {
-        dispatch::<M>(c, &state::SET_BOOLEAN, |i| {
-            i.set_boolean(slice(vr, nvr, "vr")?, slice(value, nvr, "value")?)
-        })
-    }
-}
-
-/// `fmi2SetString`
-///
-/// # Safety
-/// See the module docs.
-pub unsafe fn set_string<M: Model>(
-    c: Component,
-    vr: *const ValueReference,
-    nvr: usize,
-    value: *const FmiString,
-) -> Status {
-    // SAFETY: the FMI 2.0 calling rules (section 2.1.7) that the caller keeps: `c` is NULL or a
-    // live component of this FMU used by one thread at a time, and `vr` and `value` are NULL or
-    // hold `nvr` elements; dispatch and slice check NULL, alignment and the component's tag before
-    // anything is read
-    unsafe {
-        dispatch::<M>(c, &state::SET_STRING, |i| {
-            i.set_string(slice(vr, nvr, "vr")?, &c_strs(value, nvr, "value")?)
+        dispatch::<M>(c, T::SET, |i| {
+            i.set::<T>(slice(vr, nvr, "vr")?, &T::host_values(value, nvr)?)
         })
     }
 }
@@ -587,12 +505,10 @@ const NOT_A_STATE: &str = "the FMUstate is not one of this FMU's (or was freed)"
 /// `fmi2GetFMUstate`: a new state if `*state` is NULL, else overwrites that earlier state.
 ///
 /// # Safety
-/// See the module docs.
+/// The FMI contract (module docs).
 pub unsafe fn get_fmu_state<M: Model>(c: Component, state: *mut FmuStatePointer) -> Status {
-    // SAFETY: the FMI 2.0 calling rules (section 2.1.8) that the caller keeps: `c` is NULL or a
-    // live component of this FMU, and `state` is NULL or points to an fmi2FMUstate (or an
-    // out-parameter for one); dispatch, out and snapshot_from check NULL, alignment and the tags
-    // before anything is read
+    // SAFETY: the FMI contract, which the caller keeps; dispatch, out, slice and snapshot_from
+    // check the pointers and tags before anything is read.
     unsafe {
         dispatch::<M>(c, &state::GET_FMU_STATE, |instance| {
             let slot = out(state, "FMUstate")?;
@@ -609,12 +525,10 @@ pub unsafe fn get_fmu_state<M: Model>(c: Component, state: *mut FmuStatePointer)
 /// `fmi2SetFMUstate`
 ///
 /// # Safety
-/// See the module docs.
+/// The FMI contract (module docs).
 pub unsafe fn set_fmu_state<M: Model>(c: Component, state: FmuStatePointer) -> Status {
-    // SAFETY: the FMI 2.0 calling rules (section 2.1.8) that the caller keeps: `c` is NULL or a
-    // live component of this FMU, and `state` is NULL or points to an fmi2FMUstate (or an
-    // out-parameter for one); dispatch, out and snapshot_from check NULL, alignment and the tags
-    // before anything is read
+    // SAFETY: the FMI contract, which the caller keeps; dispatch, out, slice and snapshot_from
+    // check the pointers and tags before anything is read.
     unsafe {
         dispatch::<M>(c, &state::SET_FMU_STATE, |instance| {
             instance.restore(snapshot_from::<M>(state).ok_or(NOT_A_STATE)?);
@@ -626,12 +540,10 @@ pub unsafe fn set_fmu_state<M: Model>(c: Component, state: FmuStatePointer) -> S
 /// `fmi2FreeFMUstate`: frees `*state` (NULL is fine) and sets it to NULL.
 ///
 /// # Safety
-/// See the module docs.
+/// The FMI contract (module docs).
 pub unsafe fn free_fmu_state<M: Model>(c: Component, state: *mut FmuStatePointer) -> Status {
-    // SAFETY: the FMI 2.0 calling rules (section 2.1.8) that the caller keeps: `c` is NULL or a
-    // live component of this FMU, and `state` is NULL or points to an fmi2FMUstate (or an
-    // out-parameter for one); dispatch, out and snapshot_from check NULL, alignment and the tags
-    // before anything is read
+    // SAFETY: the FMI contract, which the caller keeps; dispatch, out, slice and snapshot_from
+    // check the pointers and tags before anything is read.
     unsafe {
         dispatch::<M>(c, &state::FREE_FMU_STATE, |_| {
             let slot = out(state, "FMUstate")?;
@@ -648,16 +560,14 @@ pub unsafe fn free_fmu_state<M: Model>(c: Component, state: *mut FmuStatePointer
 /// `fmi2SerializedFMUstateSize`
 ///
 /// # Safety
-/// See the module docs.
+/// The FMI contract (module docs).
 pub unsafe fn serialized_fmu_state_size<M: Model>(
     c: Component,
     state: FmuStatePointer,
     size: *mut usize,
 ) -> Status {
-    // SAFETY: the FMI 2.0 calling rules (section 2.1.8) that the caller keeps: `c` is NULL or a
-    // live component of this FMU, and `state` is NULL or points to an fmi2FMUstate (or an
-    // out-parameter for one); dispatch, out and snapshot_from check NULL, alignment and the tags
-    // before anything is read; `size` is one writable value
+    // SAFETY: the FMI contract, which the caller keeps; dispatch, out, slice and snapshot_from
+    // check the pointers and tags before anything is read.
     unsafe {
         dispatch::<M>(c, &state::SERIALIZED_FMU_STATE_SIZE, |instance| {
             let snapshot = snapshot_from::<M>(state).ok_or(NOT_A_STATE)?;
@@ -670,18 +580,15 @@ pub unsafe fn serialized_fmu_state_size<M: Model>(
 /// `fmi2SerializeFMUstate`: `size` must be at least what `fmi2SerializedFMUstateSize` said.
 ///
 /// # Safety
-/// See the module docs.
+/// The FMI contract (module docs).
 pub unsafe fn serialize_fmu_state<M: Model>(
     c: Component,
     state: FmuStatePointer,
     serialized_state: *mut Byte,
     size: usize,
 ) -> Status {
-    // SAFETY: the FMI 2.0 calling rules (section 2.1.8) that the caller keeps: `c` is NULL or a
-    // live component of this FMU, and `state` is NULL or points to an fmi2FMUstate (or an
-    // out-parameter for one); dispatch, out and snapshot_from check NULL, alignment and the tags
-    // before anything is read; `serialized_state` is NULL or holds `size` writable bytes (section
-    // 2.1.8)
+    // SAFETY: the FMI contract, which the caller keeps; dispatch, out, slice and snapshot_from
+    // check the pointers and tags before anything is read.
     unsafe {
         dispatch::<M>(c, &state::SERIALIZE_FMU_STATE, |instance| {
             let snapshot = snapshot_from::<M>(state).ok_or(NOT_A_STATE)?;
@@ -706,16 +613,15 @@ pub unsafe fn serialize_fmu_state<M: Model>(
 /// `fmi2DeSerializeFMUstate`: a new state if `*state` is NULL, else overwrites that earlier state.
 ///
 /// # Safety
-/// See the module docs.
+/// The FMI contract (module docs).
 pub unsafe fn deserialize_fmu_state<M: Model>(
     c: Component,
     serialized_state: *const Byte,
     size: usize,
     state: *mut FmuStatePointer,
 ) -> Status {
-    // SAFETY: the FMI 2.0 calling rules (section 2.1.8) that the caller keeps: `c` is NULL or a
-    // live component of this FMU, `serialized_state` is NULL or holds `size` bytes, and `state` is
-    // an out-parameter; dispatch, slice and out check them
+    // SAFETY: the FMI contract, which the caller keeps; dispatch, out, slice and snapshot_from
+    // check the pointers and tags before anything is read.
     unsafe {
         dispatch::<M>(c, &state::DESERIALIZE_FMU_STATE, |instance| {
             let bytes = slice(serialized_state.cast::<u8>(), size, "serializedState")?;
@@ -734,7 +640,7 @@ pub unsafe fn deserialize_fmu_state<M: Model>(
 /// `fmi2GetDirectionalDerivative`: not supported.
 ///
 /// # Safety
-/// See the module docs.
+/// The FMI contract (module docs).
 pub unsafe fn get_directional_derivative<M: Model>(
     c: Component,
     _v_unknown_ref: *const ValueReference,
@@ -744,22 +650,15 @@ pub unsafe fn get_directional_derivative<M: Model>(
     _dv_known: *const f64,
     _dv_unknown: *mut f64,
 ) -> Status {
-    // SAFETY: the FMI 2.0 calling rule (section 2.1.2) that the caller keeps: `c` is NULL or a live
-    // component of this FMU used by one thread at a time; dispatch checks NULL and the component's
-    // tag before it is used
-    unsafe {
-        unsupported::<M>(
-            c,
-            &state::GET_DIRECTIONAL_DERIVATIVE,
-            "the FMU does not provide directional derivatives",
-        )
-    }
+    let why = "the FMU does not provide directional derivatives";
+    // SAFETY: the FMI contract, which the caller keeps.
+    unsafe { unsupported::<M>(c, &state::GET_DIRECTIONAL_DERIVATIVE, why) }
 }
 
 /// `fmi2SetRealInputDerivatives`: not supported.
 ///
 /// # Safety
-/// See the module docs.
+/// The FMI contract (module docs).
 pub unsafe fn set_real_input_derivatives<M: Model>(
     c: Component,
     _vr: *const ValueReference,
@@ -767,22 +666,15 @@ pub unsafe fn set_real_input_derivatives<M: Model>(
     _order: *const Integer,
     _value: *const f64,
 ) -> Status {
-    // SAFETY: the FMI 2.0 calling rule (section 2.1.2) that the caller keeps: `c` is NULL or a live
-    // component of this FMU used by one thread at a time; dispatch checks NULL and the component's
-    // tag before it is used
-    unsafe {
-        unsupported::<M>(
-            c,
-            &state::SET_REAL_INPUT_DERIVATIVES,
-            "canInterpolateInputs is false",
-        )
-    }
+    let why = "canInterpolateInputs is false";
+    // SAFETY: the FMI contract, which the caller keeps.
+    unsafe { unsupported::<M>(c, &state::SET_REAL_INPUT_DERIVATIVES, why) }
 }
 
 /// `fmi2GetRealOutputDerivatives`: not supported.
 ///
 /// # Safety
-/// See the module docs.
+/// The FMI contract (module docs).
 pub unsafe fn get_real_output_derivatives<M: Model>(
     c: Component,
     _vr: *const ValueReference,
@@ -790,31 +682,22 @@ pub unsafe fn get_real_output_derivatives<M: Model>(
     _order: *const Integer,
     _value: *mut f64,
 ) -> Status {
-    // SAFETY: the FMI 2.0 calling rule (section 2.1.2) that the caller keeps: `c` is NULL or a live
-    // component of this FMU used by one thread at a time; dispatch checks NULL and the component's
-    // tag before it is used
-    unsafe {
-        unsupported::<M>(
-            c,
-            &state::GET_REAL_OUTPUT_DERIVATIVES,
-            "maxOutputDerivativeOrder is 0",
-        )
-    }
+    let why = "maxOutputDerivativeOrder is 0";
+    // SAFETY: the FMI contract, which the caller keeps.
+    unsafe { unsupported::<M>(c, &state::GET_REAL_OUTPUT_DERIVATIVES, why) }
 }
 
 /// `fmi2DoStep`
 ///
 /// # Safety
-/// See the module docs.
+/// The FMI contract (module docs).
 pub unsafe fn do_step<M: Model>(
     c: Component,
     current_communication_point: f64,
     communication_step_size: f64,
     _no_set_fmu_state_prior_to_current_point: Boolean,
 ) -> Status {
-    // SAFETY: the FMI 2.0 calling rule (section 2.1.2) that the caller keeps: `c` is NULL or a live
-    // component of this FMU used by one thread at a time; dispatch checks NULL and the component's
-    // tag before it is used
+    // SAFETY: the FMI contract, which the caller keeps.
     unsafe {
         dispatch::<M>(c, &state::DO_STEP, |i| {
             i.do_step(current_communication_point, communication_step_size)
@@ -822,119 +705,34 @@ pub unsafe fn do_step<M: Model>(
     }
 }
 
-const SYNCHRONOUS: &str = "fmi2DoStep runs synchronously and never returns fmi2Pending";
-
 /// `fmi2CancelStep`: not supported.
 ///
 /// # Safety
-/// See the module docs.
+/// The FMI contract (module docs).
 pub unsafe fn cancel_step<M: Model>(c: Component) -> Status {
-    // SAFETY: the FMI 2.0 calling rule (section 2.1.2) that the caller keeps: `c` is NULL or a live
-    // component of this FMU used by one thread at a time; dispatch checks NULL and the component's
-    // tag before it is used
-    unsafe { unsupported::<M>(c, &state::CANCEL_STEP, SYNCHRONOUS) }
+    // SAFETY: the FMI contract, which the caller keeps.
+    unsafe { unsupported::<M>(c, &state::CANCEL_STEP, crate::value::SYNCHRONOUS) }
 }
 
-fn kind_name(kind: c_int) -> String {
-    match kind {
-        status_kind::DO_STEP_STATUS => "fmi2DoStepStatus".into(),
-        status_kind::PENDING_STATUS => "fmi2PendingStatus".into(),
-        status_kind::LAST_SUCCESSFUL_TIME => "fmi2LastSuccessfulTime".into(),
-        status_kind::TERMINATED => "fmi2Terminated".into(),
-        other => format!("unknown status kind {other}"),
-    }
-}
-
-/// `fmi2GetStatus`: not supported (it reports on asynchronous steps).
+/// `fmi2GetStatus`, `fmi2GetRealStatus`, `fmi2GetIntegerStatus`, `fmi2GetBooleanStatus`,
+/// `fmi2GetStringStatus` (`T` = [`Status`], `f64`, `i32`, `bool`, `String`): only
+/// `fmi2LastSuccessfulTime` (the time the instance has reached) and `fmi2Terminated` (true after
+/// a discarded step) are answered; `fmi2GetStatus` and `fmi2PendingStatus` report on
+/// asynchronous steps, which this FMU does not take, and FMI 2.0 defines no Integer status.
 ///
 /// # Safety
-/// See the module docs.
-pub unsafe fn get_status<M: Model>(c: Component, kind: c_int, _value: *mut Status) -> Status {
-    let why = format!("{}: {SYNCHRONOUS}", kind_name(kind));
-    // SAFETY: the FMI 2.0 calling rule (section 2.1.2) that the caller keeps: `c` is NULL or a live
-    // component of this FMU used by one thread at a time; dispatch checks NULL and the component's
-    // tag before it is used
-    unsafe { unsupported::<M>(c, &state::GET_STATUS, &why) }
-}
-
-/// `fmi2GetRealStatus`: `fmi2LastSuccessfulTime`, the time the instance has reached.
-///
-/// # Safety
-/// See the module docs.
-pub unsafe fn get_real_status<M: Model>(c: Component, kind: c_int, value: *mut f64) -> Status {
-    // SAFETY: the FMI 2.0 calling rule (section 2.1.2) that the caller keeps: `c` is NULL or a live
-    // component of this FMU used by one thread at a time; dispatch checks NULL and the component's
-    // tag before it is used; the caller keeps the FMI 2.0 rule that `value` is NULL or points to
-    // one writable value (section 2.1.7 for the status functions); `out` checks NULL and alignment
+/// The FMI contract (module docs).
+pub unsafe fn get_status<M: Model, T: StatusValue>(
+    c: Component,
+    kind: c_int,
+    value: *mut T::C,
+) -> Status {
+    // SAFETY: the FMI contract, which the caller keeps; dispatch and out check the pointers.
     unsafe {
-        dispatch::<M>(c, &state::GET_REAL_STATUS, |instance| match kind {
-            status_kind::LAST_SUCCESSFUL_TIME => {
-                *out(value, "value")? = instance.last_successful_time();
-                Ok(Status::Ok)
-            }
-            other => Err(format!(
-                "{} is not a Real status (only fmi2LastSuccessfulTime is)",
-                kind_name(other)
-            )),
+        dispatch::<M>(c, T::STATUS, |instance| {
+            let answer = T::status(instance.status_report(), kind)?;
+            *out(value, "value")? = answer;
+            Ok(Status::Ok)
         })
     }
-}
-
-/// `fmi2GetIntegerStatus`: no Integer status kind is defined.
-///
-/// # Safety
-/// See the module docs.
-pub unsafe fn get_integer_status<M: Model>(
-    c: Component,
-    kind: c_int,
-    _value: *mut Integer,
-) -> Status {
-    let why = format!("{}: FMI 2.0 defines no Integer status", kind_name(kind));
-    // SAFETY: the FMI 2.0 calling rule (section 2.1.2) that the caller keeps: `c` is NULL or a live
-    // component of this FMU used by one thread at a time; dispatch checks NULL and the component's
-    // tag before it is used
-    unsafe { unsupported::<M>(c, &state::GET_INTEGER_STATUS, &why) }
-}
-
-/// `fmi2GetBooleanStatus`: `fmi2Terminated`, true after a discarded step.
-///
-/// # Safety
-/// See the module docs.
-pub unsafe fn get_boolean_status<M: Model>(
-    c: Component,
-    kind: c_int,
-    value: *mut Boolean,
-) -> Status {
-    // SAFETY: the FMI 2.0 calling rule (section 2.1.2) that the caller keeps: `c` is NULL or a live
-    // component of this FMU used by one thread at a time; dispatch checks NULL and the component's
-    // tag before it is used; the caller keeps the FMI 2.0 rule that `value` is NULL or points to
-    // one writable value (section 2.1.7 for the status functions); `out` checks NULL and alignment
-    unsafe {
-        dispatch::<M>(c, &state::GET_BOOLEAN_STATUS, |instance| match kind {
-            status_kind::TERMINATED => {
-                *out(value, "value")? = if instance.terminated() { TRUE } else { FALSE };
-                Ok(Status::Ok)
-            }
-            other => Err(format!(
-                "{} is not a Boolean status (only fmi2Terminated is)",
-                kind_name(other)
-            )),
-        })
-    }
-}
-
-/// `fmi2GetStringStatus`: not supported (`fmi2PendingStatus` reports on asynchronous steps).
-///
-/// # Safety
-/// See the module docs.
-pub unsafe fn get_string_status<M: Model>(
-    c: Component,
-    kind: c_int,
-    _value: *mut FmiString,
-) -> Status {
-    let why = format!("{}: {SYNCHRONOUS}", kind_name(kind));
-    // SAFETY: the FMI 2.0 calling rule (section 2.1.2) that the caller keeps: `c` is NULL or a live
-    // component of this FMU used by one thread at a time; dispatch checks NULL and the component's
-    // tag before it is used
-    unsafe { unsupported::<M>(c, &state::GET_STRING_STATUS, &why) }
 }

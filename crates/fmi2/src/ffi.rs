@@ -98,3 +98,38 @@ pub struct CallbackFunctions {
     /// `componentEnvironment`
     pub component_environment: ComponentEnvironment,
 }
+
+mod sealed {
+    pub trait Sealed {}
+    impl Sealed for f64 {}
+    impl Sealed for i32 {}
+    impl Sealed for bool {}
+    impl Sealed for String {}
+    impl Sealed for super::Status {}
+}
+
+/// The C type in which the FMI functions of a value type take and return values: `f64` is
+/// `fmi2Real`, `i32` `fmi2Integer`, `bool` `fmi2Boolean`, `String` `fmi2String`, and [`Status`]
+/// the out-parameter of `fmi2GetStatus`. Sealed: [`crate::abi`]'s generic functions serve exactly
+/// these.
+#[allow(unreachable_pub, private_bounds)]
+pub trait CValue: sealed::Sealed {
+    /// The C type.
+    type C: Copy;
+}
+
+impl CValue for f64 {
+    type C = f64;
+}
+impl CValue for i32 {
+    type C = Integer;
+}
+impl CValue for bool {
+    type C = Boolean;
+}
+impl CValue for String {
+    type C = FmiString;
+}
+impl CValue for Status {
+    type C = Status;
+}

@@ -5,17 +5,15 @@
 
 use std::ffi::CString;
 
-use crate::ffi::{
-    Boolean, Component, FALSE, FmiString, FmuStatePointer, Status, TRUE, ValueReference,
-};
+use crate::ffi::{Component, FmuStatePointer, Status, ValueReference};
+use crate::info::{STEP_TOLERANCE_S, StepSizes};
 use crate::logging::Category;
-use crate::model::{
-    Context, Experiment, Model, STEP_TOLERANCE_S, SampleTime, StepError, StepSizes,
-};
+use crate::model::{Context, Experiment, Model, SampleTime, StepError};
 use crate::serialization::{StateReader, StateWriter};
 use crate::state::State;
-use crate::table::{Access, Table};
-use crate::variables::{BaseType, Causality, Type, Variable};
+use crate::table::Table;
+use crate::value::{Access, Binding, StatusReport, Value, Visitor};
+use crate::variables::{BaseType, Causality, Variable};
 
 /// Relative tolerance on `currentCommunicationPoint` and on step sizes: masters that add `t += h`
 /// drift by a few ulps.
@@ -27,7 +25,7 @@ const MAX_STEP_DIVISOR: f64 = 65536.0;
 /// First bytes of a serialized FMU state.
 const SERIALIZATION_MAGIC: &[u8] = b"marths-fmi2 FMU state";
 /// Version of the layer's part of the serialized format.
-const SERIALIZATION_FORMAT: u64 = 2;
+const SERIALIZATION_FORMAT: u64 = 3;
 
 /// The first field of every [`Instance`] and [`Snapshot`], so that a pointer of the wrong kind or
 /// of another FMU loaded in the same process is rejected instead of misread.
@@ -137,32 +135,36 @@ impl<M> Snapshot<M> {
 
 /// A new model with the table's start values set.
 fn fresh_model<M: Model>(ctx: &Context) -> Result<M, String> {
+    struct Start<'a, M> {
+        model: &'a mut M,
+        variable: &'a Variable,
+    }
+    impl<M> Visitor<M> for Start<'_, M> {
+        type Output = Result<(), String>;
+        fn visit<T: Value>(&mut self, binding: &Binding<M, T>) -> Result<(), String> {
+            match (T::start(&self.variable.ty), binding) {
+                (Some(x), Binding::Stored { set, .. }) => set(self.model, x),
+                // Not reached for a valid table: parameters and inputs have start values and setters.
+                _ => Err("the table gives no start value or setter".into()),
+            }
+        }
+    }
     let mut model = M::instantiate(ctx)?;
     let settable = M::table()
         .bindings()
         .filter(|(v, _)| matches!(v.causality, Causality::Parameter | Causality::Input));
-    for (v, access) in settable {
-        let result = match (v.ty, access) {
-            (Type::Real { start: Some(x), .. }, Access::Real { set: Some(set), .. }) => {
-                set(&mut model, x)
-            }
-            (
-                Type::Integer { start: Some(x), .. } | Type::Enumeration { start: Some(x), .. },
-                Access::Integer { set: Some(set), .. },
-            ) => set(&mut model, x),
-            (Type::Boolean { start: Some(x) }, Access::Boolean { set: Some(set), .. }) => {
-                set(&mut model, x)
-            }
-            (Type::String { start: Some(x) }, Access::String { set: Some(set), .. }) => {
-                set(&mut model, x)
-            }
-            // Not reached for a valid table: parameters and inputs have start values and setters.
-            _ => Err("the table gives no start value or setter".into()),
+    for (variable, access) in settable {
+        let mut start = Start {
+            model: &mut model,
+            variable,
         };
+        let result = access
+            .visit(&mut start)
+            .unwrap_or_else(|| Err("the table gives no start value or setter".into()));
         result.map_err(|e| {
             format!(
                 "the model rejected the start value of {}: {e}",
-                v.describe()
+                variable.describe()
             )
         })?;
     }
@@ -338,201 +340,99 @@ impl<M: Model> Instance<M> {
         }
     }
 
-    /// `fmi2GetReal`: outputs come from one [`Model::evaluate`] per call; a non-finite value is
-    /// an error that names the variable.
-    pub(crate) fn get_real(
+    /// `fmi2Get<T>`: Real outputs come from one [`Model::evaluate`] per call; a non-finite
+    /// Real is an error that names the variable; strings stay valid until the next call.
+    pub(crate) fn get<T: Value>(
         &mut self,
         vrs: &[ValueReference],
-        values: &mut [f64],
+        values: &mut [T::C],
     ) -> Result<Status, String> {
-        let table = self.table;
+        if T::BASE == BaseType::String {
+            self.strings.clear();
+        }
         let mut outputs: Option<M::Outputs> = None;
         for (&vr, value) in vrs.iter().zip(values.iter_mut()) {
-            let (v, access) = table.lookup(vr, BaseType::Real)?;
-            let x = match access {
-                Access::Output(pick) => match &outputs {
-                    Some(o) => pick(o),
-                    None => {
-                        // The evaluation serves every output: its message names what failed.
-                        let o = self.model.evaluate()?;
-                        pick(outputs.insert(o))
-                    }
-                },
-                Access::Real { get, .. } => {
-                    get(&mut self.model).map_err(|e| format!("'{}': {e}", v.name))?
-                }
-                _ => unreachable!("lookup checked the base type"),
-            };
-            if !x.is_finite() {
-                return Err(format!(
-                    "'{}' is {x} at t = {} s: the model produced a non-finite value",
-                    v.name, self.session.time
-                ));
-            }
-            *value = x;
+            let x = self.read_with::<T>(vr, &mut outputs)?;
+            *value = x.to_out(&mut self.strings).map_err(|e| {
+                let name = self.table.variables()[vr as usize].name;
+                format!("'{name}': {e}")
+            })?;
         }
         Ok(Status::Ok)
     }
 
-    pub(crate) fn get_integer(
-        &mut self,
-        vrs: &[ValueReference],
-        values: &mut [i32],
-    ) -> Result<Status, String> {
-        for (&vr, value) in vrs.iter().zip(values) {
-            let (v, access) = self.table.lookup(vr, BaseType::Integer)?;
-            let Access::Integer { get, .. } = access else {
-                unreachable!("lookup checked the base type")
-            };
-            *value = get(&mut self.model).map_err(|e| format!("'{}': {e}", v.name))?;
-        }
-        Ok(Status::Ok)
+    /// The value of the variable `vr` of type `T`, as `fmi2Get<T>` answers it.
+    pub(crate) fn read<T: Value>(&mut self, vr: ValueReference) -> Result<T, String> {
+        self.read_with(vr, &mut None)
     }
 
-    pub(crate) fn get_boolean(
+    /// [`Instance::read`], with the outputs of this call's evaluation (if any yet).
+    fn read_with<T: Value>(
         &mut self,
-        vrs: &[ValueReference],
-        values: &mut [Boolean],
-    ) -> Result<Status, String> {
-        for (&vr, value) in vrs.iter().zip(values) {
-            let (v, access) = self.table.lookup(vr, BaseType::Boolean)?;
-            let Access::Boolean { get, .. } = access else {
-                unreachable!("lookup checked the base type")
-            };
-            let b = get(&mut self.model).map_err(|e| format!("'{}': {e}", v.name))?;
-            *value = if b { TRUE } else { FALSE };
-        }
-        Ok(Status::Ok)
+        vr: ValueReference,
+        outputs: &mut Option<M::Outputs>,
+    ) -> Result<T, String> {
+        let (v, access) = self.table.lookup(vr, T::BASE)?;
+        let x = match (access, T::binding(access)) {
+            (_, Some(binding)) => binding
+                .get(&mut self.model)
+                .map_err(|e| format!("'{}': {e}", v.name))?,
+            (Access::Output(pick), None) => T::from_output(match outputs {
+                Some(o) => pick(o),
+                // The evaluation serves every output: its message names what failed.
+                None => pick(outputs.insert(self.model.evaluate()?)),
+            }),
+            _ => unreachable!("lookup checked the base type"),
+        };
+        x.check_out().map_err(|e| {
+            format!(
+                "'{}' {e} at t = {} s: the model produced a non-finite value",
+                v.name, self.session.time
+            )
+        })?;
+        Ok(x)
     }
 
-    /// Fills `values` with pointers that stay valid until the next `fmi2GetString` on this instance.
-    pub(crate) fn get_string(
+    /// `fmi2Set<T>`: checks every value first (type, state, range), then hands them to the
+    /// model's setters one by one; [`Model::parameters_changed`] follows when a parameter was
+    /// set. A call that sets only Real inputs to acceptable values (the common call of a
+    /// co-simulation step) goes straight to the setters.
+    pub(crate) fn set<T: Value>(
         &mut self,
         vrs: &[ValueReference],
-        values: &mut [FmiString],
-    ) -> Result<Status, String> {
-        self.strings.clear();
-        for &vr in vrs {
-            let (v, access) = self.table.lookup(vr, BaseType::String)?;
-            let Access::String { get, .. } = access else {
-                unreachable!("lookup checked the base type")
-            };
-            let s = get(&mut self.model).map_err(|e| format!("'{}': {e}", v.name))?;
-            let s = CString::new(s)
-                .map_err(|_| format!("'{}': the model's value contains a NUL character", v.name))?;
-            self.strings.push(s);
-        }
-        for (value, s) in values.iter_mut().zip(&self.strings) {
-            *value = s.as_ptr();
-        }
-        Ok(Status::Ok)
-    }
-
-    /// Checks every value first (type, state, range), then hands them to the model's setters one
-    /// by one; [`Model::parameters_changed`] follows when a parameter was set.
-    fn set<T: Copy>(
-        &mut self,
-        vrs: &[ValueReference],
-        values: &[T],
-        base: BaseType,
-        check: impl Fn(&Variable, T) -> Result<(), String>,
-        set: impl Fn(&Access<M, M::Outputs>, &mut M, T) -> Result<(), String>,
+        values: &[T::In<'_>],
     ) -> Result<Status, String> {
         let table = self.table;
+        if let Some(xs) = T::as_reals(values)
+            && table.real_inputs_accept(vrs, xs)
+        {
+            for (&vr, &x) in vrs.iter().zip(xs) {
+                table.set_real_input(&mut self.model, vr, x)?;
+            }
+            return Ok(Status::Ok);
+        }
         let mut parameters = false;
         for (&vr, &value) in vrs.iter().zip(values) {
-            let (v, _) = table.lookup(vr, base)?;
+            let (v, _) = table.lookup(vr, T::BASE)?;
             // Inputs are settable in every state that allows fmi2Set* at all.
             if v.causality != Causality::Input {
                 v.check_settable(self.session.state)?;
                 parameters |= v.causality == Causality::Parameter;
             }
-            check(v, value)?;
+            T::check(v, &T::from_in(value))?;
         }
         for (&vr, &value) in vrs.iter().zip(values) {
-            let (v, access) = table.lookup(vr, base)?;
-            set(access, &mut self.model, value).map_err(|e| format!("'{}': {e}", v.name))?;
+            let (v, access) = table.lookup(vr, T::BASE)?;
+            match T::binding(access) {
+                Some(Binding::Stored { set, .. }) => set(&mut self.model, T::from_in(value)),
+                _ => Err("the table gives no setter".into()),
+            }
+            .map_err(|e| format!("'{}': {e}", v.name))?;
         }
         if parameters {
             self.model.parameters_changed();
         }
         Ok(Status::Ok)
-    }
-
-    pub(crate) fn set_real(
-        &mut self,
-        vrs: &[ValueReference],
-        values: &[f64],
-    ) -> Result<Status, String> {
-        // The common call of a co-simulation step: inputs only, every value acceptable. The
-        // checks are those of the general path below, which also words any rejection.
-        if self.table.real_inputs_accept(vrs, values) {
-            for (&vr, &x) in vrs.iter().zip(values) {
-                self.table.set_real_input(&mut self.model, vr, x)?;
-            }
-            return Ok(Status::Ok);
-        }
-        self.set(
-            vrs,
-            values,
-            BaseType::Real,
-            Variable::check_real,
-            |access, model, x| match access {
-                Access::Real { set: Some(set), .. } => set(model, x),
-                _ => Err("the table gives no setter".into()),
-            },
-        )
-    }
-
-    pub(crate) fn set_integer(
-        &mut self,
-        vrs: &[ValueReference],
-        values: &[i32],
-    ) -> Result<Status, String> {
-        self.set(
-            vrs,
-            values,
-            BaseType::Integer,
-            Variable::check_integer,
-            |access, model, x| match access {
-                Access::Integer { set: Some(set), .. } => set(model, x),
-                _ => Err("the table gives no setter".into()),
-            },
-        )
-    }
-
-    pub(crate) fn set_boolean(
-        &mut self,
-        vrs: &[ValueReference],
-        values: &[Boolean],
-    ) -> Result<Status, String> {
-        self.set(
-            vrs,
-            values,
-            BaseType::Boolean,
-            |_, _| Ok(()),
-            |access, model, b| match access {
-                Access::Boolean { set: Some(set), .. } => set(model, b != FALSE),
-                _ => Err("the table gives no setter".into()),
-            },
-        )
-    }
-
-    pub(crate) fn set_string(
-        &mut self,
-        vrs: &[ValueReference],
-        values: &[&str],
-    ) -> Result<Status, String> {
-        self.set(
-            vrs,
-            values,
-            BaseType::String,
-            |_, _| Ok(()),
-            |access, model, x| match access {
-                Access::String { set: Some(set), .. } => set(model, x),
-                _ => Err("the table gives no setter".into()),
-            },
-        )
     }
 
     /// `fmi2DoStep`: checks the host's time, turns its step into the model's (see [`StepSizes`])
@@ -635,14 +535,13 @@ impl<M: Model> Instance<M> {
         }
     }
 
-    /// `fmi2LastSuccessfulTime`.
-    pub(crate) fn last_successful_time(&self) -> f64 {
-        self.session.time
-    }
-
-    /// `fmi2Terminated`: the model discarded the last step.
-    pub(crate) fn terminated(&self) -> bool {
-        self.session.discarded
+    /// What `fmi2Get*Status` answer: `fmi2LastSuccessfulTime` and `fmi2Terminated` (the model
+    /// discarded the last step).
+    pub(crate) fn status_report(&self) -> StatusReport {
+        StatusReport {
+            last_successful_time: self.session.time,
+            terminated: self.session.discarded,
+        }
     }
 
     pub(crate) fn snapshot(&self) -> Snapshot<M> {
@@ -685,6 +584,7 @@ impl<M: Model> Instance<M> {
             w.write_f64(value.unwrap_or_default());
         }
         w.write_bool(session.discarded);
+        self.table.write_settable(&snapshot.model, &mut w);
         snapshot.model.serialize(&mut w);
         w.into_bytes()
     }
@@ -730,6 +630,7 @@ impl<M: Model> Instance<M> {
         let tolerance = optional()?;
         let discarded = r.read_bool()?;
         let mut model = self.model.clone();
+        self.table.read_settable(&mut model, &mut r)?;
         model.deserialize(&mut r)?;
         r.finish()?;
         Ok(Snapshot {
@@ -763,35 +664,42 @@ unsafe fn tag_at<T>(pointer: *mut T) -> Option<Tag> {
     (!pointer.is_null() && pointer.is_aligned()).then(|| unsafe { pointer.cast::<Tag>().read() })
 }
 
+/// The `T` behind `pointer` if it carries the tag `expected`; `None` for NULL, misaligned and
+/// foreign pointers.
+///
+/// # Safety
+/// `pointer` must be NULL or point to readable memory; if it carries `expected`, it must be a live
+/// `T` (freed ones are untagged) that no other thread uses (FMI 2.0 lets a host use a component,
+/// and the FMU states made from it, from one thread at a time).
+unsafe fn tagged<'a, T>(pointer: *mut std::ffi::c_void, expected: Tag) -> Option<&'a mut T> {
+    let pointer = pointer.cast::<T>();
+    // SAFETY: `pointer` is NULL or readable memory (the caller's contract).
+    let tag = unsafe { tag_at(pointer) }?;
+    // SAFETY: the tag says this is a live T used by this thread alone (the caller's contract), so
+    // the exclusive borrow is the only one.
+    (tag == expected).then(|| unsafe { &mut *pointer })
+}
+
 /// The instance behind `component`, or `None` for NULL or a pointer that is not an instance of `M`.
 ///
 /// # Safety
-/// `component` must be NULL or point to readable memory; if it is an instance of `M`, it must be
-/// alive and not in use by another thread.
+/// As for [`tagged`].
 pub(crate) unsafe fn instance_from<'a, M: Model>(
     component: Component,
 ) -> Option<&'a mut Instance<M>> {
-    let pointer = component.cast::<Instance<M>>();
-    // SAFETY: `component` is NULL or readable memory (the caller's contract, FMI 2.0 section 2.1.2).
-    let tag = unsafe { tag_at(pointer) }?;
-    // SAFETY: the tag says this is a live Instance<M> (freed ones are untagged), and FMI 2.0 lets a
-    // host use a component from one thread at a time, so the exclusive borrow is the only one.
-    (tag == Tag::new::<M>(Tag::INSTANCE)).then(|| unsafe { &mut *pointer })
+    // SAFETY: the caller's contract is tagged's.
+    unsafe { tagged(component, Tag::new::<M>(Tag::INSTANCE)) }
 }
 
 /// The snapshot behind `state`, or `None` for NULL or a pointer that is not an FMU state of `M`.
 ///
 /// # Safety
-/// As for [`instance_from`].
+/// As for [`tagged`].
 pub(crate) unsafe fn snapshot_from<'a, M: Model>(
     state: FmuStatePointer,
 ) -> Option<&'a mut Snapshot<M>> {
-    let pointer = state.cast::<Snapshot<M>>();
-    // SAFETY: `state` is NULL or readable memory (the caller's contract, FMI 2.0 section 2.1.8).
-    let tag = unsafe { tag_at(pointer) }?;
-    // SAFETY: the tag says this is a live Snapshot<M> that fmi2GetFMUstate made (freed ones are
-    // untagged); FMU states are used by the thread that uses their component.
-    (tag == Tag::new::<M>(Tag::SNAPSHOT)).then(|| unsafe { &mut *pointer })
+    // SAFETY: the caller's contract is tagged's.
+    unsafe { tagged(state, Tag::new::<M>(Tag::SNAPSHOT)) }
 }
 
 #[cfg(test)]
@@ -802,9 +710,11 @@ mod tests {
     use std::sync::LazyLock;
 
     use super::*;
-    use crate::model::{DefaultExperiment, SampleTime};
+    use crate::info::DefaultExperiment;
+    use crate::model::SampleTime;
     use crate::serialization::{StateReader, StateWriter};
     use crate::table::{Table, store};
+    use crate::variables::Type;
 
     /// Records every step the layer hands it; `y` = `u`, which may be set to anything finite, and
     /// `y_squared` overflows for |u| > 1.4e154.
@@ -893,7 +803,7 @@ mod tests {
     fn started<M: Model>(period_s: f64) -> Instance<M> {
         let guid = crate::guid::<M>().unwrap();
         let mut i = Instance::<M>::new(Context::new("test", None), guid).unwrap();
-        i.set_real(&[0], &[period_s]).unwrap();
+        i.set::<f64>(&[0], &[period_s]).unwrap();
         i.setup_experiment(None, 0.0, None).unwrap();
         i.enter_initialization_mode().unwrap();
         i.exit_initialization_mode().unwrap();
@@ -908,20 +818,20 @@ mod tests {
         assert!(table.real_inputs_accept(&[1, 1], &[0.5, -1e300]));
         for bad in [2e300, f64::NAN, f64::INFINITY] {
             assert!(!table.real_inputs_accept(&[1], &[bad]));
-            let e = i.set_real(&[1], &[bad]).unwrap_err();
+            let e = i.set::<f64>(&[1], &[bad]).unwrap_err();
             assert!(e.contains("'u'"), "{e}");
         }
         assert!(!table.real_inputs_accept(&[0], &[0.25]), "a parameter");
         assert!(!table.real_inputs_accept(&[9], &[0.0]), "no such variable");
         assert!(
-            i.set_real(&[9], &[0.0])
+            i.set::<f64>(&[9], &[0.0])
                 .unwrap_err()
                 .contains("unknown value reference 9")
         );
         // The general path checks every value before it sets any; so does the fast one.
-        assert!(i.set_real(&[1, 1], &[3.0, f64::NAN]).is_err());
+        assert!(i.set::<f64>(&[1, 1], &[3.0, f64::NAN]).is_err());
         assert_eq!(i.model.0.u, 0.0);
-        assert_eq!(i.set_real(&[1], &[3.0]).unwrap(), Status::Ok);
+        assert_eq!(i.set::<f64>(&[1], &[3.0]).unwrap(), Status::Ok);
         assert_eq!(i.model.0.u, 3.0);
     }
 
@@ -940,7 +850,7 @@ mod tests {
                 (1.0, 0.25)
             ]
         );
-        assert_eq!(i.last_successful_time(), 1.25);
+        assert_eq!(i.status_report().last_successful_time, 1.25);
     }
 
     #[test]
@@ -1002,12 +912,12 @@ mod tests {
     #[test]
     fn a_non_finite_value_is_an_error_that_names_the_variable() {
         let mut i = started::<Free>(0.25);
-        i.set_real(&[1], &[1e200]).unwrap();
+        i.set::<f64>(&[1], &[1e200]).unwrap();
         let mut values = [0.0; 2];
-        let message = i.get_real(&[2, 3], &mut values).unwrap_err();
+        let message = i.get::<f64>(&[2, 3], &mut values).unwrap_err();
         assert!(message.contains("'y_squared' is inf"), "{message}");
         // The finite one alone is fine.
-        i.get_real(&[2], &mut values[..1]).unwrap();
+        i.get::<f64>(&[2], &mut values[..1]).unwrap();
         assert_eq!(values[0], 1e200);
     }
 }

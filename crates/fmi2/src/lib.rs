@@ -5,7 +5,8 @@
 //!
 //! A physics crate implements [`Model`]: a [`Table`] that lists every variable ([`Variable`])
 //! with the code that reads and writes it, one evaluation of its outputs, the life-cycle hooks and
-//! `do_step`, and (de)serialization of its state. A thin `cdylib` crate invokes [`export_fmi2!`] once, which defines the 34 `fmi2*` C
+//! `do_step`, and (de)serialization of its dynamic state (the layer saves the table's parameters
+//! and inputs itself). A thin `cdylib` crate invokes [`export_fmi2!`] once, which defines the 34 `fmi2*` C
 //! functions as one-line calls into [`abi`]; everything else is written once, here, generically:
 //!
 //! - [`abi`]: pointers to checked slices and strings, `catch_unwind` at every entry point (a panic
@@ -14,7 +15,8 @@
 //!   value reference, wrong type, not settable in this state, NaN or out of `[min, max]`, not an
 //!   enumeration item);
 //! - FMU states: `fmi2GetFMUstate` clones the model and the layer's session into a heap object the
-//!   layer owns; `fmi2SerializeFMUstate` writes it with a checked header ([`StateWriter`]);
+//!   layer owns; `fmi2SerializeFMUstate` writes it with a checked header ([`StateWriter`]), then
+//!   every parameter and input through the table's readers, then the model's dynamic state;
 //! - [`model_description`] writes `modelDescription.xml` from the same table, and [`guid`] is a
 //!   hash of it, so binary and XML cannot disagree; [`self_test`] checks that the model's code
 //!   agrees with its table, in a model crate's own tests.
@@ -102,10 +104,10 @@
 //!         self.x += h * self.u;
 //!         Ok(())
 //!     }
-//!     fn serialize(&self, w: &mut StateWriter) { w.write_f64(self.x); w.write_f64(self.u); }
+//!     // The input u is the table's: the layer saves it. The model adds its state x.
+//!     fn serialize(&self, w: &mut StateWriter) { w.write_f64(self.x); }
 //!     fn deserialize(&mut self, r: &mut StateReader<'_>) -> Result<(), String> {
 //!         self.x = r.read_f64()?;
-//!         self.u = r.read_f64()?;
 //!         Ok(())
 //!     }
 //! }
@@ -129,6 +131,8 @@
 pub mod abi;
 mod documentation;
 pub mod ffi;
+mod hash;
+mod info;
 mod instance;
 mod logging;
 mod model;
@@ -141,13 +145,12 @@ mod table;
 pub mod units;
 mod uri;
 mod validation;
+mod value;
 mod variables;
 
 pub use documentation::documentation;
-pub use model::{
-    Context, DefaultExperiment, Experiment, Model, ModelInfo, STEP_TOLERANCE_S, SampleTime,
-    StepError, StepSizes,
-};
+pub use info::{DefaultExperiment, ModelInfo, STEP_TOLERANCE_S, StepSizes};
+pub use model::{Context, Experiment, Model, SampleTime, StepError};
 pub use model_description::{guid, model_description, validate};
 pub use readable::{Readable, readable};
 pub use self_test::self_test;
@@ -213,28 +216,28 @@ macro_rules! export_fmi2 {
             fmi2ExitInitializationMode => exit_initialization_mode(c: Component) -> Status;
             fmi2Terminate => terminate(c: Component) -> Status;
             fmi2Reset => reset(c: Component) -> Status;
-            fmi2GetReal => get_real(
+            fmi2GetReal => get[f64](
                 c: Component, vr: *const ValueReference, nvr: usize, value: *mut f64
             ) -> Status;
-            fmi2GetInteger => get_integer(
+            fmi2GetInteger => get[i32](
                 c: Component, vr: *const ValueReference, nvr: usize, value: *mut Integer
             ) -> Status;
-            fmi2GetBoolean => get_boolean(
+            fmi2GetBoolean => get[bool](
                 c: Component, vr: *const ValueReference, nvr: usize, value: *mut Boolean
             ) -> Status;
-            fmi2GetString => get_string(
+            fmi2GetString => get[String](
                 c: Component, vr: *const ValueReference, nvr: usize, value: *mut FmiString
             ) -> Status;
-            fmi2SetReal => set_real(
+            fmi2SetReal => set[f64](
                 c: Component, vr: *const ValueReference, nvr: usize, value: *const f64
             ) -> Status;
-            fmi2SetInteger => set_integer(
+            fmi2SetInteger => set[i32](
                 c: Component, vr: *const ValueReference, nvr: usize, value: *const Integer
             ) -> Status;
-            fmi2SetBoolean => set_boolean(
+            fmi2SetBoolean => set[bool](
                 c: Component, vr: *const ValueReference, nvr: usize, value: *const Boolean
             ) -> Status;
-            fmi2SetString => set_string(
+            fmi2SetString => set[String](
                 c: Component, vr: *const ValueReference, nvr: usize, value: *const FmiString
             ) -> Status;
             fmi2GetFMUstate => get_fmu_state(c: Component, state: *mut FmuStatePointer) -> Status;
@@ -268,15 +271,15 @@ macro_rules! export_fmi2 {
                 no_set_fmu_state_prior_to_current_point: Boolean
             ) -> Status;
             fmi2CancelStep => cancel_step(c: Component) -> Status;
-            fmi2GetStatus => get_status(c: Component, kind: ::std::ffi::c_int, value: *mut Status) -> Status;
-            fmi2GetRealStatus => get_real_status(c: Component, kind: ::std::ffi::c_int, value: *mut f64) -> Status;
-            fmi2GetIntegerStatus => get_integer_status(
+            fmi2GetStatus => get_status[Status](c: Component, kind: ::std::ffi::c_int, value: *mut Status) -> Status;
+            fmi2GetRealStatus => get_status[f64](c: Component, kind: ::std::ffi::c_int, value: *mut f64) -> Status;
+            fmi2GetIntegerStatus => get_status[i32](
                 c: Component, kind: ::std::ffi::c_int, value: *mut Integer
             ) -> Status;
-            fmi2GetBooleanStatus => get_boolean_status(
+            fmi2GetBooleanStatus => get_status[bool](
                 c: Component, kind: ::std::ffi::c_int, value: *mut Boolean
             ) -> Status;
-            fmi2GetStringStatus => get_string_status(
+            fmi2GetStringStatus => get_status[String](
                 c: Component, kind: ::std::ffi::c_int, value: *mut FmiString
             ) -> Status;
             }
@@ -285,11 +288,11 @@ macro_rules! export_fmi2 {
 }
 
 /// The `unsafe extern "C"` FMI functions of [`export_fmi2!`], each a call of the [`abi`] function
-/// it names with the same arguments.
+/// it names (with the value type in brackets, for the generic ones) with the same arguments.
 #[doc(hidden)]
 #[macro_export]
 macro_rules! export_fmi2_functions {
-    ($model:ty; $($name:ident => $abi:ident ($($arg:ident: $ty:ty),* $(,)?) -> $ret:ty;)*) => {
+    ($model:ty; $($name:ident => $abi:ident $([$value:ty])? ($($arg:ident: $ty:ty),* $(,)?) -> $ret:ty;)*) => {
         $(
             #[doc = concat!("FMI 2.0 `", stringify!($name), "`.")]
             ///
@@ -301,7 +304,7 @@ macro_rules! export_fmi2_functions {
                 // SAFETY: this function's caller keeps the FMI 2.0 contract of `$name` (valid
                 // components, arrays of the stated lengths, NUL-terminated strings), which is
                 // exactly the contract of the abi function it is passed on to.
-                unsafe { $crate::abi::$abi::<$model>($($arg),*) }
+                unsafe { $crate::abi::$abi::<$model $(, $value)?>($($arg),*) }
             }
         )*
     };

@@ -14,6 +14,7 @@ use std::io;
 use quick_xml::Writer;
 use quick_xml::events::{BytesDecl, Event};
 
+use crate::hash::fnv1a_128;
 use crate::logging::{Category, LOG_ALL, LOG_ALL_DESCRIPTION};
 use crate::model::Model;
 use crate::units;
@@ -61,19 +62,6 @@ pub fn guid<M: Model>() -> Result<String, TableError> {
         &hex[16..20],
         &hex[20..]
     ))
-}
-
-/// 128-bit FNV-1a.
-pub(crate) const fn fnv1a_128(bytes: &[u8]) -> u128 {
-    const OFFSET_BASIS: u128 = 0x6c62272e07bb014262b821756295c58d;
-    const PRIME: u128 = 0x0000000001000000000000000000013b;
-    let mut hash = OFFSET_BASIS;
-    let mut i = 0;
-    while i < bytes.len() {
-        hash = (hash ^ bytes[i] as u128).wrapping_mul(PRIME);
-        i += 1;
-    }
-    hash
 }
 
 /// `{:?}` of an f64 is the shortest string that reads back to the same bits ("0.5", "1e-7"), and
@@ -383,15 +371,4 @@ fn write_structure<W: io::Write>(w: &mut Writer<W>, variables: &[Variable]) -> i
         }
         Ok(())
     })
-}
-
-#[cfg(test)]
-mod tests {
-    use super::fnv1a_128;
-
-    #[test]
-    fn fnv1a_128_test_vectors() {
-        assert_eq!(fnv1a_128(b""), 0x6c62272e07bb014262b821756295c58d);
-        assert_eq!(fnv1a_128(b"a"), 0xd228cb696f1a8caf78912b704e4a8964);
-    }
 }

@@ -1,16 +1,22 @@
 //! [`self_test`]: a model crate's one-line check that its table and its code agree.
 
-use crate::ffi::{FmiString, Status, TRUE};
+use crate::ffi::Status;
 use crate::instance::Instance;
 use crate::model::{Context, Model};
 use crate::model_description::guid;
-use crate::variables::{Causality, Type, Variable};
+use crate::serialization::StateWriter;
+use crate::value::{Binding, Value};
+use crate::variables::{BaseType, Causality, Variable};
 
 /// Runs `M` through the layer without a C host and reports every disagreement between the table
 /// and the model: the table must be valid; after instantiation every parameter and input must
 /// read back its start value; every variable must be readable in initialization mode, after
 /// `fmi2ExitInitializationMode` and after one step of the default step size (or 1 ms); the
-/// serialized state must deserialize and serialize to the same bytes. `Err` lists the problems.
+/// serialized state must deserialize, in a fresh instance, to the same bytes and the same value
+/// of every variable. Then, in a second instance in initialization mode, every variable that can
+/// be set is set to a value other than its start value, must read that value back, and must read
+/// it back again from a fresh instance restored from the serialized state: a value the state
+/// forgets fails. `Err` lists the problems.
 ///
 /// ```ignore
 /// #[test]
@@ -20,7 +26,8 @@ use crate::variables::{Causality, Type, Variable};
 /// ```
 pub fn self_test<M: Model>(ctx: Context) -> Result<(), Vec<String>> {
     let guid = guid::<M>().map_err(|e| e.problems)?;
-    let mut instance = Instance::<M>::new(ctx, guid).map_err(|e| vec![e])?;
+    let new = || Instance::<M>::new(ctx.clone(), guid.clone()).map_err(|e| vec![e]);
+    let mut instance = new()?;
     let mut problems = Vec::new();
     let mut step = |what: &str, result: Result<Status, String>| match result {
         Ok(Status::Ok | Status::Warning) => true,
@@ -37,13 +44,12 @@ pub fn self_test<M: Model>(ctx: Context) -> Result<(), Vec<String>> {
         "fmi2EnterInitializationMode",
         instance.enter_initialization_mode(),
     );
-    let mut read_problems = Vec::new();
+    let mut found = Vec::new();
     if ok {
-        read_all(
+        each(
             &mut instance,
-            "in initialization mode",
-            true,
-            &mut read_problems,
+            Pass::Read("in initialization mode", true),
+            &mut found,
         );
         ok = step(
             "fmi2ExitInitializationMode",
@@ -51,11 +57,10 @@ pub fn self_test<M: Model>(ctx: Context) -> Result<(), Vec<String>> {
         );
     }
     if ok {
-        read_all(
+        each(
             &mut instance,
-            "after initialization",
-            false,
-            &mut read_problems,
+            Pass::Read("after initialization", false),
+            &mut found,
         );
         let experiment = M::table().info().default_experiment;
         ok = step(
@@ -64,17 +69,23 @@ pub fn self_test<M: Model>(ctx: Context) -> Result<(), Vec<String>> {
         );
     }
     if ok {
-        read_all(&mut instance, "after one step", false, &mut read_problems);
-        let bytes = instance.serialize(&instance.snapshot());
-        match instance.deserialize(&bytes) {
-            Ok(copy) if instance.serialize(&copy) == bytes => {}
-            Ok(_) => {
-                problems.push("serialize -> deserialize -> serialize changes the bytes".into())
-            }
-            Err(e) => problems.push(format!("the model cannot deserialize its own state: {e}")),
-        }
+        each(
+            &mut instance,
+            Pass::Read("after one step", false),
+            &mut found,
+        );
+        round_trip(&mut instance, new()?, false, &mut found);
     }
-    problems.extend(read_problems);
+    // Values other than the start values, saved and restored.
+    let mut other = new()?;
+    if step(
+        "fmi2EnterInitializationMode (second instance)",
+        other.enter_initialization_mode(),
+    ) {
+        each(&mut other, Pass::SetOther, &mut found);
+        round_trip(&mut other, new()?, true, &mut found);
+    }
+    problems.extend(found);
     if problems.is_empty() {
         Ok(())
     } else {
@@ -82,59 +93,115 @@ pub fn self_test<M: Model>(ctx: Context) -> Result<(), Vec<String>> {
     }
 }
 
-/// Reads every variable; with `compare_start`, parameters and inputs must equal their start values.
-fn read_all<M: Model>(
+/// Serializes the state of `instance`, deserializes it into `fresh`, checks that it serializes
+/// to the same bytes, restores it there and compares every variable (only those that can be set
+/// with `settable_only`).
+fn round_trip<M: Model>(
     instance: &mut Instance<M>,
-    when: &str,
-    compare_start: bool,
+    mut fresh: Instance<M>,
+    settable_only: bool,
     problems: &mut Vec<String>,
 ) {
+    let bytes = instance.serialize(&instance.snapshot());
+    match fresh.deserialize(&bytes) {
+        Ok(copy) => {
+            if fresh.serialize(&copy) != bytes {
+                problems.push("serialize -> deserialize -> serialize changes the bytes".into());
+            }
+            fresh.restore(&copy);
+            let pass = Pass::Compare(&mut fresh, settable_only);
+            each(instance, pass, problems);
+        }
+        Err(e) => problems.push(format!("the model cannot deserialize its own state: {e}")),
+    }
+}
+
+/// What [`each`] does with every variable.
+enum Pass<'a, M: Model> {
+    /// Reads it (when, and whether a parameter or input must equal its start value).
+    Read(&'static str, bool),
+    /// Sets one that can be set in the current state to another value, which it must read back.
+    SetOther,
+    /// Compares it with the same variable of another instance, bit for bit (only those that can
+    /// be set, with the flag).
+    Compare(&'a mut Instance<M>, bool),
+}
+
+/// `pass` for every variable of the table.
+fn each<M: Model>(instance: &mut Instance<M>, mut pass: Pass<'_, M>, problems: &mut Vec<String>) {
     for v in M::table().variables() {
-        let vr = [v.value_reference];
-        let read = match v.ty {
-            Type::Real { start, .. } => {
-                let mut x = [0.0];
-                instance
-                    .get_real(&vr, &mut x)
-                    .map(|_| start.is_none_or(|s| s.to_bits() == x[0].to_bits()))
-            }
-            Type::Integer { start, .. } | Type::Enumeration { start, .. } => {
-                let mut x = [0];
-                instance
-                    .get_integer(&vr, &mut x)
-                    .map(|_| start.is_none_or(|s| s == x[0]))
-            }
-            Type::Boolean { start } => {
-                let mut x = [0];
-                instance
-                    .get_boolean(&vr, &mut x)
-                    .map(|_| start.is_none_or(|s| s == (x[0] == TRUE)))
-            }
-            Type::String { start } => {
-                let mut x: [FmiString; 1] = [std::ptr::null()];
-                let result = instance.get_string(&vr, &mut x);
-                result.map(|_| {
-                    start.is_none_or(|s| {
-                        // SAFETY: get_string pointed x[0] at a CString the instance holds until
-                        // the next call.
-                        unsafe { std::ffi::CStr::from_ptr(x[0]) }.to_bytes() == s.as_bytes()
-                    })
-                })
-            }
+        let check = match v.ty.base_type() {
+            BaseType::Real => check::<M, f64>,
+            BaseType::Integer => check::<M, i32>,
+            BaseType::Boolean => check::<M, bool>,
+            BaseType::String => check::<M, String>,
         };
-        match read {
-            Err(e) => problems.push(format!("{when}: reading {} failed: {e}", v.describe())),
-            Ok(false) if compare_start && is_set_from_start(v) => {
-                problems.push(format!(
-                    "{when}: {} does not read back its start value",
-                    v.describe()
-                ));
-            }
-            Ok(_) => {}
+        if let Err(e) = check(instance, v, &mut pass) {
+            problems.push(e);
         }
     }
 }
 
-fn is_set_from_start(v: &Variable) -> bool {
-    matches!(v.causality, Causality::Parameter | Causality::Input)
+fn bits<T: Value>(x: &T) -> Vec<u8> {
+    let mut w = StateWriter::new();
+    x.write(&mut w);
+    w.into_bytes()
+}
+
+fn check<M: Model, T: Value>(
+    instance: &mut Instance<M>,
+    v: &Variable,
+    pass: &mut Pass<'_, M>,
+) -> Result<(), String> {
+    let vr = v.value_reference;
+    let settable = matches!(v.causality, Causality::Parameter | Causality::Input);
+    match pass {
+        Pass::Read(when, compare_start) => {
+            let x = instance
+                .read::<T>(vr)
+                .map_err(|e| format!("{when}: reading {} failed: {e}", v.describe()))?;
+            let start = T::start(&v.ty);
+            if *compare_start && settable && start.is_some_and(|s| bits(&s) != bits(&x)) {
+                return Err(format!(
+                    "{when}: {} does not read back its start value",
+                    v.describe()
+                ));
+            }
+        }
+        Pass::SetOther => {
+            let stored = M::table()
+                .access(vr)
+                .and_then(|a| T::binding(a))
+                .is_some_and(|b| matches!(b, Binding::Stored { .. }));
+            if !stored || v.check_settable(instance.state()).is_err() {
+                return Ok(());
+            }
+            let x = instance.read::<T>(vr)?;
+            let other = T::other_than(v, &x);
+            instance
+                .set::<T>(&[vr], &[other.as_in()])
+                .map_err(|e| format!("setting {} to another value: {e}", v.describe()))?;
+            if bits(&instance.read::<T>(vr)?) != bits(&other) {
+                return Err(format!(
+                    "{} does not read back the value it was set to",
+                    v.describe()
+                ));
+            }
+        }
+        Pass::Compare(restored, settable_only) => {
+            if *settable_only && !settable {
+                return Ok(());
+            }
+            // A variable that cannot be read was reported by the reading passes.
+            if let (Ok(x), Ok(y)) = (instance.read::<T>(vr), restored.read::<T>(vr))
+                && bits(&x) != bits(&y)
+            {
+                return Err(format!(
+                    "{} reads another value after a round trip through the serialized state",
+                    v.describe()
+                ));
+            }
+        }
+    }
+    Ok(())
 }

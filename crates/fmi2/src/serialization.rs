@@ -2,8 +2,8 @@
 //!
 //! A serialized FMU state is: the magic bytes `marths-fmi2 FMU state`, the layer's format
 //! version, the model identifier and GUID (both checked on reading), the layer's own state
-//! (instance state, time, experiment), then whatever [`Model::serialize`](crate::Model::serialize)
-//! writes. Lengths are u64. The reader never panics: a short or foreign buffer is an `Err` with a
+//! (instance state, time, experiment), every parameter and input of the table in value-reference
+//! order (through its reader), then whatever [`Model::serialize`](crate::Model::serialize) writes. Lengths are u64. The reader never panics: a short or foreign buffer is an `Err` with a
 //! message saying what was expected where.
 
 /// Writes values in the layer's byte format.

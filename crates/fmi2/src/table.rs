@@ -5,7 +5,8 @@
 //! can be set, writes it. The table is the single source for everything the layer does with
 //! variables: it assigns the value references (the position in the table), answers `fmi2Get*`
 //! and `fmi2Set*` through the accessors, sets the start values at instantiation and writes
-//! `ModelVariables` and `ModelStructure` of the model description. Adding a variable is one entry.
+//! `ModelVariables` and `ModelStructure` of the model description, and saves and restores every
+//! parameter and input in FMU states through the accessors. Adding a variable is one entry.
 //!
 //! ```
 //! use marths_fmi2::{StepSizes, Table, Type, Variable, model_info};
@@ -33,62 +34,11 @@
 //! ```
 
 use crate::ffi::ValueReference;
-use crate::model::ModelInfo;
-use crate::model_description::fnv1a_128;
+use crate::hash::fnv1a_128;
+use crate::info::ModelInfo;
+use crate::serialization::{StateReader, StateWriter};
+use crate::value::{Access, Binding, Value, Visitor};
 use crate::variables::{BaseType, Causality, Type, Variable};
-
-type Get<M, T> = Box<dyn Fn(&mut M) -> Result<T, String> + Send + Sync>;
-type Set<M, T> = Box<dyn Fn(&mut M, T) -> Result<(), String> + Send + Sync>;
-type SetStr<M> = Box<dyn Fn(&mut M, &str) -> Result<(), String> + Send + Sync>;
-type Pick<O> = Box<dyn Fn(&O) -> f64 + Send + Sync>;
-
-/// How the layer reads and writes one variable of a model `M` whose evaluated outputs are `O`.
-pub(crate) enum Access<M, O> {
-    /// A Real read by `get` and, if it can be set, written by `set`.
-    Real {
-        get: Get<M, f64>,
-        set: Option<Set<M, f64>>,
-    },
-    /// A Real output picked from one evaluation of the model (`Model::evaluate`): all outputs
-    /// of one `fmi2GetReal` come from one evaluation.
-    Output(Pick<O>),
-    /// An Integer (or enumeration).
-    Integer {
-        get: Get<M, i32>,
-        set: Option<Set<M, i32>>,
-    },
-    /// A Boolean.
-    Boolean {
-        get: Get<M, bool>,
-        set: Option<Set<M, bool>>,
-    },
-    /// A String.
-    String {
-        get: Get<M, String>,
-        set: Option<SetStr<M>>,
-    },
-}
-
-impl<M, O> Access<M, O> {
-    fn base_type(&self) -> BaseType {
-        match self {
-            Access::Real { .. } | Access::Output(_) => BaseType::Real,
-            Access::Integer { .. } => BaseType::Integer,
-            Access::Boolean { .. } => BaseType::Boolean,
-            Access::String { .. } => BaseType::String,
-        }
-    }
-
-    fn settable(&self) -> bool {
-        match self {
-            Access::Real { set, .. } => set.is_some(),
-            Access::Integer { set, .. } => set.is_some(),
-            Access::Boolean { set, .. } => set.is_some(),
-            Access::String { set, .. } => set.is_some(),
-            Access::Output(_) => false,
-        }
-    }
-}
 
 /// A model's attributes, variables and their accessors, with value references assigned by
 /// position. Build it once (a `LazyLock` static) and return it from [`crate::Model::table`].
@@ -119,10 +69,6 @@ pub fn store<T>(field: &mut T, value: T) -> Result<(), String> {
     Ok(())
 }
 
-fn boxed_get<M, T>(get: impl Fn(&M) -> T + Send + Sync + 'static) -> Get<M, T> {
-    Box::new(move |m: &mut M| Ok(get(m)))
-}
-
 impl<M: 'static, O: 'static> Table<M, O> {
     /// The table of a model with these attributes, without variables yet; each method below
     /// appends one variable, whose value reference is its position.
@@ -149,12 +95,14 @@ impl<M: 'static, O: 'static> Table<M, O> {
     fn push(&mut self, mut variable: Variable, access: Access<M, O>) -> &mut Self {
         variable.value_reference = self.variables.len() as ValueReference;
         let range = match (variable.causality, variable.ty, &access) {
-            (Causality::Input, Type::Real { min, max, .. }, Access::Real { set: Some(_), .. }) => {
-                Some((
-                    min.unwrap_or(f64::NEG_INFINITY),
-                    max.unwrap_or(f64::INFINITY),
-                ))
-            }
+            (
+                Causality::Input,
+                Type::Real { min, max, .. },
+                Access::Real(Binding::Stored { .. }),
+            ) => Some((
+                min.unwrap_or(f64::NEG_INFINITY),
+                max.unwrap_or(f64::INFINITY),
+            )),
             _ => None,
         };
         self.variables.push(variable);
@@ -182,26 +130,47 @@ impl<M: 'static, O: 'static> Table<M, O> {
         x: f64,
     ) -> Result<(), String> {
         match self.access.get(vr as usize) {
-            Some(Access::Real { set: Some(set), .. }) => {
+            Some(Access::Real(Binding::Stored { set, .. })) => {
                 set(model, x).map_err(|e| format!("'{}': {e}", self.variables[vr as usize].name))
             }
             _ => Err(format!("value reference {vr} is not a Real input")),
         }
     }
 
-    /// A Real that the model stores (a parameter or an input): read by `get`, written by `set`,
-    /// which may reject a value with a message that says what is expected.
+    /// A variable of type `T` that the model stores (every variable that can be set is one):
+    /// read by `get`, written by `set`, which may reject a value with a message that says what
+    /// is expected. The layer saves it in FMU states through these accessors.
+    fn stored<T: Value>(
+        &mut self,
+        variable: Variable,
+        get: impl Fn(&M) -> T + Send + Sync + 'static,
+        set: impl Fn(&mut M, T) -> Result<(), String> + Send + Sync + 'static,
+    ) -> &mut Self {
+        let binding = Binding::Stored {
+            get: Box::new(get),
+            set: Box::new(set),
+        };
+        self.push(variable, T::access(binding))
+    }
+
+    /// A variable of type `T` that the model computes and that cannot be set: `get` may do work
+    /// (say, run a design) and fail.
+    fn computed<T: Value>(
+        &mut self,
+        variable: Variable,
+        get: impl Fn(&mut M) -> Result<T, String> + Send + Sync + 'static,
+    ) -> &mut Self {
+        self.push(variable, T::access(Binding::Computed(Box::new(get))))
+    }
+
+    /// A Real that the model stores (a parameter or an input); see [`Table`] for the setter.
     pub fn real(
         &mut self,
         variable: Variable,
         get: impl Fn(&M) -> f64 + Send + Sync + 'static,
         set: impl Fn(&mut M, f64) -> Result<(), String> + Send + Sync + 'static,
     ) -> &mut Self {
-        let access = Access::Real {
-            get: boxed_get(get),
-            set: Some(Box::new(set)),
-        };
-        self.push(variable, access)
+        self.stored(variable, get, set)
     }
 
     /// A Real that the model computes and that cannot be set (a calculated parameter, a local):
@@ -211,11 +180,7 @@ impl<M: 'static, O: 'static> Table<M, O> {
         variable: Variable,
         get: impl Fn(&mut M) -> Result<f64, String> + Send + Sync + 'static,
     ) -> &mut Self {
-        let access = Access::Real {
-            get: Box::new(get),
-            set: None,
-        };
-        self.push(variable, access)
+        self.computed(variable, get)
     }
 
     /// A Real output, picked from the model's evaluated outputs.
@@ -234,11 +199,7 @@ impl<M: 'static, O: 'static> Table<M, O> {
         get: impl Fn(&M) -> i32 + Send + Sync + 'static,
         set: impl Fn(&mut M, i32) -> Result<(), String> + Send + Sync + 'static,
     ) -> &mut Self {
-        let access = Access::Integer {
-            get: boxed_get(get),
-            set: Some(Box::new(set)),
-        };
-        self.push(variable, access)
+        self.stored(variable, get, set)
     }
 
     /// An Integer that the model computes and that cannot be set.
@@ -247,11 +208,7 @@ impl<M: 'static, O: 'static> Table<M, O> {
         variable: Variable,
         get: impl Fn(&mut M) -> Result<i32, String> + Send + Sync + 'static,
     ) -> &mut Self {
-        let access = Access::Integer {
-            get: Box::new(get),
-            set: None,
-        };
-        self.push(variable, access)
+        self.computed(variable, get)
     }
 
     /// A Boolean that the model stores.
@@ -261,11 +218,7 @@ impl<M: 'static, O: 'static> Table<M, O> {
         get: impl Fn(&M) -> bool + Send + Sync + 'static,
         set: impl Fn(&mut M, bool) -> Result<(), String> + Send + Sync + 'static,
     ) -> &mut Self {
-        let access = Access::Boolean {
-            get: boxed_get(get),
-            set: Some(Box::new(set)),
-        };
-        self.push(variable, access)
+        self.stored(variable, get, set)
     }
 
     /// A String that the model stores.
@@ -275,11 +228,7 @@ impl<M: 'static, O: 'static> Table<M, O> {
         get: impl Fn(&M) -> String + Send + Sync + 'static,
         set: impl Fn(&mut M, &str) -> Result<(), String> + Send + Sync + 'static,
     ) -> &mut Self {
-        let access = Access::String {
-            get: boxed_get(get),
-            set: Some(Box::new(set)),
-        };
-        self.push(variable, access)
+        self.stored(variable, get, move |m, s: String| set(m, &s))
     }
 
     /// A String that the model computes and that cannot be set.
@@ -288,11 +237,65 @@ impl<M: 'static, O: 'static> Table<M, O> {
         variable: Variable,
         get: impl Fn(&mut M) -> Result<String, String> + Send + Sync + 'static,
     ) -> &mut Self {
-        let access = Access::String {
-            get: Box::new(get),
-            set: None,
-        };
-        self.push(variable, access)
+        self.computed(variable, get)
+    }
+
+    /// Writes every variable that can be set, in value-reference order, through its reader:
+    /// the layer's part of a model's FMU state.
+    pub(crate) fn write_settable(&self, model: &M, w: &mut StateWriter) {
+        struct Write<'a, M> {
+            model: &'a M,
+            w: &'a mut StateWriter,
+        }
+        impl<M> Visitor<M> for Write<'_, M> {
+            type Output = ();
+            fn visit<T: Value>(&mut self, binding: &Binding<M, T>) {
+                if let Binding::Stored { get, .. } = binding {
+                    get(self.model).write(self.w);
+                }
+            }
+        }
+        let mut write = Write { model, w };
+        for access in &self.access {
+            access.visit(&mut write);
+        }
+    }
+
+    /// Reads what [`Table::write_settable`] wrote into `model` through the setters (after the
+    /// table's checks; [`crate::Model::parameters_changed`] is not called).
+    pub(crate) fn read_settable(
+        &self,
+        model: &mut M,
+        r: &mut StateReader<'_>,
+    ) -> Result<(), String> {
+        struct Read<'a, 'r, M> {
+            model: &'a mut M,
+            r: &'a mut StateReader<'r>,
+            variable: &'a Variable,
+        }
+        impl<M> Visitor<M> for Read<'_, '_, M> {
+            type Output = Result<(), String>;
+            fn visit<T: Value>(&mut self, binding: &Binding<M, T>) -> Result<(), String> {
+                if let Binding::Stored { set, .. } = binding {
+                    let x = T::read(self.r)?;
+                    T::check(self.variable, &x)?;
+                    set(self.model, x)?;
+                }
+                Ok(())
+            }
+        }
+        for (variable, access) in self.bindings() {
+            let mut read = Read {
+                model: &mut *model,
+                r: &mut *r,
+                variable,
+            };
+            access
+                .visit(&mut read)
+                .transpose()
+                .map_err(|e| format!("serialized FMU state, '{}': {e}", variable.name))?;
+        }
+        Ok(())
     }
 
     /// The variables, in value-reference order.
@@ -367,6 +370,11 @@ impl<M: 'static, O: 'static> Table<M, O> {
             ));
         }
         Ok((v, a))
+    }
+
+    /// The accessor of the variable `vr`.
+    pub(crate) fn access(&self, vr: ValueReference) -> Option<&Access<M, O>> {
+        self.access.get(vr as usize)
     }
 
     pub(crate) fn bindings(&self) -> impl Iterator<Item = (&Variable, &Access<M, O>)> {

@@ -4,7 +4,7 @@
 use std::collections::HashSet;
 use std::fmt;
 
-use crate::model::ModelInfo;
+use crate::info::ModelInfo;
 use crate::units;
 use crate::variables::{BaseType, Causality, Enumeration, Initial, Type, Variability, Variable};
 

@@ -1420,7 +1420,8 @@ fn model_description_is_well_formed_and_numbered_from_the_table() {
 }
 
 /// The dummy model with one more variable: another table, so another GUID. Its code has two
-/// bugs for `self_test` to find: it cannot compute the new variable, and it reads b back doubled.
+/// bugs for `self_test` to find: it cannot compute the new variable, and it reads b back doubled
+/// (neither its start value nor any other value it is set to).
 #[derive(Clone)]
 struct Extended(Dummy);
 
@@ -1493,7 +1494,13 @@ fn self_test_passes_for_a_consistent_model_and_finds_the_bugs_of_another() {
             .any(|p| p.contains("'b' (parameter, fixed) does not read back its start value")),
         "{problems:#?}"
     );
-    assert_eq!(problems.len(), 4, "{problems:#?}");
+    assert!(
+        problems.iter().any(
+            |p| p.contains("'b' (parameter, fixed) does not read back the value it was set to")
+        ),
+        "{problems:#?}"
+    );
+    assert_eq!(problems.len(), 5, "{problems:#?}");
 }
 
 #[test]
