@@ -167,46 +167,26 @@ mod tests {
         assert_eq!(dot_in_order(&a4, &b4).to_bits(), in_order.to_bits());
 
         // gemv_columns against nalgebra's gemv, with and without y0.
-        for (r, c) in [(8usize, 8usize), (8, 2), (2, 8)] {
-            let m = crate::Mat::from_column_slice(r, c, &a[..r * c]);
-            let x = nalgebra::DVector::from_column_slice(&b[..c]);
-            let y0 = nalgebra::DVector::from_column_slice(&b[100..100 + r]);
-            let mut plain = nalgebra::DVector::zeros(r);
-            plain.gemv(1.0, &m, &x, 0.0);
-            let mut added = y0.clone();
-            added.gemv(1.0, &m, &x, 1.0);
-            let (ours, ours_added): (Vec<f64>, Vec<f64>) = match (r, c) {
-                (8, 8) => (
-                    gemv_columns::<8, 8>(m.as_slice(), &b[..8].try_into().unwrap(), None).to_vec(),
-                    gemv_columns::<8, 8>(
-                        m.as_slice(),
-                        &b[..8].try_into().unwrap(),
-                        Some(b[100..108].try_into().unwrap()),
-                    )
-                    .to_vec(),
-                ),
-                (8, 2) => (
-                    gemv_columns::<8, 2>(m.as_slice(), &b[..2].try_into().unwrap(), None).to_vec(),
-                    gemv_columns::<8, 2>(
-                        m.as_slice(),
-                        &b[..2].try_into().unwrap(),
-                        Some(b[100..108].try_into().unwrap()),
-                    )
-                    .to_vec(),
-                ),
-                _ => (
-                    gemv_columns::<2, 8>(m.as_slice(), &b[..8].try_into().unwrap(), None).to_vec(),
-                    gemv_columns::<2, 8>(
-                        m.as_slice(),
-                        &b[..8].try_into().unwrap(),
-                        Some(b[100..102].try_into().unwrap()),
-                    )
-                    .to_vec(),
-                ),
-            };
-            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-            assert_eq!(bits(&ours), bits(plain.as_slice()), "{r} x {c}");
-            assert_eq!(bits(&ours_added), bits(added.as_slice()), "{r} x {c} + y0");
-        }
+        gemv_matches_nalgebra::<8, 8>(&a, &b);
+        gemv_matches_nalgebra::<8, 2>(&a, &b);
+        gemv_matches_nalgebra::<2, 8>(&a, &b);
+    }
+
+    /// [`gemv_columns`] for an `R x C` matrix from `a` and a vector from `b` gives the bits of
+    /// nalgebra's `gemv`, with and without `y0`.
+    fn gemv_matches_nalgebra<const R: usize, const C: usize>(a: &[f64], b: &[f64]) {
+        let m = crate::Mat::from_column_slice(R, C, &a[..R * C]);
+        let x: [f64; C] = b[..C].try_into().unwrap();
+        let y0: [f64; R] = b[100..100 + R].try_into().unwrap();
+        let xv = nalgebra::DVector::from_column_slice(&x);
+        let mut plain = nalgebra::DVector::zeros(R);
+        plain.gemv(1.0, &m, &xv, 0.0);
+        let mut added = nalgebra::DVector::from_column_slice(&y0);
+        added.gemv(1.0, &m, &xv, 1.0);
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        let ours = gemv_columns::<R, C>(m.as_slice(), &x, None);
+        assert_eq!(bits(&ours), bits(plain.as_slice()), "{R} x {C}");
+        let ours = gemv_columns::<R, C>(m.as_slice(), &x, Some(y0));
+        assert_eq!(bits(&ours), bits(added.as_slice()), "{R} x {C} + y0");
     }
 }
