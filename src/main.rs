@@ -1,10 +1,10 @@
 //! `marths`: design, run and evaluate real-time hybrid simulations with the RCHP controller.
 //!
-//! The command line only: each subcommand's arguments and body live in `marths::commands`.
+//! The command line only: each subcommand's arguments and body live in `marths::cli`.
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
-use marths::commands;
+use marths::cli;
 
 #[derive(Parser)]
 #[command(
@@ -22,32 +22,32 @@ struct Cli {
 enum Command {
     /// Design the RCHP controller for the benchmark's nominal plant and print the design report
     /// (gamma, delays, settling times, extrapolation) beside the paper's numbers.
-    Design(commands::design::DesignArgs),
+    Design(cli::design::DesignArgs),
     /// Run a virtual RTHS of the benchmark (El Centro, Kobe, Morgan Hill or your own record) and
     /// print J1-J10; writes results.csv (time + instance.variable columns) and metrics.json.
-    Run(commands::run::RunArgs),
+    Run(cli::run::RunArgs),
     /// Compute J1-J10 from a results CSV written by `marths run` (or any CSV with the same columns).
-    Metrics(commands::metrics::MetricsArgs),
+    Metrics(cli::metrics::MetricsArgs),
     /// Reproduce the paper: design, Table 1, nominal vRTHS (Table 2, Fig. 10-13) and the
     /// 600-trial robustness study (Fig. 14), in the lab and paper configurations; writes a
     /// Markdown report with figures and CSV tables.
-    Reproduce(commands::reproduce::ReproduceArgs),
+    Reproduce(cli::reproduce::ReproduceArgs),
     /// Run a robustness study from a study file (TOML), whole or as shard K of N, resumable;
     /// `marths campaign merge` checks and summarises the folders of all shards.
-    Campaign(commands::campaign::CampaignArgs),
+    Campaign(cli::campaign::CampaignArgs),
     /// Search LQG weights whose Table 1 numbers come closest to the paper's LQG (the benchmark's
     /// own weights are not public): prints the best candidates.
-    TuneLqg(commands::tune::TuneArgs),
+    TuneLqg(cli::tune::TuneArgs),
     /// Measure: FMU call costs, one communication point, a full run, the controller synthesis,
     /// campaign throughput on 1 and all cores, and the same system in the peers (a plain fmpy loop,
     /// the generic Python master, libcosim, Ecos) beside the Rust master, with the ratios.
-    Bench(commands::bench::BenchArgs),
+    Bench(cli::bench::BenchArgs),
     /// Run the benchmark system paced to the wall clock at 1024 Hz and report deadline misses and
     /// the step-latency distribution, optionally with SCHED_FIFO, locked memory and CPU pinning
     /// (and with --compare, with and without them in one run).
-    Realtime(commands::realtime::RealtimeArgs),
+    Realtime(cli::realtime::RealtimeArgs),
     /// Package the three FMUs (marths_controller, marths_plant, marths_structure) into .fmu files.
-    Package(commands::package::PackageArgs),
+    Package(cli::package::PackageArgs),
 }
 
 /// Lets a closed pipe end the process quietly, as Unix tools do (`marths run ... | head -1`):
@@ -64,14 +64,14 @@ fn main() -> Result<()> {
     default_sigpipe();
     marths::engine::fmu::install_message_collector();
     match Cli::parse().command {
-        Command::Design(args) => commands::design::main(args),
-        Command::Run(args) => commands::run::main(args),
-        Command::Metrics(args) => commands::metrics::main(args),
-        Command::TuneLqg(args) => commands::tune::main(args),
-        Command::Reproduce(args) => commands::reproduce::main(args),
-        Command::Campaign(args) => commands::campaign::main(args),
-        Command::Bench(args) => commands::bench::main(args),
-        Command::Realtime(args) => commands::realtime::main(args),
-        Command::Package(args) => commands::package::main(args),
+        Command::Design(args) => cli::design::main(args),
+        Command::Run(args) => cli::run::main(args),
+        Command::Metrics(args) => cli::metrics::main(args),
+        Command::TuneLqg(args) => cli::tune::main(args),
+        Command::Reproduce(args) => cli::reproduce::main(args),
+        Command::Campaign(args) => cli::campaign::main(args),
+        Command::Bench(args) => cli::bench::main(args),
+        Command::Realtime(args) => cli::realtime::main(args),
+        Command::Package(args) => cli::package::main(args),
     }
 }

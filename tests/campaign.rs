@@ -7,10 +7,10 @@
 mod common;
 
 use common::{dist, repo, scratch};
-use marths::commands::campaign::runner::{load_benchmark, run_trial};
-use marths::commands::campaign::shard::{Status, TrialLine};
-use marths::commands::campaign::study::Study;
 use marths::engine::run::RecordingCache;
+use marths::ops::campaign::runner::{load_benchmark, run_trial};
+use marths::ops::campaign::shard::{Status, TrialLine};
+use marths::ops::campaign::study::Study;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};

@@ -2,13 +2,13 @@
 //! of J2/J3 and of J7-J10 over the plants, one curve per record, for every configuration,
 //! controller and grid point. Only what is the same for any sharding goes in.
 
-use crate::commands::campaign::merge::{Collected, Group};
-use crate::commands::campaign::shard::Status;
-use crate::commands::campaign::study::Realisation;
+use crate::ops::campaign::merge::{self, Collected, Group};
+use crate::ops::campaign::shard::Status;
+use crate::ops::campaign::study::Realisation;
 use crate::report::plot::{PALETTE, Panel, Series, cdf_points, write_png_titled};
 use crate::report::template::{Context, markdown_table, render as render_template};
 use anyhow::Result;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 pub(crate) const TEMPLATE: &str = include_str!("templates/campaign.md");
 
@@ -197,7 +197,20 @@ fn markdown_cell(s: &str) -> String {
     s.replace('|', "\\|").replace(['\n', '\r'], " ")
 }
 
-/// The merged report.
+/// Writes the merged output of a campaign into `out`: `summary.csv` and `trials.csv`
+/// ([`merge::write_tables`]), the CDF figures and `report.md`. Returns the files written.
+pub fn write_merged(c: &Collected, out: &Path) -> Result<Vec<PathBuf>> {
+    let (groups, mut written) = merge::write_tables(c, out)?;
+    let figures = write_figures(c, &groups, out)?;
+    let report = render(c, &groups, &figures)?;
+    let p = out.join("report.md");
+    crate::engine::run::write_atomic(&p, &report)?;
+    written.push(p);
+    written.extend(figures.iter().map(|f| out.join(&f.file)));
+    Ok(written)
+}
+
+/// `report.md` of a merged campaign.
 pub fn render(c: &Collected, groups: &[Group], figures: &[Figure]) -> Result<String> {
     let s = &c.study;
     let d = &s.definition;

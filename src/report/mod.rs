@@ -1,11 +1,13 @@
-//! Output for people: figures ([`plot`]), the template renderer ([`template`]) and the reports
-//! built with them from the commands' results ([`reproduce`], [`campaign`],
-//! [`bench`](mod@bench) for `marths bench` and `marths realtime`). The commands compute and hand
-//! over data; the words live in `src/report/templates/` and `src/report/bench/templates/`.
+//! Output for people: figures ([`plot`]), the template renderer ([`template`]) and the texts and
+//! reports built with them from the operations' data ([`design`], [`run`], [`reproduce`],
+//! [`campaign`], [`bench`](mod@bench) for `marths bench` and `marths realtime`). The words live in
+//! `src/report/templates/` and `src/report/bench/templates/`. Nothing in [`crate::ops`] imports
+//! this layer.
 
 pub mod bench;
 pub mod campaign;
-pub mod paper;
+pub mod design;
 pub mod plot;
 pub mod reproduce;
+pub mod run;
 pub mod template;

@@ -1,20 +1,22 @@
 //! The report of `marths reproduce` (`report.md`, from `templates/reproduce.md`) and its figures
-//! (Fig. 10-14), rendered from the data of [`crate::commands::reproduce`].
+//! (Fig. 10-14), rendered from the data of [`crate::ops::reproduce`].
 
-use crate::commands::reproduce::{
-    CampaignRun, CampaignSection, FIG14_KEYS, MAX_KEYS, Nominal, RECORDS, Reproduction,
-    Sensitivity, TABLE2_KEYS, nominal_value,
-};
+use crate::benchmark::paper;
 use crate::engine::metrics::Metrics;
 use crate::engine::run::Recording;
-use crate::report::paper;
+use crate::ops::campaign::merge::Collected;
+use crate::ops::design::DesignReport;
+use crate::ops::reproduce::{
+    CampaignRun, CampaignSection, FIG14_KEYS, MAX_KEYS, Nominal, RECORDS, Reproduction,
+    Sensitivity, TABLE2_KEYS, Writer, nominal_value,
+};
 use crate::report::plot::{
     BLUE, GREEN, GREY, ORANGE, Panel, PeakWindow, RED, Series, cdf_points, write_png,
     write_run_figures,
 };
 use crate::report::template::{Context, render as render_template};
 use anyhow::{Context as _, Result};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 const TEMPLATE: &str = include_str!("templates/reproduce.md");
 
@@ -444,7 +446,44 @@ fn sensitivity_context(s: &Sensitivity) -> Context {
         .flag("not_delay", f.delay_not_the_cause)
 }
 
-/// `report.md` of a reproduction.
+/// The report layer's [`Writer`] for `marths reproduce`: the figures and texts of this module,
+/// of [`crate::report::design`] and of [`crate::report::campaign`].
+pub struct ReportWriter;
+
+impl Writer for ReportWriter {
+    fn design(&self, dir: &Path, design: &DesignReport) -> Result<(String, Vec<PathBuf>)> {
+        let figures = crate::report::design::write_figures(design, dir)?;
+        Ok((crate::report::design::text(design)?, figures))
+    }
+    fn fig10(&self, path: &Path, config: &str, runs: &[(String, Recording)]) -> Result<()> {
+        write_fig10(path, config, runs)
+    }
+    fn fig11(
+        &self,
+        out: &Path,
+        config: &str,
+        runs: &[(String, String, Recording)],
+    ) -> Result<Vec<(String, String)>> {
+        write_fig11(out, config, runs)
+    }
+    fn fig12(&self, path: &Path, runs: &[(String, String, Recording)]) -> Result<()> {
+        write_fig12(path, runs)
+    }
+    fn fig13(&self, path: &Path, config: &str, runs: &[(String, String, Metrics)]) -> Result<()> {
+        write_fig13(path, config, runs)
+    }
+    fn fig14(&self, path: &Path, config: &str, rchp: &[(String, Vec<Vec<f64>>)]) -> Result<()> {
+        write_fig14(path, config, rchp)
+    }
+    fn merged(&self, collected: &Collected, out: &Path) -> Result<Vec<PathBuf>> {
+        crate::report::campaign::write_merged(collected, out)
+    }
+    fn report(&self, data: &Reproduction) -> Result<String> {
+        render(data)
+    }
+}
+
+/// The report (`report.md`) of a reproduction.
 pub fn render(r: &Reproduction) -> Result<String> {
     let (a2_j2, a2_j3) = paper::NOISE_FREE_RCHP_A2;
     let convergence = r

@@ -1,15 +1,15 @@
 //! The text of `marths bench` and `marths realtime`, rendered from their data
-//! ([`crate::commands::bench::BenchReport`], [`crate::commands::realtime::RealtimeSession`]) with
+//! ([`crate::ops::bench::BenchReport`], [`crate::ops::realtime::RealtimeSession`]) with
 //! the templates in `src/report/bench/templates/` (compiled in with `include_str!`). The words
 //! live in the templates and in `peer_labels.txt`; here numbers are formatted and tables filled,
 //! with the renderer the reports share ([`crate::report::template`]).
 
-use crate::commands::bench::peers::{Coupling, PeerId, PeerMeasure, PeersReport};
-use crate::commands::bench::{
+use crate::ops::bench::peers::{Coupling, PeerId, PeerMeasure, PeersReport};
+use crate::ops::bench::{
     BUDGET_MEDIAN_S, BUDGET_P999_S, BenchReport, COMM_STEP_S, CallCost, DESIGN_TARGET_S,
     SPEEDUP_TARGET, Target, TargetKind,
 };
-use crate::commands::realtime::{RealtimeReport, RealtimeSession, RtOutcome, RtSetup, Stats};
+use crate::ops::realtime::{RealtimeReport, RealtimeSession, RtOutcome, RtSetup, Stats};
 use crate::report::template::{Context, render};
 use anyhow::{Result, anyhow};
 
@@ -517,7 +517,7 @@ pub fn realtime_text(s: &RealtimeSession) -> Result<String> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::commands::bench::peers::PeerId;
+    use crate::ops::bench::peers::PeerId;
 
     #[test]
     fn every_peer_has_a_label_and_what_it_includes() {
@@ -550,7 +550,7 @@ mod tests {
             settings: Vec::new(),
             peers: PeerId::ALL
                 .iter()
-                .map(|&id| crate::commands::bench::peers::PeerResult {
+                .map(|&id| crate::ops::bench::peers::PeerResult {
                     id,
                     outcome: Err(traceback.to_string()),
                 })
@@ -578,7 +578,7 @@ mod tests {
 
     #[test]
     fn a_paced_run_renders_its_numbers() {
-        let r = RealtimeReport::from_runs(&[crate::commands::realtime::PacedRun {
+        let r = RealtimeReport::from_runs(&[crate::ops::realtime::PacedRun {
             period_ns: 976_562,
             spin_s: 1e-4,
             latency_ns: vec![10_000, 20_000, 2_000_000],

@@ -2,10 +2,10 @@
 //! folders and shard files, summarised per group. Nothing that depends on how the study was
 //! sharded or how long it took goes into the output, so any sharding gives the same bytes.
 
-use crate::commands::campaign::runner::REALIZABILITY_KEYS;
-use crate::commands::campaign::shard::{Status, TrialLine, parse_lines};
-use crate::commands::campaign::study::Study;
 use crate::engine::metrics::Metrics;
+use crate::ops::campaign::runner::REALIZABILITY_KEYS;
+use crate::ops::campaign::shard::{Status, TrialLine, parse_lines};
+use crate::ops::campaign::study::Study;
 use anyhow::{Context, Result, bail};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -393,25 +393,22 @@ pub fn trials_csv(c: &Collected) -> String {
     s
 }
 
-/// Writes the merged output into `out`: `summary.csv`, `trials.csv`, the CDF figures and
-/// `report.md`. Returns the files written.
-pub fn write_merged(c: &Collected, out: &Path) -> Result<Vec<PathBuf>> {
+/// Writes the merged tables into `out`: `summary.csv` and `trials.csv`. Returns the groups and
+/// the files written (the figures and `report.md` are the report layer's,
+/// `crate::report::campaign::write_merged`).
+pub fn write_tables(c: &Collected, out: &Path) -> Result<(Vec<Group>, Vec<PathBuf>)> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let groups = groups(c);
     let mut written = Vec::new();
-    let mut write = |name: &str, text: &str| -> Result<()> {
+    for (name, text) in [
+        ("summary.csv", summary_csv(&c.study, &groups)),
+        ("trials.csv", trials_csv(c)),
+    ] {
         let p = out.join(name);
-        crate::engine::run::write_atomic(&p, text)?;
+        crate::engine::run::write_atomic(&p, &text)?;
         written.push(p);
-        Ok(())
-    };
-    write("summary.csv", &summary_csv(&c.study, &groups))?;
-    write("trials.csv", &trials_csv(c))?;
-    let figures = crate::report::campaign::write_figures(c, &groups, out)?;
-    let report = crate::report::campaign::render(c, &groups, &figures)?;
-    write("report.md", &report)?;
-    written.extend(figures.iter().map(|f| out.join(&f.file)));
-    Ok(written)
+    }
+    Ok((groups, written))
 }
 
 #[cfg(test)]

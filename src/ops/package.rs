@@ -218,6 +218,31 @@ pub fn write_model_descriptions(dir: &Path) -> Result<Vec<PathBuf>> {
 
 /// The Real outputs of one of [`FMUS`] by its file name (`marths_plant.fmu`), with the inputs each
 /// depends on directly.
+/// Writes the benchmark and tracking systems into `out`, each as an `.ssp` archive (with the FMUs
+/// of `out`) and as an fmu-manipulation-toolbox container description (docs/third-party.md).
+/// Returns the files written, in order.
+pub fn write_systems(out: &Path) -> Result<Vec<PathBuf>> {
+    let mut written = Vec::new();
+    for (name, sys) in [
+        (
+            "benchmark",
+            crate::engine::ssp::benchmark_system("el-centro"),
+        ),
+        ("tracking", crate::engine::ssp::tracking_system("kobe")),
+    ] {
+        let p = out.join(format!("{name}.ssp"));
+        crate::engine::ssp::write_ssp(&sys, out, &p)?;
+        written.push(p);
+        let container = format!("{name}-container");
+        let p = out.join(format!("{container}.json"));
+        let json =
+            crate::engine::ssp::container_json(&sys, &format!("{container}.fmu"), &fmu_ports)?;
+        std::fs::write(&p, json).with_context(|| format!("writing {}", p.display()))?;
+        written.push(p);
+    }
+    Ok(written)
+}
+
 fn fmu_ports(file: &str) -> Result<crate::engine::ssp::FmuPorts> {
     let Some(id) = file.strip_suffix(".fmu").filter(|id| FMUS.contains(id)) else {
         bail!("'{file}' is not one of this project's FMUs ({FMUS:?})");
@@ -231,81 +256,6 @@ fn fmu_ports(file: &str) -> Result<crate::engine::ssp::FmuPorts> {
         })
         .collect();
     Ok(crate::engine::ssp::FmuPorts { real_outputs })
-}
-
-// ---- the command ----
-
-/// The arguments of `marths package`.
-#[derive(clap::Args)]
-#[command(after_help = include_str!("help/package.txt").trim_end())]
-pub struct PackageArgs {
-    /// Folder of the built shared libraries (lib<modelIdentifier>.so).
-    #[arg(long, default_value = "target/release")]
-    lib_dir: PathBuf,
-    /// Folder of the win64 DLLs (<modelIdentifier>.dll), as scripts/win64/build.sh writes them;
-    /// when it has none, the FMUs are linux64 only.
-    #[arg(
-        long,
-        value_name = "DIR",
-        default_value = "target/x86_64-pc-windows-gnu/release"
-    )]
-    win64_dir: PathBuf,
-    /// Package the linux64 binaries only, even when --win64-dir has DLLs.
-    #[arg(long)]
-    no_win64: bool,
-    /// Output folder for the .fmu files.
-    #[arg(long, default_value = "dist")]
-    out: PathBuf,
-    /// Also write the generated model descriptions into this folder (the checked-in copies).
-    #[arg(long, value_name = "DIR")]
-    model_descriptions: Option<PathBuf>,
-}
-
-/// `marths package`.
-pub fn main(args: PackageArgs) -> Result<()> {
-    let repo = std::env::current_dir()?;
-    let dirs = BinaryDirs {
-        linux64: args.lib_dir.clone(),
-        win64: (!args.no_win64).then(|| args.win64_dir.clone()),
-    };
-    let mut with_win64 = true;
-    for id in FMUS {
-        let (path, platforms) = package_fmu(id, &dirs, &repo, &args.out)?;
-        println!("{} ({})", path.display(), platforms.join(", "));
-        with_win64 &= platforms.contains(&"win64");
-    }
-    if args.no_win64 {
-        eprintln!("note: the FMUs are linux64 only (--no-win64)");
-    } else if !with_win64 {
-        eprintln!(
-            "note: the FMUs are linux64 only: no win64 DLLs in {} (build them with `bash scripts/win64/build.sh`)",
-            args.win64_dir.display()
-        );
-    }
-    for (name, sys) in [
-        (
-            "benchmark",
-            crate::engine::ssp::benchmark_system("el-centro"),
-        ),
-        ("tracking", crate::engine::ssp::tracking_system("kobe")),
-    ] {
-        let p = args.out.join(format!("{name}.ssp"));
-        crate::engine::ssp::write_ssp(&sys, &args.out, &p)?;
-        println!("{}", p.display());
-        // The same system for the fmu-manipulation-toolbox (docs/third-party.md).
-        let container = format!("{name}-container");
-        let p = args.out.join(format!("{container}.json"));
-        let json =
-            crate::engine::ssp::container_json(&sys, &format!("{container}.fmu"), &fmu_ports)?;
-        std::fs::write(&p, json).with_context(|| format!("writing {}", p.display()))?;
-        println!("{}", p.display());
-    }
-    if let Some(dir) = args.model_descriptions {
-        for p in crate::commands::package::write_model_descriptions(&dir)? {
-            println!("{}", p.display());
-        }
-    }
-    Ok(())
 }
 
 #[cfg(test)]

@@ -2,7 +2,7 @@
 //! line, so that a killed run loses at most the trials in flight. A torn last line (a line
 //! without its line break, written when the run was killed) is dropped on resume.
 
-use crate::commands::campaign::study::{Shard, Study};
+use crate::ops::campaign::study::{Shard, Study};
 use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -61,7 +61,7 @@ fn exact_metrics<'de, D: serde::Deserializer<'de>>(
     let raw: Option<BTreeMap<String, Box<serde_json::value::RawValue>>> = Option::deserialize(d)?;
     raw.map(|m| {
         m.into_iter()
-            .map(|(k, v)| crate::commands::campaign::study::exact_f64(v.get()).map(|x| (k, x)))
+            .map(|(k, v)| crate::ops::campaign::study::exact_f64(v.get()).map(|x| (k, x)))
             .collect::<Result<BTreeMap<_, _>, String>>()
             .map_err(serde::de::Error::custom)
     })

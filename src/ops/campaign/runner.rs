@@ -1,7 +1,5 @@
 //! Running a study, or one shard of it, into a campaign folder.
 
-use crate::commands::campaign::shard::{ShardFile, Status, TrialLine};
-use crate::commands::campaign::study::{Shard, Study, Trial};
 use crate::engine::fmu::Fmu;
 use crate::engine::metrics::{Metrics, Realizability};
 use crate::engine::run::{
@@ -9,6 +7,8 @@ use crate::engine::run::{
     run_system, split_off_instance, system_options,
 };
 use crate::engine::ssp::{FmuSource, SystemDescription};
+use crate::ops::campaign::shard::{ShardFile, Status, TrialLine};
+use crate::ops::campaign::study::{Shard, Study, Trial};
 use anyhow::{Context, Result, anyhow, bail};
 use fmi::fmi2::schema::Causality;
 use rayon::prelude::*;

@@ -18,10 +18,10 @@
 //! a native library then costs one row, not the bench); where one cannot run, its row carries the
 //! reason instead of numbers.
 
-use crate::commands::realtime::Stats;
 use crate::engine::cosim::{Algorithm, System, SystemOptions};
 use crate::engine::fmu::Value;
 use crate::engine::ssp::{FmuSource, SystemDescription};
+use crate::ops::realtime::Stats;
 use anyhow::{Result, bail};
 use std::collections::BTreeMap;
 use std::io::Read;

@@ -2,22 +2,19 @@
 //! campaign folder that survives being killed; `marths campaign merge` checks and summarises the
 //! folders of all shards. See `docs/campaign.md`.
 
-pub mod merge;
-pub mod runner;
-pub mod shard;
-pub mod study;
-
+use crate::ops::campaign::study::{Shard, Study};
+use crate::ops::campaign::{merge, runner, shard};
+use crate::report;
 use anyhow::Result;
 use clap::{Args, Subcommand};
 use std::path::PathBuf;
-use study::{Shard, Study};
 
 /// The arguments of `marths campaign`: a run of a study, or `merge`.
 #[derive(Args)]
 #[command(
     args_conflicts_with_subcommands = true,
     subcommand_negates_reqs = true,
-    after_help = include_str!("../help/campaign.txt").trim_end()
+    after_help = include_str!("help/campaign.txt").trim_end()
 )]
 pub struct CampaignArgs {
     #[command(subcommand)]
@@ -74,7 +71,7 @@ pub fn main(args: CampaignArgs) -> Result<()> {
     match args.command {
         Some(CampaignCommand::Merge(m)) => {
             let collected = merge::collect(&m.dirs)?;
-            let files = merge::write_merged(&collected, &m.out)?;
+            let files = report::campaign::write_merged(&collected, &m.out)?;
             let failed = collected
                 .trials
                 .iter()

@@ -90,7 +90,7 @@ mod tests {
         for c in ["LQG", "H-infinity", "RCHP"] {
             assert!(table1(c).is_some(), "{c}");
         }
-        for r in crate::commands::reproduce::RECORDS {
+        for r in crate::benchmark::RECORDS {
             for c in ["LQG", "RCHP"] {
                 assert!(table2_nominal(r, c).is_some(), "{r} {c}");
             }

@@ -18,7 +18,7 @@
 //!   Jacobi), a plain fmpy loop, the generic SSP-driven Python master, libcosim (with and without
 //!   an observer) and Ecos (with and without its CSV), side by side in rounds, with the ratios
 //!   and the targets (>= 15x the plain fmpy loop, >= 10x libcosim);
-//! * (g) optionally, a paced real-time run ([`crate::commands::realtime`]).
+//! * (g) optionally, a paced real-time run ([`crate::ops::realtime`]).
 //!
 //! The computation returns data ([`BenchReport`]); `crate::report::bench` renders it. On a shared
 //! machine (other builds running) the absolute numbers move; ratios are taken from measurements
@@ -31,10 +31,10 @@ pub mod peers;
 pub use parts::{CampaignBench, DesignBench, EndToEnd, FmuCost, Machine, StepBench, machine};
 pub use peers::{PeerId, PeerOptions, PeersReport};
 
-use crate::commands::realtime::{RealtimeReport, Stats, load_average_1m};
 use crate::engine::cosim::System;
 use crate::engine::run::{RunSpec, apply_spec, record_points, system_options};
 use crate::engine::ssp::SystemDescription;
+use crate::ops::realtime::{RealtimeReport, Stats, load_average_1m};
 use anyhow::{Context, Result, bail};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -415,11 +415,8 @@ pub fn run_bench_with(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Re
         progress("(g) paced real-time run");
         let mut sys = System::build(&desc, &source, &sys_opts)?;
         let n = limit(Some(opts.realtime_s))? - 1;
-        let r = crate::commands::realtime::run_realtime(
-            &mut sys,
-            n,
-            Duration::from_secs_f64(COMM_STEP_S),
-        )?;
+        let r =
+            crate::ops::realtime::run_realtime(&mut sys, n, Duration::from_secs_f64(COMM_STEP_S))?;
         sys.terminate()?;
         Some(r)
     } else {
@@ -445,76 +442,4 @@ pub fn run_bench_with(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Re
 /// Runs every measurement (quietly).
 pub fn run_bench(opts: &BenchOptions) -> Result<BenchReport> {
     run_bench_with(opts, |_| {})
-}
-
-// ---- the command ----
-
-/// The arguments of `marths bench`.
-#[derive(clap::Args)]
-pub struct BenchArgs {
-    /// A short smoke-test configuration (5 s records, fewer repeats, one 4 s round of peers).
-    #[arg(long)]
-    quick: bool,
-    /// Also write the report as JSON.
-    #[arg(long, value_name = "FILE")]
-    json: Option<PathBuf>,
-    /// The benchmark system; (a) loads its FMUs from the same folder.
-    #[arg(long, default_value = "dist/benchmark.ssp", value_name = "FILE")]
-    system: PathBuf,
-    /// Skip the peers (the Python loops, libcosim and Ecos, and the Rust master beside them).
-    #[arg(long)]
-    no_peers: bool,
-    /// Rounds of peers (each peer once per round).
-    #[arg(long, value_name = "N")]
-    peer_rounds: Option<usize>,
-    /// Python interpreter for the peers (default: .venv/bin/python, set up by scripts/setup.sh).
-    #[arg(long, value_name = "FILE")]
-    python: Option<PathBuf>,
-    /// Length of the paced real-time run in seconds (0 skips it).
-    #[arg(long, value_name = "S")]
-    realtime: Option<f64>,
-    /// Campaign trials per thread count.
-    #[arg(long, value_name = "K")]
-    trials: Option<usize>,
-}
-
-/// `marths bench`.
-pub fn main(args: BenchArgs) -> Result<()> {
-    let mut opts = if args.quick {
-        BenchOptions::quick()
-    } else {
-        BenchOptions::default()
-    };
-    opts.fmu_dir = match args.system.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    opts.system = args.system;
-    if args.no_peers {
-        opts.peers = None;
-    }
-    if let Some(p) = &mut opts.peers {
-        if let Some(n) = args.peer_rounds {
-            p.rounds = n;
-        }
-        if let Some(py) = args.python {
-            p.python = Some(py);
-        }
-    }
-    if let Some(s) = args.realtime {
-        opts.realtime_s = s;
-    }
-    if let Some(k) = args.trials {
-        opts.trials = k;
-    }
-    let started = Instant::now();
-    let report = run_bench_with(&opts, |m| {
-        eprintln!("[{:>6.1} s] {m}", started.elapsed().as_secs_f64())
-    })?;
-    print!("{}", crate::report::bench::bench_text(&report)?);
-    if let Some(p) = args.json {
-        crate::engine::run::write_atomic(&p, &serde_json::to_string_pretty(&report.to_json())?)?;
-        println!("report: {}", p.display());
-    }
-    Ok(())
 }

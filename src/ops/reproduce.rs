@@ -4,14 +4,11 @@
 //! paper's continuous-time Simulink loop; the target stays at 1024 Hz).
 //!
 //! Each section computes and returns its results as data (and writes its CSV tables); the
-//! robustness study is `studies/paper.toml` run by the campaign engine ([`crate::commands::campaign`]).
-//! The report's words and figures come from [`crate::report::reproduce`].
+//! robustness study is `studies/paper.toml` run by the campaign engine ([`crate::ops::campaign`]).
+//! The figures, the merged campaign folder and the report are written through a [`Writer`],
+//! which the report layer implements (`crate::report::reproduce::ReportWriter`).
 
-use crate::commands::campaign::merge::{self, Group, MetricStats};
-use crate::commands::campaign::runner::{self, RunOptions};
-use crate::commands::campaign::shard::{Status, TrialLine};
-use crate::commands::campaign::study::{Realisation, Shard, Study};
-use crate::commands::design::DesignReport;
+use crate::benchmark::paper;
 use crate::engine::metrics::{
     GLOBAL_KEYS, Metrics, TRACKING_KEYS, TrackingMetrics, tracking_metrics,
 };
@@ -20,8 +17,12 @@ use crate::engine::run::{
     system_options, write_atomic,
 };
 use crate::engine::ssp::{FmuSource, SystemDescription};
-use crate::report::paper;
-use crate::report::reproduce as report;
+use crate::ops::campaign::merge::Collected;
+use crate::ops::campaign::merge::{self, Group, MetricStats};
+use crate::ops::campaign::runner::{self, RunOptions};
+use crate::ops::campaign::shard::{Status, TrialLine};
+use crate::ops::campaign::study::{Realisation, Shard, Study};
+use crate::ops::design::DesignReport;
 use anyhow::{Context, Result, bail};
 use marths_benchmark::plant_parameters::{PLANT_PARAMETER_NAMES, PlantParameters};
 use marths_plant_model::uncertainty::UncertaintyCoefficients;
@@ -30,8 +31,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-/// The benchmark's three ground motions, by their built-in names, in the report's order.
-pub const RECORDS: [&str; 3] = ["el-centro", "kobe", "morgan-hill"];
+pub use crate::benchmark::RECORDS;
 
 /// The robustness study of the paper (`studies/paper.toml`), which `reproduce` runs (with its
 /// options applied).
@@ -322,6 +322,32 @@ pub struct Reproduction {
     pub threads: usize,
 }
 
+/// What the reproduction writes besides its CSV tables and JSON: the figures, the merged
+/// campaign folder and the report, each handed the data it shows.
+pub trait Writer {
+    /// The design's text, and its figures written into `dir` (the files written).
+    fn design(&self, dir: &Path, design: &DesignReport) -> Result<(String, Vec<PathBuf>)>;
+    /// Fig. 10: the tracking runs of one configuration (controller label, recording).
+    fn fig10(&self, path: &Path, config: &str, runs: &[(String, Recording)]) -> Result<()>;
+    /// Fig. 11: the El Centro actuator histories; `(alt text, file)` relative to `out`.
+    fn fig11(
+        &self,
+        out: &Path,
+        config: &str,
+        runs: &[(String, String, Recording)],
+    ) -> Result<Vec<(String, String)>>;
+    /// Fig. 12: synchronisation (record, controller label, recording).
+    fn fig12(&self, path: &Path, runs: &[(String, String, Recording)]) -> Result<()>;
+    /// Fig. 13: the nominal metrics (record, controller label, J1-J10).
+    fn fig13(&self, path: &Path, config: &str, runs: &[(String, String, Metrics)]) -> Result<()>;
+    /// Fig. 14: the CDFs of the RCHP trials per record (the values of each of [`FIG14_KEYS`]).
+    fn fig14(&self, path: &Path, config: &str, rchp: &[(String, Vec<Vec<f64>>)]) -> Result<()>;
+    /// The merged folder of a campaign (tables, figures, report) in `out`; the files written.
+    fn merged(&self, collected: &Collected, out: &Path) -> Result<Vec<PathBuf>>;
+    /// The report (`report.md`) of the whole reproduction.
+    fn report(&self, data: &Reproduction) -> Result<String>;
+}
+
 // ---- running ----
 
 fn load(dist: &Path, name: &str) -> Result<(SystemDescription, FmuSource)> {
@@ -359,24 +385,28 @@ fn kobe_tracking(
 }
 
 /// Runs the whole study and writes `out/report.md` with its figures and CSV tables.
-pub fn reproduce(opts: &ReproduceOptions, mut log: impl FnMut(&str)) -> Result<PathBuf> {
+pub fn reproduce(
+    opts: &ReproduceOptions,
+    writer: &impl Writer,
+    mut log: impl FnMut(&str),
+) -> Result<PathBuf> {
     let started = Instant::now();
     std::fs::create_dir_all(&opts.out)
         .with_context(|| format!("creating {}", opts.out.display()))?;
     log("design");
-    let design = design(opts)?;
+    let design = design(opts, writer)?;
     let tracking = load(&opts.dist, "tracking.ssp")?;
     let bench = load(&opts.dist, "benchmark.ssp")?;
-    let table1 = table1(opts, &tracking, &mut log)?;
+    let table1 = table1(opts, writer, &tracking, &mut log)?;
     log("table 1, convergence of the noise-free RCHP loop");
     let convergence = convergence(&tracking)?;
-    let nominal = nominal(opts, &bench, &mut log)?;
+    let nominal = nominal(opts, writer, &bench, &mut log)?;
     log("theta investigation");
     let theta = theta(opts, &bench)?;
     let campaign = if opts.no_campaign {
         None
     } else {
-        Some(campaign(opts, &nominal, &mut log)?)
+        Some(campaign(opts, writer, &nominal, &mut log)?)
     };
     let sensitivity = if !opts.no_sensitivity && opts.configs.contains(&LAB) {
         log("sensitivity to the uncertain roots, lab");
@@ -397,25 +427,25 @@ pub fn reproduce(opts: &ReproduceOptions, mut log: impl FnMut(&str)) -> Result<P
         threads: opts.threads,
     };
     let path = opts.out.join("report.md");
-    write_atomic(&path, &report::render(&data)?)?;
+    write_atomic(&path, &writer.report(&data)?)?;
     Ok(path)
 }
 
 /// Section 1: the RCHP design, its figures and `design/design.json`.
-fn design(opts: &ReproduceOptions) -> Result<DesignSection> {
+fn design(opts: &ReproduceOptions, writer: &impl Writer) -> Result<DesignSection> {
     let plant = marths_controller_model::design::benchmark_plant_ss();
     let design = DesignReport::new(
         &plant,
         &marths_control::rchp::RchpSpec::paper(marths_benchmark::DT_S),
     )?;
     let dir = opts.out.join("design");
-    let figures = design.write_figures(&dir)?;
+    let (text, figures) = writer.design(&dir, &design)?;
     write_atomic(
         &dir.join("design.json"),
         &serde_json::to_string_pretty(&design.to_json())?,
     )?;
     Ok(DesignSection {
-        text: design.text(),
+        text,
         figures: figures
             .iter()
             .map(|f| f.file_name().unwrap_or_default().to_string_lossy().into())
@@ -428,6 +458,7 @@ fn design(opts: &ReproduceOptions) -> Result<DesignSection> {
 /// `table1.csv`.
 fn table1(
     opts: &ReproduceOptions,
+    writer: &impl Writer,
     (desc, src): &(SystemDescription, FmuSource),
     log: &mut impl FnMut(&str),
 ) -> Result<Vec<Table1>> {
@@ -470,7 +501,7 @@ fn table1(
             }
         }
         let figure = format!("fig10_tracking_{}.png", cfg.name);
-        report::write_fig10(&opts.out.join(&figure), cfg.name, &noisy)?;
+        writer.fig10(&opts.out.join(&figure), cfg.name, &noisy)?;
         tables.push(Table1 {
             config: *cfg,
             rows,
@@ -503,6 +534,7 @@ fn convergence(
 /// Section 3: the nominal virtual RTHS per configuration, Fig. 11-13 and `nominal.csv`.
 fn nominal(
     opts: &ReproduceOptions,
+    writer: &impl Writer,
     (desc, src): &(SystemDescription, FmuSource),
     log: &mut impl FnMut(&str),
 ) -> Result<Vec<Nominal>> {
@@ -537,11 +569,11 @@ fn nominal(
             runs.push((record.to_string(), label.to_string(), m));
             recs.push((record.to_string(), label.to_string(), rec));
         }
-        let fig11 = report::write_fig11(&opts.out, cfg.name, &recs)?;
+        let fig11 = writer.fig11(&opts.out, cfg.name, &recs)?;
         let fig12 = format!("fig12_synchronisation_{}.png", cfg.name);
-        report::write_fig12(&opts.out.join(&fig12), &recs)?;
+        writer.fig12(&opts.out.join(&fig12), &recs)?;
         let fig13 = format!("fig13_metrics_{}.png", cfg.name);
-        report::write_fig13(&opts.out.join(&fig13), cfg.name, &runs)?;
+        writer.fig13(&opts.out.join(&fig13), cfg.name, &runs)?;
         sections.push(Nominal {
             config: *cfg,
             runs,
@@ -633,6 +665,7 @@ fn table2_dir(opts: &ReproduceOptions, cfg: &Config) -> PathBuf {
 /// `campaign/summary/`), Table 2's statistics and Fig. 14 per configuration, `table2.csv`.
 fn campaign(
     opts: &ReproduceOptions,
+    writer: &impl Writer,
     nominal: &[Nominal],
     log: &mut impl FnMut(&str),
 ) -> Result<CampaignRun> {
@@ -658,12 +691,13 @@ fn campaign(
     )?;
     log(&summary.line());
     let collected = merge::collect(std::slice::from_ref(&dir))?;
-    merge::write_merged(&collected, &dir.join("summary"))?;
+    writer.merged(&collected, &dir.join("summary"))?;
     let groups = merge::groups(&collected);
     let mut sections = Vec::new();
     for cfg in &opts.configs {
         sections.push(campaign_section(
             opts,
+            writer,
             cfg,
             &collected.trials,
             &groups,
@@ -683,6 +717,7 @@ fn campaign(
 
 fn campaign_section(
     opts: &ReproduceOptions,
+    writer: &impl Writer,
     cfg: &Config,
     trials: &[TrialLine],
     groups: &[Group],
@@ -748,7 +783,7 @@ fn campaign_section(
             (g.record.clone(), values)
         })
         .collect();
-    report::write_fig14(&opts.out.join(&figure), cfg.name, &rchp)?;
+    writer.fig14(&opts.out.join(&figure), cfg.name, &rchp)?;
     Ok(CampaignSection {
         config: *cfg,
         trials_per_group: opts.trials,
@@ -1290,76 +1325,4 @@ mod tests {
         assert_eq!((t.plant_seed, t.noise_seed), (7, 1007));
         assert_ne!(varied.hash, s.hash);
     }
-}
-
-// ---- the command ----
-
-/// The arguments of `marths reproduce`.
-#[derive(clap::Args)]
-pub struct ReproduceArgs {
-    /// Report folder.
-    #[arg(long, default_value = "results/reproduce")]
-    out: PathBuf,
-    /// Folder with the packaged FMUs and systems.
-    #[arg(long, default_value = "dist")]
-    dist: PathBuf,
-    /// Uncertain-plant trials per record and controller (the paper: 200).
-    #[arg(long, default_value_t = 200)]
-    trials: usize,
-    /// Configurations to run.
-    #[arg(long, value_delimiter = ',', default_values = ["lab", "paper"])]
-    configs: Vec<String>,
-    /// Worker threads (default: all cores).
-    #[arg(long)]
-    threads: Option<usize>,
-    /// Skip the robustness study.
-    #[arg(long)]
-    no_campaign: bool,
-    /// Give each robustness trial its own noise seed (default: one noise realisation for all).
-    #[arg(long)]
-    vary_noise: bool,
-    /// Skip the sensitivity study (each uncertain root moved by +1 SD; lab configuration only,
-    /// about 12 El Centro runs).
-    #[arg(long)]
-    no_sensitivity: bool,
-}
-
-/// `marths reproduce`.
-pub fn main(args: ReproduceArgs) -> Result<()> {
-    let configs = args
-        .configs
-        .iter()
-        .map(|c| match c.as_str() {
-            "lab" => Ok(LAB),
-            "paper" => Ok(PAPER),
-            other => bail!("unknown configuration '{other}' (lab, paper)"),
-        })
-        .collect::<Result<Vec<_>>>()?;
-    let threads = args
-        .threads
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-    rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build_global()
-        .ok();
-    let opts = ReproduceOptions {
-        out: args.out,
-        dist: args.dist,
-        trials: args.trials,
-        configs,
-        threads,
-        no_campaign: args.no_campaign,
-        vary_noise: args.vary_noise,
-        no_sensitivity: args.no_sensitivity,
-    };
-    if !opts.no_campaign {
-        // Check the options before the first run, not after minutes of them.
-        robustness_study(&opts)?;
-    }
-    let started = Instant::now();
-    let report = reproduce(&opts, |m| {
-        eprintln!("[{:>6.1} s] {m}", started.elapsed().as_secs_f64())
-    })?;
-    println!("report: {}", report.display());
-    Ok(())
 }

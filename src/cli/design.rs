@@ -1,0 +1,87 @@
+//! `marths design`: the RCHP design report for the benchmark's nominal plant (paper section 4).
+
+use crate::ops::design::{DesignReport, outer_loop_table};
+use crate::report;
+use anyhow::{Context, Result};
+use marths_control::discretize::Method;
+use marths_control::rchp::RchpSpec;
+use std::path::PathBuf;
+
+/// The arguments of `marths design`.
+#[derive(clap::Args)]
+pub struct DesignArgs {
+    /// Write the full design (matrices included) as JSON to this file.
+    #[arg(long, value_name = "FILE")]
+    json: Option<PathBuf>,
+    /// Write the design figures (PNG) into this folder.
+    #[arg(long, value_name = "DIR")]
+    figures: Option<PathBuf>,
+    /// gamma = gamma_factor * gamma_min (must be > 1).
+    #[arg(long, default_value_t = 1.1)]
+    gamma_factor: f64,
+    /// Controller sample time in seconds.
+    #[arg(long, default_value_t = marths_benchmark::DT_S)]
+    dt: f64,
+    /// Controller discretisation.
+    #[arg(long, value_enum, default_value_t = Discretisation::Tustin)]
+    method: Discretisation,
+    /// Extrapolation horizons in ms for actuators 1 and 2 (default: the designed loop's own delays).
+    #[arg(long, value_name = "MS", num_args = 2)]
+    pe_delay_ms: Option<Vec<f64>>,
+    /// Order of the extrapolating polynomial (the controller FMU's pe_order; 0: no extrapolation).
+    #[arg(long, value_name = "P", default_value_t = marths_controller_model::controller::DEFAULT_PE_ORDER)]
+    pe_order: usize,
+    /// Target samples the extrapolating polynomial is least-squares fitted to (the controller FMU's
+    /// pe_window); up to pe_order + 1 (0 included): the paper's Lagrange polynomial (eq. 17 for the cubic).
+    #[arg(long, value_name = "N", default_value_t = marths_controller_model::controller::DEFAULT_PE_WINDOW)]
+    pe_window: usize,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum Discretisation {
+    Tustin,
+    Zoh,
+}
+
+/// `marths design`.
+pub fn main(args: DesignArgs) -> Result<()> {
+    let mut spec = RchpSpec::paper(args.dt);
+    spec.gamma_factor = args.gamma_factor;
+    spec.method = match args.method {
+        Discretisation::Tustin => Method::Tustin,
+        Discretisation::Zoh => Method::Zoh,
+    };
+    if let Some(ms) = &args.pe_delay_ms {
+        spec.pe_delay = ms.iter().map(|v| Some(v * 1e-3)).collect();
+    }
+    spec.pe_window = args.pe_window;
+    spec.pe_order = args.pe_order;
+    let plant = marths_controller_model::design::benchmark_plant_ss();
+    let mut design = DesignReport::new(&plant, &spec)?;
+    print!("{}", report::design::text(&design)?);
+    if (args.dt - marths_benchmark::DT_S).abs() < 1e-15 {
+        let controller = marths_controller_model::controller::ControllerParams {
+            gamma_factor: args.gamma_factor,
+            pe_window: args.pe_window,
+            pe_order: args.pe_order,
+            pe_delay_s: args
+                .pe_delay_ms
+                .as_ref()
+                .map_or([0.0; 2], |ms| [ms[0] * 1e-3, ms[1] * 1e-3]),
+            ..Default::default()
+        };
+        design.outer_loop = outer_loop_table(&controller)?;
+    }
+    print!("{}", report::design::outer_loop_text(&design)?);
+    if let Some(path) = args.json {
+        let text = serde_json::to_string_pretty(&design.to_json())?;
+        std::fs::write(&path, text).with_context(|| format!("writing {}", path.display()))?;
+        println!("design written to {}", path.display());
+    }
+    if let Some(dir) = args.figures {
+        for p in report::design::write_figures(&design, &dir)? {
+            println!("figure written to {}", p.display());
+        }
+    }
+    Ok(())
+}

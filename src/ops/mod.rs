@@ -1,0 +1,19 @@
+//! The work behind the subcommands, returning data: no text for people, and no files written
+//! except where a caller names them (an output folder, a JSON file) or hands a writer in
+//! ([`reproduce::Writer`]). Nothing here imports the command line or the report layer.
+//!
+//! * [`campaign`]: the study engine (study files, shards, the resumable runner, the merge);
+//! * [`realtime`]: the paced real-time executor and the operating system's real-time setup;
+//! * [`bench`](mod@bench): the measurements of `marths bench`, with the peers' subprocess harness;
+//! * [`design`]: the RCHP design analysis;
+//! * [`reproduce`]: the paper's tables, figures' data and robustness study;
+//! * [`run`], [`package`], [`tune`]: one run of a system, the FMU packaging, the LQG weight search.
+
+pub mod bench;
+pub mod campaign;
+pub mod design;
+pub mod package;
+pub mod realtime;
+pub mod reproduce;
+pub mod run;
+pub mod tune;
