@@ -9,8 +9,8 @@
 //! settings (RCHP, El Centro x 0.4, nominal plant, noise), runs 2048 points of warm-up, then POINTS.
 
 use anyhow::Result;
+use marths::benchmark::run::{RunSpec, apply_spec, system_options};
 use marths::engine::cosim::{Algorithm, System};
-use marths::engine::run::{RunSpec, apply_spec, system_options};
 use marths::engine::ssp::SystemDescription;
 
 fn main() -> Result<()> {

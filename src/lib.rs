@@ -12,7 +12,7 @@
 //! * [`benchmark`]: the benchmark on the engine: the paper's tables as data.
 //! * [`engine`]: what a co-simulation needs and nothing else: importing FMUs ([`engine::fmu`]),
 //!   SSP system descriptions ([`engine::ssp`]), the stepping of a coupled system
-//!   ([`engine::cosim`]), runs ([`engine::run`]) and the criteria ([`engine::metrics`]).
+//!   ([`engine::cosim`]), runs ([`engine::run`]) and statistics ([`engine::stats`]).
 
 pub mod benchmark;
 pub mod cli;

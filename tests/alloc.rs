@@ -31,9 +31,9 @@
 mod common;
 
 use common::dist;
+use marths::benchmark::run::{RunSpec, apply_spec, system_options};
 use marths::engine::cosim::System;
 use marths::engine::fmu::{Fmu, Value};
-use marths::engine::run::{RunSpec, apply_spec, system_options};
 use marths::engine::ssp::SystemDescription;
 use std::alloc::{GlobalAlloc, Layout};
 use std::cell::Cell;
@@ -351,8 +351,8 @@ fn communication_points_do_not_allocate() {
 #[test]
 fn other_configurations_do_not_allocate() {
     let _serial = serial();
+    use marths::benchmark::mode::ControllerMode;
     use marths::engine::cosim::Algorithm;
-    use marths::engine::run::ControllerMode;
     let base = RunSpec::default();
     let cases = [
         (

@@ -4,10 +4,12 @@
 mod common;
 
 use common::{Scratch, dist, rewrite_zip, run_benchmark, source};
+use marths::benchmark::mode::ControllerMode;
+use marths::benchmark::run::RunSpec;
+use marths::benchmark::systems::benchmark_system;
 use marths::engine::cosim::{System, SystemOptions};
 use marths::engine::fmu::{Fmu, Value};
-use marths::engine::run::{ControllerMode, RunSpec};
-use marths::engine::ssp::{Connection, FmuSource, SystemDescription, benchmark_system};
+use marths::engine::ssp::{Connection, FmuSource, SystemDescription};
 
 fn err_of(desc: &SystemDescription, source: &FmuSource) -> String {
     match System::build(desc, source, &SystemOptions::default()) {
@@ -167,9 +169,9 @@ fn el_centro_rchp_beats_open_loop_and_removes_the_delay() {
             ..RunSpec::default()
         };
         let points =
-            marths::engine::run::record_points(&spec.record, marths_benchmark::DT_S).unwrap();
+            marths::benchmark::run::record_points(&spec.record, marths_benchmark::DT_S).unwrap();
         let rec = run_benchmark(&spec, points);
-        marths::engine::run::benchmark_metrics(&rec).unwrap()
+        marths::benchmark::run::benchmark_metrics(&rec).unwrap()
     };
     let rchp = run(ControllerMode::Rchp);
     let open = run(ControllerMode::OpenLoop);

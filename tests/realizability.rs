@@ -9,9 +9,10 @@
 mod common;
 
 use common::run_benchmark;
+use marths::benchmark::metrics::{Metrics, Realizability};
+use marths::benchmark::mode::ControllerMode;
+use marths::benchmark::run::{RunSpec, benchmark_metrics, record_points};
 use marths::engine::cosim::Algorithm;
-use marths::engine::metrics::{Metrics, Realizability};
-use marths::engine::run::{ControllerMode, RunSpec, benchmark_metrics, record_points};
 use rayon::prelude::*;
 
 const ONE_SAMPLE_MS: f64 = 1000.0 / 1024.0;

@@ -15,9 +15,9 @@
 mod common;
 
 use common::{Scratch, dist, read_zip, rewrite_zip, write_zip};
+use marths::benchmark::run::RunSpec;
 use marths::engine::cosim::{System, SystemOptions};
 use marths::engine::fmu::{Fmu, Value};
-use marths::engine::run::RunSpec;
 use marths::engine::ssp::SystemDescription;
 use std::path::Path;
 use std::process::{Command, Stdio};

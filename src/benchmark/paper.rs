@@ -3,7 +3,7 @@
 
 use std::sync::LazyLock;
 
-use crate::engine::metrics::GLOBAL_KEYS;
+use crate::benchmark::metrics::GLOBAL_KEYS;
 
 /// One parsed row: the leading text cells, then the numbers.
 type Row = (Vec<&'static str>, Vec<f64>);

@@ -31,8 +31,8 @@ sampled at 1024 Hz. `marths run` writes each column's unit to results.units.json
 
 /// `marths metrics`.
 pub fn main(args: MetricsArgs) -> Result<()> {
-    let cols = crate::engine::metrics::read_csv_columns(&args.csv)?;
-    let s = crate::engine::metrics::signals_from_columns(
+    let cols = crate::engine::stats::read_csv_columns(&args.csv)?;
+    let s = crate::benchmark::metrics::signals_from_columns(
         &cols,
         &args.instances[0],
         &args.instances[1],
@@ -40,8 +40,8 @@ pub fn main(args: MetricsArgs) -> Result<()> {
         marths_benchmark::FS_HZ,
     )
     .with_context(|| format!("{}", args.csv.display()))?;
-    let m = crate::engine::metrics::Metrics::compute(&s)?;
-    let r = crate::engine::metrics::Realizability::of_columns(
+    let m = crate::benchmark::metrics::Metrics::compute(&s)?;
+    let r = crate::benchmark::metrics::Realizability::of_columns(
         &cols,
         &args.instances[0],
         marths_benchmark::FS_HZ,

@@ -1,7 +1,8 @@
 //! `marths realtime`: the benchmark system paced to the wall clock, with its deadline misses and
 //! step latencies.
 
-use crate::engine::run::{RunSpec, write_atomic};
+use crate::benchmark::run::RunSpec;
+use crate::engine::run::write_atomic;
 use crate::ops::realtime::{DEFAULT_SEGMENT_S, DEFAULT_SPIN, RealtimeSpec, RtOptions, run_session};
 use crate::report;
 use anyhow::{Result, bail};

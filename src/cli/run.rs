@@ -1,6 +1,6 @@
 //! `marths run`: one virtual RTHS of the benchmark (or any system), with its J1-J10, results and figures.
 
-use crate::engine::run::ControllerMode;
+use crate::benchmark::mode::ControllerMode;
 use crate::ops::run::{self, Request};
 use crate::report;
 use anyhow::Result;

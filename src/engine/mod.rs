@@ -1,8 +1,9 @@
-//! The co-simulation engine: FMU import, SSP, the coupled system, benchmark runs, J1-J10.
+//! The co-simulation engine, generic: FMU import ([`fmu`]), SSP read and write ([`ssp`]), the
+//! coupled system and its stepping ([`cosim`]), runs and their recordings ([`run`]) and the
+//! statistics of sampled signals ([`stats`]). Nothing here knows the benchmark.
 
 pub mod cosim;
 pub mod fmu;
-pub mod metrics;
-pub mod outer_loop;
 pub mod run;
 pub mod ssp;
+pub mod stats;

@@ -1,108 +1,13 @@
-//! One virtual RTHS run of a system: build, step to the end of the record, record every output,
-//! write the results (CSV, metrics JSON) atomically.
+//! One run of a system: build, step for a number of points, record every output; the results
+//! written atomically; an unconnected instance split off and its recording shared between runs.
 
-use crate::engine::cosim::{Algorithm, System, SystemOptions};
-use crate::engine::metrics::{Metrics, signals_from_columns};
+use crate::engine::cosim::{System, SystemOptions};
 use crate::engine::ssp::{FmuSource, SystemDescription};
 use anyhow::{Context, Result, bail};
 use std::collections::HashMap;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex, OnceLock};
-
-/// Controller modes (the controller FMU's `mode`, see [`ControllerMode::fmi_value`]):
-///
-/// * `OpenLoop` (`mode` = 0): the command is the target itself, u = x_target, without feedback;
-/// * `Hinf` (1): H-infinity loop shaping alone, without extrapolation;
-/// * `Rchp` (2): RCHP, H-infinity loop shaping with polynomial extrapolation of the targets (the
-///   controller's default: the quadratic least-squares fitted to the last 12 targets);
-/// * `RchpLagrange` (2 with `pe_order` = 3, `pe_window` = 0): RCHP exactly as the paper's eq. 17,
-///   the cubic Lagrange polynomial through the last 4 targets (its command is not realizable under
-///   one-step coupling: docs/realizability.md);
-/// * `Lqg` (3): the reconstructed LQG tracker, the benchmark's baseline.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-#[expect(
-    missing_docs,
-    reason = "clap turns a variant's doc comment into `--help` text (and the whole `marths run \
-              --help` page into its long layout); the modes are documented above instead"
-)]
-pub enum ControllerMode {
-    OpenLoop,
-    Hinf,
-    Rchp,
-    RchpLagrange,
-    Lqg,
-}
-
-impl ControllerMode {
-    /// The value of the controller FMU's Integer parameter `mode` that selects this mode.
-    pub fn fmi_value(self) -> i32 {
-        match self {
-            ControllerMode::OpenLoop => 0,
-            ControllerMode::Hinf => 1,
-            ControllerMode::Rchp | ControllerMode::RchpLagrange => 2,
-            ControllerMode::Lqg => 3,
-        }
-    }
-    /// The name reports and tables give the mode (`"RCHP"`, `"H-infinity"`, ...).
-    pub fn label(self) -> &'static str {
-        match self {
-            ControllerMode::OpenLoop => "open loop",
-            ControllerMode::Hinf => "H-infinity",
-            ControllerMode::Rchp => "RCHP",
-            ControllerMode::RchpLagrange => "RCHP-Lagrange",
-            ControllerMode::Lqg => "LQG",
-        }
-    }
-}
-
-/// Everything that defines one run.
-#[derive(Debug, Clone)]
-pub struct RunSpec {
-    /// The controller mode, set as the controller FMU's `mode`.
-    pub controller: ControllerMode,
-    /// Ground motion: "el-centro", "kobe", "morgan-hill" or a CSV path.
-    pub record: String,
-    /// Intensity factor applied to the ground-motion record (dimensionless; the benchmark's 0.4,
-    /// not a PGA in g), set as `ground_motion_scale` of `ns`, `ref` and `target`.
-    pub scale: f64,
-    /// Simulate a sampled uncertain plant (the plant FMU's `uncertain`) instead of the nominal one.
-    pub uncertain: bool,
-    /// Seed of the sampled plant (the plant FMU's `plant_seed`).
-    pub plant_seed: i32,
-    /// Sensor noise on (the plant FMU's `noise`).
-    pub noise: bool,
-    /// Seed of the sensor noise (the plant FMU's `noise_seed`; the benchmark's nominal run uses
-    /// 123).
-    pub noise_seed: i32,
-    /// Controller and plant steps per 1/1024 s (1: the digital controller at 1024 Hz; 16: the
-    /// paper's continuous-time loop, approximated).
-    pub substeps: u32,
-    /// How the instances are coupled at each communication point.
-    pub algorithm: Algorithm,
-    /// Stop time (s); `None`: the record's end.
-    pub duration: Option<f64>,
-    /// Extra `instance.variable=value` settings.
-    pub overrides: Vec<(String, String, String)>,
-}
-
-impl Default for RunSpec {
-    fn default() -> Self {
-        Self {
-            controller: ControllerMode::Rchp,
-            record: "el-centro".into(),
-            scale: 0.4,
-            uncertain: false,
-            plant_seed: 1,
-            noise: true,
-            noise_seed: 123,
-            substeps: 1,
-            algorithm: Algorithm::GaussSeidel,
-            duration: None,
-            overrides: Vec::new(),
-        }
-    }
-}
 
 /// The recorded outputs of a run, sampled at every macro point.
 #[derive(Debug, Clone)]
@@ -217,139 +122,6 @@ pub fn write_atomic(path: &Path, text: &str) -> Result<()> {
     r
 }
 
-/// Number of macro points of a record run: 0 ..= round(t_end / dt) (the benchmark's count).
-pub fn record_points(record: &str, dt: f64) -> Result<usize> {
-    let r = marths_benchmark::Record::resolve(record)
-        .with_context(|| format!("ground motion '{record}'"))?;
-    Ok(r.n_samples(dt))
-}
-
-/// Which of a [`RunSpec`]'s settings [`apply_spec_given`] writes into a system: all of them for
-/// the shipped system, only those the user gave for a system of the user's own.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Given {
-    /// `controller` (mode, and the extrapolation of `RchpLagrange`).
-    pub controller: bool,
-    /// `record`.
-    pub record: bool,
-    /// `scale`.
-    pub scale: bool,
-    /// `uncertain`.
-    pub uncertain: bool,
-    /// `plant_seed`.
-    pub plant_seed: bool,
-    /// `noise`.
-    pub noise: bool,
-    /// `noise_seed`.
-    pub noise_seed: bool,
-    /// `substeps` (the controller's sample times).
-    pub substeps: bool,
-}
-
-impl Given {
-    /// Every setting.
-    pub const ALL: Given = Given {
-        controller: true,
-        record: true,
-        scale: true,
-        uncertain: true,
-        plant_seed: true,
-        noise: true,
-        noise_seed: true,
-        substeps: true,
-    };
-}
-
-/// Applies a run's settings to a system description, by component name: structures "ns", "ref"
-/// and "target" get the record and scale, "plant" the plant and noise settings, "controller" the
-/// mode and (multi-rate) sample times. Components with other names are left as they are.
-pub fn apply_spec(sys: &mut SystemDescription, spec: &RunSpec) {
-    apply_spec_given(sys, spec, &Given::ALL);
-}
-
-/// [`apply_spec`] for the settings in `given` only: the others keep the system's own values.
-pub fn apply_spec_given(sys: &mut SystemDescription, spec: &RunSpec, given: &Given) {
-    use crate::engine::fmu::Value;
-    for c in &mut sys.components {
-        let set = |c: &mut crate::engine::ssp::Component, on: bool, name: &str, v: Value| {
-            if !on {
-                return;
-            }
-            match c.parameters.iter().position(|(n, _)| n == name) {
-                Some(i) => {
-                    c.parameters[i].1 = v;
-                    if let Some(o) = c.parameter_origins.get_mut(i) {
-                        *o = "the command line".into();
-                    }
-                }
-                None => c.parameters.push((name.to_string(), v)),
-            }
-        };
-        let g = given;
-        match c.name.as_str() {
-            "ns" | "ref" | "target" => {
-                set(
-                    c,
-                    g.record,
-                    "ground_motion",
-                    Value::String(spec.record.clone()),
-                );
-                set(c, g.scale, "ground_motion_scale", Value::Real(spec.scale));
-            }
-            "plant" => {
-                set(c, g.uncertain, "uncertain", Value::Boolean(spec.uncertain));
-                set(
-                    c,
-                    g.plant_seed,
-                    "plant_seed",
-                    Value::Integer(spec.plant_seed),
-                );
-                set(c, g.noise, "noise", Value::Boolean(spec.noise));
-                set(
-                    c,
-                    g.noise_seed,
-                    "noise_seed",
-                    Value::Integer(spec.noise_seed),
-                );
-            }
-            "controller" => {
-                let mode = Value::Integer(spec.controller.fmi_value());
-                set(c, g.controller, "mode", mode);
-                if spec.controller == ControllerMode::RchpLagrange {
-                    set(c, g.controller, "pe_order", Value::Integer(3));
-                    set(c, g.controller, "pe_window", Value::Integer(0));
-                }
-                if g.substeps && spec.substeps > 1 {
-                    set(
-                        c,
-                        true,
-                        "sample_time",
-                        Value::Real(marths_benchmark::DT_S / spec.substeps as f64),
-                    );
-                    set(
-                        c,
-                        true,
-                        "target_sample_time",
-                        Value::Real(marths_benchmark::DT_S),
-                    );
-                }
-            }
-            _ => {}
-        }
-    }
-}
-
-/// The shipped benchmark (or tracking) system with a run's settings applied.
-pub fn benchmark_description(spec: &RunSpec, tracking: bool) -> SystemDescription {
-    let mut sys = if tracking {
-        crate::engine::ssp::tracking_system(&spec.record)
-    } else {
-        crate::engine::ssp::benchmark_system(&spec.record)
-    };
-    apply_spec(&mut sys, spec);
-    sys
-}
-
 /// Runs a system to `points` macro points, recording every output; `progress` is called with the
 /// number of points done.
 pub fn run_system(
@@ -395,32 +167,6 @@ pub fn run_system(
         data,
         parameters,
     })
-}
-
-/// The options of a run of the benchmark system.
-pub fn system_options(spec: &RunSpec) -> SystemOptions {
-    let mut substeps = HashMap::new();
-    if spec.substeps > 1 {
-        substeps.insert("controller".to_string(), spec.substeps);
-        substeps.insert("plant".to_string(), spec.substeps);
-    }
-    SystemOptions {
-        dt: marths_benchmark::DT_S,
-        algorithm: spec.algorithm,
-        substeps,
-        overrides: spec.overrides.clone(),
-    }
-}
-
-/// J1-J10 of a benchmark recording.
-pub fn benchmark_metrics(rec: &Recording) -> Result<Metrics> {
-    Metrics::compute(&signals_from_columns(
-        &rec.columns(),
-        "plant",
-        "ns",
-        "ref",
-        marths_benchmark::FS_HZ,
-    )?)
 }
 
 /// A system split in two: the system without one instance, and that instance alone.
@@ -533,25 +279,4 @@ impl RecordingCache {
     pub fn runs_made(&self) -> usize {
         self.computed.load(std::sync::atomic::Ordering::Relaxed)
     }
-}
-
-/// J1-J10 of a benchmark recording made without the reference structure, with the reference's
-/// outputs from its own recording (`ref.*` columns).
-pub fn benchmark_metrics_with_reference(rec: &Recording, reference: &Recording) -> Result<Metrics> {
-    if rec.time.len() != reference.time.len() {
-        bail!(
-            "the reference recording has {} points, the run {}",
-            reference.time.len(),
-            rec.time.len()
-        );
-    }
-    let mut cols = rec.columns();
-    cols.extend(reference.columns());
-    Metrics::compute(&signals_from_columns(
-        &cols,
-        "plant",
-        "ns",
-        "ref",
-        marths_benchmark::FS_HZ,
-    )?)
 }

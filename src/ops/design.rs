@@ -2,7 +2,7 @@
 //! delays, settling times and steady state, the outer loop's margins, as data
 //! ([`DesignReport`]); `crate::report::design` writes its text and figures.
 
-use crate::engine::outer_loop::{Coupling, OuterLoopMargins, outer_loop_margins};
+use crate::benchmark::outer_loop::{Coupling, OuterLoopMargins, outer_loop_margins};
 use anyhow::{Context, Result};
 use marths_control::analysis::linear_grid;
 use marths_control::discretize::{Method, c2d};
@@ -39,7 +39,7 @@ pub struct DesignReport {
     pub outer_loop: Vec<(String, OuterLoopMargins)>,
 }
 
-/// The outer loop's margins ([`crate::engine::outer_loop`]) on the benchmark's nominal plant for
+/// The outer loop's margins ([`crate::benchmark::outer_loop`]) on the benchmark's nominal plant for
 /// `controller` (RCHP) and for the paper's Lagrange extrapolation (`pe_window` = 0) with the same
 /// loop shaping, each under dependency order and Jacobi coupling.
 pub fn outer_loop_table(

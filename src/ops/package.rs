@@ -226,9 +226,12 @@ pub fn write_systems(out: &Path) -> Result<Vec<PathBuf>> {
     for (name, sys) in [
         (
             "benchmark",
-            crate::engine::ssp::benchmark_system("el-centro"),
+            crate::benchmark::systems::benchmark_system("el-centro"),
         ),
-        ("tracking", crate::engine::ssp::tracking_system("kobe")),
+        (
+            "tracking",
+            crate::benchmark::systems::tracking_system("kobe"),
+        ),
     ] {
         let p = out.join(format!("{name}.ssp"));
         crate::engine::ssp::write_ssp(&sys, out, &p)?;

@@ -29,8 +29,8 @@
 //! same first seconds of the record each time, so both modes do the same work under the same
 //! machine load) and reports both: the effect of the options, measured in one run.
 
+use crate::benchmark::run::{RunSpec, apply_spec, record_points, system_options};
 use crate::engine::cosim::System;
-use crate::engine::run::{RunSpec, apply_spec, record_points, system_options};
 use crate::engine::ssp::SystemDescription;
 use anyhow::{Context, Result, bail};
 use std::path::PathBuf;

@@ -8,14 +8,15 @@
 //! The figures, the merged campaign folder and the report are written through a [`Writer`],
 //! which the report layer implements (`crate::report::reproduce::ReportWriter`).
 
-use crate::benchmark::paper;
-use crate::engine::metrics::{
+use crate::benchmark::metrics::{
     GLOBAL_KEYS, Metrics, TRACKING_KEYS, TrackingMetrics, tracking_metrics,
 };
-use crate::engine::run::{
-    ControllerMode, Recording, RunSpec, apply_spec, benchmark_metrics, record_points, run_system,
-    system_options, write_atomic,
+use crate::benchmark::mode::ControllerMode;
+use crate::benchmark::paper;
+use crate::benchmark::run::{
+    RunSpec, apply_spec, benchmark_metrics, record_points, system_options,
 };
+use crate::engine::run::{Recording, run_system, write_atomic};
 use crate::engine::ssp::{FmuSource, SystemDescription};
 use crate::ops::campaign::merge::Collected;
 use crate::ops::campaign::merge::{self, Group, MetricStats};

@@ -2,10 +2,12 @@
 //! run, and what ran read back from the FMUs, J1-J10 and realizability, as data; the results
 //! folder is written by [`write_results`].
 
+use crate::benchmark::metrics::Realizability;
+use crate::benchmark::mode::ControllerMode;
+use crate::benchmark::run::{Given, RunSpec, apply_spec_given};
 use crate::engine::cosim::Algorithm;
 use crate::engine::fmu::Value;
-use crate::engine::metrics::Realizability;
-use crate::engine::run::{ControllerMode, Given, Recording, RunSpec, apply_spec_given};
+use crate::engine::run::Recording;
 use crate::engine::ssp::{FmuSource, SystemDescription};
 use anyhow::{Context, Result, bail};
 use std::path::{Path, PathBuf};
@@ -343,7 +345,7 @@ pub fn points(loaded: &Loaded) -> Result<usize> {
     let dt = marths_benchmark::DT_S;
     let (desc, spec) = (&loaded.desc, &loaded.spec);
     let mut points = match (&loaded.record, desc.stop_time) {
-        (Some(r), _) => crate::engine::run::record_points(&r.name, dt)?,
+        (Some(r), _) => crate::benchmark::run::record_points(&r.name, dt)?,
         (None, Some(stop)) => ((stop - desc.start_time) / dt).round() as usize + 1,
         (None, None) if spec.duration.is_some() => usize::MAX,
         (None, None) => bail!(
@@ -401,7 +403,7 @@ pub struct Ran {
 /// Runs the loaded system for `points` points (`progress` gets the point reached).
 pub fn run(loaded: &Loaded, points: usize, progress: impl FnMut(usize)) -> Result<Ran> {
     let dt = marths_benchmark::DT_S;
-    let opts = crate::engine::run::system_options(&loaded.spec);
+    let opts = crate::benchmark::run::system_options(&loaded.spec);
     let started = std::time::Instant::now();
     let rec = crate::engine::run::run_system(&loaded.desc, &loaded.source, &opts, points, progress)
         .with_context(|| format!("system {}", loaded.system_path.display()))?;
@@ -471,11 +473,11 @@ pub fn evaluate(req: &Request, rec: &Recording) -> Result<Evaluation> {
     let cols = rec.columns();
     let fs = marths_benchmark::FS_HZ;
     let metrics = if req.tracking {
-        crate::engine::metrics::tracking_metrics(&cols, "target", "plant", fs)
+        crate::benchmark::metrics::tracking_metrics(&cols, "target", "plant", fs)
             .map(|t| (t.table(), t.to_json()))
     } else {
-        crate::engine::metrics::signals_from_columns(&cols, "plant", "ns", "ref", fs)
-            .and_then(|s| crate::engine::metrics::Metrics::compute(&s))
+        crate::benchmark::metrics::signals_from_columns(&cols, "plant", "ns", "ref", fs)
+            .and_then(|s| crate::benchmark::metrics::Metrics::compute(&s))
             .map(|m| (m.table(), m.to_json()))
     };
     let metrics = match metrics {

@@ -4,7 +4,7 @@
 //! and plant models in-process (the same code the FMUs run) for speed; the reported numbers are
 //! then recomputed through the FMUs by `marths reproduce`.
 
-use crate::engine::metrics::{delay_ms, normalised_peak_error, normalised_rms_error};
+use crate::engine::stats::{delay_ms, normalised_peak_error, normalised_rms_error};
 use anyhow::Result;
 use marths_benchmark::Record;
 use marths_control::lqg::LqgWeights;

@@ -13,9 +13,9 @@ use std::path::{Path, PathBuf};
 pub(crate) const TEMPLATE: &str = include_str!("templates/campaign.md");
 
 /// The tracking criteria of the first figure.
-pub const TRACKING: [&str; 4] = crate::engine::metrics::TRACKING_KEYS;
+pub const TRACKING: [&str; 4] = crate::benchmark::metrics::TRACKING_KEYS;
 /// The global criteria of the second figure.
-pub const GLOBAL: [&str; 12] = crate::engine::metrics::GLOBAL_KEYS;
+pub const GLOBAL: [&str; 12] = crate::benchmark::metrics::GLOBAL_KEYS;
 
 /// The most failed trials listed in the report (all are in `trials.csv`).
 const MAX_FAILURES_LISTED: usize = 50;

@@ -1,8 +1,8 @@
 //! The report of `marths reproduce` (`report.md`, from `templates/reproduce.md`) and its figures
 //! (Fig. 10-14), rendered from the data of [`crate::ops::reproduce`].
 
+use crate::benchmark::metrics::Metrics;
 use crate::benchmark::paper;
-use crate::engine::metrics::Metrics;
 use crate::engine::run::Recording;
 use crate::ops::campaign::merge::Collected;
 use crate::ops::design::DesignReport;

@@ -10,7 +10,8 @@ use std::io::{Read, Write};
 use std::ops::Deref;
 use std::path::{Path, PathBuf};
 
-use marths::engine::run::{Recording, RunSpec, benchmark_description, run_system, system_options};
+use marths::benchmark::run::{RunSpec, benchmark_description, system_options};
+use marths::engine::run::{Recording, run_system};
 use marths::engine::ssp::FmuSource;
 
 /// The repository (the package's folder).

@@ -31,8 +31,8 @@ pub mod peers;
 pub use parts::{CampaignBench, DesignBench, EndToEnd, FmuCost, Machine, StepBench, machine};
 pub use peers::{PeerId, PeerOptions, PeersReport};
 
+use crate::benchmark::run::{RunSpec, apply_spec, record_points, system_options};
 use crate::engine::cosim::System;
-use crate::engine::run::{RunSpec, apply_spec, record_points, system_options};
 use crate::engine::ssp::SystemDescription;
 use crate::ops::realtime::{RealtimeReport, Stats, load_average_1m};
 use anyhow::{Context, Result, bail};

@@ -5,9 +5,10 @@ use super::{
     BUDGET_MEDIAN_S, BUDGET_P999_S, BenchOptions, COMM_STEP_S, DESIGN_TARGET_S, LAB_POINT_TARGET_S,
     SPEEDUP_TARGET,
 };
+use crate::benchmark::run::{RunSpec, apply_spec, benchmark_metrics, system_options};
 use crate::engine::cosim::{System, SystemOptions};
 use crate::engine::fmu::{Fmu, VarType};
-use crate::engine::run::{RunSpec, apply_spec, benchmark_metrics, run_system, system_options};
+use crate::engine::run::run_system;
 use crate::engine::ssp::{FmuSource, SystemDescription};
 use crate::ops::realtime::{Stats, load_average_1m};
 use anyhow::{Context, Result, anyhow, bail};

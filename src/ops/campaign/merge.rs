@@ -2,7 +2,7 @@
 //! folders and shard files, summarised per group. Nothing that depends on how the study was
 //! sharded or how long it took goes into the output, so any sharding gives the same bytes.
 
-use crate::engine::metrics::Metrics;
+use crate::benchmark::metrics::Metrics;
 use crate::ops::campaign::runner::REALIZABILITY_KEYS;
 use crate::ops::campaign::shard::{Status, TrialLine, parse_lines};
 use crate::ops::campaign::study::Study;

@@ -1,11 +1,11 @@
 //! Running a study, or one shard of it, into a campaign folder.
 
-use crate::engine::fmu::Fmu;
-use crate::engine::metrics::{Metrics, Realizability};
-use crate::engine::run::{
-    Recording, RecordingCache, apply_spec, benchmark_metrics, benchmark_metrics_with_reference,
-    run_system, split_off_instance, system_options,
+use crate::benchmark::metrics::{Metrics, Realizability};
+use crate::benchmark::run::{
+    apply_spec, benchmark_metrics, benchmark_metrics_with_reference, system_options,
 };
+use crate::engine::fmu::Fmu;
+use crate::engine::run::{Recording, RecordingCache, run_system, split_off_instance};
 use crate::engine::ssp::{FmuSource, SystemDescription};
 use crate::ops::campaign::shard::{ShardFile, Status, TrialLine};
 use crate::ops::campaign::study::{Shard, Study, Trial};

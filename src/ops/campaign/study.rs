@@ -7,8 +7,9 @@
 //! name or description): two folders can only be merged when their hashes agree. The format is
 //! documented in `docs/campaign.md`.
 
+use crate::benchmark::mode::ControllerMode;
+use crate::benchmark::run::RunSpec;
 use crate::engine::cosim::Algorithm;
-use crate::engine::run::{ControllerMode, RunSpec};
 use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
 use sha2::Digest;

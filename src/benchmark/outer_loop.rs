@@ -196,7 +196,7 @@ pub fn outer_loop_margins(
     let spectra: Vec<Vec<(f64, f64)>> = h
         .iter()
         .flatten()
-        .map(|x| crate::engine::metrics::spectrum(x))
+        .map(|x| crate::engine::stats::spectrum(x))
         .collect();
     let fs = marths_benchmark::FS_HZ;
     let hz = |k: usize| k as f64 * fs / POINTS as f64;
