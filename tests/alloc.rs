@@ -40,7 +40,7 @@ use std::cell::Cell;
 use std::ffi::c_void;
 use std::sync::Mutex;
 
-use marths::ops::realtime;
+use marths::engine::pacing as realtime;
 
 const WARMUP_STEPS: usize = 300;
 const MEASURED_STEPS: usize = 2000;

@@ -2,8 +2,9 @@
 //! step latencies.
 
 use crate::benchmark::run::RunSpec;
+use crate::engine::pacing::DEFAULT_SPIN;
 use crate::engine::run::write_atomic;
-use crate::ops::realtime::{DEFAULT_SEGMENT_S, DEFAULT_SPIN, RealtimeSpec, RtOptions, run_session};
+use crate::ops::realtime::{DEFAULT_SEGMENT_S, RealtimeSpec, RtOptions, run_session};
 use crate::report;
 use anyhow::{Result, bail};
 use std::path::PathBuf;

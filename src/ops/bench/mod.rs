@@ -33,8 +33,8 @@ pub use peers::{PeerId, PeerOptions, PeersReport};
 
 use crate::benchmark::run::{RunSpec, apply_spec, record_points, system_options};
 use crate::engine::cosim::System;
+use crate::engine::pacing::{RealtimeReport, Stats, load_average_1m};
 use crate::engine::ssp::SystemDescription;
-use crate::ops::realtime::{RealtimeReport, Stats, load_average_1m};
 use anyhow::{Context, Result, bail};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -416,7 +416,7 @@ pub fn run_bench_with(opts: &BenchOptions, mut progress: impl FnMut(&str)) -> Re
         let mut sys = System::build(&desc, &source, &sys_opts)?;
         let n = limit(Some(opts.realtime_s))? - 1;
         let r =
-            crate::ops::realtime::run_realtime(&mut sys, n, Duration::from_secs_f64(COMM_STEP_S))?;
+            crate::engine::pacing::run_realtime(&mut sys, n, Duration::from_secs_f64(COMM_STEP_S))?;
         sys.terminate()?;
         Some(r)
     } else {

@@ -8,9 +8,9 @@ use super::{
 use crate::benchmark::run::{RunSpec, apply_spec, benchmark_metrics, system_options};
 use crate::engine::cosim::{System, SystemOptions};
 use crate::engine::fmu::{Fmu, VarType};
+use crate::engine::pacing::{Stats, load_average_1m};
 use crate::engine::run::run_system;
 use crate::engine::ssp::{FmuSource, SystemDescription};
-use crate::ops::realtime::{Stats, load_average_1m};
 use anyhow::{Context, Result, anyhow, bail};
 use fmi::fmi2::schema::Causality;
 use rayon::prelude::*;

@@ -20,8 +20,8 @@
 
 use crate::engine::cosim::{Algorithm, System, SystemOptions};
 use crate::engine::fmu::Value;
+use crate::engine::pacing::Stats;
 use crate::engine::ssp::{FmuSource, SystemDescription};
-use crate::ops::realtime::Stats;
 use anyhow::{Result, bail};
 use std::collections::BTreeMap;
 use std::io::Read;

@@ -4,12 +4,13 @@
 //! live in the templates and in `peer_labels.txt`; here numbers are formatted and tables filled,
 //! with the renderer the reports share ([`crate::report::template`]).
 
+use crate::engine::pacing::{RealtimeReport, Stats};
 use crate::ops::bench::peers::{Coupling, PeerId, PeerMeasure, PeersReport};
 use crate::ops::bench::{
     BUDGET_MEDIAN_S, BUDGET_P999_S, BenchReport, COMM_STEP_S, CallCost, DESIGN_TARGET_S,
     SPEEDUP_TARGET, Target, TargetKind,
 };
-use crate::ops::realtime::{RealtimeReport, RealtimeSession, RtOutcome, RtSetup, Stats};
+use crate::ops::realtime::{RealtimeSession, RtOutcome, RtSetup};
 use crate::report::template::{Context, render};
 use anyhow::{Result, anyhow};
 
@@ -578,7 +579,7 @@ mod tests {
 
     #[test]
     fn a_paced_run_renders_its_numbers() {
-        let r = RealtimeReport::from_runs(&[crate::ops::realtime::PacedRun {
+        let r = RealtimeReport::from_runs(&[crate::engine::pacing::PacedRun {
             period_ns: 976_562,
             spin_s: 1e-4,
             latency_ns: vec![10_000, 20_000, 2_000_000],
