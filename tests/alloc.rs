@@ -31,16 +31,16 @@
 mod common;
 
 use common::dist;
+use marths::benchmark::run::{RunSpec, apply_spec, system_options};
 use marths::engine::cosim::System;
 use marths::engine::fmu::{Fmu, Value};
-use marths::engine::run::{RunSpec, apply_spec, system_options};
 use marths::engine::ssp::SystemDescription;
 use std::alloc::{GlobalAlloc, Layout};
 use std::cell::Cell;
 use std::ffi::c_void;
 use std::sync::Mutex;
 
-use marths::commands::realtime;
+use marths::engine::pacing as realtime;
 
 const WARMUP_STEPS: usize = 300;
 const MEASURED_STEPS: usize = 2000;
@@ -351,8 +351,8 @@ fn communication_points_do_not_allocate() {
 #[test]
 fn other_configurations_do_not_allocate() {
     let _serial = serial();
+    use marths::benchmark::mode::ControllerMode;
     use marths::engine::cosim::Algorithm;
-    use marths::engine::run::ControllerMode;
     let base = RunSpec::default();
     let cases = [
         (
