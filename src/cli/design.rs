@@ -1,4 +1,5 @@
-//! `marths design`: the RCHP design report for the benchmark's nominal plant (paper section 4).
+//! `marths design`: the RCHP design report for the benchmark's nominal plant (paper section 4),
+//! or for a rig file's plant (`--plant`).
 
 use crate::ops::design::{DesignReport, outer_loop_table};
 use crate::report;
@@ -10,6 +11,10 @@ use std::path::PathBuf;
 /// The arguments of `marths design`.
 #[derive(clap::Args)]
 pub struct DesignArgs {
+    /// Design for the rig this file describes (rig.toml: its actuators' plant, units, sample
+    /// times and design choices; docs/rig-file.md) instead of the benchmark's plant.
+    #[arg(long, value_name = "RIG.toml", conflicts_with_all = ["figures", "gamma_factor", "dt", "method", "pe_delay_ms", "pe_order", "pe_window"])]
+    plant: Option<PathBuf>,
     /// Write the full design (matrices included) as JSON to this file.
     #[arg(long, value_name = "FILE")]
     json: Option<PathBuf>,
@@ -45,6 +50,17 @@ enum Discretisation {
 
 /// `marths design`.
 pub fn main(args: DesignArgs) -> Result<()> {
+    if let Some(path) = &args.plant {
+        let rig = marths_rig::Rig::from_file(path)?;
+        let design = rig.design()?;
+        print!("{}", report::rig::text(&rig, &design)?);
+        if let Some(out) = &args.json {
+            let text = serde_json::to_string_pretty(&design.to_json(&rig))?;
+            std::fs::write(out, text).with_context(|| format!("writing {}", out.display()))?;
+            println!("design written to {}", out.display());
+        }
+        return Ok(());
+    }
     let mut spec = RchpSpec::paper(args.dt);
     spec.gamma_factor = args.gamma_factor;
     spec.method = match args.method {

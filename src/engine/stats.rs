@@ -2,8 +2,8 @@
 //! delay, the spectrum and the RMS above a frequency, and reading result columns from a CSV.
 
 use anyhow::{Context, Result, bail};
-use std::collections::HashMap;
 use marths_control::kernels::dot_lanes8 as dot;
+use std::collections::HashMap;
 use std::path::Path;
 
 /// Largest lag (samples) searched by the cross-correlation delay (1 s at 1024 Hz).

@@ -232,8 +232,10 @@ pub fn ignored_by_mode(mode: i32, name: &str) -> bool {
     let extrapolation = name.starts_with("pe_");
     let lqg = name.starts_with("lqg_");
     let design_plant = name.starts_with("plant_");
+    // The start-up fade acts on the feedback laws' reference; open loop passes the target through.
+    let feedback = name == "startup_time";
     match mode {
-        0 => shaping || extrapolation || lqg || design_plant,
+        0 => shaping || extrapolation || lqg || design_plant || feedback,
         1 => extrapolation || lqg,
         2 => lqg,
         3 => shaping || extrapolation,

@@ -1,5 +1,5 @@
 //! Output for people: figures ([`plot`]), the template renderer ([`template`]) and the texts and
-//! reports built with them from the operations' data ([`design`], [`run`], [`reproduce`],
+//! reports built with them from the operations' data ([`design`], [`rig`], [`run`], [`reproduce`],
 //! [`campaign`], [`bench`](mod@bench) for `marths bench` and `marths realtime`). The words live in
 //! `src/report/templates/` and `src/report/bench/templates/`. Nothing in [`crate::ops`] imports
 //! this layer.
@@ -9,5 +9,6 @@ pub mod campaign;
 pub mod design;
 pub mod plot;
 pub mod reproduce;
+pub mod rig;
 pub mod run;
 pub mod template;

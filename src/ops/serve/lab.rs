@@ -8,9 +8,9 @@
 //! the next trial asks for a later time.
 
 use crate::engine::fmu::{Fmu, FmuVariable, Slave};
-use crate::engine::stats as metrics;
 use crate::engine::run::Recording;
 use crate::engine::ssp::{Component, FmuSource, SystemDescription};
+use crate::engine::stats as metrics;
 use anyhow::{Context, Result, anyhow, bail};
 use marths_benchmark::{Coupler, DT_S, FS_HZ, SpecimenMatrices};
 use std::rc::Rc;
