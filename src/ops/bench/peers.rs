@@ -469,7 +469,7 @@ fn json_pairs<T>(
         .collect()
 }
 
-/// A peer script's JSON (`scripts/bench_common.py`) as a round.
+/// A peer script's JSON (`scripts/marths_peers/common.py`) as a round.
 fn parse_round(id: PeerId, text: &str) -> std::result::Result<PeerRound, String> {
     let v: serde_json::Value =
         serde_json::from_str(text.trim()).map_err(|e| format!("printed no JSON ({e})"))?;
