@@ -92,8 +92,14 @@ impl Loop {
             noise: false,
             ..lab.clone()
         };
+        // The loop as it runs once started: without the start-up fade of the reference, which
+        // would hide the impulse of the first samples.
+        let controller = ControllerParams {
+            startup_s: 0.0,
+            ..controller.clone()
+        };
         Ok(Self {
-            controller: Controller::design(controller).map_err(anyhow::Error::msg)?,
+            controller: Controller::design(&controller).map_err(anyhow::Error::msg)?,
             lab: Laboratory::new(&lab).map_err(anyhow::Error::msg)?,
             ns: Structure::new(FrameKind::Substructure, dt),
             dt,
