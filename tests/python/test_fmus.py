@@ -1105,7 +1105,9 @@ def test_early_reads_hold_the_extrapolated_reference(open_slave):
     is x_target_1(k + eta_1); read before the set (Jacobi) it is the reference of sample k-1, bit for bit, not an extrapolation from a history that holds
     x_target_1(k-1) twice."""
     s = open_slave("controller", "ramp")
-    s.initialize(mode=2)
+    # Without the start-up fade (docs/realizability.md), which scales the reference of the first
+    # 0.25 s sample by sample: this test is about which target samples the extrapolation uses.
+    s.initialize(mode=2, startup_time=0.0)
     eta = s.get(("eta_1",))[0]
     slope = 0.1
     previous = None
