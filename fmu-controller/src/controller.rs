@@ -8,12 +8,53 @@
 
 use crate::design::plant_ss;
 use marths_benchmark::plant_parameters::PlantParameters;
+use marths_control::StateSpace;
 use marths_control::discretize::{Method, c2d};
 use marths_control::extrapolation::Extrapolator;
 use marths_control::lqg::{LqgWeights, lqg_tracker};
 use marths_control::rchp::{RchpDesign, RchpSpec, Weights};
 use marths_control::runtime::StepRuntime;
 use marths_fmi2::readable;
+use std::sync::Arc;
+
+/// The most actuators a controller drives (a rig file's limit, `marths_rig::MAX_ACTUATORS`).
+pub const MAX_ACTUATORS: usize = 8;
+
+/// One number per actuator: the first `n` entries of a fixed-size array (so that a sample's
+/// inputs and outputs are `Copy` and allocation-free), the rest zero.
+pub type PerActuator = [f64; MAX_ACTUATORS];
+
+/// The plant the controller is designed for.
+#[derive(Debug, Clone, PartialEq)]
+pub enum DesignPlant {
+    /// The benchmark's plant structure with its fourteen parameters (the marths_controller FMU's
+    /// `plant_*` parameters): two actuators.
+    Benchmark(PlantParameters),
+    /// A fixed continuous plant, commands -> measured displacements (a rig file's nominal
+    /// plant): as many actuators as it has inputs.
+    Fixed(Arc<StateSpace>),
+}
+
+impl DesignPlant {
+    /// The number of actuators.
+    pub fn actuators(&self) -> usize {
+        match self {
+            DesignPlant::Benchmark(_) => 2,
+            DesignPlant::Fixed(g) => g.ninputs(),
+        }
+    }
+
+    /// The plant as a continuous state space (validated).
+    pub fn state_space(&self) -> Result<StateSpace, String> {
+        match self {
+            DesignPlant::Benchmark(p) => {
+                p.validate()?;
+                plant_ss(&p.to_nominal()).map_err(|e| format!("design plant: {e}"))
+            }
+            DesignPlant::Fixed(g) => Ok(StateSpace::clone(g)),
+        }
+    }
+}
 
 /// Controller mode (the FMU's `mode` enumeration).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -73,8 +114,8 @@ pub struct ControllerParams {
     /// (0 included): the Lagrange polynomial through the last `pe_order + 1` samples, the
     /// paper's eq. 17.
     pub pe_window: usize,
-    /// Extrapolation horizons (s); 0 = the designed loop's own delay.
-    pub pe_delay_s: [f64; 2],
+    /// Extrapolation horizons (s), one per actuator; 0 = the designed loop's own delay.
+    pub pe_delay_s: Vec<f64>,
     /// Band over which the closed loop's delay is averaged to give the horizons tau (rad/s).
     pub delay_band_rad_s: f64,
     /// The controller's own sample time (its doStep size), s.
@@ -86,7 +127,7 @@ pub struct ControllerParams {
     /// Fade-in of the feedback laws' reference at the start of a run (raised cosine), s; 0 = none.
     pub startup_s: f64,
     /// The design plant.
-    pub plant: PlantParameters,
+    pub plant: DesignPlant,
 }
 
 impl Default for ControllerParams {
@@ -97,18 +138,28 @@ impl Default for ControllerParams {
             gamma_factor: 1.1,
             pe_order: DEFAULT_PE_ORDER,
             pe_window: DEFAULT_PE_WINDOW,
-            pe_delay_s: [0.0, 0.0],
+            pe_delay_s: vec![0.0, 0.0],
             delay_band_rad_s: 100.0,
             sample_time_s: marths_benchmark::DT_S,
             target_sample_time_s: 0.0,
             lqg: LqgWeights::default(),
             startup_s: DEFAULT_STARTUP_S,
-            plant: PlantParameters::benchmark(),
+            plant: DesignPlant::Benchmark(PlantParameters::benchmark()),
         }
     }
 }
 
 impl ControllerParams {
+    /// The defaults for a fixed design plant: as [`Default`], with one extrapolation horizon per
+    /// actuator.
+    pub fn for_plant(plant: Arc<StateSpace>) -> Self {
+        Self {
+            pe_delay_s: vec![0.0; plant.ninputs()],
+            plant: DesignPlant::Fixed(plant),
+            ..Self::default()
+        }
+    }
+
     /// The period of the target samples, s (`target_sample_time_s`, or the controller's own).
     pub fn target_sample_time(&self) -> f64 {
         if self.target_sample_time_s > 0.0 {
@@ -120,16 +171,16 @@ impl ControllerParams {
 }
 
 /// The design's results (the FMU's calculated parameters); zero where a mode has no such quantity.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct DesignSummary {
     /// The smallest achievable stability margin's inverse, gamma_min.
     pub gamma_min: f64,
     /// The gamma the controller is synthesised for.
     pub gamma: f64,
     /// The closed loop's mean delay per actuator within the delay band, s.
-    pub tau_s: [f64; 2],
+    pub tau_s: Vec<f64>,
     /// The extrapolation horizon per actuator in target samples (tau / target sample time).
-    pub eta: [f64; 2],
+    pub eta: Vec<f64>,
 }
 
 /// The control law, its discrete system stepped in modal coordinates where it has them
@@ -159,25 +210,35 @@ impl Law {
     }
 }
 
-/// Inputs at one controller sample (mm).
+/// Inputs at one controller sample (mm): the first n entries, n the number of actuators.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct ControllerInputs {
     /// The actuators' target displacements from the numerical substructure.
-    pub x_target: [f64; 2],
+    pub x_target: PerActuator,
     /// The measured actuator displacements.
-    pub x_meas: [f64; 2],
+    pub x_meas: PerActuator,
 }
 
-/// Outputs at one controller sample (mm).
+impl ControllerInputs {
+    /// Inputs with these targets and measurements (at most [`MAX_ACTUATORS`] each; the rest 0).
+    pub fn new(x_target: &[f64], x_meas: &[f64]) -> Self {
+        let mut inputs = Self::default();
+        inputs.x_target[..x_target.len()].copy_from_slice(x_target);
+        inputs.x_meas[..x_meas.len()].copy_from_slice(x_meas);
+        inputs
+    }
+}
+
+/// Outputs at one controller sample (mm): the first n entries, n the number of actuators.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct ControllerOutputs {
     /// The actuator commands (mm).
-    pub u: [f64; 2],
+    pub u: PerActuator,
     /// The controller's estimate of the actuator displacements (the LQG's Kalman estimate, the
     /// measurement otherwise).
-    pub x_hat: [f64; 2],
+    pub x_hat: PerActuator,
     /// The reference the feedback tracks: the extrapolated target (RCHP), else the target.
-    pub reference: [f64; 2],
+    pub reference: PerActuator,
 }
 
 /// A designed controller with its run-time state.
@@ -186,22 +247,27 @@ pub struct Controller {
     params: ControllerParams,
     summary: DesignSummary,
     law: Law,
-    extrapolators: [Extrapolator; 2],
+    /// The number of actuators n.
+    n: usize,
+    extrapolators: Vec<Extrapolator>,
     /// Index of the last target sample pushed into the extrapolators.
     last_target_index: Option<u64>,
     /// The reference used during the current target period.
-    reference: [f64; 2],
+    reference: PerActuator,
     /// Controller samples committed so far.
     steps: u64,
     /// Inputs and outputs of the last evaluation.
     inputs: ControllerInputs,
     outputs: ControllerOutputs,
     /// Scratch buffer for the LQG input [r; y].
-    lqg_in: [f64; 4],
+    lqg_in: [f64; 2 * MAX_ACTUATORS],
     /// (steps, input bits, held targets) that `outputs` was evaluated for, while the state is
     /// unchanged.
-    evaluated: Option<(u64, [u64; 4], [bool; 2])>,
+    evaluated: Option<EvaluationKey>,
 }
+
+/// What an evaluation depends on: the sample, the inputs' bits and which targets are held.
+type EvaluationKey = (u64, [u64; 2 * MAX_ACTUATORS], [bool; MAX_ACTUATORS]);
 
 impl Controller {
     /// Validates the parameters and runs the design.
@@ -258,6 +324,18 @@ impl Controller {
                 p.sample_time_s
             ));
         }
+        let n = p.plant.actuators();
+        if !(1..=MAX_ACTUATORS).contains(&n) {
+            return Err(format!(
+                "the design plant has {n} actuators: 1 to {MAX_ACTUATORS} are supported"
+            ));
+        }
+        if p.pe_delay_s.len() != n {
+            return Err(format!(
+                "{} extrapolation horizons for {n} actuators",
+                p.pe_delay_s.len()
+            ));
+        }
         for (i, d) in p.pe_delay_s.iter().enumerate() {
             if !(d.is_finite() && (0.0..=1.0).contains(d)) {
                 return Err(format!(
@@ -267,10 +345,20 @@ impl Controller {
                 ));
             }
         }
-        p.plant.validate()?;
-        let plant = plant_ss(&p.plant.to_nominal()).map_err(|e| format!("design plant: {e}"))?;
-        let mut summary = DesignSummary::default();
-        let mut pe_coefficients = vec![vec![1.0], vec![1.0]];
+        let plant = p.plant.state_space()?;
+        if plant.ninputs() != n || plant.noutputs() != n {
+            return Err(format!(
+                "the design plant is {} x {}: it must be square",
+                plant.noutputs(),
+                plant.ninputs()
+            ));
+        }
+        let mut summary = DesignSummary {
+            tau_s: vec![0.0; n],
+            eta: vec![0.0; n],
+            ..DesignSummary::default()
+        };
+        let mut pe_coefficients = vec![vec![1.0]; n];
         let law = match p.mode {
             Mode::OpenLoop => Law::OpenLoop,
             Mode::HInfinity | Mode::Rchp => {
@@ -296,8 +384,8 @@ impl Controller {
                 summary = DesignSummary {
                     gamma_min: syn.gamma_min,
                     gamma: syn.gamma,
-                    tau_s: [design.tau[0], design.tau[1]],
-                    eta: [design.eta[0], design.eta[1]],
+                    tau_s: design.tau.clone(),
+                    eta: design.eta.clone(),
                 };
                 if p.mode == Mode::Rchp {
                     pe_coefficients = design.pe_coefficients.clone();
@@ -316,34 +404,32 @@ impl Controller {
             }
         };
         if pe_coefficients.iter().flatten().any(|c| !c.is_finite())
-            || ![
-                summary.gamma,
-                summary.tau_s[0],
-                summary.tau_s[1],
-                summary.eta[0],
-                summary.eta[1],
-            ]
-            .iter()
-            .all(|v| v.is_finite())
+            || !std::iter::once(&summary.gamma)
+                .chain(&summary.tau_s)
+                .chain(&summary.eta)
+                .all(|v| v.is_finite())
         {
             return Err(
                 "the design produced non-finite numbers: a parameter is out of any usable range"
                     .into(),
             );
         }
-        let extrapolators =
-            std::array::from_fn(|i| Extrapolator::with_coefficients(pe_coefficients[i].clone()));
+        let extrapolators = pe_coefficients
+            .into_iter()
+            .map(Extrapolator::with_coefficients)
+            .collect();
         Ok(Self {
             params: p.clone(),
             summary,
             law,
+            n,
             extrapolators,
             last_target_index: None,
-            reference: [0.0; 2],
+            reference: [0.0; MAX_ACTUATORS],
             steps: 0,
             inputs: ControllerInputs::default(),
             outputs: ControllerOutputs::default(),
-            lqg_in: [0.0; 4],
+            lqg_in: [0.0; 2 * MAX_ACTUATORS],
             evaluated: None,
         })
     }
@@ -358,12 +444,17 @@ impl Controller {
         &self.summary
     }
 
+    /// The number of actuators.
+    pub fn actuators(&self) -> usize {
+        self.n
+    }
+
     /// Extrapolation coefficients per channel (`[1]` when extrapolation is off).
-    pub fn extrapolation_coefficients(&self) -> [&[f64]; 2] {
-        [
-            self.extrapolators[0].coefficients(),
-            self.extrapolators[1].coefficients(),
-        ]
+    pub fn extrapolation_coefficients(&self) -> Vec<&[f64]> {
+        self.extrapolators
+            .iter()
+            .map(|e| e.coefficients())
+            .collect()
     }
 
     /// Index of the target sample that the current controller sample belongs to.
@@ -401,7 +492,7 @@ impl Controller {
     /// Outputs at the current sample for `inputs` (state unchanged), with `inputs.x_target` as
     /// this sample's targets.
     pub fn evaluate(&mut self, inputs: &ControllerInputs) -> ControllerOutputs {
-        self.evaluate_held(inputs, [false; 2])
+        self.evaluate_held(inputs, [false; MAX_ACTUATORS])
     }
 
     /// Outputs at the current sample for `inputs` (state unchanged). `held[i]`: the host has not
@@ -413,32 +504,27 @@ impl Controller {
     pub fn evaluate_held(
         &mut self,
         inputs: &ControllerInputs,
-        held: [bool; 2],
+        held: [bool; MAX_ACTUATORS],
     ) -> ControllerOutputs {
         // Repeated evaluations of one sample (a host reading outputs, then stepping) are free.
-        let key = (
-            self.steps,
-            [
-                inputs.x_target[0],
-                inputs.x_target[1],
-                inputs.x_meas[0],
-                inputs.x_meas[1],
-            ]
-            .map(f64::to_bits),
-            held,
-        );
+        let n = self.n;
+        let mut bits = [0u64; 2 * MAX_ACTUATORS];
+        for i in 0..n {
+            bits[i] = inputs.x_target[i].to_bits();
+            bits[n + i] = inputs.x_meas[i].to_bits();
+        }
+        let key = (self.steps, bits, held);
         if self.evaluated == Some(key) {
             return self.outputs;
         }
         self.inputs = *inputs;
         let new_sample = self.is_new_target_sample();
-        let r: [f64; 2] = std::array::from_fn(|i| {
+        let mut r = self.reference;
+        for (i, ri) in r.iter_mut().enumerate().take(n) {
             if new_sample && !held[i] {
-                self.extrapolators[i].predict(inputs.x_target[i])
-            } else {
-                self.reference[i]
+                *ri = self.extrapolators[i].predict(inputs.x_target[i]);
             }
-        });
+        }
         self.reference = r;
         // The feedback laws track the reference faded in over the start-up (open loop passes the
         // target through unchanged).
@@ -452,20 +538,29 @@ impl Controller {
                 reference: self.reference,
             },
             Law::LoopShaping(k) => {
-                let e = [r[0] - y[0], r[1] - y[1]];
-                let u = k.output(&e);
+                let mut e = [0.0; MAX_ACTUATORS];
+                for i in 0..n {
+                    e[i] = r[i] - y[i];
+                }
+                let out = k.output(&e[..n]);
+                let mut u = [0.0; MAX_ACTUATORS];
+                u[..n].copy_from_slice(&out[..n]);
                 ControllerOutputs {
-                    u: [u[0], u[1]],
+                    u,
                     x_hat: y,
                     reference: r,
                 }
             }
             Law::Lqg(k) => {
-                self.lqg_in = [r[0], r[1], y[0], y[1]];
-                let out = k.output(&self.lqg_in);
+                self.lqg_in[..n].copy_from_slice(&r[..n]);
+                self.lqg_in[n..2 * n].copy_from_slice(&y[..n]);
+                let out = k.output(&self.lqg_in[..2 * n]);
+                let (mut u, mut x_hat) = ([0.0; MAX_ACTUATORS], [0.0; MAX_ACTUATORS]);
+                u[..n].copy_from_slice(&out[..n]);
+                x_hat[..n].copy_from_slice(&out[n..2 * n]);
                 ControllerOutputs {
-                    u: [out[0], out[1]],
-                    x_hat: [out[2], out[3]],
+                    u,
+                    x_hat,
                     reference: r,
                 }
             }
@@ -515,7 +610,7 @@ impl Controller {
             self.steps as f64,
             self.last_target_index.map_or(-1.0, |i| i as f64),
         ];
-        v.extend_from_slice(&self.reference);
+        v.extend_from_slice(&self.reference[..self.n]);
         for ex in &self.extrapolators {
             let (h, primed) = ex.history();
             v.push(if primed { 1.0 } else { 0.0 });
@@ -524,10 +619,14 @@ impl Controller {
         if let Some(k) = self.law.runtime() {
             v.extend(k.saved_state());
         }
-        v.extend_from_slice(&self.inputs.x_target);
-        v.extend_from_slice(&self.inputs.x_meas);
-        v.extend_from_slice(&self.outputs.u);
-        v.extend_from_slice(&self.outputs.x_hat);
+        for signal in [
+            &self.inputs.x_target,
+            &self.inputs.x_meas,
+            &self.outputs.u,
+            &self.outputs.x_hat,
+        ] {
+            v.extend_from_slice(&signal[..self.n]);
+        }
         v
     }
 
@@ -543,7 +642,8 @@ impl Controller {
                 Err("controller state: buffer too short".into())
             }
         };
-        let head = take(4)?;
+        let n = self.n;
+        let head = take(2 + n)?;
         let mut ex_states = Vec::new();
         for ex in &self.extrapolators {
             let n = ex.history().0.len();
@@ -554,14 +654,19 @@ impl Controller {
             Some(k) => take(k.saved_len())?,
             None => Vec::new(),
         };
-        let tail = take(8)?;
+        let tail = take(4 * n)?;
         self.steps = head[0] as u64;
         self.last_target_index = if head[1] < 0.0 {
             None
         } else {
             Some(head[1] as u64)
         };
-        self.reference = [head[2], head[3]];
+        let per_actuator = |values: &[f64]| {
+            let mut a = [0.0; MAX_ACTUATORS];
+            a[..n].copy_from_slice(values);
+            a
+        };
+        self.reference = per_actuator(&head[2..]);
         for (ex, s) in self.extrapolators.iter_mut().zip(&ex_states) {
             ex.set_history(&s[1..], s[0] != 0.0);
         }
@@ -569,12 +674,12 @@ impl Controller {
             k.restore(&law_state).map_err(|e| e.to_string())?;
         }
         self.inputs = ControllerInputs {
-            x_target: [tail[0], tail[1]],
-            x_meas: [tail[2], tail[3]],
+            x_target: per_actuator(&tail[..n]),
+            x_meas: per_actuator(&tail[n..2 * n]),
         };
         self.outputs = ControllerOutputs {
-            u: [tail[4], tail[5]],
-            x_hat: [tail[6], tail[7]],
+            u: per_actuator(&tail[2 * n..3 * n]),
+            x_hat: per_actuator(&tail[3 * n..]),
             reference: self.reference,
         };
         Ok(())
@@ -587,7 +692,7 @@ impl Controller {
         }
         self.extrapolators.iter_mut().for_each(Extrapolator::reset);
         self.last_target_index = None;
-        self.reference = [0.0; 2];
+        self.reference = [0.0; MAX_ACTUATORS];
         self.steps = 0;
         self.inputs = ControllerInputs::default();
         self.outputs = ControllerOutputs::default();
@@ -618,11 +723,8 @@ mod tests {
             ..Default::default()
         })
         .unwrap();
-        let out = c.evaluate(&ControllerInputs {
-            x_target: [1.5, -2.0],
-            x_meas: [0.3, 0.1],
-        });
-        assert_eq!(out.u, [1.5, -2.0]);
+        let out = c.evaluate(&ControllerInputs::new(&[1.5, -2.0], &[0.3, 0.1]));
+        assert_eq!(out.u[..2], [1.5, -2.0]);
     }
 
     #[test]
@@ -633,9 +735,11 @@ mod tests {
                 ..Default::default()
             })
             .unwrap();
-            let input = |k: usize| ControllerInputs {
-                x_target: [(k as f64 * 0.01).sin(), (k as f64 * 0.02).cos()],
-                x_meas: [0.1 * k as f64, 0.0],
+            let input = |k: usize| {
+                ControllerInputs::new(
+                    &[(k as f64 * 0.01).sin(), (k as f64 * 0.02).cos()],
+                    &[0.1 * k as f64, 0.0],
+                )
             };
             for k in 0..50 {
                 c.step(&input(k));
@@ -671,10 +775,7 @@ mod tests {
                 pushed += 1;
             }
             assert_eq!(new, k % 4 == 0, "step {k}");
-            c.step(&ControllerInputs {
-                x_target: [(k / 4) as f64, 0.0],
-                x_meas: [0.0; 2],
-            });
+            c.step(&ControllerInputs::new(&[(k / 4) as f64, 0.0], &[0.0; 2]));
         }
         assert_eq!(pushed, 4);
         // eta is measured in target samples.
@@ -693,11 +794,9 @@ mod tests {
         let mut peak: f64 = 0.0;
         for k in 0..1024 {
             let t = k as f64 * params.sample_time_s;
-            let inputs = ControllerInputs {
-                x_target: [target(t), target(t)],
-                x_meas: y,
-            };
+            let inputs = ControllerInputs::new(&[target(t), target(t)], &y);
             let u = c.evaluate(&inputs).u;
+            let u = [u[0], u[1]];
             peak = peak.max(u[0].abs()).max(u[1].abs());
             c.step(&inputs);
             y = plant(u);
@@ -744,7 +843,7 @@ mod tests {
             }
             let abrupt = ControllerParams {
                 startup_s: 0.0,
-                ..params
+                ..params.clone()
             };
             let kick = startup_peak(&abrupt, nominal_plant(), step);
             assert!(kick > 10.0 * 2.0, "{mode:?} without fade-in: {kick} mm");

@@ -11,7 +11,10 @@
 //! sample, and the extrapolation history advances once per sample, in `fmi2DoStep`, with the
 //! targets as they are then.
 
-use crate::controller::{Controller, ControllerInputs, ControllerOutputs, ControllerParams, Mode};
+use crate::controller::{
+    Controller, ControllerInputs, ControllerOutputs, ControllerParams, DesignPlant, MAX_ACTUATORS,
+    Mode,
+};
 use marths_benchmark::plant_parameters::{PLANT_PARAMETER_NAMES, PlantParameters};
 use marths_benchmark::{DEFAULT_STOP_TIME_S, DT_S};
 use marths_fmi2::{
@@ -191,14 +194,15 @@ static TABLE: LazyLock<Table<ControllerFmu, ControllerOutputs>> = LazyLock::new(
         |m| m.params.lqg.feedforward,
         |m, v| store(&mut m.params.lqg.feedforward, v),
     );
+    let nominal = PlantParameters::benchmark();
     for (i, (name, desc)) in PLANT_PARAMETER_NAMES.into_iter().enumerate() {
-        let ty = Type::real(d.plant.get(i).expect("index"));
+        let ty = Type::real(nominal.get(i).expect("index"));
         let ty = PlantParameters::unit(i).map_or(ty, |u| ty.unit(u));
         t.real(
             Variable::parameter(name, ty).description(desc),
-            move |m| m.params.plant.get(i).expect("index"),
+            move |m| benchmark_plant(&m.params).get(i).expect("index"),
             move |m, v| {
-                m.params.plant.set(i, v);
+                benchmark_plant_mut(&mut m.params).set(i, v);
                 Ok(())
             },
         );
@@ -316,6 +320,27 @@ static TABLE: LazyLock<Table<ControllerFmu, ControllerOutputs>> = LazyLock::new(
     t
 });
 
+/// The design plant of a marths_controller: always the benchmark's structure (its parameters
+/// are the FMU's `plant_*`), as every instance starts from [`ControllerParams::default`].
+fn benchmark_plant(params: &ControllerParams) -> &PlantParameters {
+    match &params.plant {
+        DesignPlant::Benchmark(p) => p,
+        DesignPlant::Fixed(_) => {
+            unreachable!("a marths_controller designs for the benchmark's plant")
+        }
+    }
+}
+
+/// [`benchmark_plant`], to change.
+fn benchmark_plant_mut(params: &mut ControllerParams) -> &mut PlantParameters {
+    match &mut params.plant {
+        DesignPlant::Benchmark(p) => p,
+        DesignPlant::Fixed(_) => {
+            unreachable!("a marths_controller designs for the benchmark's plant")
+        }
+    }
+}
+
 /// The controller FMU instance.
 #[derive(Clone)]
 pub struct ControllerFmu {
@@ -355,7 +380,9 @@ impl Model for ControllerFmu {
 
     fn evaluate(&mut self) -> Result<ControllerOutputs, String> {
         let inputs = self.inputs;
-        let held = self.target_set.map(|set| !set);
+        let mut held = [false; MAX_ACTUATORS];
+        held[0] = !self.target_set[0];
+        held[1] = !self.target_set[1];
         Ok(self.designed()?.evaluate_held(&inputs, held))
     }
 

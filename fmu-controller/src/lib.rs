@@ -5,3 +5,4 @@
 pub mod controller;
 pub mod design;
 pub mod fmu;
+pub mod rig_fmu;

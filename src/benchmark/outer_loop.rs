@@ -22,7 +22,9 @@
 
 use anyhow::{Result, bail};
 use marths_benchmark::InterfaceForce;
-use marths_controller_model::controller::{Controller, ControllerInputs, ControllerParams};
+use marths_controller_model::controller::{
+    Controller, ControllerInputs, ControllerParams, MAX_ACTUATORS,
+};
 use marths_plant_model::laboratory::{LabInputs, LabParams, Laboratory};
 use marths_structure_model::{FrameKind, Structure};
 
@@ -120,14 +122,11 @@ impl Loop {
                 for k in 0..n {
                     let lab = self.lab.evaluate(&LabInputs::default());
                     let ns = self.ns.evaluate(0.0, lab.force);
-                    let inputs = ControllerInputs {
-                        x_target: target(k, ns.x_target_mm),
-                        x_meas: lab.x_meas,
-                    };
+                    let inputs = ControllerInputs::new(&target(k, ns.x_target_mm), &lab.x_meas);
                     let u = self.controller.evaluate(&inputs).u;
                     self.controller.step(&inputs);
                     self.lab
-                        .step(&LabInputs { u }, self.dt)
+                        .step(&LabInputs { u: [u[0], u[1]] }, self.dt)
                         .map_err(anyhow::Error::msg)?;
                     self.ns.commit(0.0, lab.force);
                     out.push(ns.x_target_mm);
@@ -142,11 +141,8 @@ impl Loop {
                 let mut ns = self.ns.evaluate(0.0, force);
                 let mut u = self.controller.evaluate(&c_in).u;
                 for k in 0..n {
-                    c_in = ControllerInputs {
-                        x_target: target(k, ns.x_target_mm),
-                        x_meas: lab.x_meas,
-                    };
-                    l_in = LabInputs { u };
+                    c_in = ControllerInputs::new(&target(k, ns.x_target_mm), &lab.x_meas);
+                    l_in = LabInputs { u: [u[0], u[1]] };
                     force = lab.force;
                     out.push(ns.x_target_mm);
                     self.controller.step(&c_in);
@@ -155,7 +151,10 @@ impl Loop {
                     lab = self.lab.evaluate(&l_in);
                     ns = self.ns.evaluate(0.0, force);
                     // The target is not set again before this read: the controller holds it.
-                    u = self.controller.evaluate_held(&c_in, [true; 2]).u;
+                    u = self
+                        .controller
+                        .evaluate_held(&c_in, [true; MAX_ACTUATORS])
+                        .u;
                 }
             }
         }

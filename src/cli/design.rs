@@ -83,7 +83,7 @@ pub fn main(args: DesignArgs) -> Result<()> {
             pe_delay_s: args
                 .pe_delay_ms
                 .as_ref()
-                .map_or([0.0; 2], |ms| [ms[0] * 1e-3, ms[1] * 1e-3]),
+                .map_or(vec![0.0; 2], |ms| vec![ms[0] * 1e-3, ms[1] * 1e-3]),
             ..Default::default()
         };
         design.outer_loop = outer_loop_table(&controller)?;

@@ -56,17 +56,14 @@ pub fn simulate_tracking(
                 meas[0].push(y[0]);
                 meas[1].push(y[1]);
             }
-            let inputs = ControllerInputs {
-                x_target: [target_1, target_2],
-                x_meas: y,
-            };
+            let inputs = ControllerInputs::new(&[target_1, target_2], &y);
             let u = ctrl.evaluate(&inputs).u;
             if !(u[0].is_finite() && u[1].is_finite()) {
                 anyhow::bail!("unstable");
             }
             ctrl.step(&inputs);
             plant
-                .step(&LabInputs { u }, h)
+                .step(&LabInputs { u: [u[0], u[1]] }, h)
                 .map_err(anyhow::Error::msg)?;
         }
     }

@@ -44,7 +44,7 @@ use crate::ffi::{
 use crate::instance::{Instance, Snapshot, instance_from, snapshot_from};
 use crate::logging::Logger;
 use crate::model::{Context, Model};
-use crate::model_description::guid;
+use crate::model_description::guid_of;
 use crate::state::{self, Rule, State};
 use crate::uri::resource_dir_from_uri;
 use crate::value::{StatusValue, Value};
@@ -301,23 +301,6 @@ pub unsafe fn instantiate<M: Model>(
     );
     let result = catch_unwind(AssertUnwindSafe(|| {
         let name = name?;
-        if fmu_type != CO_SIMULATION {
-            return Err(format!(
-                "fmuType {fmu_type} is not supported: {} is a Co-Simulation FMU (fmuType {CO_SIMULATION})",
-                M::table().info().identifier
-            ));
-        }
-        let ours = guid::<M>().map_err(|e| e.to_string())?;
-        // SAFETY: fmuGUID is a NUL-terminated string or NULL (FMI 2.0 section 2.1.5; c_str checks
-        // NULL)
-        let theirs = unsafe { c_str(fmu_guid, "fmuGUID") }?;
-        if theirs != ours {
-            return Err(format!(
-                "GUID mismatch: the host passed {theirs}, but this binary of {} has {ours} \
-                 (modelDescription.xml and binary come from different builds)",
-                M::table().info().identifier
-            ));
-        }
         let resource_dir = if fmu_resource_location.is_null() {
             None
         } else {
@@ -336,9 +319,28 @@ pub unsafe fn instantiate<M: Model>(
                 }
             }
         };
+        if fmu_type != CO_SIMULATION {
+            return Err(format!(
+                "fmuType {fmu_type} is not supported: {} is a Co-Simulation FMU (fmuType {CO_SIMULATION})",
+                M::table().info().identifier
+            ));
+        }
+        let table = M::table_for(resource_dir.as_deref())?;
+        let ours = guid_of(table).map_err(|e| e.to_string())?;
+        // SAFETY: fmuGUID is a NUL-terminated string or NULL (FMI 2.0 section 2.1.5; c_str checks
+        // NULL)
+        let theirs = unsafe { c_str(fmu_guid, "fmuGUID") }?;
+        if theirs != ours {
+            return Err(format!(
+                "GUID mismatch: the host passed {theirs}, but this binary of {} has {ours} \
+                 (modelDescription.xml and binary come from different builds)",
+                table.info().identifier
+            ));
+        }
         Instance::<M>::new(
             Context::with_logger(name, resource_dir, logger.clone()),
             ours,
+            table,
         )
     }));
     match result {

@@ -3,6 +3,7 @@
 //! ([`crate::ModelInfo::documentation`]: what it models, how to connect it).
 
 use crate::model::Model;
+use crate::table::Table;
 use crate::variables::{Type, Variable};
 
 fn escape(s: &str) -> String {
@@ -127,7 +128,12 @@ const GROUPS: [(&str, &str); 5] = [
 /// causality, with causality, variability, type, start value, unit, range, meaning and direct
 /// dependencies. An HTML5 document with an embedded stylesheet.
 pub fn documentation<M: Model>(platforms: &[&str]) -> String {
-    let info = M::table().info();
+    documentation_of(M::table(), platforms)
+}
+
+/// [`documentation`] for one table of `M` (see [`Model::table_for`]).
+pub fn documentation_of<M: Model>(table: &Table<M, M::Outputs>, platforms: &[&str]) -> String {
+    let info = table.info();
     let table_head = "<thead><tr><th>name</th><th>causality</th><th>variability</th><th>type</th>\
                       <th>start</th><th>unit</th><th>range</th><th>meaning</th>\
                       <th>depends directly on</th></tr></thead>";
@@ -136,7 +142,7 @@ pub fn documentation<M: Model>(platforms: &[&str]) -> String {
     for (causality, heading) in GROUPS {
         let mut rows = String::new();
         let mut n = 0;
-        for v in M::table()
+        for v in table
             .variables()
             .iter()
             .filter(|v| v.causality.as_str() == causality)
@@ -198,7 +204,7 @@ pub fn documentation<M: Model>(platforms: &[&str]) -> String {
         format!(
             "<p>FMI 2.0 Co-Simulation, model identifier <code>{}</code>; {steps}. Default experiment: \
              start {} s, stop {}, step {}; binaries for {}.</p>",
-            M::table().info().identifier,
+            info.identifier,
             e.start_time,
             optional(e.stop_time),
             optional(e.step_size),

@@ -134,7 +134,7 @@ impl<M> Snapshot<M> {
 }
 
 /// A new model with the table's start values set.
-fn fresh_model<M: Model>(ctx: &Context) -> Result<M, String> {
+fn fresh_model<M: Model>(ctx: &Context, table: &Table<M, M::Outputs>) -> Result<M, String> {
     struct Start<'a, M> {
         model: &'a mut M,
         variable: &'a Variable,
@@ -150,7 +150,7 @@ fn fresh_model<M: Model>(ctx: &Context) -> Result<M, String> {
         }
     }
     let mut model = M::instantiate(ctx)?;
-    let settable = M::table()
+    let settable = table
         .bindings()
         .filter(|(v, _)| matches!(v.causality, Causality::Parameter | Causality::Input));
     for (variable, access) in settable {
@@ -178,7 +178,7 @@ fn fresh_model<M: Model>(ctx: &Context) -> Result<M, String> {
 pub(crate) struct Instance<M: Model> {
     tag: Tag,
     guid: String,
-    /// `M::table()`, kept to spare the lazy static's check on every call.
+    /// [`Model::table_for`] this instance's resources.
     table: &'static Table<M, M::Outputs>,
     pub(crate) ctx: Context,
     pub(crate) session: Session,
@@ -188,20 +188,26 @@ pub(crate) struct Instance<M: Model> {
 }
 
 impl<M: Model> Instance<M> {
-    /// Instantiates the model and sets the start values; `guid` is [`guid::<M>`](crate::guid).
-    pub(crate) fn new(ctx: Context, guid: String) -> Result<Instance<M>, String> {
-        let model = fresh_model::<M>(&ctx)?;
+    /// Instantiates the model and sets the start values of `table` (the model's
+    /// [`Model::table_for`] the resources of `ctx`), whose GUID is `guid`
+    /// ([`guid_of`](crate::guid_of)).
+    pub(crate) fn new(
+        ctx: Context,
+        guid: String,
+        table: &'static Table<M, M::Outputs>,
+    ) -> Result<Instance<M>, String> {
+        let model = fresh_model::<M>(&ctx, table)?;
         let dir = ctx
             .resource_dir()
             .map_or_else(|| "none".to_owned(), |d| d.display().to_string());
         ctx.log_event(&format!(
             "fmi2Instantiate: {} {guid}, resources: {dir}",
-            M::table().info().identifier
+            table.info().identifier
         ));
         Ok(Instance {
             tag: Tag::new::<M>(Tag::INSTANCE),
             guid,
-            table: M::table(),
+            table,
             ctx,
             session: Session::new(),
             model,
@@ -212,6 +218,11 @@ impl<M: Model> Instance<M> {
     /// Marks the instance as freed, so that a dangling pointer to it is more likely rejected.
     pub(crate) fn untag(&mut self) {
         self.tag.magic = 0;
+    }
+
+    /// The instance's table.
+    pub(crate) fn table(&self) -> &'static Table<M, M::Outputs> {
+        self.table
     }
 
     pub(crate) fn state(&self) -> State {
@@ -324,7 +335,7 @@ impl<M: Model> Instance<M> {
 
     /// Back to the state right after `fmi2Instantiate` (debug-logging settings are kept).
     pub(crate) fn reset(&mut self) -> Result<Status, String> {
-        match fresh_model::<M>(&self.ctx) {
+        match fresh_model::<M>(&self.ctx, self.table) {
             Ok(model) => {
                 self.model = model;
                 let from = self.session.state;
@@ -465,7 +476,7 @@ impl<M: Model> Instance<M> {
             seconds: period,
             parameter,
         } = self.model.sample_time();
-        let steps = M::table().info().steps;
+        let steps = self.table.info().steps;
         let key = (h.to_bits(), period.to_bits());
         let plan = match self.session.last_step {
             Some((kh, kp, plan)) if (kh, kp) == key => plan,
@@ -571,7 +582,7 @@ impl<M: Model> Instance<M> {
         let mut w = StateWriter::new();
         w.write_raw(SERIALIZATION_MAGIC);
         w.write_u64(SERIALIZATION_FORMAT);
-        w.write_str(M::table().info().identifier);
+        w.write_str(self.table.info().identifier);
         w.write_str(&self.guid);
         let session = &snapshot.session;
         w.write_u64(session.state.code());
@@ -601,10 +612,10 @@ impl<M: Model> Instance<M> {
             ));
         }
         let model = r.read_string()?;
-        if model != M::table().info().identifier {
+        if model != self.table.info().identifier {
             return Err(format!(
                 "serialized FMU state belongs to FMU '{model}', not '{}'",
-                M::table().info().identifier
+                self.table.info().identifier
             ));
         }
         let guid = r.read_string()?;
@@ -802,7 +813,7 @@ mod tests {
 
     fn started<M: Model>(period_s: f64) -> Instance<M> {
         let guid = crate::guid::<M>().unwrap();
-        let mut i = Instance::<M>::new(Context::new("test", None), guid).unwrap();
+        let mut i = Instance::<M>::new(Context::new("test", None), guid, M::table()).unwrap();
         i.set::<f64>(&[0], &[period_s]).unwrap();
         i.setup_experiment(None, 0.0, None).unwrap();
         i.enter_initialization_mode().unwrap();

@@ -148,10 +148,12 @@ mod validation;
 mod value;
 mod variables;
 
-pub use documentation::documentation;
+pub use documentation::{documentation, documentation_of};
 pub use info::{DefaultExperiment, ModelInfo, STEP_TOLERANCE_S, StepSizes};
 pub use model::{Context, Experiment, Model, SampleTime, StepError};
-pub use model_description::{guid, model_description, validate};
+pub use model_description::{
+    guid, guid_of, model_description, model_description_of, validate, validate_of,
+};
 pub use readable::{Readable, readable};
 pub use self_test::self_test;
 pub use serialization::{StateReader, StateWriter};

@@ -133,6 +133,18 @@ pub trait Model: Clone + Send + 'static {
     /// [`ModelInfo`](crate::ModelInfo) (identifier, description, version, default experiment, step sizes).
     fn table() -> &'static Table<Self, Self::Outputs>;
 
+    /// The table of an instance whose `fmuResourceLocation` is `resources` (`None`: none given,
+    /// or not a local folder), read once in `fmi2Instantiate`: [`Model::table`] unless the
+    /// model's variables depend on what its resources hold (a controller built for the rig file
+    /// it ships has one target, measurement and command per actuator). Such a model builds the
+    /// table from its resources here, keeps it for the process (one per distinct resource
+    /// content, so repeated instantiation is cheap), and shares [`Model::table`]'s model
+    /// identifier. `Err` makes `fmi2Instantiate` return NULL after logging the message.
+    fn table_for(resources: Option<&Path>) -> Result<&'static Table<Self, Self::Outputs>, String> {
+        let _ = resources;
+        Ok(Self::table())
+    }
+
     /// A new model. `Err` makes `fmi2Instantiate` return NULL after logging the message.
     fn instantiate(ctx: &Context) -> Result<Self, String>;
 

@@ -17,13 +17,18 @@ use quick_xml::events::{BytesDecl, Event};
 use crate::hash::fnv1a_128;
 use crate::logging::{Category, LOG_ALL, LOG_ALL_DESCRIPTION};
 use crate::model::Model;
+use crate::table::Table;
 use crate::units;
 use crate::validation::{TableError, validate_table};
 use crate::variables::{Causality, Enumeration, Initial, Type, Variable};
 
 /// Checks `M`'s table and model info: [`validate_table`] and the table's own [`crate::Table::problems`].
 pub fn validate<M: Model>() -> Result<(), TableError> {
-    let table = M::table();
+    validate_of(M::table())
+}
+
+/// [`validate`] for one table of `M` (a model whose table depends on its resources has several).
+pub fn validate_of<M: Model>(table: &Table<M, M::Outputs>) -> Result<(), TableError> {
     let mut problems = match validate_table(table.info(), table.variables()) {
         Ok(()) => Vec::new(),
         Err(e) => e.problems,
@@ -41,16 +46,26 @@ pub fn validate<M: Model>() -> Result<(), TableError> {
 
 /// The complete `modelDescription.xml` of `M`, GUID included.
 pub fn model_description<M: Model>() -> Result<String, TableError> {
-    let guid = guid::<M>()?;
-    Ok(write_xml::<M>(&guid))
+    model_description_of(M::table())
+}
+
+/// [`model_description`] for one table of `M` (see [`Model::table_for`]).
+pub fn model_description_of<M: Model>(table: &Table<M, M::Outputs>) -> Result<String, TableError> {
+    let guid = guid_of(table)?;
+    Ok(write_xml(table, &guid))
 }
 
 /// The GUID of `M`: an FNV-1a 128-bit hash of its model description written without GUID,
 /// formatted as an RFC 9562 version-8 UUID in braces. Any change to the table or the model info
 /// changes it; `fmi2Instantiate` rejects a host that passes another.
 pub fn guid<M: Model>() -> Result<String, TableError> {
-    validate::<M>()?;
-    let hash = fnv1a_128(write_xml::<M>("").as_bytes());
+    guid_of(M::table())
+}
+
+/// [`guid`] for one table of `M` (see [`Model::table_for`]).
+pub fn guid_of<M: Model>(table: &Table<M, M::Outputs>) -> Result<String, TableError> {
+    validate_of(table)?;
+    let hash = fnv1a_128(write_xml(table, "").as_bytes());
     // Version 8 (custom) and the RFC variant bits.
     let hash = (hash & !(0xf << 76) & !(0b11 << 62)) | (0x8 << 76) | (0b10 << 62);
     let hex = format!("{hash:032x}");
@@ -101,15 +116,19 @@ fn push_if(attributes: &mut Attributes<'_>, key: &'static str, value: Option<Str
     }
 }
 
-fn write_xml<M: Model>(guid: &str) -> String {
+fn write_xml<M: Model>(table: &Table<M, M::Outputs>, guid: &str) -> String {
     let mut w = Writer::new_with_indent(Vec::new(), b' ', 2);
-    write_document::<M, _>(&mut w, guid).expect("writing XML to a Vec cannot fail");
+    write_document(table, &mut w, guid).expect("writing XML to a Vec cannot fail");
     String::from_utf8(w.into_inner()).expect("quick-xml writes UTF-8")
 }
 
-fn write_document<M: Model, W: io::Write>(w: &mut Writer<W>, guid: &str) -> io::Result<()> {
-    let info = M::table().info();
-    let variables = M::table().variables();
+fn write_document<M: Model, W: io::Write>(
+    table: &Table<M, M::Outputs>,
+    w: &mut Writer<W>,
+    guid: &str,
+) -> io::Result<()> {
+    let info = table.info();
+    let variables = table.variables();
     w.write_event(Event::Decl(BytesDecl::new("1.0", Some("UTF-8"), None)))?;
     let mut root: Attributes = vec![
         ("fmiVersion", "2.0".into()),
@@ -131,7 +150,7 @@ fn write_document<M: Model, W: io::Write>(w: &mut Writer<W>, guid: &str) -> io::
             w,
             "CoSimulation",
             &vec![
-                ("modelIdentifier", M::table().info().identifier.into()),
+                ("modelIdentifier", info.identifier.into()),
                 ("needsExecutionTool", "false".into()),
                 (
                     "canHandleVariableCommunicationStepSize",

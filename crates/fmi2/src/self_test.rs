@@ -3,7 +3,7 @@
 use crate::ffi::Status;
 use crate::instance::Instance;
 use crate::model::{Context, Model};
-use crate::model_description::guid;
+use crate::model_description::guid_of;
 use crate::serialization::StateWriter;
 use crate::value::{Binding, Value};
 use crate::variables::{BaseType, Causality, Variable};
@@ -16,7 +16,8 @@ use crate::variables::{BaseType, Causality, Variable};
 /// of every variable. Then, in a second instance in initialization mode, every variable that can
 /// be set is set to a value other than its start value, must read that value back, and must read
 /// it back again from a fresh instance restored from the serialized state: a value the state
-/// forgets fails. `Err` lists the problems.
+/// forgets fails. `Err` lists the problems. The table is [`Model::table_for`] the resources of
+/// `ctx`.
 ///
 /// ```ignore
 /// #[test]
@@ -25,8 +26,9 @@ use crate::variables::{BaseType, Causality, Variable};
 /// }
 /// ```
 pub fn self_test<M: Model>(ctx: Context) -> Result<(), Vec<String>> {
-    let guid = guid::<M>().map_err(|e| e.problems)?;
-    let new = || Instance::<M>::new(ctx.clone(), guid.clone()).map_err(|e| vec![e]);
+    let table = M::table_for(ctx.resource_dir()).map_err(|e| vec![e])?;
+    let guid = guid_of(table).map_err(|e| e.problems)?;
+    let new = || Instance::<M>::new(ctx.clone(), guid.clone(), table).map_err(|e| vec![e]);
     let mut instance = new()?;
     let mut problems = Vec::new();
     let mut step = |what: &str, result: Result<Status, String>| match result {
@@ -62,7 +64,7 @@ pub fn self_test<M: Model>(ctx: Context) -> Result<(), Vec<String>> {
             Pass::Read("after initialization", false),
             &mut found,
         );
-        let experiment = M::table().info().default_experiment;
+        let experiment = table.info().default_experiment;
         ok = step(
             "fmi2DoStep",
             instance.do_step(experiment.start_time, experiment.step_size.unwrap_or(1e-3)),
@@ -129,7 +131,7 @@ enum Pass<'a, M: Model> {
 
 /// `pass` for every variable of the table.
 fn each<M: Model>(instance: &mut Instance<M>, mut pass: Pass<'_, M>, problems: &mut Vec<String>) {
-    for v in M::table().variables() {
+    for v in instance.table().variables() {
         let check = match v.ty.base_type() {
             BaseType::Real => check::<M, f64>,
             BaseType::Integer => check::<M, i32>,
@@ -169,7 +171,8 @@ fn check<M: Model, T: Value>(
             }
         }
         Pass::SetOther => {
-            let stored = M::table()
+            let stored = instance
+                .table()
                 .access(vr)
                 .and_then(|a| T::binding(a))
                 .is_some_and(|b| matches!(b, Binding::Stored { .. }));

@@ -346,7 +346,7 @@ fn plant(
         }
     };
     let mut notes = Vec::new();
-    let sys = match p.form.as_str() {
+    let (sys, before) = match p.form.as_str() {
         "transfer-matrix" => {
             for (key, given) in [
                 ("a", p.a.is_some()),
@@ -403,8 +403,17 @@ fn plant(
                 }
                 rows.push(r);
             }
-            marths_control::zpk::tf_matrix_to_ss(&rows)
-                .map_err(|e| fail("plant.entry", format!("cannot realise: {e}")))?
+            // The entries' own states, before tf_matrix_to_ss reduces the stacked realisation
+            // (of a stable plant) to a minimal balanced one.
+            let given: usize = rows
+                .iter()
+                .flatten()
+                .filter(|z| z.gain != 0.0)
+                .map(|z| z.poles.len())
+                .sum();
+            let sys = marths_control::zpk::tf_matrix_to_ss(&rows)
+                .map_err(|e| fail("plant.entry", format!("cannot realise: {e}")))?;
+            (sys, given)
         }
         "state-space" => {
             if p.entry.is_some() {
@@ -465,8 +474,9 @@ fn plant(
                     "a state-space plant is in rad/s (s is the Laplace variable)".into(),
                 ));
             }
-            StateSpace::new(a, b, c, d)
-                .map_err(|e| fail("plant", format!("not a state space: {e}")))?
+            let sys = StateSpace::new(a, b, c, d)
+                .map_err(|e| fail("plant", format!("not a state space: {e}")))?;
+            (sys, nx)
         }
         other => {
             return Err(fail(
@@ -484,10 +494,15 @@ fn plant(
             ),
         ));
     }
-    let before = sys.nstates();
-    let (minimal, _) = sys
-        .balreal(1e-9)
-        .map_err(|e| fail("plant", format!("balanced realisation: {e}")))?;
+    // A transfer matrix comes realised minimal and balanced already (tf_matrix_to_ss), the very
+    // realisation the benchmark controller designs for; a state space is balanced here.
+    let minimal = if p.form == "transfer-matrix" {
+        sys
+    } else {
+        sys.balreal(1e-9)
+            .map_err(|e| fail("plant", format!("balanced realisation: {e}")))?
+            .0
+    };
     if minimal.nstates() < before {
         notes.push(format!(
             "the plant as given has {before} states, of which {} are controllable and observable: reduced to a minimal balanced realisation",
