@@ -3,4 +3,5 @@
 
 pub mod fmu;
 pub mod laboratory;
+pub mod rig_plant;
 pub mod uncertainty;

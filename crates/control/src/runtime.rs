@@ -369,7 +369,7 @@ impl StepRuntime {
 /// The real modal basis X of `a` (columns: real eigenvectors, and the real and imaginary parts of
 /// one eigenvector of each complex pair, each scaled to unit length), the diagonal of the modal A
 /// and, per state, `Some(w)` at the first state of a pair s +- jw.
-fn real_modal_basis(a: &Mat) -> Result<(Mat, Vec<f64>, Vec<Option<f64>>)> {
+pub fn real_modal_basis(a: &Mat) -> Result<(Mat, Vec<f64>, Vec<Option<f64>>)> {
     use crate::C64;
     let n = a.nrows();
     let refuse = |why: String| Err(ControlError::InvalidParameter(why));

@@ -5,11 +5,11 @@ use std::path::Path;
 use serde::Deserialize;
 
 use marths_control::rchp::{MAX_PE_WINDOW, Weights};
-use marths_control::{C64, Mat, StateSpace};
+use marths_control::{C64, Mat, StateSpace, Zpk};
 
 use crate::{
     DEFAULT_DELAY_BAND, DEFAULT_GAMMA_FACTOR, DEFAULT_PE_ORDER, DEFAULT_PE_WINDOW, MAX_ACTUATORS,
-    Rig, RigError, Units, default_weights, rank, spec, zpk_dc, zpk_of,
+    Rig, RigError, Units, default_weights, rank, spec, zpk_dc,
 };
 
 /// The file as written (every key; unknown keys are refused).
@@ -201,7 +201,7 @@ pub(crate) fn parse(text: &str, path: &Path) -> Result<Rig, RigError> {
             ));
         }
     }
-    let (plant, notes) = plant(&f.plant, n, &fail)?;
+    let (plant, entries, notes) = plant(&f.plant, n, &fail)?;
     let dc = plant
         .dc_gain()
         .map_err(|e| fail("plant", format!("static gain: {e}")))?;
@@ -313,6 +313,7 @@ pub(crate) fn parse(text: &str, path: &Path) -> Result<Rig, RigError> {
         target_sample_time,
         command_limit: f.command_limit.clone(),
         plant,
+        entries,
         notes,
         spec: spec(
             weights,
@@ -334,7 +335,7 @@ fn plant(
     p: &PlantFile,
     n: usize,
     fail: &dyn Fn(&str, String) -> RigError,
-) -> Result<(StateSpace, Vec<String>), RigError> {
+) -> Result<(StateSpace, Option<Vec<Vec<marths_control::Zpk>>>, Vec<String>), RigError> {
     let scale = match p.frequency_unit.as_deref() {
         None | Some("rad/s") => 1.0,
         Some("Hz") => std::f64::consts::TAU,
@@ -346,7 +347,7 @@ fn plant(
         }
     };
     let mut notes = Vec::new();
-    let (sys, before) = match p.form.as_str() {
+    let (sys, before, entries) = match p.form.as_str() {
         "transfer-matrix" => {
             for (key, given) in [
                 ("a", p.a.is_some()),
@@ -413,7 +414,7 @@ fn plant(
                 .sum();
             let sys = marths_control::zpk::tf_matrix_to_ss(&rows)
                 .map_err(|e| fail("plant.entry", format!("cannot realise: {e}")))?;
-            (sys, given)
+            (sys, given, Some(rows))
         }
         "state-space" => {
             if p.entry.is_some() {
@@ -476,7 +477,7 @@ fn plant(
             }
             let sys = StateSpace::new(a, b, c, d)
                 .map_err(|e| fail("plant", format!("not a state space: {e}")))?;
-            (sys, nx)
+            (sys, nx, None)
         }
         other => {
             return Err(fail(
@@ -509,7 +510,7 @@ fn plant(
             minimal.nstates()
         ));
     }
-    Ok((minimal, notes))
+    Ok((minimal, entries, notes))
 }
 
 /// One transfer-matrix entry.
@@ -580,7 +581,7 @@ fn entry(
                 (Some(g), None) if !g.is_finite() => {
                     return Err(fail(&format!("{key}.gain"), format!("{g} is not finite")));
                 }
-                (Some(g), None) => zpk_of(zeros, poles, g),
+                (Some(g), None) => Zpk::new(zeros, poles, g),
                 (None, Some(g)) if !g.is_finite() => {
                     return Err(fail(
                         &format!("{key}.dc_gain"),
@@ -588,7 +589,7 @@ fn entry(
                     ));
                 }
                 (None, Some(g)) => {
-                    let unit = zpk_of(zeros, poles, 1.0);
+                    let unit = Zpk::new(zeros, poles, 1.0);
                     let dc = zpk_dc(&unit);
                     if !(dc.is_finite() && dc != 0.0) {
                         return Err(fail(
@@ -596,7 +597,7 @@ fn entry(
                             "the entry has a zero or pole at s = 0: give gain instead".into(),
                         ));
                     }
-                    zpk_of(unit.zeros, unit.poles, g / dc)
+                    Zpk::new(unit.zeros, unit.poles, g / dc)
                 }
             }
         }

@@ -72,6 +72,9 @@ pub struct Rig {
     pub command_limit: Option<Vec<f64>>,
     /// The nominal plant: commands -> measured displacements, continuous, minimal.
     pub plant: StateSpace,
+    /// The transfer matrix as the file gives it (rows: displacements, columns: commands; roots in
+    /// rad/s), `None` for a state-space plant.
+    pub entries: Option<Vec<Vec<Zpk>>>,
     /// Notes on what was done to the plant as given (a reduction to a minimal realisation).
     pub notes: Vec<String>,
     /// The RCHP design choices (the file's, else the documented defaults).
@@ -342,12 +345,6 @@ fn spec(
         target_dt: target_sample_time,
         pe_delay,
     }
-}
-
-/// A transfer-matrix entry's realisation input: zeros, poles (rad/s) and the numerator's
-/// leading coefficient.
-fn zpk_of(zeros: Vec<C64>, poles: Vec<C64>, gain: f64) -> Zpk {
-    Zpk::new(zeros, poles, gain)
 }
 
 /// The static gain of a zero-pole entry: H(0) = gain prod(-z) / prod(-p).
