@@ -313,6 +313,20 @@ pub fn table(rig: &Rig) -> RigPlantTable {
         );
     }
     for i in 0..n {
+        let limit = rig.command_limit.as_ref().map_or(0.0, |l| l[i]);
+        t.real_computed(
+            Variable::calculated_parameter(
+                leak(format!("command_limit_{}", i + 1)),
+                real_in(cu, None),
+            )
+            .description(leak(format!(
+                "the rig file's largest |command| of actuator {} ({cu}; 0: none given), for the run's realizability report",
+                i + 1
+            ))),
+            move |_| Ok(limit),
+        );
+    }
+    for i in 0..n {
         t.real_computed(
             Variable::local(leak(format!("x_{}", i + 1)), real_in(du, None)).description(
                 leak(format!(
@@ -376,6 +390,15 @@ impl RigPlantFmu {
             });
         }
         Ok(self.sim.as_mut().expect("just set up"))
+    }
+
+    /// Sets the uncertainty parameters `uncertain`, `plant_seed` and `uncertainty` (as a host does
+    /// through the table).
+    pub fn set_uncertainty(&mut self, uncertain: bool, plant_seed: u64, uncertainty: f64) {
+        self.params.uncertain = uncertain;
+        self.params.plant_seed = plant_seed;
+        self.params.uncertainty = uncertainty;
+        self.sim = None;
     }
 
     /// Sets the commands u_1..u_n (as a host does through the table).

@@ -119,3 +119,20 @@ fn the_uncertainty_scales_each_distinct_root_and_gain() {
     assert_ne!(g.poles(), ss.plant.poles());
     assert_eq!(g.a, sample_rig_plant(&ss, 7, c).unwrap().a);
 }
+
+#[test]
+fn a_sampled_plant_that_is_not_stable_is_refused_at_initialisation() {
+    // Seed 7 of data/rigs/three.toml at uncertainty 0.5 moves a pole into the right half plane (the
+    // conformance suite, tests/python/conformance_lib.py, reaches the Error state through it).
+    let three = rig("three");
+    assert!(!sample_rig_plant(&three, 7, 0.5).unwrap().is_stable());
+    let dir = resources("three", "unstable");
+    let ctx = Context::new("test", Some(dir.clone()));
+    let t = RigPlantFmu::table_for(Some(&dir)).unwrap();
+    let mut fmu = RigPlantFmu::instantiate(&ctx).unwrap();
+    fmu.set_uncertainty(true, 7, 0.5);
+    let e = fmu.exit_initialization_mode(&ctx).unwrap_err();
+    assert!(e.contains("plant_seed = 7") && e.contains("not stable"), "{e}");
+    assert!(t.value_reference("uncertainty").is_some());
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -291,19 +291,19 @@ pub fn signals_from_columns(
 }
 
 /// J1-J3 of a tracking run (paper Table 1): target from the instance `target`, measurement from `plant`.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct TrackingMetrics {
     /// J1 per actuator (ms), as [`Metrics::j1_ms`].
-    pub j1_ms: [f64; 2],
+    pub j1_ms: Vec<f64>,
     /// J2 per actuator (%), as [`Metrics::j2`].
-    pub j2: [f64; 2],
+    pub j2: Vec<f64>,
     /// J3 per actuator (%), as [`Metrics::j3`].
-    pub j3: [f64; 2],
+    pub j3: Vec<f64>,
 }
 
-/// J1-J3 of the recorded columns `cols` (`instance.variable`): the targets `x_target_1/2` of
-/// instance `target` against the measurements `x_meas_1/2` of instance `plant`, sampled at `fs_hz`
-/// (Hz). `Err` names a missing column.
+/// J1-J3 of the recorded columns `cols` (`instance.variable`): the targets `x_target_i` of
+/// instance `target` against the measurements `x_meas_i` of instance `plant`, i = 1, 2, ... as far
+/// as both are recorded (at least 1), sampled at `fs_hz` (Hz). `Err` names a missing column.
 pub fn tracking_metrics(
     cols: &HashMap<String, Vec<f64>>,
     target: &str,
@@ -315,38 +315,148 @@ pub fn tracking_metrics(
         cols.get(&key)
             .with_context(|| format!("results have no column '{key}'"))
     };
-    let xt = [get(target, "x_target_1")?, get(target, "x_target_2")?];
-    let xm = [get(plant, "x_meas_1")?, get(plant, "x_meas_2")?];
-    Ok(TrackingMetrics {
-        j1_ms: [delay_ms(xt[0], xm[0], fs_hz), delay_ms(xt[1], xm[1], fs_hz)],
-        j2: [
-            normalised_rms_error(xm[0], xt[0]),
-            normalised_rms_error(xm[1], xt[1]),
-        ],
-        j3: [
-            normalised_peak_error(xm[0], xt[0]),
-            normalised_peak_error(xm[1], xt[1]),
-        ],
-    })
+    let mut m = TrackingMetrics {
+        j1_ms: Vec::new(),
+        j2: Vec::new(),
+        j3: Vec::new(),
+    };
+    for i in 1.. {
+        let xt = get(target, &format!("x_target_{i}"));
+        let xm = get(plant, &format!("x_meas_{i}"));
+        let (xt, xm) = match (xt, xm) {
+            (Ok(xt), Ok(xm)) => (xt, xm),
+            (Err(e), _) | (_, Err(e)) if i == 1 => return Err(e),
+            (Ok(_), Err(e)) | (Err(e), Ok(_)) => return Err(e),
+            _ => break,
+        };
+        m.j1_ms.push(delay_ms(xt, xm, fs_hz));
+        m.j2.push(normalised_rms_error(xm, xt));
+        m.j3.push(normalised_peak_error(xm, xt));
+    }
+    Ok(m)
 }
 
 impl TrackingMetrics {
-    /// A JSON object `{"J1_1": ..., "J1_2": ..., ..., "J3_2": ...}`.
+    /// A JSON object `{"J1_1": ..., "J1_2": ..., ..., "J3_n": ...}`.
     pub fn to_json(&self) -> Value {
-        json!({"J1_1": self.j1_ms[0], "J1_2": self.j1_ms[1], "J2_1": self.j2[0], "J2_2": self.j2[1], "J3_1": self.j3[0], "J3_2": self.j3[1]})
+        let mut o = serde_json::Map::new();
+        for (name, values) in [("J1", &self.j1_ms), ("J2", &self.j2), ("J3", &self.j3)] {
+            for (i, v) in values.iter().enumerate() {
+                o.insert(format!("{name}_{}", i + 1), json!(v));
+            }
+        }
+        Value::Object(o)
     }
 
     /// A fixed-width table of J1-J3, one column per actuator.
     pub fn table(&self) -> String {
-        format!(
-            concat!(
-                "  criterion               actuator 1   actuator 2\n",
-                "  J1 delay (ms)           {:>10.4}   {:>10.4}\n",
-                "  J2 RMS error (%)        {:>10.4}   {:>10.4}\n",
-                "  J3 peak error (%)       {:>10.4}   {:>10.4}\n",
-            ),
-            self.j1_ms[0], self.j1_ms[1], self.j2[0], self.j2[1], self.j3[0], self.j3[1]
-        )
+        let row = |label: &str, cells: Vec<String>| format!("  {label:<24}{}\n", cells.join("   "));
+        let n = self.j1_ms.len();
+        let mut out = row(
+            "criterion",
+            (1..=n).map(|i| format!("{:>10}", format!("actuator {i}"))).collect(),
+        );
+        for (label, values) in [
+            ("J1 delay (ms)", &self.j1_ms),
+            ("J2 RMS error (%)", &self.j2),
+            ("J3 peak error (%)", &self.j3),
+        ] {
+            out += &row(label, values.iter().map(|v| format!("{v:>10.4}")).collect());
+        }
+        out
+    }
+}
+
+/// Whether the commands of a rig's run stayed within the rig's command limits (its rig file's
+/// `command_limit`, which its virtual rig reports as `command_limit_i`): the rig's counterpart of
+/// [`Realizability`], on the commands themselves.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CommandLimits {
+    /// Largest |u_i|, in the command unit.
+    pub peak: Vec<f64>,
+    /// The limit per actuator.
+    pub limit: Vec<f64>,
+    /// Time with |u_i| beyond the limit (s).
+    pub time_beyond_s: Vec<f64>,
+    /// RMS of the command's content above [`HIGH_FREQUENCY_HZ`].
+    pub hf_rms: Vec<f64>,
+}
+
+impl CommandLimits {
+    /// The commands `<controller>.u_i` against the limits `<plant>.command_limit_i` (recorded
+    /// parameters `params`), i = 1, 2, ... while both exist; `None` when the plant reports no
+    /// limits (0 means none was given for any actuator).
+    pub fn of_run(
+        cols: &HashMap<String, Vec<f64>>,
+        params: &[(String, f64)],
+        controller: &str,
+        plant: &str,
+        fs_hz: f64,
+    ) -> Option<Self> {
+        let mut out = Self {
+            peak: Vec::new(),
+            limit: Vec::new(),
+            time_beyond_s: Vec::new(),
+            hf_rms: Vec::new(),
+        };
+        for i in 1.. {
+            let key = format!("{plant}.command_limit_{i}");
+            let Some(&(_, limit)) = params.iter().find(|(k, _)| *k == key) else {
+                break;
+            };
+            let u = cols.get(&format!("{controller}.u_{i}"))?;
+            out.peak.push(u.iter().fold(0.0, |m: f64, x| m.max(x.abs())));
+            out.time_beyond_s
+                .push(u.iter().filter(|x| limit > 0.0 && x.abs() > limit).count() as f64 / fs_hz);
+            out.hf_rms.push(rms_above(u, fs_hz, HIGH_FREQUENCY_HZ));
+            out.limit.push(limit);
+        }
+        (out.limit.iter().any(|l| *l > 0.0)).then_some(out)
+    }
+
+    /// Whether every command stayed within its limit (an actuator without a limit, 0, always does).
+    pub fn realizable(&self) -> bool {
+        self.peak
+            .iter()
+            .zip(&self.limit)
+            .all(|(p, l)| *l <= 0.0 || p <= l)
+    }
+
+    /// A JSON object: `peak_i`, `limit_i`, `time_beyond_limit_s_i`, `hf_rms_i`, `realizable`.
+    pub fn to_json(&self) -> Value {
+        let mut o = serde_json::Map::new();
+        for i in 0..self.peak.len() {
+            o.insert(format!("peak_{}", i + 1), json!(self.peak[i]));
+            o.insert(format!("limit_{}", i + 1), json!(self.limit[i]));
+            o.insert(format!("time_beyond_limit_s_{}", i + 1), json!(self.time_beyond_s[i]));
+            o.insert(format!("hf_rms_{}", i + 1), json!(self.hf_rms[i]));
+        }
+        o.insert("realizable".into(), json!(self.realizable()));
+        Value::Object(o)
+    }
+
+    /// A fixed-width table, one column per actuator, with the verdict last.
+    pub fn table(&self) -> String {
+        let row = |label: String, cells: Vec<String>| format!("  {label:<37}{}\n", cells.join("   "));
+        let n = self.peak.len();
+        let mut out = row(
+            "command".into(),
+            (1..=n).map(|i| format!("{:>10}", format!("actuator {i}"))).collect(),
+        );
+        let cells = |v: &[f64], p: usize| v.iter().map(|x| format!("{x:>10.p$}")).collect();
+        out += &row("limit (the rig file's)".into(), cells(&self.limit, 3));
+        out += &row("peak |u|".into(), cells(&self.peak, 3));
+        out += &row("time beyond the limit (s)".into(), cells(&self.time_beyond_s, 3));
+        out += &row(
+            format!("RMS above {HIGH_FREQUENCY_HZ:.0} Hz"),
+            cells(&self.hf_rms, 4),
+        );
+        out += &if self.realizable() {
+            "  realizable: every command within the rig's limit\n".to_string()
+        } else {
+            "  NOT REALIZABLE: a command goes beyond the rig's limit\n".to_string()
+        };
+        out
     }
 }
 

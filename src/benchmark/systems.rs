@@ -122,7 +122,7 @@ pub fn tracking_system(record: &str) -> SystemDescription {
 }
 
 /// Declares on each component the connectors its connections use (SSP tools expect them).
-fn add_connectors(sys: &mut SystemDescription) {
+pub(crate) fn add_connectors(sys: &mut SystemDescription) {
     for c in &sys.connections {
         for (el, name, kind) in [
             (&c.start_element, &c.start_connector, "output"),

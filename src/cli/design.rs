@@ -15,6 +15,21 @@ pub struct DesignArgs {
     /// times and design choices; docs/rig-file.md) instead of the benchmark's plant.
     #[arg(long, value_name = "RIG.toml", conflicts_with_all = ["figures", "gamma_factor", "dt", "method", "pe_delay_ms", "pe_order", "pe_window"])]
     plant: Option<PathBuf>,
+    /// With --plant: write the rig's controller, virtual rig and target FMUs, tracking.ssp,
+    /// design.json, report.md and figures/ into this folder.
+    #[arg(long, value_name = "DIR", requires = "plant")]
+    out: Option<PathBuf>,
+    /// With --out: the folder of the FMU binaries (lib<modelIdentifier>.so) [default: the folder
+    /// of this executable].
+    #[arg(long, value_name = "DIR", requires = "out")]
+    lib_dir: Option<PathBuf>,
+    /// With --out: the folder of the win64 DLLs [default: x86_64-pc-windows-gnu/release beside
+    /// the --lib-dir's parent]; when it has none, the FMUs are linux64 only.
+    #[arg(long, value_name = "DIR", requires = "out")]
+    win64_dir: Option<PathBuf>,
+    /// With --out: package the linux64 binaries only.
+    #[arg(long, requires = "out")]
+    no_win64: bool,
     /// Write the full design (matrices included) as JSON to this file.
     #[arg(long, value_name = "FILE")]
     json: Option<PathBuf>,
@@ -51,15 +66,7 @@ enum Discretisation {
 /// `marths design`.
 pub fn main(args: DesignArgs) -> Result<()> {
     if let Some(path) = &args.plant {
-        let rig = marths_rig::Rig::from_file(path)?;
-        let design = rig.design()?;
-        print!("{}", report::rig::text(&rig, &design)?);
-        if let Some(out) = &args.json {
-            let text = serde_json::to_string_pretty(&design.to_json(&rig))?;
-            std::fs::write(out, text).with_context(|| format!("writing {}", out.display()))?;
-            println!("design written to {}", out.display());
-        }
-        return Ok(());
+        return rig(path, &args);
     }
     let mut spec = RchpSpec::paper(args.dt);
     spec.gamma_factor = args.gamma_factor;
@@ -98,6 +105,86 @@ pub fn main(args: DesignArgs) -> Result<()> {
         for p in report::design::write_figures(&design, &dir)? {
             println!("figure written to {}", p.display());
         }
+    }
+    Ok(())
+}
+
+/// `marths design --plant RIG.toml [--json FILE] [--out DIR]`.
+fn rig(path: &std::path::Path, args: &DesignArgs) -> Result<()> {
+    let d = crate::ops::rig::design(path)?;
+    print!("{}", report::rig::text(&d.rig, &d.design)?);
+    if let Some(out) = &args.json {
+        let text = serde_json::to_string_pretty(&d.design.to_json(&d.rig))?;
+        std::fs::write(out, text).with_context(|| format!("writing {}", out.display()))?;
+        println!("design written to {}", out.display());
+    }
+    let Some(out) = &args.out else {
+        return Ok(());
+    };
+    let lib_dir = match &args.lib_dir {
+        Some(d) => d.clone(),
+        None => std::env::current_exe()?
+            .parent()
+            .map(PathBuf::from)
+            .context("the folder of this executable")?,
+    };
+    let win64 = (!args.no_win64).then(|| {
+        args.win64_dir.clone().unwrap_or_else(|| {
+            lib_dir
+                .parent()
+                .unwrap_or(&lib_dir)
+                .join("x86_64-pc-windows-gnu/release")
+        })
+    });
+    let dirs = crate::ops::package::BinaryDirs {
+        linux64: lib_dir,
+        win64,
+    };
+    // The figures first (into a folder of their own, moved beside the files at the end), so that
+    // a failure anywhere leaves `out` without a partial set.
+    let staging = out.join(".marths-figures.partial");
+    let _ = std::fs::remove_dir_all(&staging);
+    let figures = report::rig::write_figures(&d.design, &staging);
+    let figures = match figures {
+        Ok(f) => f,
+        Err(e) => {
+            let _ = std::fs::remove_dir_all(&staging);
+            return Err(e);
+        }
+    };
+    let repo = std::env::current_dir()?;
+    let files = match crate::ops::rig::write_files(&d, &dirs, &repo, out) {
+        Ok(f) => f,
+        Err(e) => {
+            let _ = std::fs::remove_dir_all(&staging);
+            return Err(e);
+        }
+    };
+    let figures_dir = out.join("figures");
+    let _ = std::fs::remove_dir_all(&figures_dir);
+    std::fs::rename(&staging, &figures_dir)
+        .with_context(|| format!("moving the figures to {}", figures_dir.display()))?;
+    let figures: Vec<PathBuf> = figures
+        .iter()
+        .filter_map(|p| p.file_name().map(|n| figures_dir.join(n)))
+        .collect();
+    let mut written: Vec<PathBuf> = files.fmus.iter().map(|(p, _)| p.clone()).collect();
+    written.push(files.system.clone());
+    written.push(files.design_json.clone());
+    let report_md = out.join("report.md");
+    std::fs::write(
+        &report_md,
+        report::rig::markdown(&d.rig, &d.design, &written, &figures)?,
+    )
+    .with_context(|| format!("writing {}", report_md.display()))?;
+    for (p, platforms) in &files.fmus {
+        println!("{} ({})", p.display(), platforms.join(", "));
+    }
+    for p in written.iter().skip(files.fmus.len()).chain([&report_md]) {
+        println!("{}", p.display());
+    }
+    for p in &figures {
+        println!("figure written to {}", p.display());
     }
     Ok(())
 }

@@ -27,6 +27,12 @@ pub struct RunArgs {
     /// with --tracking, as in tracking.ssp].
     #[arg(long)]
     record: Option<String>,
+    /// What the target player of a rig's tracking system plays (DIR/tracking.ssp of `marths
+    /// design --plant RIG.toml --out DIR`): kobe, el-centro or morgan-hill (the benchmark frame's
+    /// actuator targets on that record), chirp (a sine sweep per actuator), or a CSV file of
+    /// lines time_s,x_1,...,x_n in the rig's displacement unit.
+    #[arg(long, value_name = "SIGNAL")]
+    target: Option<String>,
     /// Intensity factor applied to the record (the benchmark's 0.4) [default: 0.4].
     #[arg(long)]
     scale: Option<f64>,
@@ -70,6 +76,7 @@ impl RunArgs {
             tracking: self.tracking,
             controller: self.controller,
             record: self.record,
+            target: self.target,
             scale: self.scale,
             uncertain: self.uncertain,
             plant_seed: self.plant_seed,

@@ -7,6 +7,7 @@
 //! * [`bench`](mod@bench): the measurements of `marths bench`, with the peers' subprocess harness;
 //! * [`design`]: the RCHP design analysis;
 //! * [`reproduce`]: the paper's tables, figures' data and robustness study;
+//! * [`rig`]: RCHP for a rig file: its design and its FMUs, tracking system and design JSON;
 //! * [`serve`]: the virtual laboratory as an element server for OpenSees (`marths serve`);
 //! * [`run`], [`package`], [`tune`]: one run of a system, the FMU packaging, the LQG weight search.
 
@@ -16,6 +17,7 @@ pub mod design;
 pub mod package;
 pub mod realtime;
 pub mod reproduce;
+pub mod rig;
 pub mod run;
 pub mod serve;
 pub mod tune;

@@ -50,7 +50,7 @@ fn documentation(model_identifier: &str, platforms: &[&str]) -> String {
 }
 
 /// Resources shipped in an FMU: (path inside `resources/`, contents).
-fn resources(model_identifier: &str, repo: &Path) -> Result<Vec<(String, Vec<u8>)>> {
+pub(crate) fn resources(model_identifier: &str, repo: &Path) -> Result<Vec<(String, Vec<u8>)>> {
     let mut out = Vec::new();
     if model_identifier == "marths_structure" {
         for name in marths_benchmark::BUILTIN_RECORDS {
@@ -82,7 +82,7 @@ pub struct BinaryDirs {
 }
 
 /// One binary of an FMU: its platform (an FMI 2.0 `binaries/` folder name) and its bytes.
-struct Binary {
+pub(crate) struct Binary {
     platform: &'static str,
     /// `binaries/<platform>/<id>.<so|dll>` in the FMU.
     entry: String,
@@ -94,6 +94,15 @@ struct Binary {
 /// than the linux64 library of the same FMU (built from an older source), is an error, so that
 /// an FMU never ships binaries of two different sources.
 fn binaries(model_identifier: &str, dirs: &BinaryDirs) -> Result<Vec<Binary>> {
+    binaries_of_set(model_identifier, &FMUS, dirs)
+}
+
+/// [`binaries`] of one FMU of `set`, the FMUs whose win64 DLLs are built together.
+pub(crate) fn binaries_of_set(
+    model_identifier: &str,
+    set: &[&str],
+    dirs: &BinaryDirs,
+) -> Result<Vec<Binary>> {
     let so = dirs.linux64.join(format!("lib{model_identifier}.so"));
     let linux64 = std::fs::read(&so).with_context(|| {
         format!(
@@ -111,7 +120,7 @@ fn binaries(model_identifier: &str, dirs: &BinaryDirs) -> Result<Vec<Binary>> {
     };
     let dll_of = |id: &str| win64_dir.join(format!("{id}.dll"));
     let (present, missing): (Vec<PathBuf>, Vec<PathBuf>) =
-        FMUS.iter().map(|id| dll_of(id)).partition(|p| p.exists());
+        set.iter().map(|id| dll_of(id)).partition(|p| p.exists());
     if present.is_empty() {
         return Ok(out);
     }
@@ -123,7 +132,7 @@ fn binaries(model_identifier: &str, dirs: &BinaryDirs) -> Result<Vec<Binary>> {
                 .join(", ")
         };
         bail!(
-            "{} exist(s) but {} not: build all three win64 DLLs with `bash scripts/win64/build.sh` (or pass --no-win64)",
+            "{} exist(s) but {} not: build all the win64 DLLs with `bash scripts/win64/build.sh` (or pass --no-win64)",
             list(&present),
             list(&missing)
         );
@@ -160,9 +169,39 @@ pub fn package_fmu(
 ) -> Result<(PathBuf, Vec<&'static str>)> {
     let binaries = binaries(model_identifier, dirs)?;
     let platforms: Vec<&'static str> = binaries.iter().map(|b| b.platform).collect();
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let path = out.join(format!("{model_identifier}.fmu"));
-    let tmp = out.join(format!(".{model_identifier}.fmu.partial"));
+    let contents = FmuContents {
+        model_description: model_description(model_identifier)?,
+        documentation: documentation(model_identifier, &platforms),
+        resources: resources(model_identifier, repo)?,
+    };
+    write_fmu(&path, &contents, &binaries, repo)?;
+    Ok((path, platforms))
+}
+
+/// What an FMU archive holds besides its binaries.
+pub(crate) struct FmuContents {
+    /// `modelDescription.xml`.
+    pub model_description: String,
+    /// `documentation/index.html`.
+    pub documentation: String,
+    /// Files under `resources/`: (path inside it, contents).
+    pub resources: Vec<(String, Vec<u8>)>,
+}
+
+/// Writes the FMU archive `path` (through a temporary file beside it, renamed at the end): the
+/// model description, the binaries, the documentation with the benchmark data's licence, and the
+/// resources.
+pub(crate) fn write_fmu(
+    path: &Path,
+    contents: &FmuContents,
+    binaries: &[Binary],
+    repo: &Path,
+) -> Result<()> {
+    let out = path.parent().unwrap_or(Path::new("."));
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let name = path.file_name().map_or_else(String::new, |n| n.to_string_lossy().into_owned());
+    let tmp = out.join(format!(".{name}.partial"));
     {
         let file =
             std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
@@ -177,15 +216,15 @@ pub fn package_fmu(
         };
         add(
             "modelDescription.xml",
-            model_description(model_identifier)?.as_bytes(),
+            contents.model_description.as_bytes(),
             0o644,
         )?;
-        for binary in &binaries {
+        for binary in binaries {
             add(&binary.entry, &binary.bytes, 0o755)?;
         }
         add(
             "documentation/index.html",
-            documentation(model_identifier, &platforms).as_bytes(),
+            contents.documentation.as_bytes(),
             0o644,
         )?;
         // Every FMU embeds data derived from the benchmark's MIT-licensed files (data/LICENSE).
@@ -193,14 +232,14 @@ pub fn package_fmu(
         let licence =
             std::fs::read(&licence).with_context(|| format!("reading {}", licence.display()))?;
         add("documentation/licenses/benchmark-data.txt", &licence, 0o644)?;
-        for (name, bytes) in resources(model_identifier, repo)? {
-            add(&format!("resources/{name}"), &bytes, 0o644)?;
+        for (name, bytes) in &contents.resources {
+            add(&format!("resources/{name}"), bytes, 0o644)?;
         }
         zip.finish()?;
     }
-    std::fs::rename(&tmp, &path)
+    std::fs::rename(&tmp, path)
         .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
-    Ok((path, platforms))
+    Ok(())
 }
 
 /// Writes the generated model descriptions into `dir` (the checked-in `modelDescription/`).

@@ -2,7 +2,7 @@
 //! run, and what ran read back from the FMUs, J1-J10 and realizability, as data; the results
 //! folder is written by [`write_results`].
 
-use crate::benchmark::metrics::Realizability;
+use crate::benchmark::metrics::{CommandLimits, Realizability};
 use crate::benchmark::mode::ControllerMode;
 use crate::benchmark::run::{Given, RunSpec, apply_spec_given};
 use crate::engine::cosim::Algorithm;
@@ -22,6 +22,8 @@ pub struct Request {
     pub controller: Option<ControllerMode>,
     /// The ground motion (built-in name or CSV file).
     pub record: Option<String>,
+    /// What a rig's target player plays (`kobe`, `chirp`, a CSV file of targets).
+    pub target: Option<String>,
     /// The record's intensity factor.
     pub scale: Option<f64>,
     /// A sampled uncertain plant.
@@ -302,6 +304,9 @@ pub fn load(req: &Request) -> Result<Loaded> {
         "loading the system (build it with `marths package`, or pass --system)".to_string()
     })?;
     apply_spec_given(&mut desc, &spec, &req.given());
+    if let Some(signal) = &req.target {
+        set_target_signal(&mut desc, signal, &system_path)?;
+    }
     if req.tracking && !desc.components.iter().any(|c| c.name == "target") {
         bail!(
             "--tracking needs a system with a 'target' instance (the tracking system); {} has {}",
@@ -326,6 +331,60 @@ pub fn load(req: &Request) -> Result<Loaded> {
     })
 }
 
+/// Sets what the target player of a rig's tracking system plays (its `signal` parameter), and
+/// the system's stop time to that signal's end: a built-in record's, the chirp's, or a CSV
+/// file's last time.
+fn set_target_signal(desc: &mut SystemDescription, signal: &str, system: &Path) -> Result<()> {
+    let Some(target) = desc
+        .components
+        .iter_mut()
+        .find(|c| c.name == "target" && c.parameters.iter().any(|(n, _)| n == "signal"))
+    else {
+        bail!(
+            "--target {signal}: {} has no rig target player (an instance 'target' with a 'signal' parameter, as `marths design --plant RIG.toml --out DIR` writes in DIR/tracking.ssp); the benchmark's tracking system takes --record",
+            system.display()
+        );
+    };
+    let (value, end) = match signal {
+        "chirp" => {
+            let duration = target
+                .parameters
+                .iter()
+                .find_map(|(n, v)| match (n.as_str(), v) {
+                    ("chirp_duration", Value::Real(d)) => Some(*d),
+                    _ => None,
+                })
+                .unwrap_or(marths_structure_model::rig_target::DEFAULT_CHIRP_DURATION_S);
+            (signal.to_string(), duration)
+        }
+        _ => match marths_benchmark::Record::builtin(signal) {
+            Some(r) => (signal.to_string(), r.end_time_s()),
+            None => {
+                let path = Path::new(signal);
+                let text = std::fs::read_to_string(path)
+                    .with_context(|| format!("--target {signal}: cannot read the target file"))?;
+                let end = text
+                    .lines()
+                    .rev()
+                    .find_map(|l| l.split(',').next()?.trim().parse::<f64>().ok())
+                    .with_context(|| {
+                        format!("--target {signal}: no line starts with a time (time_s,x_1,...)")
+                    })?;
+                let absolute = path
+                    .canonicalize()
+                    .with_context(|| format!("--target {signal}"))?;
+                (absolute.display().to_string(), end)
+            }
+        },
+    };
+    match target.parameters.iter().position(|(n, _)| n == "signal") {
+        Some(i) => target.parameters[i].1 = Value::String(value),
+        None => target.parameters.push(("signal".into(), Value::String(value))),
+    }
+    desc.stop_time = Some(desc.start_time + end);
+    Ok(())
+}
+
 fn record_info(record: &str, desc: &SystemDescription) -> Result<RecordInfo> {
     let r = marths_benchmark::Record::resolve(record)
         .with_context(|| format!("ground motion '{record}'"))?;
@@ -344,7 +403,7 @@ fn record_info(record: &str, desc: &SystemDescription) -> Result<RecordInfo> {
 /// The number of communication points of the run: the record's length (or the system's stop
 /// time), cut to the requested duration; `Err` when that leaves fewer than the 3 J1-J10 need.
 pub fn points(loaded: &Loaded) -> Result<usize> {
-    let dt = marths_benchmark::DT_S;
+    let dt = loaded.desc.step_size.unwrap_or(marths_benchmark::DT_S);
     let (desc, spec) = (&loaded.desc, &loaded.spec);
     let mut points = match (&loaded.record, desc.stop_time) {
         (Some(r), _) => crate::benchmark::run::record_points(&r.name, dt)?,
@@ -467,13 +526,15 @@ pub struct Evaluation {
     pub metrics: std::result::Result<(String, serde_json::Value), String>,
     /// Realizability, if the results have the plant's voltages.
     pub realizability: Option<Realizability>,
+    /// The commands against a rig's command limits, if the plant reports them.
+    pub command_limits: Option<CommandLimits>,
 }
 
 /// J1-J10 (J1-J3 with `tracking`) and realizability of a run; `Err` when the criteria fail on the
 /// shipped system (a system of the user's own gets the criteria its columns allow).
 pub fn evaluate(req: &Request, rec: &Recording) -> Result<Evaluation> {
     let cols = rec.columns();
-    let fs = marths_benchmark::FS_HZ;
+    let fs = sample_rate(rec);
     let metrics = if req.tracking {
         crate::benchmark::metrics::tracking_metrics(&cols, "target", "plant", fs)
             .map(|t| (t.table(), t.to_json()))
@@ -487,10 +548,29 @@ pub fn evaluate(req: &Request, rec: &Recording) -> Result<Evaluation> {
         Err(e) if req.system.is_some() => Err(format!("{e:#}")),
         Err(e) => return Err(e),
     };
+    let reals: Vec<(String, f64)> = rec
+        .parameters
+        .iter()
+        .filter_map(|(k, v)| match v {
+            Value::Real(x) => Some((k.clone(), *x)),
+            _ => None,
+        })
+        .collect();
     Ok(Evaluation {
         metrics,
         realizability: Realizability::of_columns(&cols, "plant", fs),
+        command_limits: CommandLimits::of_run(&cols, &reals, "controller", "plant", fs),
     })
+}
+
+/// The recording's sample rate (Hz): the benchmark's 1024 Hz, or the rate of a system of another
+/// step (a rig's).
+fn sample_rate(rec: &Recording) -> f64 {
+    let fs = marths_benchmark::FS_HZ;
+    match rec.time.as_slice() {
+        [t0, t1, ..] if ((t1 - t0) * fs - 1.0).abs() > 1e-9 => 1.0 / (t1 - t0),
+        _ => fs,
+    }
 }
 
 /// `metrics.json` of a run.
@@ -516,6 +596,7 @@ pub fn summary_json(
         "set": req.set,
         "metrics": ev.metrics.as_ref().map_or(serde_json::Value::Null, |(_, j)| j.clone()),
         "realizability": ev.realizability.as_ref().map(|r| r.to_json()),
+        "command_limits": ev.command_limits.as_ref().map(|r| r.to_json()),
         "parameters": WhatRan { parameters: &ran.rec.parameters }.json(),
     })
 }

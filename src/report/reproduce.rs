@@ -210,7 +210,7 @@ fn table1_context(r: &Reproduction) -> Vec<Context> {
                 .map(|row| {
                     let paper = paper::table1(&row.controller);
                     let m = &row.metrics;
-                    let ours = [m.j1_ms, m.j2, m.j3];
+                    let ours = [&m.j1_ms, &m.j2, &m.j3];
                     let cells = (0..3)
                         .flat_map(|k| (0..2).map(move |a| (k, a)))
                         .map(|(k, a)| {

@@ -91,9 +91,12 @@ pub fn evaluation(ev: &Evaluation, tracking: bool) -> String {
             if tracking { ", target" } else { "" }
         ),
     };
-    match &ev.realizability {
-        Some(r) => s += &format!("{}\n", r.table()),
-        None => s += "realizability skipped: the results have no plant.v_1, plant.v_2\n\n",
+    match (&ev.realizability, &ev.command_limits) {
+        (Some(r), _) => s += &format!("{}\n", r.table()),
+        (None, Some(c)) => s += &format!("{}\n", c.table()),
+        (None, None) => {
+            s += "realizability skipped: the results have no plant.v_1, plant.v_2 (and the plant reports no command limits)\n\n"
+        }
     }
     s
 }

@@ -318,7 +318,39 @@ def kind_config(kind: str) -> dict:
             error_state=[("ground_motion", "no-such-record")],
             wrong_step=1.5 * DT,  # not a whole number of integration_step: rejected, the instance unchanged
         )
+    # The FMUs that `marths design --plant data/rigs/three.toml --out DIR` writes (three actuators).
+    if kind == "rig_controller":
+        return dict(
+            inputs={"x_target_1": 0.5, "x_target_2": -0.25, "x_target_3": 0.1,
+                    "x_meas_1": 0.4, "x_meas_2": -0.2, "x_meas_3": 0.05},
+            outputs=("u_1", "u_2", "u_3", "x_hat_1", "gamma", "tau_3"),
+            out_of_range=[
+                [("gamma_factor", 1.0)], [("gamma_factor", -2.0)], [("pe_order", 9)], [("mode", 7)],
+                [("w1_1_a0", -0.01)], [("w1_3_a0", -0.01)], [("w2_2_d1", -0.04)], [("w2_3_c1", -0.05)],
+                [("sample_time", 0.0)], [("target_sample_time", -DT)], [("pe_delay_3", -0.001)],
+                [("lqg_feedforward", 1.5)], [("delay_band", -1.0)], [("startup_time", -1.0)],
+            ],
+            error_state=[("w1_1_a0", -0.01)],
+            wrong_step=1.5 * DT,
+        )
+    if kind == "rig_plant":
+        return dict(
+            inputs={"u_1": 1.0, "u_2": -0.5, "u_3": 0.25},
+            outputs=("x_meas_1", "x_meas_2", "x_meas_3"),
+            out_of_range=[
+                [("noise_std", -0.01)], [("plant_seed", -1)], [("noise_seed", -1)], [("uncertainty", -0.1)],
+                [("uncertainty", 0.6)], [("uncertain", True), ("uncertainty", 0.5), ("plant_seed", RIG_PLANT_UNSTABLE_SEED)],
+            ],
+            # a sampled plant that is not stable is refused at fmi2ExitInitializationMode
+            error_state=[("uncertain", True), ("uncertainty", 0.5), ("plant_seed", RIG_PLANT_UNSTABLE_SEED)],
+            wrong_step=1.5 * DT,
+        )
     raise ValueError(kind)
+
+
+# The plant seed whose sample of data/rigs/three.toml at uncertainty 0.5 has an unstable pole
+# (fmu-plant/tests/rig_plant.rs finds it the same way): the rig plant's natural Error state.
+RIG_PLANT_UNSTABLE_SEED = 7
 
 
 class Harness:
