@@ -359,9 +359,9 @@ pub fn table(rig: &Rig) -> RigTable {
             format!(" ({unit})")
         }
     };
-    for i in 0..n {
+    for (i, &name) in all[..n].iter().enumerate() {
         t.real(
-            Variable::input(all[i], real_in(du, Some(0.0))).description(leak(format!(
+            Variable::input(name, real_in(du, Some(0.0))).description(leak(format!(
                 "actuator {} target displacement{}",
                 i + 1,
                 unit_note(du)
@@ -374,9 +374,9 @@ pub fn table(rig: &Rig) -> RigTable {
             },
         );
     }
-    for i in 0..n {
+    for (i, &name) in meas.iter().enumerate() {
         t.real(
-            Variable::input(meas[i], real_in(du, Some(0.0))).description(leak(format!(
+            Variable::input(name, real_in(du, Some(0.0))).description(leak(format!(
                 "actuator {} measured displacement{}",
                 i + 1,
                 unit_note(du)

@@ -253,20 +253,29 @@ impl StructureFmu {
         if spec.is_empty() {
             return Ok(None);
         }
-        if let Some(file) = marths_benchmark::ground_motion::builtin_file_name(spec)
-            && let Some(dir) = &self.resource_dir
-        {
-            let path = dir.join("ground_motions").join(file);
-            if path.exists() {
-                return Record::from_csv_file(&path)
-                    .map(Some)
-                    .map_err(|e| e.to_string());
-            }
-        }
-        Record::resolve(spec)
+        load_record(spec, self.resource_dir.as_deref())
             .map(Some)
             .map_err(|e| format!("ground_motion = \"{spec}\": {e}"))
     }
+}
+
+/// The ground-motion record `spec` names: a shipped record (el-centro, kobe, morgan-hill) from
+/// `resource_dir/ground_motions/` when that file exists, else the copy built into the binary; any
+/// other `spec` is the path of a CSV file `time_s,accel_m_per_s2`. Shared by marths_structure and
+/// marths_rig_target, so both drive the frame with the same samples.
+pub(crate) fn load_record(
+    spec: &str,
+    resource_dir: Option<&std::path::Path>,
+) -> Result<Record, String> {
+    if let Some(file) = marths_benchmark::ground_motion::builtin_file_name(spec)
+        && let Some(dir) = resource_dir
+    {
+        let path = dir.join("ground_motions").join(file);
+        if path.exists() {
+            return Record::from_csv_file(&path).map_err(|e| e.to_string());
+        }
+    }
+    Record::resolve(spec).map_err(|e| e.to_string())
 }
 
 impl Model for StructureFmu {

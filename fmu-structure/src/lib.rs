@@ -6,7 +6,10 @@
 //!   takes; [`Newmark`]: the same rule on the equations (the textbook reference it is tested against);
 //! - [`Structure`]: the frame stepped at the communication points, with the interface outputs of
 //!   interfaces.md (x, theta, x2, theta2, x3, theta3, actuator targets) and the timing convention documented
-//!   in [`structure`].
+//!   in [`structure`];
+//! - [`fmu`]: the marths_structure FMU; [`rig_target`]: the marths_rig_target FMU, the targets of
+//!   a tracking test for a rig file (a record through the reference frame, a sine sweep or a CSV
+//!   file).
 
 pub mod frame;
 pub mod modal;
@@ -18,3 +21,4 @@ pub use modal::ModalNewmark;
 pub use newmark::{Newmark, NewmarkConstants};
 pub use structure::{EquationState, Outputs, State, StateError, Structure};
 pub mod fmu;
+pub mod rig_target;

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
-# Builds the win64 binaries of the three FMUs (marths_controller.dll, marths_plant.dll,
-# marths_structure.dll) into target/x86_64-pc-windows-gnu/release/, where `marths package` takes
-# them (docs/platforms.md).
+# Builds the win64 binaries of the FMUs (marths_controller.dll, marths_plant.dll,
+# marths_structure.dll, marths_rig_target.dll) into target/x86_64-pc-windows-gnu/release/, where
+# `marths package` takes them (docs/platforms.md).
 #
 #   bash scripts/win64/build.sh [--if-possible] [--check-reproducible] [--fmi2-tests-under-wine]
 #
@@ -24,8 +24,8 @@ cd "$(dirname "$0")/../.."
 REPO="$PWD"
 TARGET=x86_64-pc-windows-gnu
 OUT="$REPO/target/$TARGET/release"
-CRATES=(-p marths-controller-fmu -p marths-plant-fmu -p marths-structure-fmu)
-DLLS=(marths_controller.dll marths_plant.dll marths_structure.dll)
+CRATES=(-p marths-controller-fmu -p marths-plant-fmu -p marths-structure-fmu -p marths-rig-target-fmu)
+DLLS=(marths_controller.dll marths_plant.dll marths_structure.dll marths_rig_target.dll)
 
 if_possible=false
 reproducible=false
