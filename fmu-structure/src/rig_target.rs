@@ -689,7 +689,7 @@ impl Model for RigTargetFmu {
         let mut out = [0.0; MAX_ACTUATORS];
         match &mut run.source {
             Source::Record(frame) => {
-                Self::catch_up(frame, t0, k, ts);
+                // do_step committed the frame steps up to this sample.
                 let j = frame.structure.steps();
                 let ag = frame.ag(t0, j);
                 let now = frame

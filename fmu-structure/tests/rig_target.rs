@@ -394,7 +394,9 @@ mod host {
     #![allow(clippy::undocumented_unsafe_blocks)]
 
     use marths_fmi2::abi;
-    use marths_fmi2::ffi::{CO_SIMULATION, CallbackFunctions, Component, FALSE, Status, TRUE};
+    use marths_fmi2::ffi::{
+        CO_SIMULATION, CallbackFunctions, Component, FALSE, FmuStatePointer, Status, TRUE,
+    };
     use marths_fmi2::{Model, guid_of};
     use std::ffi::CString;
     use std::path::Path;
@@ -476,6 +478,42 @@ mod host {
             unsafe { abi::exit_initialization_mode::<M>(self.c) }
         }
 
+        /// The instance's FMU state, serialized (`fmi2GetFMUstate`, `fmi2SerializeFMUstate`).
+        pub(crate) fn serialized_state(&mut self) -> Vec<u8> {
+            let mut state: FmuStatePointer = null_mut();
+            let status = unsafe { abi::get_fmu_state::<M>(self.c, &mut state) };
+            assert_eq!(status, Status::Ok, "fmi2GetFMUstate");
+            let mut size = 0;
+            let status = unsafe { abi::serialized_fmu_state_size::<M>(self.c, state, &mut size) };
+            assert_eq!(status, Status::Ok, "fmi2SerializedFMUstateSize");
+            let mut bytes = vec![0u8; size];
+            let status = unsafe {
+                abi::serialize_fmu_state::<M>(self.c, state, bytes.as_mut_ptr().cast(), size)
+            };
+            assert_eq!(status, Status::Ok, "fmi2SerializeFMUstate");
+            let status = unsafe { abi::free_fmu_state::<M>(self.c, &mut state) };
+            assert_eq!(status, Status::Ok, "fmi2FreeFMUstate");
+            bytes
+        }
+
+        /// Restores a serialized FMU state (`fmi2DeSerializeFMUstate`, `fmi2SetFMUstate`).
+        pub(crate) fn restore(&mut self, bytes: &[u8]) {
+            let mut state: FmuStatePointer = null_mut();
+            let status = unsafe {
+                abi::deserialize_fmu_state::<M>(
+                    self.c,
+                    bytes.as_ptr().cast(),
+                    bytes.len(),
+                    &mut state,
+                )
+            };
+            assert_eq!(status, Status::Ok, "fmi2DeSerializeFMUstate");
+            let status = unsafe { abi::set_fmu_state::<M>(self.c, state) };
+            assert_eq!(status, Status::Ok, "fmi2SetFMUstate");
+            let status = unsafe { abi::free_fmu_state::<M>(self.c, &mut state) };
+            assert_eq!(status, Status::Ok, "fmi2FreeFMUstate");
+        }
+
         /// `fmi2DoStep`.
         pub(crate) fn step(&mut self, t: f64, h: f64) -> Status {
             unsafe { abi::do_step::<M>(self.c, t, h, TRUE) }
@@ -524,5 +562,42 @@ fn through_the_fmi_functions_kobe_is_marths_structures_reference_targets_bit_for
     let mut bad = host::Instance::<RigTargetFmu>::new(&dir);
     assert_eq!(bad.set_string("signal", "no-such-file.csv"), Status::Ok);
     assert_eq!(bad.initialise(), Status::Error);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_run_restored_from_its_serialized_state_in_another_instance_goes_on_bit_for_bit() {
+    use marths_fmi2::ffi::Status;
+    // A record off the frame's grid (the frame's state and the interpolation), a sweep and a file.
+    let text = rig_text("three")
+        .replace("sample_time = 0.0009765625", "sample_time = 0.0005")
+        .replace("\n[units]", "target_sample_time = 0.001\n\n[units]");
+    let dir = resources("state", &text);
+    std::fs::write(dir.join("ramp.csv"), "0,0,0,0\n10,10,-10,5\n").unwrap();
+    let names = ["x_target_1", "x_target_2", "x_target_3"];
+    let h = 0.001;
+    for signal in ["kobe", "chirp", "ramp.csv"] {
+        let mut a = host::Instance::<RigTargetFmu>::new(&dir);
+        assert_eq!(a.set_string("signal", signal), Status::Ok);
+        assert_eq!(a.initialise(), Status::Ok);
+        for k in 0..6000 {
+            assert_eq!(a.step(k as f64 * h, h), Status::Ok);
+        }
+        let saved = a.serialized_state();
+        let mut b = host::Instance::<RigTargetFmu>::new(&dir);
+        b.restore(&saved);
+        for k in 6000..7000 {
+            let (x, y) = (a.reals(&names), b.reals(&names));
+            assert_eq!(
+                x.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                y.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                "{signal}: sample {k}"
+            );
+            assert!(x.iter().any(|v| *v != 0.0), "{signal}: sample {k} moves");
+            let t = k as f64 * h;
+            assert_eq!(a.step(t, h), Status::Ok);
+            assert_eq!(b.step(t, h), Status::Ok);
+        }
+    }
     std::fs::remove_dir_all(&dir).unwrap();
 }
