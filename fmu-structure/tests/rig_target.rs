@@ -100,6 +100,35 @@ fn every_example_rig_gets_a_table_of_its_size_that_agrees_with_the_model() {
         ] {
             assert!(t.value_reference(p).is_some(), "{name}: no {p}");
         }
+        // What the packer writes: the model description and the documentation page.
+        let xml = marths_fmi2::model_description_of(&t).unwrap();
+        for part in [
+            r#"modelIdentifier="marths_rig_target""#.to_owned(),
+            r#"canHandleVariableCommunicationStepSize="false""#.to_owned(),
+            format!(r#"name="x_target_{n}""#),
+            r#"name="signal""#.to_owned(),
+            r#"start="kobe""#.to_owned(),
+            format!(r#"stepSize="{}""#, rig.target_sample_time),
+        ] {
+            assert!(
+                xml.contains(&part),
+                "{name}: the model description has no {part}"
+            );
+        }
+        let doc = marths_fmi2::documentation_of(&t, &["linux64"]);
+        for part in [
+            rig.name.as_str(),
+            "kobe",
+            "el-centro",
+            "morgan-hill",
+            "chirp",
+            "CSV",
+        ] {
+            assert!(
+                doc.contains(part),
+                "{name}: the documentation does not name {part}"
+            );
+        }
         let dir = resources(&format!("self-{name}"), &text);
         let ctx = Context::new("self-test", Some(dir.clone()));
         marths_fmi2::self_test::<RigTargetFmu>(ctx).unwrap_or_else(|p| panic!("{name}: {p:#?}"));
