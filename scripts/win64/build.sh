@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# Builds the win64 binaries of the three FMUs (marths_controller.dll, marths_plant.dll,
-# marths_structure.dll) into target/x86_64-pc-windows-gnu/release/, where `marths package` takes
-# them (docs/platforms.md).
+# Builds the win64 binaries of the FMUs (marths_controller.dll, marths_plant.dll,
+# marths_structure.dll, and the generic rig FMUs' marths_rig_controller.dll, marths_rig_plant.dll,
+# marths_rig_target.dll) into target/x86_64-pc-windows-gnu/release/, where `marths package` and
+# `marths design --plant RIG.toml --out DIR` take them (docs/platforms.md).
 #
 #   bash scripts/win64/build.sh [--if-possible] [--check-reproducible] [--fmi2-tests-under-wine]
 #
@@ -24,8 +25,10 @@ cd "$(dirname "$0")/../.."
 REPO="$PWD"
 TARGET=x86_64-pc-windows-gnu
 OUT="$REPO/target/$TARGET/release"
-CRATES=(-p marths-controller-fmu -p marths-plant-fmu -p marths-structure-fmu)
-DLLS=(marths_controller.dll marths_plant.dll marths_structure.dll)
+CRATES=(-p marths-controller-fmu -p marths-plant-fmu -p marths-structure-fmu
+  -p marths-rig-controller-fmu -p marths-rig-plant-fmu -p marths-rig-target-fmu)
+DLLS=(marths_controller.dll marths_plant.dll marths_structure.dll
+  marths_rig_controller.dll marths_rig_plant.dll marths_rig_target.dll)
 
 if_possible=false
 reproducible=false

@@ -83,7 +83,7 @@ pub struct BinaryDirs {
 
 /// One binary of an FMU: its platform (an FMI 2.0 `binaries/` folder name) and its bytes.
 pub(crate) struct Binary {
-    platform: &'static str,
+    pub(crate) platform: &'static str,
     /// `binaries/<platform>/<id>.<so|dll>` in the FMU.
     entry: String,
     bytes: Vec<u8>,
