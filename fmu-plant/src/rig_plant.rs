@@ -251,11 +251,8 @@ pub fn table(rig: &Rig) -> RigPlantTable {
         |m, v| store(&mut m.params.plant_seed, v as u64),
     )
     .real(
-        Variable::parameter(
-            "uncertainty",
-            Type::real(d.uncertainty).min(0.0).max(0.5),
-        )
-        .description("relative standard deviation of every pole, zero and gain"),
+        Variable::parameter("uncertainty", Type::real(d.uncertainty).min(0.0).max(0.5))
+            .description("relative standard deviation of every pole, zero and gain"),
         |m| m.params.uncertainty,
         |m, v| store(&mut m.params.uncertainty, v),
     )
@@ -293,10 +290,8 @@ pub fn table(rig: &Rig) -> RigPlantTable {
     let cu = rig.units.command.as_str();
     for (i, &name) in commands.iter().enumerate() {
         t.real(
-            Variable::input(name, real_in(cu, Some(0.0))).description(leak(format!(
-                "actuator {} command ({cu})",
-                i + 1
-            ))),
+            Variable::input(name, real_in(cu, Some(0.0)))
+                .description(leak(format!("actuator {} command ({cu})", i + 1))),
             move |m| m.u[i],
             move |m, v| store(&mut m.u[i], v),
         );
@@ -328,12 +323,12 @@ pub fn table(rig: &Rig) -> RigPlantTable {
     }
     for i in 0..n {
         t.real_computed(
-            Variable::local(leak(format!("x_{}", i + 1)), real_in(du, None)).description(
-                leak(format!(
+            Variable::local(leak(format!("x_{}", i + 1)), real_in(du, None)).description(leak(
+                format!(
                     "actuator {} displacement without sensor noise ({du})",
                     i + 1
-                )),
-            ),
+                ),
+            )),
             move |m| Ok(m.evaluate()?.x[i]),
         );
     }

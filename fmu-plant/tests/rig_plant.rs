@@ -29,7 +29,12 @@ fn resources(name: &str, tag: &str) -> PathBuf {
 
 #[test]
 fn every_example_rig_gets_a_table_that_agrees_with_the_model() {
-    for (name, n) in [("marths", 2), ("single", 1), ("three", 3), ("identified", 2)] {
+    for (name, n) in [
+        ("marths", 2),
+        ("single", 1),
+        ("three", 3),
+        ("identified", 2),
+    ] {
         let dir = resources(name, "table");
         let t = RigPlantFmu::table_for(Some(&dir)).unwrap();
         for i in 1..=n {
@@ -78,7 +83,10 @@ fn the_uncertainty_scales_each_distinct_root_and_gain() {
     let three = rig("three");
     let c = 0.05;
     let slowest = |g: &marths_control::StateSpace| {
-        g.poles().iter().map(|p| p.norm()).fold(f64::INFINITY, f64::min)
+        g.poles()
+            .iter()
+            .map(|p| p.norm())
+            .fold(f64::INFINITY, f64::min)
     };
     let nominal = slowest(&three.plant);
     let mut ratios = Vec::new();
@@ -132,7 +140,10 @@ fn a_sampled_plant_that_is_not_stable_is_refused_at_initialisation() {
     let mut fmu = RigPlantFmu::instantiate(&ctx).unwrap();
     fmu.set_uncertainty(true, 7, 0.5);
     let e = fmu.exit_initialization_mode(&ctx).unwrap_err();
-    assert!(e.contains("plant_seed = 7") && e.contains("not stable"), "{e}");
+    assert!(
+        e.contains("plant_seed = 7") && e.contains("not stable"),
+        "{e}"
+    );
     assert!(t.value_reference("uncertainty").is_some());
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -211,7 +211,11 @@ fn a_target_sample_time_off_the_frames_grid_interpolates_the_frame() {
         let per = (h / hc).round() as usize;
         let all = run(&mut m, &ctx, hc, (7.0 / h) as usize * per);
         for (j, a) in all.iter().enumerate() {
-            assert_eq!(a, &all[j - j % per], "{tag}: controller sample {j} holds its target sample");
+            assert_eq!(
+                a,
+                &all[j - j % per],
+                "{tag}: controller sample {j} holds its target sample"
+            );
         }
         let ours: Vec<_> = all.iter().step_by(per).collect();
         for (k, a) in ours.iter().enumerate() {

@@ -303,7 +303,8 @@ pub struct TrackingMetrics {
 
 /// J1-J3 of the recorded columns `cols` (`instance.variable`): the targets `x_target_i` of
 /// instance `target` against the measurements `x_meas_i` of instance `plant`, i = 1, 2, ... as far
-/// as both are recorded (at least 1), sampled at `fs_hz` (Hz). `Err` names a missing column.
+/// as both are recorded (at least 1), sampled at `fs_hz` (Hz); NaN for an actuator whose target
+/// does not move. `Err` names a missing column.
 pub fn tracking_metrics(
     cols: &HashMap<String, Vec<f64>>,
     target: &str,
@@ -329,9 +330,12 @@ pub fn tracking_metrics(
             (Ok(_), Err(e)) | (Err(e), Ok(_)) => return Err(e),
             _ => break,
         };
-        m.j1_ms.push(delay_ms(xt, xm, fs_hz));
-        m.j2.push(normalised_rms_error(xm, xt));
-        m.j3.push(normalised_peak_error(xm, xt));
+        // A target that does not move has no delay and no relative error: NaN (null in JSON).
+        let moves = xt.iter().any(|x| *x != xt[0]);
+        let or_nan = |v: f64| if moves { v } else { f64::NAN };
+        m.j1_ms.push(or_nan(delay_ms(xt, xm, fs_hz)));
+        m.j2.push(or_nan(normalised_rms_error(xm, xt)));
+        m.j3.push(or_nan(normalised_peak_error(xm, xt)));
     }
     Ok(m)
 }
@@ -342,7 +346,8 @@ impl TrackingMetrics {
         let mut o = serde_json::Map::new();
         for (name, values) in [("J1", &self.j1_ms), ("J2", &self.j2), ("J3", &self.j3)] {
             for (i, v) in values.iter().enumerate() {
-                o.insert(format!("{name}_{}", i + 1), json!(v));
+                let v = if v.is_nan() { Value::Null } else { json!(v) };
+                o.insert(format!("{name}_{}", i + 1), v);
             }
         }
         Value::Object(o)
@@ -354,14 +359,23 @@ impl TrackingMetrics {
         let n = self.j1_ms.len();
         let mut out = row(
             "criterion",
-            (1..=n).map(|i| format!("{:>10}", format!("actuator {i}"))).collect(),
+            (1..=n)
+                .map(|i| format!("{:>10}", format!("actuator {i}")))
+                .collect(),
         );
         for (label, values) in [
             ("J1 delay (ms)", &self.j1_ms),
             ("J2 RMS error (%)", &self.j2),
             ("J3 peak error (%)", &self.j3),
         ] {
-            out += &row(label, values.iter().map(|v| format!("{v:>10.4}")).collect());
+            let cell = |v: &f64| {
+                if v.is_nan() {
+                    format!("{:>10}", "n/a")
+                } else {
+                    format!("{v:>10.4}")
+                }
+            };
+            out += &row(label, values.iter().map(cell).collect());
         }
         out
     }
@@ -405,7 +419,8 @@ impl CommandLimits {
                 break;
             };
             let u = cols.get(&format!("{controller}.u_{i}"))?;
-            out.peak.push(u.iter().fold(0.0, |m: f64, x| m.max(x.abs())));
+            out.peak
+                .push(u.iter().fold(0.0, |m: f64, x| m.max(x.abs())));
             out.time_beyond_s
                 .push(u.iter().filter(|x| limit > 0.0 && x.abs() > limit).count() as f64 / fs_hz);
             out.hf_rms.push(rms_above(u, fs_hz, HIGH_FREQUENCY_HZ));
@@ -428,7 +443,10 @@ impl CommandLimits {
         for i in 0..self.peak.len() {
             o.insert(format!("peak_{}", i + 1), json!(self.peak[i]));
             o.insert(format!("limit_{}", i + 1), json!(self.limit[i]));
-            o.insert(format!("time_beyond_limit_s_{}", i + 1), json!(self.time_beyond_s[i]));
+            o.insert(
+                format!("time_beyond_limit_s_{}", i + 1),
+                json!(self.time_beyond_s[i]),
+            );
             o.insert(format!("hf_rms_{}", i + 1), json!(self.hf_rms[i]));
         }
         o.insert("realizable".into(), json!(self.realizable()));
@@ -437,16 +455,22 @@ impl CommandLimits {
 
     /// A fixed-width table, one column per actuator, with the verdict last.
     pub fn table(&self) -> String {
-        let row = |label: String, cells: Vec<String>| format!("  {label:<37}{}\n", cells.join("   "));
+        let row =
+            |label: String, cells: Vec<String>| format!("  {label:<37}{}\n", cells.join("   "));
         let n = self.peak.len();
         let mut out = row(
             "command".into(),
-            (1..=n).map(|i| format!("{:>10}", format!("actuator {i}"))).collect(),
+            (1..=n)
+                .map(|i| format!("{:>10}", format!("actuator {i}")))
+                .collect(),
         );
         let cells = |v: &[f64], p: usize| v.iter().map(|x| format!("{x:>10.p$}")).collect();
         out += &row("limit (the rig file's)".into(), cells(&self.limit, 3));
         out += &row("peak |u|".into(), cells(&self.peak, 3));
-        out += &row("time beyond the limit (s)".into(), cells(&self.time_beyond_s, 3));
+        out += &row(
+            "time beyond the limit (s)".into(),
+            cells(&self.time_beyond_s, 3),
+        );
         out += &row(
             format!("RMS above {HIGH_FREQUENCY_HZ:.0} Hz"),
             cells(&self.hf_rms, 4),

@@ -200,7 +200,9 @@ pub(crate) fn write_fmu(
 ) -> Result<()> {
     let out = path.parent().unwrap_or(Path::new("."));
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    let name = path.file_name().map_or_else(String::new, |n| n.to_string_lossy().into_owned());
+    let name = path
+        .file_name()
+        .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
     let tmp = out.join(format!(".{name}.partial"));
     {
         let file =

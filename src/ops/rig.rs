@@ -124,12 +124,16 @@ pub fn tracking_system(rig: &Rig) -> SystemDescription {
 /// Writes the rig's three FMUs (binaries from `dirs`), `tracking.ssp` and `design.json` into
 /// `out`: first into a staging folder inside it, moved into place only when all are written, so
 /// that a failure leaves `out` as it was.
-pub fn write_files(d: &RigDesigned, dirs: &BinaryDirs, repo: &Path, out: &Path) -> Result<RigFiles> {
+pub fn write_files(
+    d: &RigDesigned,
+    dirs: &BinaryDirs,
+    repo: &Path,
+    out: &Path,
+) -> Result<RigFiles> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let staging = out.join(".marths-design.partial");
     let _ = std::fs::remove_dir_all(&staging);
-    std::fs::create_dir_all(&staging)
-        .with_context(|| format!("creating {}", staging.display()))?;
+    std::fs::create_dir_all(&staging).with_context(|| format!("creating {}", staging.display()))?;
     let result = write_staged(d, dirs, repo, &staging);
     let staged = match result {
         Ok(staged) => staged,
@@ -140,7 +144,8 @@ pub fn write_files(d: &RigDesigned, dirs: &BinaryDirs, repo: &Path, out: &Path) 
     };
     let moved = |p: &Path| -> Result<PathBuf> {
         let to = out.join(p.file_name().expect("a file name"));
-        std::fs::rename(p, &to).with_context(|| format!("moving {} to {}", p.display(), to.display()))?;
+        std::fs::rename(p, &to)
+            .with_context(|| format!("moving {} to {}", p.display(), to.display()))?;
         Ok(to)
     };
     let mut fmus = Vec::new();
@@ -159,7 +164,10 @@ pub fn write_files(d: &RigDesigned, dirs: &BinaryDirs, repo: &Path, out: &Path) 
 fn write_staged(d: &RigDesigned, dirs: &BinaryDirs, repo: &Path, dir: &Path) -> Result<RigFiles> {
     let rig = &d.rig;
     let names = fmu_file_names(rig);
-    let rig_resource = (marths_controller_model::rig_fmu::RIG_FILE.to_string(), d.text.as_bytes().to_vec());
+    let rig_resource = (
+        marths_controller_model::rig_fmu::RIG_FILE.to_string(),
+        d.text.as_bytes().to_vec(),
+    );
     let mut fmus = Vec::new();
     for (k, id) in RIG_FMUS.iter().enumerate() {
         let binaries = binaries_of_set(id, &RIG_FMUS, dirs)?;
@@ -168,17 +176,26 @@ fn write_staged(d: &RigDesigned, dirs: &BinaryDirs, repo: &Path, dir: &Path) -> 
         let (model_description, documentation) = match k {
             0 => {
                 let t = marths_controller_model::rig_fmu::table(rig);
-                (marths_fmi2::model_description_of(&t)?, marths_fmi2::documentation_of(&t, &platforms))
+                (
+                    marths_fmi2::model_description_of(&t)?,
+                    marths_fmi2::documentation_of(&t, &platforms),
+                )
             }
             1 => {
                 let t = marths_plant_model::rig_plant::table(rig);
-                (marths_fmi2::model_description_of(&t)?, marths_fmi2::documentation_of(&t, &platforms))
+                (
+                    marths_fmi2::model_description_of(&t)?,
+                    marths_fmi2::documentation_of(&t, &platforms),
+                )
             }
             _ => {
                 let t = marths_structure_model::rig_target::table(rig);
                 // The records the target plays, as the structure FMU ships them.
                 resources.extend(crate::ops::package::resources("marths_structure", repo)?);
-                (marths_fmi2::model_description_of(&t)?, marths_fmi2::documentation_of(&t, &platforms))
+                (
+                    marths_fmi2::model_description_of(&t)?,
+                    marths_fmi2::documentation_of(&t, &platforms),
+                )
             }
         };
         let path = dir.join(&names[k]);
@@ -197,8 +214,11 @@ fn write_staged(d: &RigDesigned, dirs: &BinaryDirs, repo: &Path, dir: &Path) -> 
     let system = dir.join("tracking.ssp");
     crate::engine::ssp::write_ssp(&tracking_system(rig), dir, &system)?;
     let design_json = dir.join("design.json");
-    std::fs::write(&design_json, serde_json::to_string_pretty(&d.design.to_json(rig))?)
-        .with_context(|| format!("writing {}", design_json.display()))?;
+    std::fs::write(
+        &design_json,
+        serde_json::to_string_pretty(&d.design.to_json(rig))?,
+    )
+    .with_context(|| format!("writing {}", design_json.display()))?;
     Ok(RigFiles {
         fmus,
         system,

@@ -191,8 +191,22 @@ impl WhatRan<'_> {
         })
     }
 
-    /// The first structure's record and scale (`ns`, else `target`, else `ref`).
+    /// The first structure's record and scale (`ns`, else `target`, else `ref`), or what a rig's
+    /// target player plays (its `signal`, with `ground_motion_scale` for a record, else
+    /// `target_scale`).
     pub fn record(&self) -> Option<(String, f64)> {
+        if let Some(Value::String(signal)) = self.get("target.signal") {
+            let scale_name = if marths_benchmark::Record::builtin(signal).is_some() {
+                "target.ground_motion_scale"
+            } else {
+                "target.target_scale"
+            };
+            let scale = match self.get(scale_name) {
+                Some(Value::Real(x)) => *x,
+                _ => f64::NAN,
+            };
+            return Some((signal.clone(), scale));
+        }
         ["ns", "target", "ref"].iter().find_map(|i| {
             let r = match self.get(&format!("{i}.ground_motion"))? {
                 Value::String(s) => s.clone(),
@@ -379,7 +393,9 @@ fn set_target_signal(desc: &mut SystemDescription, signal: &str, system: &Path) 
     };
     match target.parameters.iter().position(|(n, _)| n == "signal") {
         Some(i) => target.parameters[i].1 = Value::String(value),
-        None => target.parameters.push(("signal".into(), Value::String(value))),
+        None => target
+            .parameters
+            .push(("signal".into(), Value::String(value))),
     }
     desc.stop_time = Some(desc.start_time + end);
     Ok(())

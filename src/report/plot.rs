@@ -387,10 +387,13 @@ pub fn write_run_figures(
     let mut panels = Vec::new();
     let mut errors = Vec::new();
     let mut sync = Vec::new();
-    for a in 1..=2 {
-        let xt = rec
-            .column(&format!("{target_instance}.x_target_{a}"))
-            .with_context(|| format!("no column {target_instance}.x_target_{a}"))?;
+    // Every actuator whose target is recorded: two for the benchmark, n for a rig.
+    for a in 1.. {
+        let xt = match rec.column(&format!("{target_instance}.x_target_{a}")) {
+            Some(xt) => xt,
+            None if a > 1 => break,
+            None => anyhow::bail!("no column {target_instance}.x_target_{a}"),
+        };
         let xm = rec
             .column(&format!("plant.x_meas_{a}"))
             .context("no column plant.x_meas")?;
@@ -434,11 +437,12 @@ pub fn write_run_figures(
         ));
     }
     std::fs::create_dir_all(dir)?;
+    let n = panels.len();
     let p1 = dir.join("actuator_tracking.png");
     panels.extend(errors);
-    write_png(&p1, 1100, 800, 2, 2, &panels)?;
+    write_png(&p1, 550 * n as u32, 800, 2, n, &panels)?;
     let p2 = dir.join("synchronisation_subspace.png");
-    write_png(&p2, 1000, 480, 1, 2, &sync)?;
+    write_png(&p2, 500 * n as u32, 480, 1, n, &sync)?;
     Ok(vec![p1, p2])
 }
 

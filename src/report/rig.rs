@@ -77,7 +77,12 @@ pub fn text(rig: &Rig, d: &RigDesign) -> Result<String> {
 
 /// `report.md` of a rig's design: the design text, the stability margins, the files written and
 /// the figures.
-pub fn markdown(rig: &Rig, d: &RigDesign, files: &[PathBuf], figures: &[PathBuf]) -> Result<String> {
+pub fn markdown(
+    rig: &Rig,
+    d: &RigDesign,
+    files: &[PathBuf],
+    figures: &[PathBuf],
+) -> Result<String> {
     let name = |p: &PathBuf| {
         p.file_name()
             .map_or_else(String::new, |n| n.to_string_lossy().into_owned())
@@ -130,7 +135,11 @@ pub fn write_figures(d: &RigDesign, dir: &Path) -> Result<Vec<PathBuf>> {
         ls.loop_gain()?,
     );
     let mut series = Vec::new();
-    for (label, sys, colour) in [("GK", &gk, BLUE), ("S", &s_sys, ORANGE), ("T", &t_sys, GREEN)] {
+    for (label, sys, colour) in [
+        ("GK", &gk, BLUE),
+        ("S", &s_sys, ORANGE),
+        ("T", &t_sys, GREEN),
+    ] {
         series.push(Series::new(format!("{label} max"), sv(sys, 0), colour));
         if n > 1 {
             series.push(Series::new(format!("{label} min"), sv(sys, n - 1), colour).dashed());
@@ -189,12 +198,7 @@ pub fn write_figures(d: &RigDesign, dir: &Path) -> Result<Vec<PathBuf>> {
     write_png(&path, 450 * n as u32 + 200, 800, 2, n, &panels)?;
     written.push(path);
     // Step responses: input j -> output i.
-    let t_end = d
-        .settling
-        .iter()
-        .flatten()
-        .fold(0.1_f64, |a, &b| a.max(b))
-        * 2.0;
+    let t_end = d.settling.iter().flatten().fold(0.1_f64, |a, &b| a.max(b)) * 2.0;
     let h = (t_end / 3000.0).max(1e-5);
     let mut panels = Vec::new();
     for i in 0..n {

@@ -941,10 +941,18 @@ class Harness:
                 ("non-UTF-8 name", (b"\xff\xfe", CO_SIMULATION, guid, res, cb, 0, 0), True),
         ):
             self.call(f"fmi2Instantiate({label})", "fmi2Instantiate", *args, expect="null", logged=logged)
-        # benign: a resource location that is not a file: URI (a warning), NULL, a raw path; a NULL logger
-        for label, r, cbs in (("resourceLocation = http://...", b"http://example.org/r", cb),
-                              ("resourceLocation = NULL", None, cb),
-                              ("resourceLocation = a plain path", str(self.fmu.dir).encode(), cb),
+        # benign: a resource location that is not a file: URI (a warning), NULL, a raw path; a NULL logger.
+        # A rig's FMU builds its variables from the rig file in its resources: without them it cannot
+        # exist, so there these are refused (NULL, with the reason logged).
+        unusable = (("resourceLocation = http://...", b"http://example.org/r", cb),
+                    ("resourceLocation = NULL", None, cb),
+                    ("resourceLocation = a plain path", str(self.fmu.dir).encode(), cb))
+        if self.kind.startswith("rig_"):
+            for label, r, cbs in unusable:
+                self.call(f"fmi2Instantiate({label})", "fmi2Instantiate", b"benign", CO_SIMULATION, guid, r, cbs,
+                          0, 1, expect="null", logged=True)
+            unusable = ()
+        for label, r, cbs in (*unusable,
                               ("logger = NULL", res, byref(self.cb.no_logger)),
                               ("functions = NULL", res, None)):
             c = self.call(f"fmi2Instantiate({label})", "fmi2Instantiate", b"benign", CO_SIMULATION, guid, r, cbs, 0,
@@ -1275,7 +1283,7 @@ def summarize(kind, events, incidents, stderr_path=None) -> dict:
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--kind", required=True, choices=("controller", "plant", "structure"))
+    p.add_argument("--kind", required=True, choices=("controller", "plant", "structure", "rig_controller", "rig_plant"))
     p.add_argument("--fmu", required=True, type=Path)
     p.add_argument("--other-fmu", type=Path)
     p.add_argument("--out", required=True, type=Path)

@@ -330,12 +330,16 @@ pub(crate) fn parse(text: &str, path: &Path) -> Result<Rig, RigError> {
     })
 }
 
-/// Builds the plant from `[plant]`: realised, checked proper, finite, stable and minimal.
+/// A transfer matrix as given: rows of entries.
+type Entries = Vec<Vec<Zpk>>;
+
+/// Builds the plant from `[plant]`: realised, checked proper, finite, stable and minimal; with the
+/// transfer matrix as given (`None` for a state space) and the notes on what was done to it.
 fn plant(
     p: &PlantFile,
     n: usize,
     fail: &dyn Fn(&str, String) -> RigError,
-) -> Result<(StateSpace, Option<Vec<Vec<marths_control::Zpk>>>, Vec<String>), RigError> {
+) -> Result<(StateSpace, Option<Entries>, Vec<String>), RigError> {
     let scale = match p.frequency_unit.as_deref() {
         None | Some("rad/s") => 1.0,
         Some("Hz") => std::f64::consts::TAU,
@@ -363,7 +367,7 @@ fn plant(
                 }
             }
             let entries = p.entry.as_deref().unwrap_or_default();
-            let mut grid: Vec<Vec<Option<marths_control::Zpk>>> = vec![vec![None; n]; n];
+            let mut grid: Vec<Vec<Option<Zpk>>> = vec![vec![None; n]; n];
             for (k, e) in entries.iter().enumerate() {
                 let key = format!("plant.entry[{}]", k + 1);
                 if !(1..=n).contains(&e.output) || !(1..=n).contains(&e.input) {
