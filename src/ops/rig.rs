@@ -225,3 +225,73 @@ fn write_staged(d: &RigDesigned, dirs: &BinaryDirs, repo: &Path, dir: &Path) -> 
         design_json,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn example(name: &str) -> RigDesigned {
+        design(&Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("data/rigs/{name}.toml")))
+            .unwrap()
+    }
+
+    #[test]
+    fn the_tracking_system_connects_every_actuator() {
+        let d = example("three");
+        let sys = tracking_system(&d.rig);
+        assert_eq!(sys.connections.len(), 9);
+        assert_eq!(sys.step_size, Some(d.rig.sample_time));
+        for i in 1..=3 {
+            for (from, out, to, input) in [
+                (
+                    "target",
+                    format!("x_target_{i}"),
+                    "controller",
+                    format!("x_target_{i}"),
+                ),
+                (
+                    "plant",
+                    format!("x_meas_{i}"),
+                    "controller",
+                    format!("x_meas_{i}"),
+                ),
+                ("controller", format!("u_{i}"), "plant", format!("u_{i}")),
+            ] {
+                assert!(
+                    sys.connections.iter().any(|c| c.start_element == from
+                        && c.start_connector == out
+                        && c.end_element == to
+                        && c.end_connector == input),
+                    "{from}.{out} -> {to}.{input}"
+                );
+            }
+        }
+        let back = SystemDescription::parse(&sys.to_xml().unwrap(), "test").unwrap();
+        assert_eq!(back, sys);
+    }
+
+    #[test]
+    fn without_the_binaries_nothing_is_written() {
+        let d = example("single");
+        let tmp = std::env::temp_dir().join(format!("marths-rig-files-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&tmp);
+        let dirs = BinaryDirs {
+            linux64: tmp.join("no-such-lib-dir"),
+            win64: None,
+        };
+        let out = tmp.join("out");
+        let e = write_files(&d, &dirs, Path::new(env!("CARGO_MANIFEST_DIR")), &out)
+            .err()
+            .expect("no binaries");
+        assert!(
+            format!("{e:#}").contains("libmarths_rig_controller.so"),
+            "{e:#}"
+        );
+        assert_eq!(
+            std::fs::read_dir(&out).unwrap().count(),
+            0,
+            "out stays empty"
+        );
+        std::fs::remove_dir_all(&tmp).unwrap();
+    }
+}

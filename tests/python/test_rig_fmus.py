@@ -283,3 +283,28 @@ def test_generated_fmus_pass_the_conformance_suite(rig_dirs, tmp_path, kind):
     assert s["invalid_calls_rejected"] == s["invalid_calls"], s["failures"][:12]
     assert not s["failures"], s["failures"][:12]
     assert s["calls_tried"] > 500
+
+
+@pytest.mark.parametrize("rig", ["single", "three"])
+def test_ecos_runs_a_generated_tracking_system_like_marths_jacobi(rig_dirs, marths_bin, tmp_path, rig):
+    """Ecos (`ecos simulate --parameterSet default`) on DIR/tracking.ssp as written: no FMU failure, the
+    parameter set applied, and every output that does not depend on the point's inputs (the targets, the
+    measurements) as `marths run --jacobi` gives it, to the six decimals Ecos prints. The commands depend
+    directly on the point's inputs, which Ecos sets before it records them: those are checked finite."""
+    ssp = rig_dirs[rig] / "tracking.ssp"
+    until = 5.0
+    run = tp.run_ecos(ssp, tmp_path / "ecos", until)
+    assert run["returncode"] == 0 and run["csv"].exists(), f"{run['cmd']}:\n{run['log'][-3000:]}"
+    assert not tp.ecos_fmu_failures(run["log"]), tp.ecos_fmu_failures(run["log"])[:10]
+    assert "Parameterset 'default' applied to 2 instances" in run["log"], run["log"][-3000:]
+    ecos = tp.read_ecos_csv(run["csv"])
+    ours = tp.marths_run(marths_bin, ssp, tmp_path / "ours", "--tracking", "--jacobi", "--duration", repr(until))
+    n = _rig(rig)["actuators"]
+    rows = len(ours["columns"]["time"])
+    assert len(ecos["iterations"]) == rows
+    for i in range(1, n + 1):
+        for name in [f"target.x_target_{i}", f"plant.x_meas_{i}"]:
+            want = [tp.ecos_text(x) for x in ours["columns"][name]]
+            assert ecos[name] == want, name
+        assert all(np.isfinite(float(x)) for x in ecos[f"controller.u_{i}"])
+    assert set(ecos["controller.mode"]) == {"2"}

@@ -434,3 +434,86 @@ def test_no_fmu_logged_a_warning_under_wine(runs):
         assert lines, f"{case}: the FMUs logged nothing (logging was on)"
         bad = [line for line in lines if line.split(" ", 3)[2] != "fmi2OK"]
         assert not bad, f"{case}: {bad[:5]}"
+
+
+# --------------------------------------------------------------------------- a rig's generated FMUs
+RIG = "three"
+RIG_RUN_S = 6.5  # Kobe is at rest for its first 5 s
+
+
+@pytest.fixture(scope="module")
+def rig_wine(win64_dist, chroot, marths_bin, tmp_path_factory) -> dict:
+    """`marths design --plant data/rigs/three.toml --out DIR` (whose FMUs take the win64 DLLs built beside
+    the linux64 libraries), and its tracking system run through the harness on linux64 and under wine."""
+    base = tmp_path_factory.mktemp("rig_windows")
+    out = base / "design"
+    proc = subprocess.run([str(marths_bin), "design", "--plant", str(REPO / "data" / "rigs" / f"{RIG}.toml"),
+                           "--out", str(out)], capture_output=True, text=True, cwd=REPO, timeout=600)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    host_dir = base / "marths wine test"
+    host_dir.mkdir()
+    with zipfile.ZipFile(out / "tracking.ssp") as z:
+        components, connections = read_ssd(z.read("SystemStructure.ssd"))
+        stems = {c.identifier for c in components}  # the archive names (<rig>_controller, ...)
+        fmu_bytes = {stem: z.read(f"resources/{stem}.fmu") for stem in stems}
+    mds, binaries = {}, {}
+    for stem, data in fmu_bytes.items():
+        with zipfile.ZipFile(io.BytesIO(data)) as z:
+            z.extractall(host_dir / stem)
+            mds[stem] = read_model_description(z.read("modelDescription.xml"))
+            binaries[stem] = sorted(n for n in z.namelist() if n.startswith("binaries/") and not n.endswith("/"))
+
+    def fmu_lines(platform: str) -> list[str]:
+        lines = []
+        for stem in sorted(fmu_bytes):
+            ident = mds[stem].identifier
+            if platform == "linux64":
+                lib = str(host_dir / stem / "binaries" / "linux64" / f"{ident}.so")
+                uri = (host_dir / stem / "resources").as_uri()
+            else:
+                lib = str(WINE_DIR / stem / "binaries" / "win64" / f"{ident}.dll")
+                uri = (WINE_DIR / stem / "resources").as_uri()
+            lines.append(f"fmu\t{stem}\t{lib}\t{mds[stem].guid}\t{uri}")
+        return lines
+
+    steps = int(round(RIG_RUN_S / DT))
+    order = None
+    for platform in ("linux64", "win64"):
+        plan, order = write_plan(components, connections, mds, fmu_lines(platform), steps)
+        (host_dir / f"plan-{platform}.txt").write_text(plan)
+    shutil.copy(HARNESS_C, host_dir / "cosim_harness.c")
+    cc = shutil.which("cc")
+    assert cc, "no C compiler (cc) on PATH: the Linux harness cannot be built"
+    subprocess.run([cc, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-o", str(host_dir / "cosim_harness"),
+                    str(host_dir / "cosim_harness.c"), "-ldl"], check=True, capture_output=True, text=True)
+    proc = subprocess.run([str(host_dir / "cosim_harness"), str(host_dir / "plan-linux64.txt"),
+                           str(host_dir / "out-linux64.csv")], capture_output=True, text=True, timeout=WINE_TIMEOUT_S)
+    assert proc.returncode == 0, f"linux64 harness:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
+    script = (
+        'set -e; cd "$0"; '
+        "x86_64-w64-mingw32-gcc-posix -std=c99 -O2 -Wall -Wextra -Werror -static-libgcc "
+        "-o cosim_harness.exe cosim_harness.c; "
+        f'wine "{WINE_DIR}\\cosim_harness.exe" "{WINE_DIR}\\plan-win64.txt" "{WINE_DIR}\\out-win64.csv" '
+        '>log-win64.txt 2>err-win64.txt || { tail -n 50 log-win64.txt err-win64.txt; exit 1; }')
+    in_chroot(["sh", "-c", script, WINE_DIR_IN_CHROOT], [(host_dir, WINE_DIR_IN_CHROOT)])
+    by_name = {c.name: c.identifier for c in components}
+    columns = [f"{n}.{v.name}" for n in order for v in mds[by_name[n]].outputs()]
+    return dict(binaries=binaries, mds=mds, columns=columns, linux=read_bits_csv(host_dir / "out-linux64.csv"),
+                wine=read_bits_csv(host_dir / "out-win64.csv"), wine_log=(host_dir / "log-win64.txt").read_text())
+
+
+def test_a_rigs_generated_fmus_have_win64_binaries_that_run_like_linux64(rig_wine):
+    for stem, names in rig_wine["binaries"].items():
+        ident = rig_wine["mds"][stem].identifier
+        assert names == [f"binaries/linux64/{ident}.so", f"binaries/win64/{ident}.dll"], (stem, names)
+    w, l = rig_wine["wine"], rig_wine["linux"]
+    assert w.shape == l.shape and w.shape[1] == len(rig_wine["columns"]) + 1
+    assert np.isfinite(w).all() and np.isfinite(l).all()
+    rel = relative_differences(w[:, 1:], l[:, 1:])
+    worst = [(c, r) for c, r in zip(rig_wine["columns"], rel) if not r <= WINE_VS_LINUX_RTOL]
+    assert not worst, f"outputs differ beyond {WINE_VS_LINUX_RTOL}: {worst}"
+    moving = [c for k, c in enumerate(rig_wine["columns"]) if np.abs(l[:, 1 + k]).max() > 0]
+    assert {c.split(".")[0] for c in moving} == {"target", "controller", "plant"}, moving
+    bad = [line for line in rig_wine["wine_log"].splitlines() if line.startswith("LOG ")
+           and line.split(" ", 3)[2] != "fmi2OK"]
+    assert not bad, bad[:5]
