@@ -88,6 +88,9 @@ def test_generated_fmus_are_valid_name_their_rig_and_report_the_design(rig_dirs,
     design = json.loads((d / "design.json").read_text())
     for kind in ["controller", "plant", "target"]:
         fmu = d / f"{rig}_{kind}.fmu"
+        from fmpy.validation import validate_fmu
+
+        assert validate_fmu(str(fmu)) == [], kind
         md = read_model_description(str(fmu), validate=True)
         names = {v.name for v in md.modelVariables}
         expected = {"controller": ["x_target_", "x_meas_", "u_"], "plant": ["u_", "x_meas_"],

@@ -4,12 +4,13 @@ use std::path::Path;
 
 use serde::Deserialize;
 
-use marths_control::rchp::{MAX_PE_WINDOW, Weights};
+use marths_control::discretize::Method;
+use marths_control::rchp::{MAX_PE_WINDOW, RchpSpec, Weights};
 use marths_control::{C64, Mat, StateSpace, Zpk};
 
 use crate::{
     DEFAULT_DELAY_BAND, DEFAULT_GAMMA_FACTOR, DEFAULT_PE_ORDER, DEFAULT_PE_WINDOW, MAX_ACTUATORS,
-    Rig, RigError, Units, default_weights, rank, spec, zpk_dc,
+    Rig, RigError, Units, default_weights, rank, zpk_dc,
 };
 
 /// The file as written (every key; unknown keys are refused).
@@ -315,16 +316,18 @@ pub(crate) fn parse(text: &str, path: &Path) -> Result<Rig, RigError> {
         plant,
         entries,
         notes,
-        spec: spec(
+        spec: RchpSpec {
             weights,
             gamma_factor,
             delay_band,
-            f.sample_time,
-            target_sample_time,
+            delay_points: 1000,
+            dt: f.sample_time,
+            method: Method::Tustin,
             pe_order,
             pe_window,
+            target_dt: target_sample_time,
             pe_delay,
-        ),
+        },
         weights_given,
         crossover_multiple,
     })

@@ -321,32 +321,6 @@ pub fn default_weights(plant: &StateSpace) -> Result<(Weights, f64), String> {
     })
 }
 
-/// Builds the rig's RCHP specification from its choices (the defaults where `None`).
-#[allow(clippy::too_many_arguments)]
-fn spec(
-    weights: Weights,
-    gamma_factor: f64,
-    delay_band: f64,
-    sample_time: f64,
-    target_sample_time: f64,
-    pe_order: usize,
-    pe_window: usize,
-    pe_delay: Vec<Option<f64>>,
-) -> RchpSpec {
-    RchpSpec {
-        weights,
-        gamma_factor,
-        delay_band,
-        delay_points: 1000,
-        dt: sample_time,
-        method: Method::Tustin,
-        pe_order,
-        pe_window,
-        target_dt: target_sample_time,
-        pe_delay,
-    }
-}
-
 /// The static gain of a zero-pole entry: H(0) = gain prod(-z) / prod(-p).
 fn zpk_dc(z: &Zpk) -> f64 {
     let num: C64 = z.zeros.iter().map(|&r| -r).product();

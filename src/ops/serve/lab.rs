@@ -10,7 +10,7 @@
 use crate::engine::fmu::{Fmu, FmuVariable, Slave};
 use crate::engine::run::Recording;
 use crate::engine::ssp::{Component, FmuSource, SystemDescription};
-use crate::engine::stats as metrics;
+use crate::engine::stats;
 use anyhow::{Context, Result, anyhow, bail};
 use marths_benchmark::{Coupler, DT_S, FS_HZ, SpecimenMatrices};
 use std::rc::Rc;
@@ -343,15 +343,15 @@ pub fn tracking_criteria(rec: &Recording) -> Option<Vec<(String, f64)>> {
         pairs.push((t, m));
     }
     for (i, (t, m)) in pairs.iter().enumerate() {
-        out.push((format!("J1_{}", i + 1), metrics::delay_ms(t, m, FS_HZ)));
+        out.push((format!("J1_{}", i + 1), stats::delay_ms(t, m, FS_HZ)));
     }
     for (i, (t, m)) in pairs.iter().enumerate() {
-        out.push((format!("J2_{}", i + 1), metrics::normalised_rms_error(m, t)));
+        out.push((format!("J2_{}", i + 1), stats::normalised_rms_error(m, t)));
     }
     for (i, (t, m)) in pairs.iter().enumerate() {
         out.push((
             format!("J3_{}", i + 1),
-            metrics::normalised_peak_error(m, t),
+            stats::normalised_peak_error(m, t),
         ));
     }
     Some(out)
