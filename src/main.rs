@@ -23,6 +23,9 @@ enum Command {
     /// Design the RCHP controller for the benchmark's nominal plant and print the design report
     /// (gamma, delays, settling times, extrapolation) beside the paper's numbers.
     Design(cli::design::DesignArgs),
+    /// Identify a rig from test data: `excite` writes an orthogonal multisine test signal, `fit`
+    /// estimates the frequency-response matrix from the recording and fits a rig file to it.
+    Identify(cli::identify::IdentifyArgs),
     /// Run a virtual RTHS of the benchmark (El Centro, Kobe, Morgan Hill or your own record) and
     /// print J1-J10; writes results.csv (time + instance.variable columns) and metrics.json.
     Run(cli::run::RunArgs),
@@ -68,6 +71,7 @@ fn main() -> Result<()> {
     marths::engine::fmu::install_message_collector();
     match Cli::parse().command {
         Command::Design(args) => cli::design::main(args),
+        Command::Identify(args) => cli::identify::main(args),
         Command::Run(args) => cli::run::main(args),
         Command::Metrics(args) => cli::metrics::main(args),
         Command::TuneLqg(args) => cli::tune::main(args),

@@ -5,6 +5,7 @@
 pub mod bench;
 pub mod campaign;
 pub mod design;
+pub mod identify;
 pub mod metrics;
 pub mod package;
 pub mod realtime;

@@ -6,6 +6,7 @@
 //! * [`realtime`]: the paced real-time executor and the operating system's real-time setup;
 //! * [`bench`](mod@bench): the measurements of `marths bench`, with the peers' subprocess harness;
 //! * [`design`]: the RCHP design analysis;
+//! * [`identify`]: the test signal, the frequency-response estimate and the fitted rig file;
 //! * [`reproduce`]: the paper's tables, figures' data and robustness study;
 //! * [`serve`]: the virtual laboratory as an element server for OpenSees (`marths serve`);
 //! * [`run`], [`package`], [`tune`]: one run of a system, the FMU packaging, the LQG weight search.
@@ -13,6 +14,7 @@
 pub mod bench;
 pub mod campaign;
 pub mod design;
+pub mod identify;
 pub mod package;
 pub mod realtime;
 pub mod reproduce;

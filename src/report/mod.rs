@@ -1,5 +1,5 @@
 //! Output for people: figures ([`plot`]), the template renderer ([`template`]) and the texts and
-//! reports built with them from the operations' data ([`design`], [`rig`], [`run`], [`reproduce`],
+//! reports built with them from the operations' data ([`design`], [`identify`], [`rig`], [`run`], [`reproduce`],
 //! [`campaign`], [`bench`](mod@bench) for `marths bench` and `marths realtime`). The words live in
 //! `src/report/templates/` and `src/report/bench/templates/`. Nothing in [`crate::ops`] imports
 //! this layer.
@@ -7,6 +7,7 @@
 pub mod bench;
 pub mod campaign;
 pub mod design;
+pub mod identify;
 pub mod plot;
 pub mod reproduce;
 pub mod rig;

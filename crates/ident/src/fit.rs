@@ -70,53 +70,94 @@ pub struct EntryFit {
 
 /// Fits `order` to the response `h[k]` at `w[k]` rad/s with weights `weight[k]` (>= 0).
 pub fn fit(w: &[f64], h: &[C64], weight: &[f64], order: Order) -> Result<EntryFit> {
-    let (nz, np) = (order.zeros, order.poles);
-    let unknowns = nz + 1 + np;
-    let used = weight.iter().filter(|&&v| v > 0.0).count();
+    let mut fits = fit_common(
+        w,
+        &[h.to_vec()],
+        &[weight.to_vec()],
+        &[order.zeros],
+        order.poles,
+    )?;
+    Ok(fits.remove(0))
+}
+
+/// Fits entries that share their poles (a column of a transfer matrix: one input's dynamics):
+/// `h[e][k]` with weights `weight[e][k]`, entry e with `zeros[e]` zeros, all with `poles` poles.
+/// The Sanathanan-Koerner step solves for every numerator and the one denominator together;
+/// the numerators are then refitted entry by entry with the poles held.
+pub fn fit_common(
+    w: &[f64],
+    h: &[Vec<C64>],
+    weight: &[Vec<f64>],
+    zeros: &[usize],
+    poles: usize,
+) -> Result<Vec<EntryFit>> {
+    let np = poles;
+    let ne = h.len();
+    let offsets: Vec<usize> = zeros
+        .iter()
+        .scan(0, |acc, &z| {
+            let o = *acc;
+            *acc += z + 1;
+            Some(o)
+        })
+        .collect();
+    let nnum: usize = zeros.iter().map(|z| z + 1).sum();
+    let unknowns = nnum + np;
+    let used: usize = weight
+        .iter()
+        .map(|wt| wt.iter().filter(|&&v| v > 0.0).count())
+        .sum();
     if 2 * used < unknowns + 1 {
         return Err(ident_err!(
-            "{used} usable frequency points for {unknowns} coefficients ({nz} zeros, {np} poles)"
+            "{used} usable frequency points for {unknowns} coefficients ({zeros:?} zeros, {np} poles)"
         ));
     }
     let wn = w.iter().copied().fold(0.0, f64::max);
     let x: Vec<C64> = w.iter().map(|&v| C64::new(0.0, v / wn)).collect();
-    let powers = |xk: C64, n: usize| -> Vec<C64> {
-        let mut v = Vec::with_capacity(n + 1);
-        let mut acc = C64::new(1.0, 0.0);
-        for _ in 0..=n {
-            v.push(acc);
-            acc *= xk;
-        }
-        v
-    };
-    let xp: Vec<Vec<C64>> = x.iter().map(|&xk| powers(xk, np)).collect();
-    // Denominator coefficients a_0 .. a_{np-1} (ascending; a_np = 1), numerator b_0 .. b_nz.
+    let maxdeg = np.max(zeros.iter().copied().max().unwrap_or(0));
+    let xp: Vec<Vec<C64>> = x
+        .iter()
+        .map(|&xk| {
+            let mut v = Vec::with_capacity(maxdeg + 1);
+            let mut acc = C64::new(1.0, 0.0);
+            for _ in 0..=maxdeg {
+                v.push(acc);
+                acc *= xk;
+            }
+            v
+        })
+        .collect();
+    // Denominator coefficients a_0 .. a_{np-1} (ascending; a_np = 1).
     let mut a = vec![0.0; np];
     let mut dprev: Vec<f64> = vec![1.0; w.len()];
     let mut iterations = 0;
+    let nk = w.len();
     for it in 0..100 {
         iterations = it + 1;
-        let rows = 2 * w.len();
+        let rows = 2 * nk * ne;
         let mut m = DMatrix::<f64>::zeros(rows, unknowns);
         let mut r = DVector::<f64>::zeros(rows);
-        for k in 0..w.len() {
-            let wk = weight[k] / dprev[k];
-            let mut put = |col: usize, v: C64| {
-                m[(2 * k, col)] = wk * v.re;
-                m[(2 * k + 1, col)] = wk * v.im;
-            };
-            for i in 0..=nz {
-                put(i, xp[k][i]);
+        for e in 0..ne {
+            for k in 0..nk {
+                let row = 2 * (e * nk + k);
+                let wk = weight[e][k] / dprev[k];
+                let mut put = |col: usize, v: C64| {
+                    m[(row, col)] = wk * v.re;
+                    m[(row + 1, col)] = wk * v.im;
+                };
+                for i in 0..=zeros[e] {
+                    put(offsets[e] + i, xp[k][i]);
+                }
+                for i in 0..np {
+                    put(nnum + i, -h[e][k] * xp[k][i]);
+                }
+                let rhs = h[e][k] * xp[k][np] * wk;
+                r[row] = rhs.re;
+                r[row + 1] = rhs.im;
             }
-            for i in 0..np {
-                put(nz + 1 + i, -h[k] * xp[k][i]);
-            }
-            let rhs = h[k] * xp[k][np] * wk;
-            r[2 * k] = rhs.re;
-            r[2 * k + 1] = rhs.im;
         }
         let sol = lstsq(&m, &r)?;
-        let new_a: Vec<f64> = (0..np).map(|i| sol[nz + 1 + i]).collect();
+        let new_a: Vec<f64> = (0..np).map(|i| sol[nnum + i]).collect();
         let change = new_a
             .iter()
             .zip(&a)
@@ -124,7 +165,7 @@ pub fn fit(w: &[f64], h: &[C64], weight: &[f64], order: Order) -> Result<EntryFi
             .fold(0.0, f64::max)
             / new_a.iter().map(|v| v.abs()).fold(1.0, f64::max);
         a = new_a;
-        for k in 0..w.len() {
+        for k in 0..nk {
             dprev[k] = den_eval(&a, x[k]).norm().max(1e-300);
         }
         if change < 1e-13 && it > 2 {
@@ -135,58 +176,62 @@ pub fn fit(w: &[f64], h: &[C64], weight: &[f64], order: Order) -> Result<EntryFi
     let mut den_desc: Vec<f64> = std::iter::once(1.0)
         .chain(a.iter().rev().copied())
         .collect();
-    let mut poles = roots(&den_desc);
+    let mut poles_x = roots(&den_desc);
     let mut flipped = 0;
-    for p in poles.iter_mut() {
+    for p in poles_x.iter_mut() {
         if p.re >= 0.0 {
             flipped += 1;
             *p = C64::new(-p.re.abs().max(1e-6 * p.norm().max(1e-6)), p.im);
         }
     }
     if flipped > 0 {
-        den_desc = poly_from_roots(&poles);
+        den_desc = poly_from_roots(&poles_x);
     }
-    // Numerator with the poles held: weighted linear least squares of N(x_k)/D(x_k) - H_k.
-    let rows = 2 * w.len();
-    let mut m = DMatrix::<f64>::zeros(rows, nz + 1);
-    let mut r = DVector::<f64>::zeros(rows);
-    for k in 0..w.len() {
-        let d = poly_eval(&den_desc, x[k]);
-        for i in 0..=nz {
-            let v = xp[k][i] / d * weight[k];
-            m[(2 * k, i)] = v.re;
-            m[(2 * k + 1, i)] = v.im;
+    let mut out = Vec::with_capacity(ne);
+    for e in 0..ne {
+        let nz = zeros[e];
+        // Numerator with the poles held: weighted linear least squares of N(x_k)/D(x_k) - H_k.
+        let mut m = DMatrix::<f64>::zeros(2 * nk, nz + 1);
+        let mut r = DVector::<f64>::zeros(2 * nk);
+        for k in 0..nk {
+            let d = poly_eval(&den_desc, x[k]);
+            for i in 0..=nz {
+                let v = xp[k][i] / d * weight[e][k];
+                m[(2 * k, i)] = v.re;
+                m[(2 * k + 1, i)] = v.im;
+            }
+            let rhs = h[e][k] * weight[e][k];
+            r[2 * k] = rhs.re;
+            r[2 * k + 1] = rhs.im;
         }
-        let rhs = h[k] * weight[k];
-        r[2 * k] = rhs.re;
-        r[2 * k + 1] = rhs.im;
+        let b = lstsq(&m, &r)?;
+        let num_desc: Vec<f64> = b.iter().rev().copied().collect();
+        let zeros_x = roots(&num_desc);
+        let lead = num_desc
+            .iter()
+            .copied()
+            .find(|c| *c != 0.0)
+            .ok_or_else(|| ident_err!("the fitted numerator is zero"))?;
+        let nz_eff = zeros_x.len();
+        let model = Zpk::new(
+            zeros_x.iter().map(|z| z * wn).collect(),
+            poles_x.iter().map(|p| p * wn).collect(),
+            lead * wn.powi((np - nz_eff) as i32),
+        );
+        let (mut e2, mut h2) = (0.0, 0.0);
+        for k in 0..nk {
+            let hm = model.eval(C64::new(0.0, w[k]));
+            e2 += (hm - h[e][k]).norm_sqr();
+            h2 += h[e][k].norm_sqr();
+        }
+        out.push(EntryFit {
+            model,
+            iterations,
+            flipped,
+            nrmse: (e2 / h2).sqrt(),
+        });
     }
-    let b = lstsq(&m, &r)?;
-    let num_desc: Vec<f64> = b.iter().rev().copied().collect();
-    let zeros_x = roots(&num_desc);
-    let lead = num_desc
-        .iter()
-        .copied()
-        .find(|c| *c != 0.0)
-        .ok_or_else(|| ident_err!("the fitted numerator is zero"))?;
-    let nz_eff = zeros_x.len();
-    let model = Zpk::new(
-        zeros_x.iter().map(|z| z * wn).collect(),
-        poles.iter().map(|p| p * wn).collect(),
-        lead * wn.powi((np - nz_eff) as i32),
-    );
-    let (mut e2, mut h2) = (0.0, 0.0);
-    for k in 0..w.len() {
-        let hm = model.eval(C64::new(0.0, w[k]));
-        e2 += (hm - h[k]).norm_sqr();
-        h2 += h[k].norm_sqr();
-    }
-    Ok(EntryFit {
-        model,
-        iterations,
-        flipped,
-        nrmse: (e2 / h2).sqrt(),
-    })
+    Ok(out)
 }
 
 /// `x^np + sum a_i x^i`.
@@ -275,6 +320,32 @@ mod tests {
         let mut p: Vec<f64> = f.model.poles.iter().map(|p| p.re).collect();
         p.sort_by(f64::total_cmp);
         assert!((p[3] + 16.6504).abs() < 1e-5);
+    }
+
+    #[test]
+    fn common_poles_fit_recovers_a_column() {
+        // Two entries of one column: the same poles, different numerators.
+        let poles = vec![
+            C64::new(-20.0, 0.0),
+            C64::new(-150.0, 200.0),
+            C64::new(-150.0, -200.0),
+        ];
+        let a = Zpk::new(vec![], poles.clone(), 9.0e5);
+        let b = Zpk::new(vec![C64::new(-40.0, 0.0)], poles, 2.0e3);
+        let w = grid(200, 1.0, 1000.0);
+        let ha: Vec<C64> = w.iter().map(|&v| a.eval(C64::new(0.0, v))).collect();
+        let hb: Vec<C64> = w.iter().map(|&v| b.eval(C64::new(0.0, v))).collect();
+        let wa: Vec<f64> = ha.iter().map(|v| 1.0 / v.norm()).collect();
+        let wb: Vec<f64> = hb.iter().map(|v| 1.0 / v.norm()).collect();
+        let f = fit_common(&w, &[ha, hb], &[wa, wb], &[0, 1], 3).unwrap();
+        assert!(
+            f[0].nrmse < 1e-9 && f[1].nrmse < 1e-9,
+            "{} {}",
+            f[0].nrmse,
+            f[1].nrmse
+        );
+        assert!((f[1].model.zeros[0].re + 40.0).abs() < 1e-6);
+        assert_eq!(f[0].model.poles, f[1].model.poles);
     }
 
     #[test]

@@ -20,7 +20,10 @@ impl Recording {
     /// Parses `text` (named `file` in messages).
     pub fn parse(text: &str, file: &Path) -> Result<Self> {
         let name = file.display().to_string();
-        let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
+        let mut lines = text
+            .lines()
+            .enumerate()
+            .filter(|(_, l)| !l.trim().is_empty());
         let (_, header) = lines
             .next()
             .ok_or_else(|| ident_err!("{name}: empty file (no header row)"))?;
@@ -30,7 +33,9 @@ impl Recording {
                 return Err(ident_err!("{name}: header column {} has no name", i + 1));
             }
             if columns[..i].contains(c) {
-                return Err(ident_err!("{name}: column {c:?} appears twice in the header"));
+                return Err(ident_err!(
+                    "{name}: column {c:?} appears twice in the header"
+                ));
             }
         }
         let mut data = vec![Vec::new(); columns.len()];
@@ -108,7 +113,10 @@ impl Recording {
             return Ok(None);
         };
         if t.len() < 2 {
-            return Err(ident_err!("{}: a single row gives no sample time", self.file));
+            return Err(ident_err!(
+                "{}: a single row gives no sample time",
+                self.file
+            ));
         }
         let mut steps: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).collect();
         steps.sort_by(f64::total_cmp);

@@ -215,7 +215,11 @@ pub fn estimate(
         let sv = suu[b].clone().svd(false, false).singular_values;
         let smax = sv.iter().copied().fold(0.0, f64::max);
         let smin = sv.iter().copied().fold(f64::INFINITY, f64::min);
-        condition.push(if smin > 0.0 { smax / smin } else { f64::INFINITY });
+        condition.push(if smin > 0.0 {
+            smax / smin
+        } else {
+            f64::INFINITY
+        });
         // H = Syu Suu^-1, i.e. Suu^T H^T = Syu^T.
         let ht = suu[b]
             .transpose()
@@ -306,7 +310,10 @@ mod tests {
             seed: 1,
         })
         .unwrap();
-        let (pole, gain) = (-2.0 * std::f64::consts::PI * 10.0, 2.0 * std::f64::consts::PI * 10.0);
+        let (pole, gain) = (
+            -2.0 * std::f64::consts::PI * 10.0,
+            2.0 * std::f64::consts::PI * 10.0,
+        );
         let y = first_order(&ex.u[0], pole, gain, dt);
         let est = estimate(&ex.u, &[y], dt, ex.period_samples, 1.0, 100.0).unwrap();
         // The exact discrete response: bd / (z - ad) at z = e^{j w dt}.
