@@ -335,7 +335,7 @@ pub fn fit(options: FitOptions) -> Result<Identification> {
             .collect();
         conds.sort_by(f64::total_cmp);
         let median = conds[conds.len() / 2];
-        if !(median <= options.max_condition) {
+        if median.is_nan() || median > options.max_condition {
             // The most alike pair: the largest input-input coherence, averaged over the band.
             let mut worst = (0, 1, 0.0);
             for a in 0..n {
@@ -620,4 +620,28 @@ fn rig_toml(
         }
     }
     Ok(t)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn orders_one_for_all_or_one_per_entry() {
+        assert_eq!(parse_orders("4", 2).unwrap().len(), 4);
+        let o = parse_orders("2/4,1/4,2/4,1/4", 2).unwrap();
+        assert_eq!(o[1], Order { zeros: 1, poles: 4 });
+        assert!(parse_orders("4,4,4", 2).is_err());
+    }
+
+    #[test]
+    fn roots_are_written_as_reals_and_pairs() {
+        let r = [
+            C64::new(-1.0, 0.0),
+            C64::new(-2.0, 3.0),
+            C64::new(-2.0, -3.0),
+        ];
+        assert_eq!(roots_toml(&r, "poles").unwrap(), "[-1.0, [-2.0, 3.0]]");
+        assert!(roots_toml(&[C64::new(-2.0, 3.0)], "poles").is_err());
+    }
 }

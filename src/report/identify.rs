@@ -2,7 +2,7 @@
 //! figure per entry (measured and model magnitude and phase), the coherence figure, and
 //! `frf.json`, the estimate's numbers for an independent check.
 
-use crate::ops::identify::{Identification, Intersample, Lines};
+use crate::ops::identify::{Identification, Intersample, Lines, PoleSharing};
 use crate::report::plot::{Panel, Series, write_png_titled};
 use crate::report::template::{Context, render};
 use anyhow::{Context as _, Result};
@@ -94,6 +94,13 @@ pub fn markdown(id: &Identification, rig_file: &Path, fit_ms: f64) -> Result<Str
             "condition",
             format!("{:.3}", conds.get(conds.len() / 2).copied().unwrap_or(1.0)),
         )
+        .text(
+            "poles",
+            match o.poles {
+                PoleSharing::Column => "the entries of a column share their poles",
+                PoleSharing::Entry => "each entry with its own poles",
+            },
+        )
         .text("rig_file", rig_file.display())
         .text("fit_ms", format!("{fit_ms:.0}"))
         .list("entries", entries)
@@ -178,9 +185,18 @@ pub fn write_figures(id: &Identification, dir: &Path) -> Result<Vec<PathBuf>> {
                 .map(|(f, h)| (*f, 20.0 * h.norm().log10()))
                 .collect::<Vec<_>>()
         };
+        // The phase unwrapped along the frequency axis.
         let deg = |v: &[(f64, C64)]| {
+            let mut last: Option<f64> = None;
             v.iter()
-                .map(|(f, h)| (*f, h.arg().to_degrees()))
+                .map(|(f, h)| {
+                    let mut p = h.arg().to_degrees();
+                    if let Some(q) = last {
+                        p -= 360.0 * ((p - q) / 360.0).round();
+                    }
+                    last = Some(p);
+                    (*f, p)
+                })
                 .collect::<Vec<_>>()
         };
         let name = format!("H{}{}", i + 1, j + 1);

@@ -145,11 +145,11 @@ pub fn fit_common(
                     m[(row, col)] = wk * v.re;
                     m[(row + 1, col)] = wk * v.im;
                 };
-                for i in 0..=zeros[e] {
-                    put(offsets[e] + i, xp[k][i]);
+                for (i, &x) in xp[k][..=zeros[e]].iter().enumerate() {
+                    put(offsets[e] + i, x);
                 }
-                for i in 0..np {
-                    put(nnum + i, -h[e][k] * xp[k][i]);
+                for (i, &x) in xp[k][..np].iter().enumerate() {
+                    put(nnum + i, -h[e][k] * x);
                 }
                 let rhs = h[e][k] * xp[k][np] * wk;
                 r[row] = rhs.re;

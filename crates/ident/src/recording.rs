@@ -121,7 +121,7 @@ impl Recording {
         let mut steps: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).collect();
         steps.sort_by(f64::total_cmp);
         let dt = steps[steps.len() / 2];
-        if !(dt > 0.0) {
+        if dt.is_nan() || dt <= 0.0 {
             return Err(ident_err!(
                 "{}: column \"time\" does not increase ({} to {})",
                 self.file,
