@@ -91,6 +91,15 @@ pub struct FitOptions {
     pub max_condition: f64,
 }
 
+/// The multiple coherence at and above which a bin counts as coherent (fewer than 90 % of the
+/// fitted bins is a warning).
+pub const COHERENT: f64 = 0.9;
+
+/// The largest relative standard deviation of an entry's estimate,
+/// `sqrt((1 - g2_i) S_yy[i] (S_uu^-1)[j][j] / segments) / |H_ij|`, at which a bin counts in the
+/// report's largest errors of that entry.
+pub const WELL_ESTIMATED: f64 = 0.05;
+
 /// The quality of one fitted entry over the fitted bins.
 #[derive(Debug, Clone)]
 pub struct EntryReport {
@@ -100,9 +109,10 @@ pub struct EntryReport {
     pub input: usize,
     /// The fit.
     pub fit: EntryFit,
-    /// Largest |20 log10 |H_m / H|| over the fitted bins, dB.
+    /// Largest |20 log10 |H_m / H|| over the fitted bins where the entry's estimate has a relative
+    /// standard deviation of at most [`WELL_ESTIMATED`], dB.
     pub max_db: f64,
-    /// Largest |arg(H_m / H)| over the fitted bins, degrees.
+    /// Largest |arg(H_m / H)| over the same bins, degrees.
     pub max_deg: f64,
     /// The model's static gain H_m(0).
     pub dc_gain: f64,
@@ -151,28 +161,84 @@ pub fn parse_orders(text: &str, n: usize) -> Result<Vec<Order>> {
     }
 }
 
-/// The band holding the inputs' power when `--band` is not given: a first estimate with segments
-/// of 1/8 of the recording (a power of two, at most 2^16), and the lowest and highest bins whose
-/// input power is at least 1e-3 of the largest.
-pub fn detect_band(u: &[Vec<f64>], dt: f64) -> Result<(f64, f64)> {
+/// The odd bins' mean input power (trace of S_uu) over the even bins', over the bins of `est`.
+/// A multisine whose lines are the even bins gives at most about 0.7 (Hann leakage and the
+/// orthogonal design's sign changes; 0.5 for one input); lines on every bin, or broadband
+/// excitation, give about 1.
+pub fn odd_even_ratio(est: &FrfEstimate) -> f64 {
+    let (mut even, mut odd, mut ne, mut no) = (0.0, 0.0, 0usize, 0usize);
+    for (s, k) in est.suu.iter().zip(&est.bins) {
+        let p: f64 = (0..s.nrows()).map(|j| s[(j, j)].re).sum();
+        if k % 2 == 0 {
+            even += p;
+            ne += 1;
+        } else {
+            odd += p;
+            no += 1;
+        }
+    }
+    if ne == 0 || no == 0 || even <= 0.0 {
+        return f64::INFINITY;
+    }
+    (odd / no as f64) / (even / ne as f64)
+}
+
+/// Largest [`odd_even_ratio`] that `--lines even` accepts.
+pub const MAX_ODD_EVEN_RATIO: f64 = 0.85;
+
+/// The band (and, with `--lines even`, the segment length) when `--band` is not given. With
+/// `Lines::Even`: the smallest power-of-two segment (16 samples to 1/8 of the recording) whose
+/// odd bins carry at most [`MAX_ODD_EVEN_RATIO`] of the even bins' power, the excitation's
+/// grid, and on it the lowest and highest even bins with at least 0.1 of the largest power. With
+/// `Lines::All`: segments of 1/8 of the recording (at most 2^16 samples) and the bins with at least
+/// 1e-3 of the largest power.
+pub fn detect_band(u: &[Vec<f64>], dt: f64, lines: Lines) -> Result<((f64, f64), Option<usize>)> {
     let len = u[0].len();
-    let nseg = (len / 8).next_power_of_two().min(1 << 16) / 2;
-    if nseg < 16 {
-        bail!("{len} samples: too short to find the excited band (give --band)");
+    let nyquist = 0.5 / dt;
+    let trace = |est: &FrfEstimate| -> Vec<f64> {
+        est.suu
+            .iter()
+            .map(|s| (0..s.nrows()).map(|j| s[(j, j)].re).sum())
+            .collect()
+    };
+    match lines {
+        Lines::Even => {
+            let mut nseg = 16;
+            while nseg <= len / 8 {
+                let est = estimate(u, u, dt, nseg, 0.0, nyquist)?;
+                let power = trace(&est);
+                let max = power.iter().copied().fold(0.0, f64::max);
+                let strong = power.iter().filter(|&&p| p >= 0.1 * max).count();
+                if max > 0.0 && strong >= 8 && odd_even_ratio(&est) <= MAX_ODD_EVEN_RATIO {
+                    let even: Vec<usize> = (0..power.len())
+                        .filter(|&b| est.bins[b] % 2 == 0 && power[b] >= 0.1 * max)
+                        .collect();
+                    if let (Some(&lo), Some(&hi)) = (even.first(), even.last()) {
+                        return Ok(((est.freq_hz[lo], est.freq_hz[hi]), Some(nseg)));
+                    }
+                }
+                nseg *= 2;
+            }
+            bail!(
+                "no segment length puts the inputs' lines on the even bins (an excitation of marths identify excite has them there): give --band, or --lines all for a broadband excitation"
+            )
+        }
+        Lines::All => {
+            let nseg = (len / 8).next_power_of_two().min(1 << 16) / 2;
+            if nseg < 16 {
+                bail!("{len} samples: too short to find the excited band (give --band)");
+            }
+            let est = estimate(u, u, dt, nseg, 0.0, nyquist)?;
+            let power = trace(&est);
+            let max = power.iter().copied().fold(0.0, f64::max);
+            if max <= 0.0 {
+                bail!("the inputs carry no power at any frequency: no excitation");
+            }
+            let first = power.iter().position(|&p| p >= 1e-3 * max).unwrap_or(0);
+            let last = power.iter().rposition(|&p| p >= 1e-3 * max).unwrap_or(0);
+            Ok(((est.freq_hz[first], est.freq_hz[last]), None))
+        }
     }
-    let est = estimate(u, u, dt, nseg, 0.0, 0.5 / dt)?;
-    let power: Vec<f64> = est
-        .suu
-        .iter()
-        .map(|s| (0..s.nrows()).map(|j| s[(j, j)].re).sum())
-        .collect();
-    let max = power.iter().copied().fold(0.0, f64::max);
-    if max <= 0.0 {
-        bail!("the inputs carry no power at any frequency: no excitation");
-    }
-    let first = power.iter().position(|&p| p >= 1e-3 * max).unwrap_or(0);
-    let last = power.iter().rposition(|&p| p >= 1e-3 * max).unwrap_or(0);
-    Ok((est.freq_hz[first], est.freq_hz[last]))
 }
 
 /// Runs the identification; `Err` names the file, column, row or option at fault.
@@ -243,9 +309,10 @@ pub fn fit(options: FitOptions) -> Result<Identification> {
             );
         }
     }
-    let band = match options.band {
-        Some(b) => b,
-        None => detect_band(&u, dt)?,
+    let (band, detected_segment) = match options.band {
+        Some(b) => (b, None),
+        None => detect_band(&u, dt, options.lines)
+            .map_err(|e| anyhow::anyhow!("{file}: finding the excited band: {e}"))?,
     };
     let (f_low, f_high) = band;
     if !(f_low > 0.0 && f_low < f_high && f_high < 0.5 / dt) {
@@ -254,7 +321,10 @@ pub fn fit(options: FitOptions) -> Result<Identification> {
             0.5 / dt
         );
     }
-    let nperseg = options.segment.unwrap_or_else(|| segment_length(f_low, dt));
+    let nperseg = options
+        .segment
+        .or(detected_segment)
+        .unwrap_or_else(|| segment_length(f_low, dt));
     let seg_s = nperseg as f64 * dt;
     if seg_s * f_low < 2.0 - 1e-9 {
         bail!(
@@ -296,6 +366,15 @@ pub fn fit(options: FitOptions) -> Result<Identification> {
                 "{file}: column {:?} has no excitation in the band {f_low}..{f_high} Hz ({:.2e} of its power lies there)",
                 options.inputs[j],
                 in_band / var
+            );
+        }
+    }
+    // With --lines even the excitation's lines must be the even bins ([`odd_even_ratio`]).
+    if options.lines == Lines::Even {
+        let ratio = odd_even_ratio(&est);
+        if ratio.is_finite() && ratio > MAX_ODD_EVEN_RATIO {
+            bail!(
+                "{file}: the inputs' lines are not on the even bins of {nperseg}-sample segments (the odd bins carry {ratio:.2} of the even bins' power): give --band with the lower edge the excitation was designed for, --segment with its period (printed by marths identify excite), or --lines all for a broadband excitation"
             );
         }
     }
@@ -440,9 +519,14 @@ pub fn fit(options: FitOptions) -> Result<Identification> {
     for (e, f) in fits.into_iter().enumerate() {
         let f = f.expect("every entry fitted");
         let (i, j) = (e / n, e % n);
-        let (h, _) = data(i, j);
+        let (h, weight) = data(i, j);
         let (mut max_db, mut max_deg) = (0.0_f64, 0.0_f64);
-        for (wk, hk) in w.iter().zip(&h) {
+        let nd = (est.segments as f64).sqrt();
+        for ((wk, hk), wt) in w.iter().zip(&h).zip(&weight) {
+            // The estimate's relative standard deviation: 1 / (weight |H| sqrt(segments)).
+            if *wt * hk.norm() * nd * WELL_ESTIMATED < 1.0 {
+                continue;
+            }
             let r = f.model.eval(C64::new(0.0, *wk)) / hk;
             max_db = max_db.max((20.0 * r.norm().log10()).abs());
             max_deg = max_deg.max(r.arg().to_degrees().abs());
@@ -484,7 +568,7 @@ pub fn fit(options: FitOptions) -> Result<Identification> {
             .zip(&used)
             .filter(|(_, u)| **u)
             .fold((0, 0), |(l, t), (c, _)| {
-                (l + usize::from(c[i] < 0.9), t + 1)
+                (l + usize::from(c[i] < COHERENT), t + 1)
             });
         if low * 10 > total {
             warnings.push(format!(

@@ -226,6 +226,15 @@ def test_nominal_plant_entries_within_1db_5deg_and_dc_2pct(nominal, repo_root):
         assert (nominal["report"] / name).stat().st_size > 1000, name
 
 
+def test_band_and_segment_found_from_the_excitation(nominal, marths_bin, repo_root, tmp_path):
+    """Without --band, the fit finds the excitation's grid (4096-sample segments) and band (0.5-200 Hz)."""
+    cmd = fit_cmd(marths_bin, nominal["dir"] / "test.csv", 2, tmp_path / "rig.toml", tmp_path / "report",
+                  ORDERS_MARTHS, ["--design-from", repo_root / "data/rigs/marths.toml"])
+    i = cmd.index("--band")
+    ok(cmd[:i] + cmd[i + 2:])
+    assert (tmp_path / "rig.toml").read_text() == nominal["rig"].read_text()
+
+
 def test_designs_from_identified_and_nominal_rig_agree(nominal, marths_bin, repo_root, tmp_path):
     ok([marths_bin, "design", "--plant", nominal["rig"], "--json", tmp_path / "id.json"])
     ok([marths_bin, "design", "--plant", repo_root / "data/rigs/marths.toml", "--json", tmp_path / "nom.json"])
@@ -359,6 +368,11 @@ def test_bad_too_short(good_recording, marths_bin, tmp_path):
 
 def test_bad_no_excitation_in_band(good_recording, marths_bin, tmp_path):
     _bad(marths_bin, tmp_path, good_recording, ["no excitation in the band", "u_1"], ["--band", "300:400"])
+
+
+def test_bad_band_not_the_excitation_grid(good_recording, marths_bin, tmp_path):
+    # F1 = 1 Hz picks 2 s segments, on which the 0.5 Hz excitation has a line at every bin.
+    _bad(marths_bin, tmp_path, good_recording, ["bad.csv", "not on the even bins", "--lines all"], ["--band", "1:200"])
 
 
 def test_bad_nan_sample(good_recording, marths_bin, tmp_path):
