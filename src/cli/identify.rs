@@ -66,7 +66,8 @@ struct FitArgs {
     /// row-major order (H11,H12,...), comma-separated.
     #[arg(long, default_value = "4")]
     order: String,
-    /// Band F1:F2 in Hz to estimate and fit (default: where the inputs carry power).
+    /// Band F1:F2 in Hz to estimate and fit (default: found from the recording: with --lines even
+    /// the excitation's grid and band, with --lines all where the inputs carry power).
     #[arg(long, value_name = "F1:F2", value_parser = parse_band)]
     band: Option<(f64, f64)>,
     /// The sample time in s the recording must have.

@@ -275,6 +275,15 @@ pub fn fit(options: FitOptions) -> Result<Identification> {
         Some(p) => Some(Rig::from_file(p)?),
         None => None,
     };
+    if let Some(rig) = &template
+        && rig.actuators != n
+    {
+        bail!(
+            "--design-from {}: a rig of {} actuators, the recording gives {n} inputs",
+            rig.file.display(),
+            rig.actuators
+        );
+    }
     let recorded_dt = rec.sample_time()?;
     let dt = match (recorded_dt, options.sample_time) {
         (Some(r), Some(g)) if (r - g).abs() > 1e-6 * g => {
