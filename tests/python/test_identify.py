@@ -12,7 +12,8 @@ rig file.
 * The estimate (S_uu, S_yu, H1, coherence, multiple coherence; `frf.json`) against scipy.signal `csd` and
   `coherence` on the same recording, to 1e-9 relative.
 * Generality: the `single` and `three` example rigs, simulated here with scipy (ZOH discretisation of each
-  entry, `dlsim`, white measurement noise), identified and compared with the rig's own model.
+  entry, `dlsim`, white measurement noise), identified and compared with the rig's own model (the same 1 dB /
+  5 degree / 2 % criteria), and their RCHP designs (the default weighting rule) compared as above.
 * Bad input: each case exits non-zero, names the problem, and writes neither the rig file nor the report.
 
 Tolerances: the 1 dB / 5 degree / 2 % / 0.1 ms numbers are the acceptance criteria of the identification (what
@@ -336,6 +337,15 @@ def test_other_rigs_identified_from_scipy_simulations(name, orders, marths_bin, 
     for key, (db, deg, dc) in errs.items():
         assert db <= TOL_DB and deg <= TOL_DEG and dc <= TOL_DC, (name, key, db, deg, dc)
     ok([marths_bin, "design", "--plant", tmp_path / "rig.toml", "--json", tmp_path / "d.json"])
+    ok([marths_bin, "design", "--plant", rig_file, "--json", tmp_path / "d0.json"])
+    d_id = json.loads((tmp_path / "d.json").read_text())
+    d_rig = json.loads((tmp_path / "d0.json").read_text())
+    print(f"{name}: gamma_min identified {d_id['gamma_min']:.5f}, rig {d_rig['gamma_min']:.5f}; delays (ms) "
+          f"identified {np.array(d_id['delay_s']) * 1e3}, rig {np.array(d_rig['delay_s']) * 1e3}; default-rule "
+          f"crossover multiple {d_id['weights']['crossover_multiple']} / {d_rig['weights']['crossover_multiple']}")
+    assert d_id["weights"]["crossover_multiple"] == d_rig["weights"]["crossover_multiple"]
+    assert abs(d_id["gamma_min"] - d_rig["gamma_min"]) <= 0.02 * d_rig["gamma_min"]
+    assert np.max(np.abs(np.array(d_id["delay_s"]) - np.array(d_rig["delay_s"]))) <= 0.1e-3
 
 
 # --------------------------------------------------------------------------- bad input
