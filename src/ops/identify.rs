@@ -60,7 +60,7 @@ pub enum PoleSharing {
     Entry,
 }
 
-/// What `marths identify fit` was asked.
+/// The options of `marths identify fit`.
 #[derive(Debug, Clone)]
 pub struct FitOptions {
     /// The recording (CSV).
