@@ -22,7 +22,7 @@ enum IdentifyCommand {
     /// Identify the plant from a recording: the H1 frequency-response matrix with coherence, a
     /// transfer function per entry, written as a rig file (for `marths design --plant`) with a
     /// report.
-    Fit(FitArgs),
+    Fit(Box<FitArgs>),
 }
 
 /// `marths identify excite`.
@@ -92,6 +92,10 @@ struct FitArgs {
     /// rig takes (its sample time must be the recording's).
     #[arg(long, value_name = "RIG.toml")]
     design_from: Option<PathBuf>,
+    /// Units of the commands and the displacements, COMMAND,DISPLACEMENT (without --design-from;
+    /// default mm,mm).
+    #[arg(long, value_name = "COMMAND,DISPLACEMENT", conflicts_with = "design_from", value_parser = parse_units)]
+    units: Option<(String, String)>,
     /// The identified rig's name.
     #[arg(long, default_value = "identified")]
     name: String,
@@ -124,6 +128,17 @@ enum LinesArg {
     All,
 }
 
+fn parse_units(text: &str) -> std::result::Result<(String, String), String> {
+    match text.split_once(',') {
+        Some((c, d)) if !c.trim().is_empty() && !d.trim().is_empty() => {
+            Ok((c.trim().to_string(), d.trim().to_string()))
+        }
+        _ => Err(format!(
+            "{text:?}: expected COMMAND,DISPLACEMENT (e.g. V,mm)"
+        )),
+    }
+}
+
 fn parse_band(text: &str) -> std::result::Result<(f64, f64), String> {
     let (a, b) = text
         .split_once(':')
@@ -144,7 +159,7 @@ fn parse_band(text: &str) -> std::result::Result<(f64, f64), String> {
 pub fn main(args: IdentifyArgs) -> Result<()> {
     match args.command {
         IdentifyCommand::Excite(a) => excite(a),
-        IdentifyCommand::Fit(a) => fit(a),
+        IdentifyCommand::Fit(a) => fit(*a),
     }
 }
 
@@ -173,7 +188,7 @@ fn excite(a: ExciteArgs) -> Result<()> {
         ex.line_frequencies().last().copied().unwrap_or(0.0),
     );
     for (i, c) in ex.crest.iter().enumerate() {
-        println!("u_{}: peak {} , crest factor {c:.3}", i + 1, a.amplitude);
+        println!("u_{}: peak {}, crest factor {c:.3}", i + 1, a.amplitude);
     }
     println!("excitation written to {}", a.out.display());
     Ok(())
@@ -210,6 +225,7 @@ fn fit(a: FitArgs) -> Result<()> {
         },
         template: a.design_from,
         name: a.name,
+        units: a.units,
         max_condition: a.max_condition,
     };
     let start = std::time::Instant::now();

@@ -87,6 +87,8 @@ pub struct FitOptions {
     pub template: Option<PathBuf>,
     /// The identified rig's name.
     pub name: String,
+    /// Units (command, displacement) when there is no template (default mm, mm).
+    pub units: Option<(String, String)>,
     /// Largest median condition number of S_uu over the band.
     pub max_condition: f64,
 }
@@ -664,9 +666,13 @@ fn rig_toml(
     )?;
     writeln!(t, "actuators = {n}")?;
     writeln!(t, "sample_time = {dt:?}")?;
-    let (command, displacement) = template.map_or(("mm".to_string(), "mm".to_string()), |r| {
-        (r.units.command.clone(), r.units.displacement.clone())
-    });
+    let (command, displacement) = match template {
+        Some(r) => (r.units.command.clone(), r.units.displacement.clone()),
+        None => o
+            .units
+            .clone()
+            .unwrap_or_else(|| ("mm".to_string(), "mm".to_string())),
+    };
     if let Some(r) = template {
         if (r.target_sample_time - r.sample_time).abs() > 0.0 {
             writeln!(t, "target_sample_time = {:?}", r.target_sample_time)?;
