@@ -236,6 +236,21 @@ def test_band_and_segment_found_from_the_excitation(nominal, marths_bin, repo_ro
     assert (tmp_path / "rig.toml").read_text() == nominal["rig"].read_text()
 
 
+def test_recording_with_a_pretrigger(nominal, marths_bin, repo_root, tmp_path):
+    """A lab's recording starts before the excitation: 1000 samples of rest (not a multiple of the segment's
+    half) shift the Welch segments off the design's stretches; the entries stay within the criteria."""
+    rec = read_csv(nominal["dir"] / "test.csv")
+    k = 1000
+    cols = {c: np.concatenate([np.zeros(k), v]) for c, v in rec.items() if c != "time"}
+    write_csv(tmp_path / "late.csv", {"time": np.arange(rec["time"].size + k) * DT} | cols)
+    cmd = fit_cmd(marths_bin, tmp_path / "late.csv", 2, tmp_path / "rig.toml", tmp_path / "report", ORDERS_MARTHS)
+    i = cmd.index("--band")
+    ok(cmd[:i] + cmd[i + 2:])
+    errs = entry_errors(rig_zpk(tmp_path / "rig.toml"), rig_zpk(repo_root / "data/rigs/marths.toml"))
+    for key, (db, deg, dc) in errs.items():
+        assert db <= TOL_DB and deg <= TOL_DEG and dc <= TOL_DC, (key, db, deg, dc)
+
+
 def test_designs_from_identified_and_nominal_rig_agree(nominal, marths_bin, repo_root, tmp_path):
     ok([marths_bin, "design", "--plant", nominal["rig"], "--json", tmp_path / "id.json"])
     ok([marths_bin, "design", "--plant", repo_root / "data/rigs/marths.toml", "--json", tmp_path / "nom.json"])
