@@ -12,7 +12,6 @@ mod file;
 use std::path::{Path, PathBuf};
 
 use marths_control::analysis::linear_grid;
-use marths_control::discretize::Method;
 use marths_control::loopshaping::LoopShapingDesign;
 use marths_control::rchp::{RchpDesign, RchpSpec, Weights, diagonal_settling_times};
 use marths_control::{C64, Mat, StateSpace, Zpk};

@@ -349,10 +349,7 @@ pub fn tracking_criteria(rec: &Recording) -> Option<Vec<(String, f64)>> {
         out.push((format!("J2_{}", i + 1), stats::normalised_rms_error(m, t)));
     }
     for (i, (t, m)) in pairs.iter().enumerate() {
-        out.push((
-            format!("J3_{}", i + 1),
-            stats::normalised_peak_error(m, t),
-        ));
+        out.push((format!("J3_{}", i + 1), stats::normalised_peak_error(m, t)));
     }
     Some(out)
 }
