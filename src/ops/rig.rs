@@ -26,7 +26,8 @@ pub const DEFAULT_SIGNAL: &str = "kobe";
 pub struct RigDesigned {
     /// The rig.
     pub rig: Rig,
-    /// The rig file's text as given (shipped in the FMUs' resources).
+    /// The rig file's text as shipped in the FMUs' resources: as given, with the weights the
+    /// default rule chose written out ([`Rig::resolved_text`]).
     pub text: String,
     /// Its RCHP design.
     pub design: RigDesign,
@@ -38,6 +39,15 @@ pub fn design(path: &Path) -> Result<RigDesigned> {
         .with_context(|| format!("{}: cannot read the rig file", path.display()))?;
     let rig = Rig::from_str(&text, path)?;
     let design = rig.design()?;
+    // The FMUs ship the file with the default rule's weights written out, which must read back
+    // as the very weights designed with.
+    let text = rig.resolved_text(&text);
+    let again = Rig::from_str(&text, path)?;
+    anyhow::ensure!(
+        again.spec == rig.spec,
+        "{}: the design choices written out do not read back as designed",
+        path.display()
+    );
     Ok(RigDesigned { rig, text, design })
 }
 

@@ -99,8 +99,15 @@ def test_generated_fmus_are_valid_name_their_rig_and_report_the_design(rig_dirs,
             assert {f"{prefix}{i}" for i in range(1, n + 1)} <= names, (kind, prefix)
             assert f"{prefix}{n + 1}" not in names
         with zipfile.ZipFile(fmu) as z:
-            assert z.read("resources/rig.toml") == (REPO / "data" / "rigs" / f"{rig}.toml").read_bytes()
+            shipped = tomllib.loads(z.read("resources/rig.toml").decode())
             doc = z.read("documentation/index.html").decode()
+        # The rig file as given, with the weights the default rule chose written out (the same on every
+        # platform): those of design.json, to the bit.
+        given = _rig(rig)
+        chosen = shipped.pop("design")
+        assert chosen.pop("w1") == design["weights"]["w1"] and chosen.pop("w2") == design["weights"]["w2"]
+        assert chosen == {k: v for k, v in given.get("design", {}).items() if k not in ("w1", "w2")}
+        assert shipped == {k: v for k, v in given.items() if k != "design"}
         assert f"<b>{_rig(rig)['name']}</b>" in doc
     # The controller's calculated parameters, read through fmpy, are design.json's.
     fmu = d / f"{rig}_controller.fmu"

@@ -177,6 +177,50 @@ impl Rig {
         file::parse(text, path)
     }
 
+    /// The rig file's `text` with the weights the default rule chose written out under
+    /// `[design]` (unchanged when the file gives its weights), so that whoever reads the result
+    /// gets these weights to the bit: the rule's computation goes through the platform's libm,
+    /// whose last digits differ between systems, while a decimal that Rust prints is parsed back
+    /// to the same number everywhere. The generated FMUs ship this text.
+    pub fn resolved_text(&self, text: &str) -> String {
+        if self.weights_given {
+            return text.to_owned();
+        }
+        let row = |v: &[f64]| {
+            let items: Vec<String> = v.iter().map(|x| format!("{x:?}")).collect();
+            format!("[{}]", items.join(", "))
+        };
+        let list = |rows: Vec<String>| format!("[{}]", rows.join(", "));
+        let w = &self.spec.weights;
+        let lines = format!(
+            "# The default rule's weights (docs/rig-file.md), written out by marths design:\n\
+             w1 = {}\nw2 = {}\n",
+            list(w.w1.iter().map(|r| row(r)).collect()),
+            list(w.w2.iter().map(|r| row(r)).collect()),
+        );
+        // Keys of [design] go right after its header (or in a new [design] at the end).
+        let mut out = String::with_capacity(text.len() + lines.len() + 16);
+        let mut placed = false;
+        for line in text.split_inclusive('\n') {
+            out.push_str(line);
+            if !placed && line.trim() == "[design]" {
+                if !line.ends_with('\n') {
+                    out.push('\n');
+                }
+                out.push_str(&lines);
+                placed = true;
+            }
+        }
+        if !placed {
+            if !out.ends_with('\n') {
+                out.push('\n');
+            }
+            out.push_str("\n[design]\n");
+            out.push_str(&lines);
+        }
+        out
+    }
+
     /// Designs RCHP for the rig's nominal plant with its design choices.
     pub fn design(&self) -> Result<RigDesign, RigError> {
         let err = |key: &str, reason: String| RigError {
