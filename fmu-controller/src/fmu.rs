@@ -13,8 +13,8 @@
 
 use crate::controller::{
     Controller, ControllerInputs, ControllerOutputs, ControllerParams, DesignPlant, MAX_ACTUATORS,
-    Mode,
 };
+use crate::parameters::{self, Parameters};
 use marths_benchmark::plant_parameters::{PLANT_PARAMETER_NAMES, PlantParameters};
 use marths_benchmark::{DEFAULT_STOP_TIME_S, DT_S};
 use marths_fmi2::{
@@ -51,149 +51,27 @@ static TABLE: LazyLock<Table<ControllerFmu, ControllerOutputs>> = LazyLock::new(
     let info = model_info!("marths_controller", StepSizes::Samples, ABOUT);
     let mut t = Table::<ControllerFmu, ControllerOutputs>::new(info.with_default_experiment(run));
     let d = ControllerParams::default();
-    t.integer(
-        Variable::parameter("mode", Type::integer_in(d.mode as i32, 0, 3)).description(
-            "control law: 0 open loop (u = x_target), 1 H-infinity loop shaping alone, \
-             2 RCHP (loop shaping + polynomial extrapolation), 3 LQG (reconstruction of the benchmark's baseline)",
-        ),
-        |m| m.params.mode as i32,
-        |m, v| {
-            m.params.mode = Mode::from_i32(v).ok_or_else(|| format!("mode = {v}: must be 0..3"))?;
-            Ok(())
-        },
-    );
-    for (i, (name, desc)) in W1_NAMES.into_iter().enumerate() {
-        t.real(
-            Variable::parameter(name, Type::real(d.weights.w1[i / 3][i % 3])).description(desc),
-            move |m| m.params.weights.w1[i / 3][i % 3],
-            move |m, v| store(&mut m.params.weights.w1[i / 3][i % 3], v),
-        );
-    }
-    for (i, (name, desc)) in W2_NAMES.into_iter().enumerate() {
-        t.real(
-            Variable::parameter(
-                name,
-                Type::real(d.weights.w2[i / 2][i % 2]).unit("s").min(0.0),
-            )
-            .description(desc),
-            move |m| m.params.weights.w2[i / 2][i % 2],
-            move |m, v| store(&mut m.params.weights.w2[i / 2][i % 2], v),
-        );
-    }
-    t.real(
-        Variable::parameter("gamma_factor", Type::real(d.gamma_factor))
-            .description("gamma = gamma_factor * gamma_min (> 1)"),
-        |m| m.params.gamma_factor,
-        |m, v| {
-            if v <= 1.0 {
-                let v = marths_fmi2::readable(v);
-                return Err(format!(
-                    "gamma_factor = {v}: must be > 1 (at gamma = gamma_min the central controller does not exist)"
-                ));
-            }
-            store(&mut m.params.gamma_factor, v)
-        },
-    )
-    .integer(
-        Variable::parameter("pe_order", Type::integer_in(d.pe_order as i32, 0, 8))
-            .description("order of the polynomial extrapolation (0: off; up to 8, higher orders amplify noise)"),
-        |m| m.params.pe_order as i32,
-        |m, v| store(&mut m.params.pe_order, v as usize),
-    );
+    parameters::mode(&mut t, &d);
     for i in 0..2 {
-        t.real(
-            Variable::parameter(
-                ["pe_delay_1", "pe_delay_2"][i],
-                Type::real(d.pe_delay_s[i]).unit("s").min(0.0),
-            )
-            .description(
-                [
-                    "extrapolation horizon of actuator 1 (0: the designed loop's delay tau_1)",
-                    "extrapolation horizon of actuator 2 (0: tau_2)",
-                ][i],
-            ),
-            move |m| m.params.pe_delay_s[i],
-            move |m, v| store(&mut m.params.pe_delay_s[i], v),
+        let name = |k: usize| W1_NAMES[3 * i + k].0;
+        let desc = |k: usize| W1_NAMES[3 * i + k].1;
+        parameters::w1(
+            &mut t,
+            &d,
+            i,
+            [name(0), name(1), name(2)],
+            [desc(0), desc(1), desc(2)],
         );
     }
-    t.real(
-        Variable::parameter(
-            "delay_band",
-            Type::real(d.delay_band_rad_s).unit("rad/s").min(0.0),
-        )
-        .description("band over which tau_i = mean of -phase(T_ii)/w is taken"),
-        |m| m.params.delay_band_rad_s,
-        |m, v| store(&mut m.params.delay_band_rad_s, v),
-    )
-    .real(
-        Variable::parameter(
-            "sample_time",
-            Type::real(d.sample_time_s).unit("s").min(0.0),
-        )
-        .description("the controller's sample time: every doStep is a whole number of samples"),
-        |m| m.params.sample_time_s,
-        |m, v| {
-            if v <= 0.0 {
-                let v = marths_fmi2::readable(v);
-                return Err(format!("sample_time = {v} s must be > 0"));
-            }
-            store(&mut m.params.sample_time_s, v)
-        },
-    )
-    .real(
-        Variable::parameter(
-            "target_sample_time",
-            Type::real(d.target_sample_time_s).unit("s").min(0.0),
-        )
-        .description("period of the target samples the extrapolation works on (0: sample_time)"),
-        |m| m.params.target_sample_time_s,
-        |m, v| store(&mut m.params.target_sample_time_s, v),
-    );
-    t.real(
-        Variable::parameter("lqg_q_integral", Type::real(d.lqg.q_integral).min(0.0))
-            .description("LQG weight on the integrated tracking error (per mm2 s2)"),
-        |m| m.params.lqg.q_integral,
-        |m, v| store(&mut m.params.lqg.q_integral, v),
-    )
-    .real(
-        Variable::parameter("lqg_q_output", Type::real(d.lqg.q_output).min(0.0))
-            .description("LQG weight on the measured displacement (per mm2)"),
-        |m| m.params.lqg.q_output,
-        |m, v| store(&mut m.params.lqg.q_output, v),
-    )
-    .real(
-        Variable::parameter("lqg_r_input", Type::real(d.lqg.r_input).min(0.0))
-            .description("LQG weight on the command (per mm2)"),
-        |m| m.params.lqg.r_input,
-        |m, v| store(&mut m.params.lqg.r_input, v),
-    )
-    .real(
-        Variable::parameter(
-            "lqg_w_process",
-            Type::real(d.lqg.w_process).min(0.0).unit("mm2"),
-        )
-        .description("LQG Kalman filter: process-noise variance on the command per sample"),
-        |m| m.params.lqg.w_process,
-        |m, v| store(&mut m.params.lqg.w_process, v),
-    )
-    .real(
-        Variable::parameter(
-            "lqg_v_measurement",
-            Type::real(d.lqg.v_measurement).min(0.0).unit("mm2"),
-        )
-        .description("LQG Kalman filter: measurement-noise variance"),
-        |m| m.params.lqg.v_measurement,
-        |m, v| store(&mut m.params.lqg.v_measurement, v),
-    )
-    .real(
-        Variable::parameter(
-            "lqg_feedforward",
-            Type::real(d.lqg.feedforward).min(0.0).max(1.0),
-        )
-        .description("LQG: fraction (0..1) of the static reference feedforward"),
-        |m| m.params.lqg.feedforward,
-        |m, v| store(&mut m.params.lqg.feedforward, v),
-    );
+    for i in 0..2 {
+        let name = |k: usize| W2_NAMES[2 * i + k].0;
+        let desc = |k: usize| W2_NAMES[2 * i + k].1;
+        parameters::w2(&mut t, &d, i, [name(0), name(1)], [desc(0), desc(1)]);
+    }
+    parameters::gamma_and_order(&mut t, &d);
+    parameters::pe_delays(&mut t, &d);
+    parameters::timing(&mut t, &d);
+    parameters::lqg(&mut t, &d);
     let nominal = PlantParameters::benchmark();
     for (i, (name, desc)) in PLANT_PARAMETER_NAMES.into_iter().enumerate() {
         let ty = Type::real(nominal.get(i).expect("index"));
@@ -268,55 +146,36 @@ static TABLE: LazyLock<Table<ControllerFmu, ControllerOutputs>> = LazyLock::new(
         );
     }
     t.real_computed(
-        Variable::calculated_parameter("gamma_min", Type::REAL).description("sqrt(1 + rho(XZ)) of the shaped plant (0 for modes 0 and 3)"),
+        Variable::calculated_parameter("gamma_min", Type::REAL)
+            .description("sqrt(1 + rho(XZ)) of the shaped plant (0 for modes 0 and 3)"),
         |m| Ok(m.designed()?.summary().gamma_min),
     )
     .real_computed(
-        Variable::calculated_parameter("gamma", Type::REAL).description("gamma of the central controller"),
+        Variable::calculated_parameter("gamma", Type::REAL)
+            .description("gamma of the central controller"),
         |m| Ok(m.designed()?.summary().gamma),
     )
     .real_computed(
-        Variable::calculated_parameter("tau_1", Type::REAL.unit("s")).description("extrapolation horizon of actuator 1"),
+        Variable::calculated_parameter("tau_1", Type::REAL.unit("s"))
+            .description("extrapolation horizon of actuator 1"),
         |m| Ok(m.designed()?.summary().tau_s[0]),
     )
     .real_computed(
-        Variable::calculated_parameter("tau_2", Type::REAL.unit("s")).description("extrapolation horizon of actuator 2"),
+        Variable::calculated_parameter("tau_2", Type::REAL.unit("s"))
+            .description("extrapolation horizon of actuator 2"),
         |m| Ok(m.designed()?.summary().tau_s[1]),
     )
     .real_computed(
-        Variable::calculated_parameter("eta_1", Type::REAL).description("tau_1 / target_sample_time"),
+        Variable::calculated_parameter("eta_1", Type::REAL)
+            .description("tau_1 / target_sample_time"),
         |m| Ok(m.designed()?.summary().eta[0]),
     )
     .real_computed(
-        Variable::calculated_parameter("eta_2", Type::REAL).description("tau_2 / target_sample_time"),
+        Variable::calculated_parameter("eta_2", Type::REAL)
+            .description("tau_2 / target_sample_time"),
         |m| Ok(m.designed()?.summary().eta[1]),
-    )
-    .integer(
-        Variable::parameter(
-            "pe_window",
-            Type::integer_in(
-                d.pe_window as i32,
-                0,
-                marths_control::rchp::MAX_PE_WINDOW as i32,
-            ),
-        )
-        .description(
-            "target samples the extrapolating polynomial is least-squares fitted to (0 up to pe_order + 1: the Lagrange polynomial through pe_order + 1 samples, the paper's eq. 17)",
-        ),
-        |m| m.params.pe_window as i32,
-        |m, v| store(&mut m.params.pe_window, v as usize),
     );
-    t.real(
-        Variable::parameter(
-            "startup_time",
-            Type::real(d.startup_s).unit("s").min(0.0).max(60.0),
-        )
-        .description(
-            "the feedback laws' reference fades in from zero over this time at the start (raised cosine), so a target that does not start at rest is not met with a kick (0: no fade-in)",
-        ),
-        |m| m.params.startup_s,
-        |m, v| store(&mut m.params.startup_s, v),
-    );
+    parameters::window_and_startup(&mut t, &d);
     t
 });
 
@@ -359,6 +218,16 @@ impl ControllerFmu {
             self.controller = Some(Controller::design(&self.params)?);
         }
         Ok(self.controller.as_mut().expect("just designed"))
+    }
+}
+
+impl Parameters for ControllerFmu {
+    fn params(&self) -> &ControllerParams {
+        &self.params
+    }
+
+    fn params_mut(&mut self) -> &mut ControllerParams {
+        &mut self.params
     }
 }
 

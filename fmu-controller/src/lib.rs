@@ -5,4 +5,5 @@
 pub mod controller;
 pub mod design;
 pub mod fmu;
+mod parameters;
 pub mod rig_fmu;

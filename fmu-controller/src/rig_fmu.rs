@@ -12,23 +12,23 @@
 //! in marths_controller (`fmu.rs`).
 
 use crate::controller::{
-    Controller, ControllerInputs, ControllerOutputs, ControllerParams, MAX_ACTUATORS, Mode,
+    Controller, ControllerInputs, ControllerOutputs, ControllerParams, MAX_ACTUATORS,
 };
+use crate::parameters::{self, Parameters};
 use marths_benchmark::DEFAULT_STOP_TIME_S;
-use marths_control::lqg::LqgWeights;
 use marths_fmi2::{
     Context, DefaultExperiment, Model, SampleTime, StateReader, StateWriter, StepError, StepSizes,
-    Table, Type, Variable, model_info, store,
+    Table, TableCache, Type, Variable, model_info, static_str, store, units,
 };
 use marths_rig::Rig;
 use std::path::Path;
-use std::sync::{Arc, LazyLock, Mutex};
+use std::sync::{Arc, LazyLock};
 
 /// The model identifier (and the name of the binary) of every rig's controller FMU.
 pub const IDENTIFIER: &str = "marths_rig_controller";
 
 /// The rig file's name in the FMU's resources.
-pub const RIG_FILE: &str = "rig.toml";
+pub const RIG_FILE: &str = marths_rig::RESOURCE_FILE;
 
 /// The rig that [`Model::table`] describes (the type-level table, for tools that ask without
 /// resources): the benchmark's, `data/rigs/marths.toml`. An instance always takes the rig in its
@@ -38,8 +38,8 @@ const EMBEDDED_RIG: &str = include_str!("../../data/rigs/marths.toml");
 /// The table of a rig controller.
 pub type RigTable = Table<RigControllerFmu, ControllerOutputs>;
 
-/// The tables built so far in this process, by rig-file text: built once, never changed.
-static TABLES: Mutex<Vec<(String, &'static RigTable)>> = Mutex::new(Vec::new());
+/// The tables built so far in this process, by rig-file text.
+static TABLES: TableCache<RigControllerFmu, ControllerOutputs> = TableCache::new();
 
 static EMBEDDED: LazyLock<&'static RigTable> = LazyLock::new(|| {
     let rig = Rig::from_str(EMBEDDED_RIG, Path::new("data/rigs/marths.toml"))
@@ -50,37 +50,17 @@ static EMBEDDED: LazyLock<&'static RigTable> = LazyLock::new(|| {
 /// The controller table for `text`, the contents of a rig file (`path` names it in errors): read
 /// and validated, then built once per distinct text in this process.
 pub fn table_of_rig_text(text: &str, path: &Path) -> Result<&'static RigTable, String> {
-    let mut tables = TABLES
-        .lock()
-        .unwrap_or_else(|poisoned| poisoned.into_inner());
-    if let Some((_, t)) = tables.iter().find(|(known, _)| known == text) {
-        return Ok(t);
-    }
-    let rig = Rig::from_str(text, path).map_err(|e| e.to_string())?;
-    let t: &'static RigTable = Box::leak(Box::new(table(&rig)));
-    tables.push((text.to_owned(), t));
-    Ok(t)
-}
-
-/// A string that lives as long as the process (the table's names, units and descriptions are
-/// `'static`; a table is built once per rig).
-fn leak(s: String) -> &'static str {
-    Box::leak(s.into_boxed_str())
-}
-
-/// `unit` if the FMI layer declares it (`marths_fmi2::units::UNITS`), else none (the unit is then
-/// named in the description).
-fn known_unit(unit: &str) -> Option<&'static str> {
-    marths_fmi2::units::UNITS
-        .iter()
-        .find(|u| u.name == unit)
-        .map(|u| u.name)
+    TABLES.get_or_build(text, || {
+        Ok(table(
+            &Rig::from_str(text, path).map_err(|e| e.to_string())?,
+        ))
+    })
 }
 
 /// A Real type with the rig's `unit` where the layer knows it.
 fn real_in(unit: &str, start: Option<f64>) -> Type {
     let ty = start.map_or(Type::REAL, Type::real);
-    known_unit(unit).map_or(ty, |u| ty.unit(u))
+    units::known(unit).map_or(ty, |u| ty.unit(u))
 }
 
 /// The HTML fragment of the FMU's documentation page: the rig it was designed for.
@@ -146,214 +126,43 @@ pub fn table(rig: &Rig) -> RigTable {
     let du = rig.units.displacement.as_str();
     let cu = rig.units.command.as_str();
     let run = DefaultExperiment::fixed_step(DEFAULT_STOP_TIME_S, rig.sample_time);
-    let info = model_info!(IDENTIFIER, StepSizes::Samples, leak(about(rig)))
-        .with_description(leak(format!(
+    let info = model_info!(IDENTIFIER, StepSizes::Samples, static_str(about(rig)))
+        .with_description(static_str(format!(
             "RCHP actuator controller for the rig '{}' ({n} actuators): {}",
             rig.name, rig.description
         )))
         .with_default_experiment(run);
     let mut t = RigTable::new(info);
-    t.integer(
-        Variable::parameter("mode", Type::integer_in(d.mode as i32, 0, 3)).description(
-            "control law: 0 open loop (u = x_target), 1 H-infinity loop shaping alone, \
-             2 RCHP (loop shaping + polynomial extrapolation), 3 LQG",
-        ),
-        |m| m.params.mode as i32,
-        |m, v| {
-            m.params.mode = Mode::from_i32(v).ok_or_else(|| format!("mode = {v}: must be 0..3"))?;
-            Ok(())
-        },
-    );
+    parameters::mode(&mut t, &d);
     for i in 0..n {
-        let w1 = d.weights.w1[i];
-        for (k, (what, desc)) in [
-            ("b1", "W1 = (b1 s + b0)/(s + a0): b1"),
-            ("b0", "W1: b0"),
-            ("a0", "W1: a0 (> 0: a stable near-integrator)"),
+        let a = i + 1;
+        let w1_names = ["b1", "b0", "a0"].map(|k| static_str(format!("w1_{a}_{k}")));
+        let w1_descriptions = [
+            "W1 = (b1 s + b0)/(s + a0): b1",
+            "W1: b0",
+            "W1: a0 (> 0: a stable near-integrator)",
         ]
-        .into_iter()
-        .enumerate()
-        {
-            t.real(
-                Variable::parameter(leak(format!("w1_{}_{what}", i + 1)), Type::real(w1[k]))
-                    .description(leak(format!("actuator {}: {desc}", i + 1))),
-                move |m| m.params.weights.w1[i][k],
-                move |m, v| store(&mut m.params.weights.w1[i][k], v),
-            );
-        }
-        let w2 = d.weights.w2[i];
-        for (k, (what, desc)) in [("c1", "W2 = (c1 s + 1)/(d1 s + 1): c1"), ("d1", "W2: d1")]
-            .into_iter()
-            .enumerate()
-        {
-            t.real(
-                Variable::parameter(
-                    leak(format!("w2_{}_{what}", i + 1)),
-                    Type::real(w2[k]).unit("s").min(0.0),
-                )
-                .description(leak(format!("actuator {}: {desc}", i + 1))),
-                move |m| m.params.weights.w2[i][k],
-                move |m, v| store(&mut m.params.weights.w2[i][k], v),
-            );
-        }
+        .map(|text| static_str(format!("actuator {a}: {text}")));
+        parameters::w1(&mut t, &d, i, w1_names, w1_descriptions);
+        let w2_names = ["c1", "d1"].map(|k| static_str(format!("w2_{a}_{k}")));
+        let w2_descriptions = ["W2 = (c1 s + 1)/(d1 s + 1): c1", "W2: d1"]
+            .map(|text| static_str(format!("actuator {a}: {text}")));
+        parameters::w2(&mut t, &d, i, w2_names, w2_descriptions);
     }
-    t.real(
-        Variable::parameter("gamma_factor", Type::real(d.gamma_factor))
-            .description("gamma = gamma_factor * gamma_min (> 1)"),
-        |m| m.params.gamma_factor,
-        |m, v| {
-            if v <= 1.0 {
-                let v = marths_fmi2::readable(v);
-                return Err(format!(
-                    "gamma_factor = {v}: must be > 1 (at gamma = gamma_min the central controller does not exist)"
-                ));
-            }
-            store(&mut m.params.gamma_factor, v)
-        },
-    )
-    .integer(
-        Variable::parameter("pe_order", Type::integer_in(d.pe_order as i32, 0, 8))
-            .description("order of the polynomial extrapolation (0: off; up to 8)"),
-        |m| m.params.pe_order as i32,
-        |m, v| store(&mut m.params.pe_order, v as usize),
-    )
-    .integer(
-        Variable::parameter(
-            "pe_window",
-            Type::integer_in(
-                d.pe_window as i32,
-                0,
-                marths_control::rchp::MAX_PE_WINDOW as i32,
-            ),
-        )
-        .description(
-            "target samples the extrapolating polynomial is least-squares fitted to (0 up to pe_order + 1: the Lagrange polynomial)",
-        ),
-        |m| m.params.pe_window as i32,
-        |m, v| store(&mut m.params.pe_window, v as usize),
-    );
-    for i in 0..n {
-        t.real(
-            Variable::parameter(
-                leak(format!("pe_delay_{}", i + 1)),
-                Type::real(d.pe_delay_s[i]).unit("s").min(0.0),
-            )
-            .description(leak(format!(
-                "extrapolation horizon of actuator {} (0: the designed loop's delay tau_{})",
-                i + 1,
-                i + 1
-            ))),
-            move |m| m.params.pe_delay_s[i],
-            move |m, v| store(&mut m.params.pe_delay_s[i], v),
-        );
-    }
-    t.real(
-        Variable::parameter(
-            "delay_band",
-            Type::real(d.delay_band_rad_s).unit("rad/s").min(0.0),
-        )
-        .description("band over which tau_i = mean of -phase(T_ii)/w is taken"),
-        |m| m.params.delay_band_rad_s,
-        |m, v| store(&mut m.params.delay_band_rad_s, v),
-    )
-    .real(
-        Variable::parameter(
-            "sample_time",
-            Type::real(d.sample_time_s).unit("s").min(0.0),
-        )
-        .description("the controller's sample time: every doStep is a whole number of samples"),
-        |m| m.params.sample_time_s,
-        |m, v| {
-            if v <= 0.0 {
-                let v = marths_fmi2::readable(v);
-                return Err(format!("sample_time = {v} s must be > 0"));
-            }
-            store(&mut m.params.sample_time_s, v)
-        },
-    )
-    .real(
-        Variable::parameter(
-            "target_sample_time",
-            Type::real(d.target_sample_time_s).unit("s").min(0.0),
-        )
-        .description("period of the target samples the extrapolation works on (0: sample_time)"),
-        |m| m.params.target_sample_time_s,
-        |m, v| store(&mut m.params.target_sample_time_s, v),
-    )
-    .real(
-        Variable::parameter(
-            "startup_time",
-            Type::real(d.startup_s).unit("s").min(0.0).max(60.0),
-        )
-        .description(
-            "the feedback laws' reference fades in from zero over this time at the start (raised cosine; 0: none)",
-        ),
-        |m| m.params.startup_s,
-        |m, v| store(&mut m.params.startup_s, v),
-    );
-    type Get = fn(&LqgWeights) -> f64;
-    type Field = fn(&mut LqgWeights) -> &mut f64;
-    let lqg: [(&str, &str, Get, Field); 6] = [
-        (
-            "lqg_q_integral",
-            "LQG weight on the integrated tracking error",
-            |w| w.q_integral,
-            |w| &mut w.q_integral,
-        ),
-        (
-            "lqg_q_output",
-            "LQG weight on the measured displacement",
-            |w| w.q_output,
-            |w| &mut w.q_output,
-        ),
-        (
-            "lqg_r_input",
-            "LQG weight on the command",
-            |w| w.r_input,
-            |w| &mut w.r_input,
-        ),
-        (
-            "lqg_w_process",
-            "LQG Kalman filter: process-noise variance on the command per sample",
-            |w| w.w_process,
-            |w| &mut w.w_process,
-        ),
-        (
-            "lqg_v_measurement",
-            "LQG Kalman filter: measurement-noise variance",
-            |w| w.v_measurement,
-            |w| &mut w.v_measurement,
-        ),
-        (
-            "lqg_feedforward",
-            "LQG: fraction (0..1) of the static reference feedforward",
-            |w| w.feedforward,
-            |w| &mut w.feedforward,
-        ),
-    ];
-    for (name, desc, get, field) in lqg {
-        let ty = Type::real(get(&d.lqg)).min(0.0);
-        let ty = if name == "lqg_feedforward" {
-            ty.max(1.0)
-        } else {
-            ty
-        };
-        t.real(
-            Variable::parameter(name, ty).description(desc),
-            move |m| get(&m.params.lqg),
-            move |m, v| store(field(&mut m.params.lqg), v),
-        );
-    }
+    parameters::gamma_and_order(&mut t, &d);
+    parameters::pe_delays(&mut t, &d);
+    parameters::timing(&mut t, &d);
+    parameters::lqg(&mut t, &d);
     let all: &'static [&'static str] = Box::leak(
         (1..=n)
-            .map(|i| leak(format!("x_target_{i}")))
-            .chain((1..=n).map(|i| leak(format!("x_meas_{i}"))))
+            .map(|i| static_str(format!("x_target_{i}")))
+            .chain((1..=n).map(|i| static_str(format!("x_meas_{i}"))))
             .collect::<Vec<_>>()
             .into_boxed_slice(),
     );
     let meas: &'static [&'static str] = &all[n..];
     let unit_note = |unit: &str| {
-        if known_unit(unit).is_some() {
+        if units::known(unit).is_some() {
             String::new()
         } else {
             format!(" ({unit})")
@@ -361,7 +170,7 @@ pub fn table(rig: &Rig) -> RigTable {
     };
     for (i, &name) in all[..n].iter().enumerate() {
         t.real(
-            Variable::input(name, real_in(du, Some(0.0))).description(leak(format!(
+            Variable::input(name, real_in(du, Some(0.0))).description(static_str(format!(
                 "actuator {} target displacement{}",
                 i + 1,
                 unit_note(du)
@@ -376,7 +185,7 @@ pub fn table(rig: &Rig) -> RigTable {
     }
     for (i, &name) in meas.iter().enumerate() {
         t.real(
-            Variable::input(name, real_in(du, Some(0.0))).description(leak(format!(
+            Variable::input(name, real_in(du, Some(0.0))).description(static_str(format!(
                 "actuator {} measured displacement{}",
                 i + 1,
                 unit_note(du)
@@ -387,17 +196,21 @@ pub fn table(rig: &Rig) -> RigTable {
     }
     for i in 0..n {
         t.output(
-            Variable::output(leak(format!("u_{}", i + 1)), real_in(cu, None))
+            Variable::output(static_str(format!("u_{}", i + 1)), real_in(cu, None))
                 .depends_on(all)
-                .description(leak(format!("actuator {} command{}", i + 1, unit_note(cu)))),
+                .description(static_str(format!(
+                    "actuator {} command{}",
+                    i + 1,
+                    unit_note(cu)
+                ))),
             move |o| o.u[i],
         );
     }
     for i in 0..n {
         t.output(
-            Variable::output(leak(format!("x_hat_{}", i + 1)), real_in(du, None))
+            Variable::output(static_str(format!("x_hat_{}", i + 1)), real_in(du, None))
                 .depends_on(meas)
-                .description(leak(format!(
+                .description(static_str(format!(
                     "controller's estimate of actuator {} (Kalman for LQG, the measurement otherwise)",
                     i + 1
                 ))),
@@ -406,7 +219,7 @@ pub fn table(rig: &Rig) -> RigTable {
     }
     for i in 0..n {
         t.real_computed(
-            Variable::local(leak(format!("x_ref_{}", i + 1)), real_in(du, None)).description(
+            Variable::local(static_str(format!("x_ref_{}", i + 1)), real_in(du, None)).description(
                 "the reference the feedback tracks at this sample: the extrapolated target (RCHP), else the target",
             ),
             move |m| Ok(m.evaluate()?.reference[i]),
@@ -424,18 +237,25 @@ pub fn table(rig: &Rig) -> RigTable {
     );
     for i in 0..n {
         t.real_computed(
-            Variable::calculated_parameter(leak(format!("tau_{}", i + 1)), Type::REAL.unit("s"))
-                .description(leak(format!("extrapolation horizon of actuator {}", i + 1))),
+            Variable::calculated_parameter(
+                static_str(format!("tau_{}", i + 1)),
+                Type::REAL.unit("s"),
+            )
+            .description(static_str(format!(
+                "extrapolation horizon of actuator {}",
+                i + 1
+            ))),
             move |m| Ok(m.designed()?.summary().tau_s[i]),
         );
     }
     for i in 0..n {
         t.real_computed(
-            Variable::calculated_parameter(leak(format!("eta_{}", i + 1)), Type::REAL)
-                .description(leak(format!("tau_{} / target_sample_time", i + 1))),
+            Variable::calculated_parameter(static_str(format!("eta_{}", i + 1)), Type::REAL)
+                .description(static_str(format!("tau_{} / target_sample_time", i + 1))),
             move |m| Ok(m.designed()?.summary().eta[i]),
         );
     }
+    parameters::window_and_startup(&mut t, &d);
     t
 }
 
@@ -461,6 +281,16 @@ impl RigControllerFmu {
     }
 }
 
+impl Parameters for RigControllerFmu {
+    fn params(&self) -> &ControllerParams {
+        &self.params
+    }
+
+    fn params_mut(&mut self) -> &mut ControllerParams {
+        &mut self.params
+    }
+}
+
 impl Model for RigControllerFmu {
     type Outputs = ControllerOutputs;
 
@@ -469,24 +299,12 @@ impl Model for RigControllerFmu {
     }
 
     fn table_for(resources: Option<&Path>) -> Result<&'static RigTable, String> {
-        let dir = resources.ok_or_else(|| {
-            format!(
-                "{IDENTIFIER} needs its resources folder (resources/{RIG_FILE}, the rig it controls); the host gave no local fmuResourceLocation"
-            )
-        })?;
-        let path = dir.join(RIG_FILE);
-        let text = std::fs::read_to_string(&path)
-            .map_err(|e| format!("cannot read the rig file {}: {e}", path.display()))?;
+        let (text, path) = marths_rig::read_from_resources(resources, IDENTIFIER)?;
         table_of_rig_text(&text, &path)
     }
 
     fn instantiate(ctx: &Context) -> Result<Self, String> {
-        let path = ctx
-            .resource_dir()
-            .map(|d| d.join(RIG_FILE))
-            .ok_or_else(|| format!("{IDENTIFIER} needs its resources folder"))?;
-        let text = std::fs::read_to_string(&path)
-            .map_err(|e| format!("cannot read the rig file {}: {e}", path.display()))?;
+        let (text, path) = marths_rig::read_from_resources(ctx.resource_dir(), IDENTIFIER)?;
         let rig = Rig::from_str(&text, &path).map_err(|e| e.to_string())?;
         Ok(Self {
             params: rig_params(&rig),

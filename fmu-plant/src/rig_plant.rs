@@ -21,20 +21,20 @@ use marths_control::discretize::{Method, c2d};
 use marths_control::{C64, Mat, StateSpace, Zpk};
 use marths_fmi2::{
     Context, DefaultExperiment, Model, SampleTime, StateReader, StateWriter, StepError, StepSizes,
-    Table, Type, Variable, model_info, store,
+    Table, TableCache, Type, Variable, model_info, static_str, store, units,
 };
 use marths_rig::Rig;
 use nalgebra::DVector;
 use rand_chacha::ChaCha20Rng;
 use rand_chacha::rand_core::SeedableRng;
 use std::path::Path;
-use std::sync::{Arc, LazyLock, Mutex};
+use std::sync::{Arc, LazyLock};
 
 /// The model identifier (and the name of the binary) of every rig's plant FMU.
 pub const IDENTIFIER: &str = "marths_rig_plant";
 
 /// The rig file's name in the FMU's resources.
-pub const RIG_FILE: &str = "rig.toml";
+pub const RIG_FILE: &str = marths_rig::RESOURCE_FILE;
 
 /// The default relative standard deviation of the uncertainty (5 %, the benchmark's frame pole).
 pub const DEFAULT_UNCERTAINTY: f64 = 0.05;
@@ -59,25 +59,13 @@ pub struct RigPlantOutputs {
 pub type RigPlantTable = Table<RigPlantFmu, RigPlantOutputs>;
 
 /// The tables built so far in this process, by rig-file text: built once, never changed.
-static TABLES: Mutex<Vec<(String, &'static RigPlantTable)>> = Mutex::new(Vec::new());
+static TABLES: TableCache<RigPlantFmu, RigPlantOutputs> = TableCache::new();
 
 static EMBEDDED: LazyLock<&'static RigPlantTable> = LazyLock::new(|| {
     let rig = Rig::from_str(EMBEDDED_RIG, Path::new("data/rigs/marths.toml"))
         .expect("the embedded rig file is valid");
     Box::leak(Box::new(table(&rig)))
 });
-
-fn leak(s: String) -> &'static str {
-    Box::leak(s.into_boxed_str())
-}
-
-/// The rig's unit if the FMI layer declares it, else none.
-fn known_unit(unit: &str) -> Option<&'static str> {
-    marths_fmi2::units::UNITS
-        .iter()
-        .find(|u| u.name == unit)
-        .map(|u| u.name)
-}
 
 /// The parameters of a virtual rig.
 #[derive(Debug, Clone, PartialEq)]
@@ -223,8 +211,8 @@ pub fn table(rig: &Rig) -> RigPlantTable {
     let d = RigPlantParams::default();
     let du = rig.units.displacement.as_str();
     let run = DefaultExperiment::fixed_step(DEFAULT_STOP_TIME_S, rig.sample_time);
-    let info = model_info!(IDENTIFIER, StepSizes::Samples, leak(about(rig)))
-        .with_description(leak(format!(
+    let info = model_info!(IDENTIFIER, StepSizes::Samples, static_str(about(rig)))
+        .with_description(static_str(format!(
             "virtual rig '{}' ({n} actuators): {}",
             rig.name, rig.description
         )))
@@ -232,7 +220,7 @@ pub fn table(rig: &Rig) -> RigPlantTable {
     let mut t = RigPlantTable::new(info);
     let real_in = |unit: &str, start: Option<f64>| {
         let ty = start.map_or(Type::REAL, Type::real);
-        known_unit(unit).map_or(ty, |u| ty.unit(u))
+        units::known(unit).map_or(ty, |u| ty.unit(u))
     };
     t.boolean(
         Variable::parameter("uncertain", Type::boolean(d.uncertain)).description(
@@ -280,7 +268,7 @@ pub fn table(rig: &Rig) -> RigPlantTable {
     );
     let commands: &'static [&'static str] = Box::leak(
         (1..=n)
-            .map(|i| leak(format!("u_{i}")))
+            .map(|i| static_str(format!("u_{i}")))
             .collect::<Vec<_>>()
             .into_boxed_slice(),
     );
@@ -291,16 +279,16 @@ pub fn table(rig: &Rig) -> RigPlantTable {
     for (i, &name) in commands.iter().enumerate() {
         t.real(
             Variable::input(name, real_in(cu, Some(0.0)))
-                .description(leak(format!("actuator {} command ({cu})", i + 1))),
+                .description(static_str(format!("actuator {} command ({cu})", i + 1))),
             move |m| m.u[i],
             move |m, v| store(&mut m.u[i], v),
         );
     }
     for i in 0..n {
         t.output(
-            Variable::output(leak(format!("x_meas_{}", i + 1)), real_in(du, None))
+            Variable::output(static_str(format!("x_meas_{}", i + 1)), real_in(du, None))
                 .depends_on(deps)
-                .description(leak(format!(
+                .description(static_str(format!(
                     "actuator {} measured displacement ({du}, with sensor noise)",
                     i + 1
                 ))),
@@ -311,10 +299,10 @@ pub fn table(rig: &Rig) -> RigPlantTable {
         let limit = rig.command_limit.as_ref().map_or(0.0, |l| l[i]);
         t.real_computed(
             Variable::calculated_parameter(
-                leak(format!("command_limit_{}", i + 1)),
+                static_str(format!("command_limit_{}", i + 1)),
                 real_in(cu, None),
             )
-            .description(leak(format!(
+            .description(static_str(format!(
                 "the rig file's largest |command| of actuator {} ({cu}; 0: none given), for the run's realizability report",
                 i + 1
             ))),
@@ -323,12 +311,12 @@ pub fn table(rig: &Rig) -> RigPlantTable {
     }
     for i in 0..n {
         t.real_computed(
-            Variable::local(leak(format!("x_{}", i + 1)), real_in(du, None)).description(leak(
-                format!(
+            Variable::local(static_str(format!("x_{}", i + 1)), real_in(du, None)).description(
+                static_str(format!(
                     "actuator {} displacement without sensor noise ({du})",
                     i + 1
-                ),
-            )),
+                )),
+            ),
             move |m| Ok(m.evaluate()?.x[i]),
         );
     }
@@ -411,19 +399,6 @@ impl RigPlantFmu {
     }
 }
 
-/// The rig file in the resources `dir`: its text and where it is.
-fn rig_text(dir: Option<&Path>) -> Result<(String, std::path::PathBuf), String> {
-    let dir = dir.ok_or_else(|| {
-        format!(
-            "{IDENTIFIER} needs its resources folder (resources/{RIG_FILE}, the rig it simulates); the host gave no local fmuResourceLocation"
-        )
-    })?;
-    let path = dir.join(RIG_FILE);
-    let text = std::fs::read_to_string(&path)
-        .map_err(|e| format!("cannot read the rig file {}: {e}", path.display()))?;
-    Ok((text, path))
-}
-
 impl Model for RigPlantFmu {
     type Outputs = RigPlantOutputs;
 
@@ -432,19 +407,16 @@ impl Model for RigPlantFmu {
     }
 
     fn table_for(resources: Option<&Path>) -> Result<&'static RigPlantTable, String> {
-        let (text, path) = rig_text(resources)?;
-        let mut tables = TABLES.lock().unwrap_or_else(|p| p.into_inner());
-        if let Some((_, t)) = tables.iter().find(|(known, _)| *known == text) {
-            return Ok(t);
-        }
-        let rig = Rig::from_str(&text, &path).map_err(|e| e.to_string())?;
-        let t: &'static RigPlantTable = Box::leak(Box::new(table(&rig)));
-        tables.push((text, t));
-        Ok(t)
+        let (text, path) = marths_rig::read_from_resources(resources, IDENTIFIER)?;
+        TABLES.get_or_build(&text, || {
+            Ok(table(
+                &Rig::from_str(&text, &path).map_err(|e| e.to_string())?,
+            ))
+        })
     }
 
     fn instantiate(ctx: &Context) -> Result<Self, String> {
-        let (text, path) = rig_text(ctx.resource_dir())?;
+        let (text, path) = marths_rig::read_from_resources(ctx.resource_dir(), IDENTIFIER)?;
         let rig = Rig::from_str(&text, &path).map_err(|e| e.to_string())?;
         Ok(Self {
             params: RigPlantParams::default(),

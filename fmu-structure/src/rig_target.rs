@@ -37,18 +37,18 @@ use crate::{FrameKind, Structure};
 use marths_benchmark::{DEFAULT_INTENSITY, DEFAULT_STOP_TIME_S, DT_S, InterfaceForce, Record};
 use marths_fmi2::{
     Context, DefaultExperiment, Experiment, Model, SampleTime, StateReader, StateWriter, StepError,
-    StepSizes, Table, Type, Variable, model_info, store,
+    StepSizes, Table, TableCache, Type, Variable, model_info, static_str, store, units,
 };
 use marths_rig::{MAX_ACTUATORS, Rig};
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
 use std::path::{Path, PathBuf};
-use std::sync::{LazyLock, Mutex};
+use std::sync::LazyLock;
 
 /// The model identifier (and the name of the binary) of every rig's target FMU.
 pub const IDENTIFIER: &str = "marths_rig_target";
 
 /// The rig file's name in the FMU's resources.
-pub const RIG_FILE: &str = "rig.toml";
+pub const RIG_FILE: &str = marths_rig::RESOURCE_FILE;
 
 /// The records the parameter `signal` names (shipped in `resources/ground_motions/`).
 pub const RECORD_SIGNALS: [&str; 3] = ["kobe", "el-centro", "morgan-hill"];
@@ -86,8 +86,8 @@ pub type Targets = [f64; MAX_ACTUATORS];
 /// The table of a rig's target FMU.
 pub type RigTargetTable = Table<RigTargetFmu, Targets>;
 
-/// The tables built so far in this process, by rig-file text: built once, never changed.
-static TABLES: Mutex<Vec<(String, &'static RigTargetTable)>> = Mutex::new(Vec::new());
+/// The tables built so far in this process, by rig-file text.
+static TABLES: TableCache<RigTargetFmu, Targets> = TableCache::new();
 
 static EMBEDDED: LazyLock<&'static RigTargetTable> = LazyLock::new(|| {
     let rig = Rig::from_str(EMBEDDED_RIG, Path::new("data/rigs/marths.toml"))
@@ -98,31 +98,11 @@ static EMBEDDED: LazyLock<&'static RigTargetTable> = LazyLock::new(|| {
 /// The target table for `text`, the contents of a rig file (`path` names it in errors): read and
 /// validated, then built once per distinct text in this process.
 pub fn table_of_rig_text(text: &str, path: &Path) -> Result<&'static RigTargetTable, String> {
-    let mut tables = TABLES
-        .lock()
-        .unwrap_or_else(|poisoned| poisoned.into_inner());
-    if let Some((_, t)) = tables.iter().find(|(known, _)| known == text) {
-        return Ok(t);
-    }
-    let rig = Rig::from_str(text, path).map_err(|e| e.to_string())?;
-    let t: &'static RigTargetTable = Box::leak(Box::new(table(&rig)));
-    tables.push((text.to_owned(), t));
-    Ok(t)
-}
-
-/// A string that lives as long as the process (the table's names, units and descriptions are
-/// `'static`; a table is built once per rig).
-fn leak(s: String) -> &'static str {
-    Box::leak(s.into_boxed_str())
-}
-
-/// `unit` if the FMI layer declares it (`marths_fmi2::units::UNITS`), else none (the unit is then
-/// named in the description).
-fn known_unit(unit: &str) -> Option<&'static str> {
-    marths_fmi2::units::UNITS
-        .iter()
-        .find(|u| u.name == unit)
-        .map(|u| u.name)
+    TABLES.get_or_build(text, || {
+        Ok(table(
+            &Rig::from_str(text, path).map_err(|e| e.to_string())?,
+        ))
+    })
 }
 
 /// The factor from mm to `unit` when `unit` is a length the FMI layer knows (1 for mm), else
@@ -188,14 +168,14 @@ fn about(rig: &Rig) -> String {
 pub fn table(rig: &Rig) -> RigTargetTable {
     let n = rig.actuators;
     let du = rig.units.displacement.as_str();
-    let unit_note = if known_unit(du).is_some() {
+    let unit_note = if units::known(du).is_some() {
         String::new()
     } else {
         format!(" ({du})")
     };
     let run = DefaultExperiment::fixed_step(DEFAULT_STOP_TIME_S, rig.sample_time);
-    let info = model_info!(IDENTIFIER, StepSizes::Samples, leak(about(rig)))
-        .with_description(leak(format!(
+    let info = model_info!(IDENTIFIER, StepSizes::Samples, static_str(about(rig)))
+        .with_description(static_str(format!(
             "targets of a tracking test for the rig '{}' ({n} actuators): a benchmark record through \
              the reference frame, a sine sweep or a CSV file",
             rig.name
@@ -204,7 +184,7 @@ pub fn table(rig: &Rig) -> RigTargetTable {
     let mut t = RigTargetTable::new(info);
     let real_du = |start: f64| {
         let ty = Type::real(start);
-        known_unit(du).map_or(ty, |u| ty.unit(u))
+        units::known(du).map_or(ty, |u| ty.unit(u))
     };
     t.string(
         Variable::parameter("signal", Type::string(DEFAULT_SIGNAL)).description(
@@ -232,7 +212,7 @@ pub fn table(rig: &Rig) -> RigTargetTable {
     )
     .real(
         Variable::parameter("chirp_amplitude", real_du(DEFAULT_CHIRP_AMPLITUDE)).description(
-            leak(format!("amplitude of the sine sweep (signal = \"chirp\"){unit_note}")),
+            static_str(format!("amplitude of the sine sweep (signal = \"chirp\"){unit_note}")),
         ),
         |m| m.params.chirp_amplitude,
         |m, v| store(&mut m.params.chirp_amplitude, v),
@@ -259,12 +239,11 @@ pub fn table(rig: &Rig) -> RigTargetTable {
         |m, v| store(&mut m.params.chirp_duration_s, v),
     );
     for i in 0..n {
-        let ty = known_unit(du).map_or(Type::REAL, |u| Type::REAL.unit(u));
+        let ty = units::known(du).map_or(Type::REAL, |u| Type::REAL.unit(u));
         t.output(
-            Variable::output(leak(format!("x_target_{}", i + 1)), ty).description(leak(format!(
-                "actuator {} target displacement{unit_note}",
-                i + 1
-            ))),
+            Variable::output(static_str(format!("x_target_{}", i + 1)), ty).description(
+                static_str(format!("actuator {} target displacement{unit_note}", i + 1)),
+            ),
             move |o| o[i],
         );
     }
@@ -650,25 +629,13 @@ impl Model for RigTargetFmu {
     }
 
     fn table_for(resources: Option<&Path>) -> Result<&'static RigTargetTable, String> {
-        let dir = resources.ok_or_else(|| {
-            format!(
-                "{IDENTIFIER} needs its resources folder (resources/{RIG_FILE}, the rig whose targets it \
-                 plays); the host gave no local fmuResourceLocation"
-            )
-        })?;
-        let path = dir.join(RIG_FILE);
-        let text = std::fs::read_to_string(&path)
-            .map_err(|e| format!("cannot read the rig file {}: {e}", path.display()))?;
+        let (text, path) = marths_rig::read_from_resources(resources, IDENTIFIER)?;
         table_of_rig_text(&text, &path)
     }
 
     fn instantiate(ctx: &Context) -> Result<Self, String> {
-        let dir = ctx
-            .resource_dir()
-            .ok_or_else(|| format!("{IDENTIFIER} needs its resources folder"))?;
-        let path = dir.join(RIG_FILE);
-        let text = std::fs::read_to_string(&path)
-            .map_err(|e| format!("cannot read the rig file {}: {e}", path.display()))?;
+        let (text, path) = marths_rig::read_from_resources(ctx.resource_dir(), IDENTIFIER)?;
+        let dir = path.parent().unwrap_or(Path::new("."));
         let rig = Rig::from_str(&text, &path).map_err(|e| e.to_string())?;
         if !dir.join("ground_motions").is_dir() {
             ctx.log_warning(&format!(

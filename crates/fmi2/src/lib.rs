@@ -157,7 +157,7 @@ pub use model_description::{
 pub use readable::{Readable, readable};
 pub use self_test::self_test;
 pub use serialization::{StateReader, StateWriter};
-pub use table::{Table, store};
+pub use table::{Table, TableCache, static_str, store};
 pub use uri::resource_dir_from_uri;
 pub use validation::{TableError, validate_table};
 pub use variables::{

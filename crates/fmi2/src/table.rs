@@ -381,3 +381,57 @@ impl<M: 'static, O: 'static> Table<M, O> {
         self.variables.iter().zip(&self.access)
     }
 }
+
+/// The tables of a model whose variables depend on its resources ([`crate::Model::table_for`]),
+/// one per distinct resource text (a rig file), built the first time an instance asks and kept for
+/// the process: a table is `'static`, and never changes once built. A `static` of the model crate:
+///
+/// ```
+/// use marths_fmi2::{StepSizes, Table, TableCache, model_info};
+///
+/// struct M;
+/// static TABLES: TableCache<M, f64> = TableCache::new();
+/// let build = || Ok(Table::new(model_info!("m", StepSizes::Any, "")));
+/// let a = TABLES.get_or_build("n = 2", build).unwrap();
+/// let b = TABLES.get_or_build("n = 2", || unreachable!("built once")).unwrap();
+/// assert!(std::ptr::eq(a, b));
+/// ```
+pub struct TableCache<M: 'static, O: 'static> {
+    tables: std::sync::Mutex<Vec<(String, &'static Table<M, O>)>>,
+}
+
+impl<M: 'static, O: 'static> Default for TableCache<M, O> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl<M: 'static, O: 'static> TableCache<M, O> {
+    /// An empty cache.
+    pub const fn new() -> Self {
+        Self {
+            tables: std::sync::Mutex::new(Vec::new()),
+        }
+    }
+
+    /// The table built for `key` (the resource text), building it with `build` the first time.
+    pub fn get_or_build(
+        &self,
+        key: &str,
+        build: impl FnOnce() -> Result<Table<M, O>, String>,
+    ) -> Result<&'static Table<M, O>, String> {
+        let mut tables = self.tables.lock().unwrap_or_else(|p| p.into_inner());
+        if let Some((_, t)) = tables.iter().find(|(k, _)| k == key) {
+            return Ok(t);
+        }
+        let t: &'static Table<M, O> = Box::leak(Box::new(build()?));
+        tables.push((key.to_owned(), t));
+        Ok(t)
+    }
+}
+
+/// `s` as a string that lives as long as the process: the names, units and descriptions of a
+/// table built at run time (a table is `'static`, built once per resource text).
+pub fn static_str(s: String) -> &'static str {
+    Box::leak(s.into_boxed_str())
+}

@@ -123,6 +123,12 @@ pub fn find<'a>(name: &str, extra: &'a [Unit]) -> Option<&'a Unit> {
     extra.iter().chain(UNITS).find(|u| u.name == name)
 }
 
+/// The name of the unit `name` if [`UNITS`] declares it (a model with units named at run time, by
+/// a rig file, gives a variable a unit only where the layer can declare it).
+pub fn known(name: &str) -> Option<&'static str> {
+    UNITS.iter().find(|u| u.name == name).map(|u| u.name)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

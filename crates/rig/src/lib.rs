@@ -18,6 +18,23 @@ use marths_control::{C64, Mat, StateSpace, Zpk};
 
 pub use file::RigFile;
 
+/// The rig file's name in the resources folder of an FMU generated for it.
+pub const RESOURCE_FILE: &str = "rig.toml";
+
+/// The rig file in an FMU's resources folder `dir` ([`RESOURCE_FILE`]): its text and path. `Err`
+/// says that the FMU `who` needs it, when there is no folder or no readable file.
+pub fn read_from_resources(dir: Option<&Path>, who: &str) -> Result<(String, PathBuf), String> {
+    let dir = dir.ok_or_else(|| {
+        format!(
+            "{who} needs its resources folder (resources/{RESOURCE_FILE}, the rig it was generated for); the host gave no local fmuResourceLocation"
+        )
+    })?;
+    let path = dir.join(RESOURCE_FILE);
+    let text = std::fs::read_to_string(&path)
+        .map_err(|e| format!("{who}: cannot read the rig file {}: {e}", path.display()))?;
+    Ok((text, path))
+}
+
 /// The most actuators a rig may have.
 pub const MAX_ACTUATORS: usize = 8;
 /// The extrapolation order when the file is silent (as the benchmark controller's default).
