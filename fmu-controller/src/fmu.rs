@@ -11,9 +11,8 @@
 //! sample, and the extrapolation history advances once per sample, in `fmi2DoStep`, with the
 //! targets as they are then.
 
-use crate::controller::{
-    Controller, ControllerInputs, ControllerOutputs, ControllerParams, DesignPlant, MAX_ACTUATORS,
-};
+use crate::controller::{ControllerOutputs, ControllerParams, DesignPlant};
+use crate::instance::ControllerState;
 use crate::parameters::{self, Parameters};
 use marths_benchmark::plant_parameters::{PLANT_PARAMETER_NAMES, PlantParameters};
 use marths_benchmark::{DEFAULT_STOP_TIME_S, DT_S};
@@ -78,9 +77,9 @@ static TABLE: LazyLock<Table<ControllerFmu, ControllerOutputs>> = LazyLock::new(
         let ty = PlantParameters::unit(i).map_or(ty, |u| ty.unit(u));
         t.real(
             Variable::parameter(name, ty).description(desc),
-            move |m| benchmark_plant(&m.params).get(i).expect("index"),
+            move |m| benchmark_plant(&m.0.params).get(i).expect("index"),
             move |m, v| {
-                benchmark_plant_mut(&mut m.params).set(i, v);
+                benchmark_plant_mut(&mut m.0.params).set(i, v);
                 Ok(())
             },
         );
@@ -92,10 +91,10 @@ static TABLE: LazyLock<Table<ControllerFmu, ControllerOutputs>> = LazyLock::new(
     for (i, (name, desc)) in targets.into_iter().enumerate() {
         t.real(
             Variable::input(name, Type::real(0.0).unit("mm")).description(desc),
-            move |m| m.inputs.x_target[i],
+            move |m| m.0.inputs.x_target[i],
             move |m, v| {
-                m.inputs.x_target[i] = v;
-                m.target_set[i] = true;
+                m.0.inputs.x_target[i] = v;
+                m.0.target_set[i] = true;
                 Ok(())
             },
         );
@@ -107,8 +106,8 @@ static TABLE: LazyLock<Table<ControllerFmu, ControllerOutputs>> = LazyLock::new(
     for (i, (name, desc)) in measurements.into_iter().enumerate() {
         t.real(
             Variable::input(name, Type::real(0.0).unit("mm")).description(desc),
-            move |m| m.inputs.x_meas[i],
-            move |m, v| store(&mut m.inputs.x_meas[i], v),
+            move |m| m.0.inputs.x_meas[i],
+            move |m, v| store(&mut m.0.inputs.x_meas[i], v),
         );
     }
     t.output(
@@ -142,38 +141,38 @@ static TABLE: LazyLock<Table<ControllerFmu, ControllerOutputs>> = LazyLock::new(
             Variable::local(["x_ref_1", "x_ref_2"][i], Type::REAL.unit("mm")).description(
                 "the reference the feedback tracks at this sample: the extrapolated target (RCHP), else the target",
             ),
-            move |m| Ok(m.evaluate()?.reference[i]),
+            move |m| Ok(m.0.evaluate()?.reference[i]),
         );
     }
     t.real_computed(
         Variable::calculated_parameter("gamma_min", Type::REAL)
             .description("sqrt(1 + rho(XZ)) of the shaped plant (0 for modes 0 and 3)"),
-        |m| Ok(m.designed()?.summary().gamma_min),
+        |m| Ok(m.0.designed()?.summary().gamma_min),
     )
     .real_computed(
         Variable::calculated_parameter("gamma", Type::REAL)
             .description("gamma of the central controller"),
-        |m| Ok(m.designed()?.summary().gamma),
+        |m| Ok(m.0.designed()?.summary().gamma),
     )
     .real_computed(
         Variable::calculated_parameter("tau_1", Type::REAL.unit("s"))
             .description("extrapolation horizon of actuator 1"),
-        |m| Ok(m.designed()?.summary().tau_s[0]),
+        |m| Ok(m.0.designed()?.summary().tau_s[0]),
     )
     .real_computed(
         Variable::calculated_parameter("tau_2", Type::REAL.unit("s"))
             .description("extrapolation horizon of actuator 2"),
-        |m| Ok(m.designed()?.summary().tau_s[1]),
+        |m| Ok(m.0.designed()?.summary().tau_s[1]),
     )
     .real_computed(
         Variable::calculated_parameter("eta_1", Type::REAL)
             .description("tau_1 / target_sample_time"),
-        |m| Ok(m.designed()?.summary().eta[0]),
+        |m| Ok(m.0.designed()?.summary().eta[0]),
     )
     .real_computed(
         Variable::calculated_parameter("eta_2", Type::REAL)
             .description("tau_2 / target_sample_time"),
-        |m| Ok(m.designed()?.summary().eta[1]),
+        |m| Ok(m.0.designed()?.summary().eta[1]),
     );
     parameters::window_and_startup(&mut t, &d);
     t
@@ -202,32 +201,15 @@ fn benchmark_plant_mut(params: &mut ControllerParams) -> &mut PlantParameters {
 
 /// The controller FMU instance.
 #[derive(Clone)]
-pub struct ControllerFmu {
-    params: ControllerParams,
-    inputs: ControllerInputs,
-    /// Whether `x_target_i` was set since the last `fmi2DoStep` (else it is held).
-    target_set: [bool; 2],
-    controller: Option<Controller>,
-}
-
-impl ControllerFmu {
-    /// The designed controller, designing it now from the current parameters if needed (so that
-    /// calculated parameters and outputs can be read in Initialization Mode too).
-    fn designed(&mut self) -> Result<&mut Controller, String> {
-        if self.controller.is_none() {
-            self.controller = Some(Controller::design(&self.params)?);
-        }
-        Ok(self.controller.as_mut().expect("just designed"))
-    }
-}
+pub struct ControllerFmu(ControllerState);
 
 impl Parameters for ControllerFmu {
     fn params(&self) -> &ControllerParams {
-        &self.params
+        &self.0.params
     }
 
     fn params_mut(&mut self) -> &mut ControllerParams {
-        &mut self.params
+        &mut self.0.params
     }
 }
 
@@ -239,82 +221,35 @@ impl Model for ControllerFmu {
     }
 
     fn instantiate(_ctx: &Context) -> Result<Self, String> {
-        Ok(Self {
-            params: ControllerParams::default(),
-            inputs: ControllerInputs::default(),
-            target_set: [false; 2],
-            controller: None,
-        })
+        Ok(Self(ControllerState::new(ControllerParams::default())))
     }
 
     fn evaluate(&mut self) -> Result<ControllerOutputs, String> {
-        let inputs = self.inputs;
-        let mut held = [false; MAX_ACTUATORS];
-        held[0] = !self.target_set[0];
-        held[1] = !self.target_set[1];
-        Ok(self.designed()?.evaluate_held(&inputs, held))
+        self.0.evaluate()
     }
 
     fn parameters_changed(&mut self) {
-        // Any design made from the old values is void.
-        self.controller = None;
+        self.0.parameters_changed();
     }
 
     fn sample_time(&self) -> SampleTime {
-        SampleTime {
-            seconds: self.params.sample_time_s,
-            parameter: "sample_time",
-        }
+        self.0.sample_time()
     }
 
     fn exit_initialization_mode(&mut self, _ctx: &Context) -> Result<(), String> {
-        self.designed()?;
+        self.0.designed()?;
         Ok(())
     }
 
     fn do_step(&mut self, _t: f64, _h: f64, _ctx: &Context) -> Result<(), StepError> {
-        let c = self
-            .controller
-            .as_mut()
-            .ok_or_else(|| StepError::Error("not initialised".into()))?;
-        c.step(&self.inputs);
-        self.target_set = [false; 2];
-        if !c.state_is_finite() {
-            return Err(StepError::Error(format!(
-                "the controller's state became non-finite at sample {}: the loop is unstable \
-                 (check the design parameters and the plant)",
-                c.steps()
-            )));
-        }
-        Ok(())
+        self.0.do_step()
     }
 
     fn serialize(&self, w: &mut StateWriter) {
-        // The parameters and inputs are the table's: the layer saves them.
-        w.write_bool(self.target_set[0]);
-        w.write_bool(self.target_set[1]);
-        w.write_bool(self.controller.is_some());
-        if let Some(c) = &self.controller {
-            w.write_f64s(&c.save_state());
-        }
+        self.0.serialize(w);
     }
 
     fn deserialize(&mut self, r: &mut StateReader<'_>) -> Result<(), String> {
-        let target_set = [r.read_bool()?, r.read_bool()?];
-        let designed = r.read_bool()?;
-        self.controller = if designed {
-            let state = r.read_f64s()?;
-            // Reuse the live design when the parameters are the same (no re-synthesis).
-            let mut c = match self.controller.take() {
-                Some(c) if *c.params() == self.params => c,
-                _ => Controller::design(&self.params)?,
-            };
-            c.restore_state(&state)?;
-            Some(c)
-        } else {
-            None
-        };
-        self.target_set = target_set;
-        Ok(())
+        self.0.deserialize(r)
     }
 }

@@ -5,5 +5,6 @@
 pub mod controller;
 pub mod design;
 pub mod fmu;
+mod instance;
 mod parameters;
 pub mod rig_fmu;

@@ -11,9 +11,8 @@
 //! `plant_*` parameters (the plant is the rig file's). Held inputs and the start-up fade are as
 //! in marths_controller (`fmu.rs`).
 
-use crate::controller::{
-    Controller, ControllerInputs, ControllerOutputs, ControllerParams, MAX_ACTUATORS,
-};
+use crate::controller::{ControllerOutputs, ControllerParams};
+use crate::instance::ControllerState;
 use crate::parameters::{self, Parameters};
 use marths_benchmark::DEFAULT_STOP_TIME_S;
 use marths_fmi2::{
@@ -175,10 +174,10 @@ pub fn table(rig: &Rig) -> RigTable {
                 i + 1,
                 unit_note(du)
             ))),
-            move |m| m.inputs.x_target[i],
+            move |m| m.0.inputs.x_target[i],
             move |m, v| {
-                m.inputs.x_target[i] = v;
-                m.target_set[i] = true;
+                m.0.inputs.x_target[i] = v;
+                m.0.target_set[i] = true;
                 Ok(())
             },
         );
@@ -190,8 +189,8 @@ pub fn table(rig: &Rig) -> RigTable {
                 i + 1,
                 unit_note(du)
             ))),
-            move |m| m.inputs.x_meas[i],
-            move |m, v| store(&mut m.inputs.x_meas[i], v),
+            move |m| m.0.inputs.x_meas[i],
+            move |m, v| store(&mut m.0.inputs.x_meas[i], v),
         );
     }
     for i in 0..n {
@@ -222,18 +221,18 @@ pub fn table(rig: &Rig) -> RigTable {
             Variable::local(static_str(format!("x_ref_{}", i + 1)), real_in(du, None)).description(
                 "the reference the feedback tracks at this sample: the extrapolated target (RCHP), else the target",
             ),
-            move |m| Ok(m.evaluate()?.reference[i]),
+            move |m| Ok(m.0.evaluate()?.reference[i]),
         );
     }
     t.real_computed(
         Variable::calculated_parameter("gamma_min", Type::REAL)
             .description("sqrt(1 + rho(XZ)) of the shaped plant (0 for modes 0 and 3)"),
-        |m| Ok(m.designed()?.summary().gamma_min),
+        |m| Ok(m.0.designed()?.summary().gamma_min),
     )
     .real_computed(
         Variable::calculated_parameter("gamma", Type::REAL)
             .description("gamma of the central controller"),
-        |m| Ok(m.designed()?.summary().gamma),
+        |m| Ok(m.0.designed()?.summary().gamma),
     );
     for i in 0..n {
         t.real_computed(
@@ -245,14 +244,14 @@ pub fn table(rig: &Rig) -> RigTable {
                 "extrapolation horizon of actuator {}",
                 i + 1
             ))),
-            move |m| Ok(m.designed()?.summary().tau_s[i]),
+            move |m| Ok(m.0.designed()?.summary().tau_s[i]),
         );
     }
     for i in 0..n {
         t.real_computed(
             Variable::calculated_parameter(static_str(format!("eta_{}", i + 1)), Type::REAL)
                 .description(static_str(format!("tau_{} / target_sample_time", i + 1))),
-            move |m| Ok(m.designed()?.summary().eta[i]),
+            move |m| Ok(m.0.designed()?.summary().eta[i]),
         );
     }
     parameters::window_and_startup(&mut t, &d);
@@ -261,33 +260,15 @@ pub fn table(rig: &Rig) -> RigTable {
 
 /// A rig controller FMU instance.
 #[derive(Clone)]
-pub struct RigControllerFmu {
-    params: ControllerParams,
-    inputs: ControllerInputs,
-    /// Whether `x_target_i` was set since the last `fmi2DoStep` (else it is held).
-    target_set: [bool; MAX_ACTUATORS],
-    controller: Option<Controller>,
-    /// The number of actuators.
-    n: usize,
-}
-
-impl RigControllerFmu {
-    /// The designed controller, designing it now from the current parameters if needed.
-    fn designed(&mut self) -> Result<&mut Controller, String> {
-        if self.controller.is_none() {
-            self.controller = Some(Controller::design(&self.params)?);
-        }
-        Ok(self.controller.as_mut().expect("just designed"))
-    }
-}
+pub struct RigControllerFmu(ControllerState);
 
 impl Parameters for RigControllerFmu {
     fn params(&self) -> &ControllerParams {
-        &self.params
+        &self.0.params
     }
 
     fn params_mut(&mut self) -> &mut ControllerParams {
-        &mut self.params
+        &mut self.0.params
     }
 }
 
@@ -306,82 +287,35 @@ impl Model for RigControllerFmu {
     fn instantiate(ctx: &Context) -> Result<Self, String> {
         let (text, path) = marths_rig::read_from_resources(ctx.resource_dir(), IDENTIFIER)?;
         let rig = Rig::from_str(&text, &path).map_err(|e| e.to_string())?;
-        Ok(Self {
-            params: rig_params(&rig),
-            inputs: ControllerInputs::default(),
-            target_set: [false; MAX_ACTUATORS],
-            controller: None,
-            n: rig.actuators,
-        })
+        Ok(Self(ControllerState::new(rig_params(&rig))))
     }
 
     fn evaluate(&mut self) -> Result<ControllerOutputs, String> {
-        let inputs = self.inputs;
-        let held = self.target_set.map(|set| !set);
-        Ok(self.designed()?.evaluate_held(&inputs, held))
+        self.0.evaluate()
     }
 
     fn parameters_changed(&mut self) {
-        self.controller = None;
+        self.0.parameters_changed();
     }
 
     fn sample_time(&self) -> SampleTime {
-        SampleTime {
-            seconds: self.params.sample_time_s,
-            parameter: "sample_time",
-        }
+        self.0.sample_time()
     }
 
     fn exit_initialization_mode(&mut self, _ctx: &Context) -> Result<(), String> {
-        self.designed()?;
+        self.0.designed()?;
         Ok(())
     }
 
     fn do_step(&mut self, _t: f64, _h: f64, _ctx: &Context) -> Result<(), StepError> {
-        let c = self
-            .controller
-            .as_mut()
-            .ok_or_else(|| StepError::Error("not initialised".into()))?;
-        c.step(&self.inputs);
-        self.target_set = [false; MAX_ACTUATORS];
-        if !c.state_is_finite() {
-            return Err(StepError::Error(format!(
-                "the controller's state became non-finite at sample {}: the loop is unstable \
-                 (check the design parameters and the rig's plant)",
-                c.steps()
-            )));
-        }
-        Ok(())
+        self.0.do_step()
     }
 
     fn serialize(&self, w: &mut StateWriter) {
-        for set in &self.target_set[..self.n] {
-            w.write_bool(*set);
-        }
-        w.write_bool(self.controller.is_some());
-        if let Some(c) = &self.controller {
-            w.write_f64s(&c.save_state());
-        }
+        self.0.serialize(w);
     }
 
     fn deserialize(&mut self, r: &mut StateReader<'_>) -> Result<(), String> {
-        let mut target_set = [false; MAX_ACTUATORS];
-        for set in &mut target_set[..self.n] {
-            *set = r.read_bool()?;
-        }
-        let designed = r.read_bool()?;
-        self.controller = if designed {
-            let state = r.read_f64s()?;
-            let mut c = match self.controller.take() {
-                Some(c) if *c.params() == self.params => c,
-                _ => Controller::design(&self.params)?,
-            };
-            c.restore_state(&state)?;
-            Some(c)
-        } else {
-            None
-        };
-        self.target_set = target_set;
-        Ok(())
+        self.0.deserialize(r)
     }
 }
