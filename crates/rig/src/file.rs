@@ -411,17 +411,12 @@ fn plant(
                 }
                 rows.push(r);
             }
-            // The entries' own states, before tf_matrix_to_ss reduces the stacked realisation
-            // (of a stable plant) to a minimal balanced one.
-            let given: usize = rows
-                .iter()
-                .flatten()
-                .filter(|z| z.gain != 0.0)
-                .map(|z| z.poles.len())
-                .sum();
+            // Realised entry by entry and reduced (for a stable plant) to a minimal balanced
+            // realisation: a transfer matrix has no states of its own to report as reduced.
             let sys = marths_control::zpk::tf_matrix_to_ss(&rows)
                 .map_err(|e| fail("plant.entry", format!("cannot realise: {e}")))?;
-            (sys, given, Some(rows))
+            let states = sys.nstates();
+            (sys, states, Some(rows))
         }
         "state-space" => {
             if p.entry.is_some() {
