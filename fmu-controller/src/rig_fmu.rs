@@ -29,22 +29,16 @@ pub const IDENTIFIER: &str = "marths_rig_controller";
 /// The rig file's name in the FMU's resources.
 pub const RIG_FILE: &str = marths_rig::RESOURCE_FILE;
 
-/// The rig that [`Model::table`] describes (the type-level table, for tools that ask without
-/// resources): the benchmark's, `data/rigs/marths.toml`. An instance always takes the rig in its
-/// resources.
-const EMBEDDED_RIG: &str = include_str!("../../data/rigs/marths.toml");
-
 /// The table of a rig controller.
 pub type RigTable = Table<RigControllerFmu, ControllerOutputs>;
 
 /// The tables built so far in this process, by rig-file text.
 static TABLES: TableCache<RigControllerFmu, ControllerOutputs> = TableCache::new();
 
-static EMBEDDED: LazyLock<&'static RigTable> = LazyLock::new(|| {
-    let rig = Rig::from_str(EMBEDDED_RIG, Path::new("data/rigs/marths.toml"))
-        .expect("the embedded rig file is valid");
-    Box::leak(Box::new(table(&rig)))
-});
+/// The type-level table ([`Model::table`]): the benchmark's rig ([`Rig::benchmark`]); an instance
+/// always takes the rig in its resources.
+static EMBEDDED: LazyLock<&'static RigTable> =
+    LazyLock::new(|| Box::leak(Box::new(table(&Rig::benchmark()))));
 
 /// The controller table for `text`, the contents of a rig file (`path` names it in errors): read
 /// and validated, then built once per distinct text in this process.

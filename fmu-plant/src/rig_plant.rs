@@ -42,10 +42,6 @@ pub const DEFAULT_UNCERTAINTY: f64 = 0.05;
 /// The most actuators a rig has (`marths_rig::MAX_ACTUATORS`).
 const MAX: usize = marths_rig::MAX_ACTUATORS;
 
-/// The rig that [`Model::table`] describes (for tools that ask without resources): the
-/// benchmark's. An instance always takes the rig in its resources.
-const EMBEDDED_RIG: &str = include_str!("../../data/rigs/marths.toml");
-
 /// What one evaluation yields: the first n entries.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct RigPlantOutputs {
@@ -61,11 +57,10 @@ pub type RigPlantTable = Table<RigPlantFmu, RigPlantOutputs>;
 /// The tables built so far in this process, by rig-file text: built once, never changed.
 static TABLES: TableCache<RigPlantFmu, RigPlantOutputs> = TableCache::new();
 
-static EMBEDDED: LazyLock<&'static RigPlantTable> = LazyLock::new(|| {
-    let rig = Rig::from_str(EMBEDDED_RIG, Path::new("data/rigs/marths.toml"))
-        .expect("the embedded rig file is valid");
-    Box::leak(Box::new(table(&rig)))
-});
+/// The type-level table ([`Model::table`]): the benchmark's rig ([`Rig::benchmark`]); an instance
+/// always takes the rig in its resources.
+static EMBEDDED: LazyLock<&'static RigPlantTable> =
+    LazyLock::new(|| Box::leak(Box::new(table(&Rig::benchmark()))));
 
 /// The parameters of a virtual rig.
 #[derive(Debug, Clone, PartialEq)]

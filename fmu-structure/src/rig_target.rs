@@ -75,11 +75,6 @@ pub const DEFAULT_CHIRP_DURATION_S: f64 = 30.0;
 /// half its duration at each end).
 pub const CHIRP_FADE_S: f64 = 1.0;
 
-/// The rig that [`Model::table`] describes (the type-level table, for tools that ask without
-/// resources): the benchmark's, `data/rigs/marths.toml`. An instance always takes the rig in its
-/// resources.
-const EMBEDDED_RIG: &str = include_str!("../../data/rigs/marths.toml");
-
 /// One evaluation: the target of each actuator (the first n are used).
 pub type Targets = [f64; MAX_ACTUATORS];
 
@@ -89,11 +84,10 @@ pub type RigTargetTable = Table<RigTargetFmu, Targets>;
 /// The tables built so far in this process, by rig-file text.
 static TABLES: TableCache<RigTargetFmu, Targets> = TableCache::new();
 
-static EMBEDDED: LazyLock<&'static RigTargetTable> = LazyLock::new(|| {
-    let rig = Rig::from_str(EMBEDDED_RIG, Path::new("data/rigs/marths.toml"))
-        .expect("the embedded rig file is valid");
-    Box::leak(Box::new(table(&rig)))
-});
+/// The type-level table ([`Model::table`]): the benchmark's rig ([`Rig::benchmark`]); an instance
+/// always takes the rig in its resources.
+static EMBEDDED: LazyLock<&'static RigTargetTable> =
+    LazyLock::new(|| Box::leak(Box::new(table(&Rig::benchmark()))));
 
 /// The target table for `text`, the contents of a rig file (`path` names it in errors): read and
 /// validated, then built once per distinct text in this process.

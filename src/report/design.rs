@@ -3,11 +3,13 @@
 //! `templates/outer_loop.txt`.
 
 use crate::ops::design::DesignReport;
-use crate::report::plot::{BLUE, GREEN, GREY, ORANGE, Panel, RED, Series, write_png};
+use crate::report::plot::{
+    BLUE, GREEN, GREY, ORANGE, Panel, Series, step_response_panels, write_png,
+};
 use crate::report::template::{Context, render};
 use anyhow::{Context as _, Result};
 use marths_control::StateSpace;
-use marths_control::analysis::{linear_grid, phase_delay, step_response};
+use marths_control::analysis::{linear_grid, phase_delay};
 use std::path::{Path, PathBuf};
 
 const DESIGN: &str = include_str!("templates/design.txt");
@@ -240,31 +242,15 @@ pub fn write_figures(report: &DesignReport, dir: &Path) -> Result<Vec<PathBuf>> 
     written.push(path);
     // Step responses with and without the controller (paper Fig. 7).
     let h = 1e-4;
-    let mut panels = Vec::new();
-    for i in 0..2 {
-        for j in 0..2 {
-            let (t, y_cl) = step_response(&t_sys, j, 0.3, h)?;
-            let (_, y_ol) = step_response(&ls.plant, j, 0.3, h)?;
-            panels.push(Panel::new(
-                format!("input {} -> output {}", j + 1, i + 1),
-                "time (s)",
-                "displacement (mm per mm)",
-                vec![
-                    Series::new(
-                        "H-inf loop shaping",
-                        t.iter().copied().zip(y_cl[i].iter().copied()).collect(),
-                        BLUE,
-                    ),
-                    Series::new(
-                        "uncontrolled",
-                        t.iter().copied().zip(y_ol[i].iter().copied()).collect(),
-                        RED,
-                    )
-                    .dashed(),
-                ],
-            ));
-        }
-    }
+    let panels = step_response_panels(
+        &t_sys,
+        &ls.plant,
+        0.3,
+        h,
+        |i, j| format!("input {} -> output {}", j + 1, i + 1),
+        "displacement (mm per mm)",
+        "H-inf loop shaping",
+    )?;
     let path = dir.join("step_responses.png");
     write_png(&path, 1100, 800, 2, 2, &panels)?;
     written.push(path);

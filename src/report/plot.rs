@@ -461,6 +461,45 @@ pub fn cdf_points(values: &[f64]) -> Vec<(f64, f64)> {
 /// Colours for curves, in order.
 pub const PALETTE: [RGBColor; 6] = [BLUE, ORANGE, GREEN, PURPLE, RED, GREY];
 
+/// The step responses of a closed loop against the uncontrolled plant, one panel per input j and
+/// output i (row-major: output by output), over `t_end` s in steps of `h`: each input's response
+/// is simulated once for every output's panel. `title(i, j)` names a panel (0-based indices).
+pub fn step_response_panels(
+    closed: &marths_control::StateSpace,
+    open: &marths_control::StateSpace,
+    t_end: f64,
+    h: f64,
+    title: impl Fn(usize, usize) -> String,
+    y_label: &str,
+    closed_label: &str,
+) -> Result<Vec<Panel>> {
+    use marths_control::analysis::step_response;
+    let n = open.ninputs();
+    let responses = (0..n)
+        .map(|j| {
+            let (t, y_closed) = step_response(closed, j, t_end, h)?;
+            let (_, y_open) = step_response(open, j, t_end, h)?;
+            Ok((t, y_closed, y_open))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let mut panels = Vec::with_capacity(n * n);
+    for i in 0..n {
+        for (j, (t, y_closed, y_open)) in responses.iter().enumerate() {
+            let series = |y: &[Vec<f64>]| t.iter().copied().zip(y[i].iter().copied()).collect();
+            panels.push(Panel::new(
+                title(i, j),
+                "time (s)",
+                y_label,
+                vec![
+                    Series::new(closed_label, series(y_closed), BLUE),
+                    Series::new("uncontrolled", series(y_open), RED).dashed(),
+                ],
+            ));
+        }
+    }
+    Ok(panels)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

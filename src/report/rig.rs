@@ -1,11 +1,13 @@
 //! The text, `report.md` and figures of an RCHP design for a rig file (`marths design --plant`);
 //! the words are in `templates/rig_design.txt` and `templates/rig_report.md`.
 
-use crate::report::plot::{BLUE, GREEN, GREY, ORANGE, Panel, RED, Series, write_png};
+use crate::report::plot::{
+    BLUE, GREEN, GREY, ORANGE, Panel, Series, step_response_panels, write_png,
+};
 use crate::report::template::{Context, render};
 use anyhow::{Context as _, Result};
 use marths_control::StateSpace;
-use marths_control::analysis::{linear_grid, phase_delay, step_response};
+use marths_control::analysis::{linear_grid, phase_delay};
 use marths_rig::{Rig, RigDesign};
 use std::path::{Path, PathBuf};
 
@@ -200,31 +202,15 @@ pub fn write_figures(d: &RigDesign, dir: &Path) -> Result<Vec<PathBuf>> {
     // Step responses: input j -> output i.
     let t_end = d.settling.iter().flatten().fold(0.1_f64, |a, &b| a.max(b)) * 2.0;
     let h = (t_end / 3000.0).max(1e-5);
-    let mut panels = Vec::new();
-    for i in 0..n {
-        for j in 0..n {
-            let (t, y_cl) = step_response(&t_sys, j, t_end, h)?;
-            let (_, y_ol) = step_response(&ls.plant, j, t_end, h)?;
-            panels.push(Panel::new(
-                format!("command {} -> displacement {}", j + 1, i + 1),
-                "time (s)",
-                "response to a unit step",
-                vec![
-                    Series::new(
-                        "RCHP feedback",
-                        t.iter().copied().zip(y_cl[i].iter().copied()).collect(),
-                        BLUE,
-                    ),
-                    Series::new(
-                        "uncontrolled",
-                        t.iter().copied().zip(y_ol[i].iter().copied()).collect(),
-                        RED,
-                    )
-                    .dashed(),
-                ],
-            ));
-        }
-    }
+    let panels = step_response_panels(
+        &t_sys,
+        &ls.plant,
+        t_end,
+        h,
+        |i, j| format!("command {} -> displacement {}", j + 1, i + 1),
+        "response to a unit step",
+        "RCHP feedback",
+    )?;
     let path = dir.join("step_responses.png");
     let side = (350 * n as u32 + 150).min(2400);
     write_png(&path, side, side * 3 / 4 + 100, n, n, &panels)?;

@@ -18,6 +18,9 @@ use marths_control::{C64, Mat, StateSpace, Zpk};
 
 pub use file::RigFile;
 
+/// The text of `data/rigs/marths.toml`, the benchmark's laboratory as a rig file.
+pub const BENCHMARK_RIG: &str = include_str!("../../../data/rigs/marths.toml");
+
 /// The rig file's name in the resources folder of an FMU generated for it.
 pub const RESOURCE_FILE: &str = "rig.toml";
 
@@ -179,6 +182,13 @@ impl RigDesign {
 }
 
 impl Rig {
+    /// The benchmark's laboratory, `data/rigs/marths.toml` (embedded): the rig that a generated
+    /// FMU's type-level table describes, for tools that ask without resources.
+    pub fn benchmark() -> Self {
+        Self::from_str(BENCHMARK_RIG, Path::new("data/rigs/marths.toml"))
+            .expect("the embedded benchmark rig file is valid")
+    }
+
     /// Reads, parses and validates `path`.
     pub fn from_file(path: &Path) -> Result<Self, RigError> {
         let text = std::fs::read_to_string(path).map_err(|e| RigError {
